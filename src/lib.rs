@@ -1,0 +1,7 @@
+//! depthhold: an adaptive backstepping depth-hold module (Li & Lee 2005) for fin-controlled
+//! AUVs beside an ArduSub-style autopilot. The library holds everything; `main.rs` is a thin CLI.
+//!
+//! Modules and the direction of their dependencies (DESIGN.md):
+//! `daemon → control, estimate, params, link`; `control` imports nothing of ours but `params`.
+
+pub mod params;

@@ -1,0 +1,850 @@
+//! The daemon's parameter table: every `DH_*` parameter, in stable index order.
+//!
+//! Rules of this table (AP_Param style): a row's `index` is its position and its MAVLink
+//! `param_index`; rows are appended only; a retired row keeps its place (renamed `DH_RSVD_n`,
+//! read-only) rather than being removed, so every index keeps its meaning. Defaults are the
+//! `realistic` preset (REMUS 100, ±15° fins): `params/remus100.parm` holds the same values.
+//! Sign conventions (DESIGN.md): δs > 0 pitches the nose down, so `DH_FS` is negative on REMUS.
+
+use super::{ParamDef, ParamKind, ParamStore, ParamTable};
+
+const fn f(
+    index: u16,
+    name: &'static str,
+    default: f32,
+    min: f32,
+    max: f32,
+    units: &'static str,
+    description: &'static str,
+) -> ParamDef {
+    ParamDef {
+        name,
+        index,
+        kind: ParamKind::Float,
+        default,
+        min,
+        max,
+        units,
+        description,
+        read_only: false,
+    }
+}
+
+const fn i(
+    index: u16,
+    name: &'static str,
+    default: i32,
+    min: i32,
+    max: i32,
+    units: &'static str,
+    description: &'static str,
+) -> ParamDef {
+    ParamDef {
+        name,
+        index,
+        kind: ParamKind::Int,
+        default: default as f32,
+        min: min as f32,
+        max: max as f32,
+        units,
+        description,
+        read_only: false,
+    }
+}
+
+const fn ro(mut d: ParamDef) -> ParamDef {
+    d.read_only = true;
+    d
+}
+
+/// Bit `n` of `DH_PHI_MASK` switches term `n` of the regressor Φ of (36), in the paper's order:
+/// u̇, ẇ, uq, vp, vr, w, w|w|, wq, q, q|q|, rp, sin θ, cos θ cos φ.
+pub const PHI_TERMS: [&str; 13] = [
+    "udot",
+    "wdot",
+    "uq",
+    "vp",
+    "vr",
+    "w",
+    "wabsw",
+    "wq",
+    "q",
+    "qabsq",
+    "rp",
+    "sin_theta",
+    "cos_theta_cos_phi",
+];
+
+/// The terms the daemon can feed from ArduSub telemetry without a DVL or accelerometer
+/// differencing: uq (u = DH_U0 or DVL), w (kinematic estimate), w|w|, wq, q, q|q|, rp,
+/// sin θ, cos θ cos φ. u̇, ẇ (differentiated, too noisy) and vp, vr (need sway v) are off.
+pub const PHI_MASK_DAEMON: i32 = 0b1_1111_1110_0100;
+
+pub const DAEMON_DEFS: &[ParamDef] = &[
+    // --- the depth law (control core) ---
+    f(
+        0,
+        "DH_K1",
+        1.0,
+        0.001,
+        20.0,
+        "1/s",
+        "backstepping gain k1 (depth error)",
+    ),
+    f(
+        1,
+        "DH_K2",
+        4.0,
+        0.001,
+        100.0,
+        "1/s",
+        "backstepping gain k2 (pitch error)",
+    ),
+    f(
+        2,
+        "DH_K3",
+        40.0,
+        0.001,
+        2000.0,
+        "N m s/rad",
+        "backstepping gain k3 (pitch-rate error)",
+    ),
+    f(
+        3,
+        "DH_CQ",
+        0.5,
+        0.0,
+        100.0,
+        "N m",
+        "robust gain c_q, bound of the unstructured uncertainty",
+    ),
+    f(
+        4,
+        "DH_BL_EPS",
+        0.05,
+        0.0,
+        10.0,
+        "rad/s",
+        "boundary layer of sat(x3/eps); 0 = the paper's sgn",
+    ),
+    f(
+        5,
+        "DH_SIGMA",
+        0.1,
+        0.0,
+        100.0,
+        "1/s",
+        "sigma-modification of the adaptation (30)",
+    ),
+    f(
+        6,
+        "DH_GAMMA",
+        1.0,
+        0.0,
+        1000.0,
+        "",
+        "adaptation gain Gamma (scalar); 0 = no adaptation",
+    ),
+    f(
+        7,
+        "DH_MQ",
+        8.33,
+        0.001,
+        1.0e6,
+        "kg m^2",
+        "pitch inertia m_q incl. added mass (REMUS: Iyy - Mqdot)",
+    ),
+    f(
+        8,
+        "DH_FS",
+        -6.15,
+        -1.0e6,
+        1.0e6,
+        "kg/rad",
+        "signed fin moment coefficient F_s (REMUS: M_uuds)",
+    ),
+    f(
+        9,
+        "DH_U0",
+        1.54,
+        0.2,
+        10.0,
+        "m/s",
+        "nominal forward speed u0",
+    ),
+    f(
+        10,
+        "DH_PITCH_MAX",
+        30.0,
+        1.0,
+        90.0,
+        "deg",
+        "pitch-command limit; sin of it clips beta of (14)",
+    ),
+    f(
+        11,
+        "DH_FIN_MAX",
+        15.0,
+        1.0,
+        60.0,
+        "deg",
+        "stern-plane and rudder limit",
+    ),
+    i(
+        12,
+        "DH_LAW",
+        0,
+        0,
+        2,
+        "",
+        "0 backstepping (sin), 1 linearised backstepping (44)-(46), 2 cascaded PID",
+    ),
+    f(
+        13,
+        "DH_DEPTH",
+        5.0,
+        0.0,
+        6000.0,
+        "m",
+        "depth set-point, positive down",
+    ),
+    f(
+        14,
+        "DH_DZ_MAX",
+        0.5,
+        0.01,
+        10.0,
+        "m/s",
+        "max dive/climb rate of the reference (< u0 sin pitch_max)",
+    ),
+    f(
+        15,
+        "DH_X1_BOUND",
+        0.5,
+        0.0,
+        100.0,
+        "m",
+        "L of the bounded cross term L tanh(x1/L); 0 = unbounded",
+    ),
+    f(
+        16,
+        "DH_DZ_ACC",
+        0.1,
+        0.001,
+        10.0,
+        "m/s^2",
+        "max vertical acceleration of the reference",
+    ),
+    f(
+        17,
+        "DH_DZ_JERK",
+        0.1,
+        0.001,
+        100.0,
+        "m/s^3",
+        "max vertical jerk of the reference",
+    ),
+    i(
+        18,
+        "DH_PHI_MASK",
+        PHI_MASK_DAEMON,
+        0,
+        8191,
+        "bits",
+        "regressor terms of (36) in use, bit n = term n",
+    ),
+    f(
+        19,
+        "DH_TH_RADIUS",
+        500.0,
+        0.0,
+        1.0e6,
+        "",
+        "projection: |Theta_hat - Theta0| <= radius; 0 = no bound",
+    ),
+    f(
+        20,
+        "DH_TH0_UDOT",
+        -0.30,
+        -1.0e5,
+        1.0e5,
+        "kg m",
+        "prior Theta0 for udot (also sigma-mod centre)",
+    ),
+    f(
+        21,
+        "DH_TH0_WDOT",
+        -0.97,
+        -1.0e5,
+        1.0e5,
+        "kg m",
+        "prior Theta0 for wdot",
+    ),
+    f(
+        22,
+        "DH_TH0_UQ",
+        -1.0,
+        -1.0e5,
+        1.0e5,
+        "kg m/rad",
+        "prior Theta0 for u q",
+    ),
+    f(
+        23,
+        "DH_TH0_VP",
+        -0.97,
+        -1.0e5,
+        1.0e5,
+        "kg m/rad",
+        "prior Theta0 for v p",
+    ),
+    f(
+        24,
+        "DH_TH0_VR",
+        0.30,
+        -1.0e5,
+        1.0e5,
+        "kg m",
+        "prior Theta0 for v r",
+    ),
+    f(
+        25,
+        "DH_TH0_W",
+        18.48,
+        -1.0e5,
+        1.0e5,
+        "kg m/s",
+        "prior Theta0 for w",
+    ),
+    f(
+        26,
+        "DH_TH0_WABSW",
+        1.59,
+        -1.0e5,
+        1.0e5,
+        "kg",
+        "prior Theta0 for w|w|",
+    ),
+    f(
+        27,
+        "DH_TH0_WQ",
+        -0.30,
+        -1.0e5,
+        1.0e5,
+        "kg m",
+        "prior Theta0 for w q",
+    ),
+    f(
+        28,
+        "DH_TH0_Q",
+        0.0,
+        -1.0e5,
+        1.0e5,
+        "kg m^2/s",
+        "prior Theta0 for q",
+    ),
+    f(
+        29,
+        "DH_TH0_QABSQ",
+        -94.0,
+        -1.0e5,
+        1.0e5,
+        "kg m^2",
+        "prior Theta0 for q|q|",
+    ),
+    f(
+        30,
+        "DH_TH0_RP",
+        4.07,
+        -1.0e5,
+        1.0e5,
+        "kg m^2",
+        "prior Theta0 for r p",
+    ),
+    f(
+        31,
+        "DH_TH0_SINT",
+        -2.93,
+        -1.0e5,
+        1.0e5,
+        "N m",
+        "prior Theta0 for sin(theta)",
+    ),
+    f(
+        32,
+        "DH_TH0_CTCP",
+        0.0,
+        -1.0e5,
+        1.0e5,
+        "N m",
+        "prior Theta0 for cos(theta)cos(phi)",
+    ),
+    // --- cascaded PID baseline (DH_LAW = 2), Fossen's depthHeadingAutopilot structure ---
+    f(
+        33,
+        "DH_PID_KPZ",
+        0.1,
+        0.0,
+        10.0,
+        "rad/m",
+        "PID: depth error to pitch command gain",
+    ),
+    f(
+        34,
+        "DH_PID_TIZ",
+        100.0,
+        0.0,
+        10000.0,
+        "s",
+        "PID: depth integral time; 0 = no integral",
+    ),
+    f(
+        35,
+        "DH_PID_KPT",
+        5.0,
+        0.0,
+        100.0,
+        "",
+        "PID: pitch error to stern plane gain",
+    ),
+    f(
+        36,
+        "DH_PID_KDT",
+        2.0,
+        0.0,
+        100.0,
+        "s",
+        "PID: pitch-rate damping gain",
+    ),
+    f(
+        37,
+        "DH_PID_KIT",
+        0.3,
+        0.0,
+        100.0,
+        "1/s",
+        "PID: pitch integral gain",
+    ),
+    f(
+        38,
+        "DH_PID_KW",
+        5.0,
+        0.0,
+        100.0,
+        "s/m",
+        "PID: heave-velocity feedback gain",
+    ),
+    // --- surge and heading loops (Sec. 4.1) ---
+    f(
+        39,
+        "DH_MU",
+        31.41,
+        0.001,
+        1.0e6,
+        "kg",
+        "surge inertia m - Xudot",
+    ),
+    f(
+        40,
+        "DH_XUU",
+        -1.62,
+        -1.0e4,
+        0.0,
+        "kg/m",
+        "axial drag X_u|u| of the surge model",
+    ),
+    f(
+        41,
+        "DH_KU",
+        0.5,
+        0.0,
+        100.0,
+        "1/s",
+        "surge gain k_u of (39)",
+    ),
+    f(
+        42,
+        "DH_THR_MAX",
+        12.0,
+        0.0,
+        1000.0,
+        "N",
+        "propeller thrust limit",
+    ),
+    f(
+        43,
+        "DH_BR",
+        -0.738,
+        -1.0e4,
+        1.0e4,
+        "1/(m rad)",
+        "yaw model N_uudr/(Izz - Nrdot): rdot = f_r + b_r u0^2 dr",
+    ),
+    f(
+        44,
+        "DH_NRR",
+        -11.28,
+        -1.0e5,
+        0.0,
+        "1/rad",
+        "yaw damping N_r|r|/(Izz - Nrdot) of f_r",
+    ),
+    f(
+        45,
+        "DH_KR",
+        2.0,
+        0.0,
+        100.0,
+        "1/s",
+        "yaw-rate gain k_r of (41)",
+    ),
+    f(
+        46,
+        "DH_KPSI",
+        0.5,
+        0.0,
+        100.0,
+        "1/s",
+        "heading gain: yaw-rate command = k_psi * heading error",
+    ),
+    f(
+        47,
+        "DH_HDG",
+        -1.0,
+        -1.0,
+        360.0,
+        "deg",
+        "heading set-point; -1 = hold the heading at engagement",
+    ),
+    f(
+        48,
+        "DH_YAWR_MAX",
+        10.0,
+        0.1,
+        90.0,
+        "deg/s",
+        "yaw-rate command limit of the heading loop",
+    ),
+    // --- trajectory parameters of the reference generator ---
+    i(
+        49,
+        "DH_TRAJ",
+        0,
+        0,
+        1,
+        "",
+        "0 hold DH_DEPTH, 1 sine DH_DEPTH + DH_TRAJ_AMP sin(DH_TRAJ_OMG t)",
+    ),
+    f(
+        50,
+        "DH_TRAJ_AMP",
+        2.0,
+        0.0,
+        1000.0,
+        "m",
+        "sine trajectory amplitude",
+    ),
+    f(
+        51,
+        "DH_TRAJ_OMG",
+        0.1,
+        0.0,
+        10.0,
+        "rad/s",
+        "sine trajectory angular frequency",
+    ),
+    // --- the daemon: engagement, failsafes, telemetry, outputs ---
+    i(
+        52,
+        "DH_ENABLE",
+        0,
+        0,
+        1,
+        "",
+        "1 = hold depth while the vehicle is armed",
+    ),
+    i(
+        53,
+        "DH_RATE_HZ",
+        50,
+        5,
+        400,
+        "Hz",
+        "control rate, in vehicle time",
+    ),
+    f(
+        54,
+        "DH_FS_TIMEOUT",
+        0.5,
+        0.02,
+        10.0,
+        "s",
+        "telemetry older than this puts the fins neutral",
+    ),
+    f(
+        55,
+        "DH_DEPTH_MAX",
+        50.0,
+        0.5,
+        6000.0,
+        "m",
+        "deeper than this latches FAILSAFE and surfaces",
+    ),
+    f(
+        56,
+        "DH_FS_PITCH",
+        60.0,
+        5.0,
+        90.0,
+        "deg",
+        "|pitch| beyond this latches FAILSAFE and surfaces",
+    ),
+    i(
+        57,
+        "DH_DEPTH_SRC",
+        0,
+        0,
+        4,
+        "",
+        "0 SCALED_PRESSURE2, 1 SCALED_PRESSURE, 2 SCALED_PRESSURE3, 3 GLOBAL_POSITION_INT, 4 VFR_HUD",
+    ),
+    f(
+        58,
+        "DH_SURF_PRESS",
+        0.0,
+        0.0,
+        2000.0,
+        "hPa",
+        "surface pressure; 0 = calibrate on start while disarmed",
+    ),
+    f(
+        59,
+        "DH_SPEC_GRAV",
+        1.0307,
+        0.9,
+        1.1,
+        "",
+        "water specific gravity, BARO_SPEC_GRAV convention (dp / 9800 Pa/m)",
+    ),
+    i(
+        60,
+        "DH_OUT_MODE",
+        0,
+        0,
+        1,
+        "",
+        "0 MAV_CMD_DO_SET_SERVO, 1 RC_CHANNELS_OVERRIDE (GCS sysid only)",
+    ),
+    i(
+        61,
+        "DH_SRV_S_CH",
+        9,
+        0,
+        16,
+        "",
+        "stern-plane output channel (SERVOn); 0 = not driven",
+    ),
+    i(
+        62,
+        "DH_SRV_R_CH",
+        10,
+        0,
+        16,
+        "",
+        "rudder output channel; 0 = not driven",
+    ),
+    i(
+        63,
+        "DH_SRV_T_CH",
+        11,
+        0,
+        16,
+        "",
+        "propeller output channel; 0 = not driven",
+    ),
+    i(
+        64,
+        "DH_SRV_S_TRIM",
+        1500,
+        800,
+        2200,
+        "us",
+        "stern-plane PWM at zero deflection",
+    ),
+    i(
+        65,
+        "DH_SRV_R_TRIM",
+        1500,
+        800,
+        2200,
+        "us",
+        "rudder PWM at zero deflection",
+    ),
+    f(
+        66,
+        "DH_SRV_S_SCALE",
+        1527.9,
+        1.0,
+        10000.0,
+        "us/rad",
+        "stern-plane PWM per radian",
+    ),
+    f(
+        67,
+        "DH_SRV_R_SCALE",
+        1527.9,
+        1.0,
+        10000.0,
+        "us/rad",
+        "rudder PWM per radian",
+    ),
+    i(
+        68,
+        "DH_SRV_S_REV",
+        0,
+        0,
+        1,
+        "",
+        "1 = reverse the stern-plane output",
+    ),
+    i(
+        69,
+        "DH_SRV_R_REV",
+        0,
+        0,
+        1,
+        "",
+        "1 = reverse the rudder output",
+    ),
+    i(
+        70,
+        "DH_PROP_PWM0",
+        1500,
+        800,
+        2200,
+        "us",
+        "propeller PWM at zero thrust",
+    ),
+    f(
+        71,
+        "DH_PROP_US_N",
+        33.333,
+        -1000.0,
+        1000.0,
+        "us/N",
+        "propeller PWM per newton of thrust",
+    ),
+    f(
+        72,
+        "DH_NV_RATE",
+        10.0,
+        0.0,
+        50.0,
+        "Hz",
+        "rate of the NAMED_VALUE_FLOAT reports; 0 = off",
+    ),
+    ro(i(
+        73,
+        "DH_STATE",
+        0,
+        0,
+        2,
+        "",
+        "engagement state: 0 IDLE, 1 ENGAGED, 2 FAILSAFE",
+    )),
+];
+
+/// Cross-parameter rules of the daemon table.
+fn daemon_check(s: &ParamStore) -> Result<(), String> {
+    let u0 = s.get("DH_U0");
+    let smax = s.get("DH_PITCH_MAX").to_radians().sin();
+    let dz = s.get("DH_DZ_MAX");
+    if dz >= u0 * smax {
+        return Err(format!(
+            "DH_DZ_MAX ({dz} m/s) must stay below DH_U0 * sin(DH_PITCH_MAX) = {:.3} m/s",
+            u0 * smax
+        ));
+    }
+    let (depth, max) = (s.get("DH_DEPTH"), s.get("DH_DEPTH_MAX"));
+    if depth > max {
+        return Err(format!(
+            "DH_DEPTH ({depth} m) is deeper than DH_DEPTH_MAX ({max} m)"
+        ));
+    }
+    Ok(())
+}
+
+pub const DAEMON: ParamTable = ParamTable {
+    defs: DAEMON_DEFS,
+    check: daemon_check,
+};
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashSet;
+
+    #[test]
+    fn names_unique_ascii_at_most_16_with_prefix() {
+        let mut seen = HashSet::new();
+        for d in DAEMON_DEFS {
+            assert!(
+                d.name.len() <= 16 && d.name.is_ascii(),
+                "{} too long or not ASCII",
+                d.name
+            );
+            assert!(d.name.starts_with("DH_"), "{} lacks the DH_ prefix", d.name);
+            assert!(seen.insert(d.name), "{} appears twice", d.name);
+        }
+    }
+
+    #[test]
+    fn indices_are_positions_and_defaults_in_range() {
+        for (pos, d) in DAEMON_DEFS.iter().enumerate() {
+            assert_eq!(
+                d.index as usize, pos,
+                "{} has index {} at position {pos}",
+                d.name, d.index
+            );
+            assert!(
+                ParamStore::validate(d, d.default).is_ok(),
+                "{} default out of range",
+                d.name
+            );
+            assert!(d.min <= d.max, "{}", d.name);
+        }
+        assert!(
+            (DAEMON.check)(&ParamStore::daemon()).is_ok(),
+            "defaults break a cross rule"
+        );
+    }
+
+    /// The contract names keep their indices forever (other tools cache them).
+    #[test]
+    fn contract_indices_are_stable() {
+        let pinned = [
+            ("DH_K1", 0),
+            ("DH_K2", 1),
+            ("DH_K3", 2),
+            ("DH_CQ", 3),
+            ("DH_BL_EPS", 4),
+            ("DH_SIGMA", 5),
+            ("DH_GAMMA", 6),
+            ("DH_MQ", 7),
+            ("DH_FS", 8),
+            ("DH_U0", 9),
+            ("DH_PITCH_MAX", 10),
+            ("DH_FIN_MAX", 11),
+            ("DH_LAW", 12),
+            ("DH_DEPTH", 13),
+            ("DH_DZ_MAX", 14),
+            ("DH_X1_BOUND", 15),
+            ("DH_ENABLE", 52),
+            ("DH_STATE", 73),
+        ];
+        let s = ParamStore::daemon();
+        for (name, idx) in pinned {
+            assert_eq!(s.index_of(name), Some(idx), "{name} moved");
+        }
+    }
+}
