@@ -161,6 +161,10 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(71, "DH_PROP_US_N", 33.333, -1000.0, 1000.0, "us/N", "propeller PWM per newton of thrust"),
     f(72, "DH_NV_RATE", 10.0, 0.0, 50.0, "Hz", "rate of the NAMED_VALUE_FLOAT reports; 0 = off"),
     ro(i(73, "DH_STATE", 0, 0, 2, "", "engagement state: 0 IDLE, 1 ENGAGED, 2 FAILSAFE")),
+    // --- the estimator ---
+    f(74, "DH_EST_ZNOISE", 0.02, 0.0001, 10.0, "m", "standard deviation of one depth sample"),
+    f(75, "DH_EST_ACC", 0.3, 0.001, 100.0, "m/s^2", "unmodelled vertical acceleration of the depth filter"),
+    f(76, "DH_EST_GATE", 6.0, 1.0, 1000.0, "sigma", "depth samples beyond this innovation (and 0.25 m) are glitches"),
 ];
 
 /// Cross-parameter rules of the daemon table.

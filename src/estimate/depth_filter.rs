@@ -1,0 +1,207 @@
+//! A constant-velocity Kalman filter on depth samples: gives z and ż at any vehicle time from
+//! noisy, irregular depth measurements, and rejects one-off glitches with an innovation gate.
+//! Pure: no clock (times are passed in), no I/O.
+
+/// Tuning of the depth filter.
+#[derive(Debug, Clone, Copy)]
+pub struct DepthFilterConfig {
+    /// Standard deviation of one depth sample (m).
+    pub noise_m: f64,
+    /// Standard deviation of the unmodelled vertical acceleration (m/s²).
+    pub accel_noise: f64,
+    /// A sample whose innovation exceeds this many standard deviations (and 0.25 m) is rejected.
+    pub gate_sigma: f64,
+    /// After this many consecutive rejections the filter accepts the new level (a real jump).
+    pub max_rejects: u32,
+}
+
+impl Default for DepthFilterConfig {
+    fn default() -> Self {
+        Self {
+            noise_m: 0.02,
+            accel_noise: 0.3,
+            gate_sigma: 6.0,
+            max_rejects: 10,
+        }
+    }
+}
+
+/// What happened to one sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SampleOutcome {
+    Accepted,
+    /// Outside the innovation gate: treated as a glitch.
+    Rejected,
+    /// Older than the last accepted sample, or not finite.
+    Ignored,
+}
+
+#[derive(Debug, Clone)]
+pub struct DepthFilter {
+    cfg: DepthFilterConfig,
+    /// Time of the state (s), depth (m), depth rate (m/s), covariance.
+    t: f64,
+    z: f64,
+    zdot: f64,
+    p: [[f64; 2]; 2],
+    initialised: bool,
+    rejects: u32,
+}
+
+/// The smallest innovation that may ever be rejected (m): normal noise never is.
+const MIN_GATE_M: f64 = 0.25;
+
+impl DepthFilter {
+    pub fn new(cfg: DepthFilterConfig) -> Self {
+        Self {
+            cfg,
+            t: 0.0,
+            z: 0.0,
+            zdot: 0.0,
+            p: [[0.0; 2]; 2],
+            initialised: false,
+            rejects: 0,
+        }
+    }
+
+    pub fn set_config(&mut self, cfg: DepthFilterConfig) {
+        self.cfg = cfg;
+    }
+
+    pub fn reset(&mut self) {
+        *self = Self::new(self.cfg);
+    }
+
+    pub fn is_initialised(&self) -> bool {
+        self.initialised
+    }
+
+    /// Time of the last accepted sample.
+    pub fn last_time(&self) -> Option<f64> {
+        self.initialised.then_some(self.t)
+    }
+
+    /// Depth and depth rate extrapolated to `t` (constant velocity).
+    pub fn at(&self, t: f64) -> Option<(f64, f64)> {
+        if !self.initialised {
+            return None;
+        }
+        let dt = (t - self.t).max(0.0);
+        Some((self.z + self.zdot * dt, self.zdot))
+    }
+
+    fn start(&mut self, t: f64, z: f64) {
+        let r = self.cfg.noise_m.powi(2).max(1e-8);
+        self.t = t;
+        self.z = z;
+        self.zdot = 0.0;
+        self.p = [[r, 0.0], [0.0, 0.25]];
+        self.initialised = true;
+        self.rejects = 0;
+    }
+
+    /// Feed one depth sample taken at vehicle time `t`.
+    pub fn update(&mut self, t: f64, z: f64) -> SampleOutcome {
+        if !t.is_finite() || !z.is_finite() {
+            return SampleOutcome::Ignored;
+        }
+        if !self.initialised {
+            self.start(t, z);
+            return SampleOutcome::Accepted;
+        }
+        if t < self.t {
+            return SampleOutcome::Ignored;
+        }
+        // Predict to t.
+        let dt = t - self.t;
+        let q = self.cfg.accel_noise.powi(2);
+        let [[p00, p01], [_, p11]] = self.p;
+        let pp00 = p00 + 2.0 * dt * p01 + dt * dt * p11 + q * dt.powi(4) / 4.0;
+        let pp01 = p01 + dt * p11 + q * dt.powi(3) / 2.0;
+        let pp11 = p11 + q * dt * dt;
+        let z_pred = self.z + self.zdot * dt;
+        // Gate.
+        let r = self.cfg.noise_m.powi(2).max(1e-8);
+        let s = pp00 + r;
+        let innovation = z - z_pred;
+        let gate = (self.cfg.gate_sigma * s.sqrt()).max(MIN_GATE_M);
+        if innovation.abs() > gate {
+            self.rejects += 1;
+            if self.rejects >= self.cfg.max_rejects {
+                self.start(t, z);
+                return SampleOutcome::Accepted;
+            }
+            return SampleOutcome::Rejected;
+        }
+        self.rejects = 0;
+        // Update.
+        let k0 = pp00 / s;
+        let k1 = pp01 / s;
+        self.t = t;
+        self.z = z_pred + k0 * innovation;
+        self.zdot += k1 * innovation;
+        self.p = [
+            [(1.0 - k0) * pp00, (1.0 - k0) * pp01],
+            [(1.0 - k0) * pp01, pp11 - k1 * pp01],
+        ];
+        SampleOutcome::Accepted
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deterministic pseudo-noise in [-1, 1] for tests.
+    fn noise(i: u64) -> f64 {
+        let x = i.wrapping_mul(0x9E37_79B9_7F4A_7C15).rotate_left(17) ^ 0xD1B5_4A32_D192_ED03;
+        (x % 2_000_001) as f64 / 1_000_000.0 - 1.0
+    }
+
+    #[test]
+    fn tracks_a_constant_dive_rate_through_noise() {
+        let mut f = DepthFilter::new(DepthFilterConfig::default());
+        let (rate, dt) = (0.4, 0.02);
+        for i in 0..1500 {
+            let t = i as f64 * dt;
+            let z = 1.0 + rate * t + 0.03 * noise(i);
+            assert_ne!(
+                f.update(t, z),
+                SampleOutcome::Rejected,
+                "sample {i} rejected"
+            );
+        }
+        let (z, zdot) = f.at(30.0).unwrap();
+        assert!((z - (1.0 + rate * 30.0)).abs() < 0.02, "z = {z}");
+        assert!((zdot - rate).abs() < 0.03, "zdot = {zdot}");
+    }
+
+    #[test]
+    fn a_one_off_spike_is_rejected_and_a_real_jump_is_accepted() {
+        let mut f = DepthFilter::new(DepthFilterConfig::default());
+        for i in 0..200 {
+            f.update(i as f64 * 0.02, 10.0);
+        }
+        assert_eq!(f.update(4.0, 60.0), SampleOutcome::Rejected);
+        assert!((f.at(4.0).unwrap().0 - 10.0).abs() < 1e-6);
+        f.update(4.02, 10.0);
+        // A level that persists is real.
+        let mut last = SampleOutcome::Rejected;
+        for i in 0..10 {
+            last = f.update(4.04 + i as f64 * 0.02, 20.0);
+        }
+        assert_eq!(last, SampleOutcome::Accepted);
+        assert!((f.at(4.3).unwrap().0 - 20.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn old_and_non_finite_samples_change_nothing() {
+        let mut f = DepthFilter::new(DepthFilterConfig::default());
+        f.update(1.0, 5.0);
+        f.update(1.1, 5.0);
+        assert_eq!(f.update(0.5, 9.0), SampleOutcome::Ignored);
+        assert_eq!(f.update(1.2, f64::NAN), SampleOutcome::Ignored);
+        assert_eq!(f.last_time(), Some(1.1));
+        assert!((f.at(1.1).unwrap().0 - 5.0).abs() < 1e-9);
+    }
+}
