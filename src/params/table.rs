@@ -477,7 +477,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
         -0.738,
         -1.0e4,
         1.0e4,
-        "1/(m rad)",
+        "1/(m^2 rad)",
         "yaw model N_uudr/(Izz - Nrdot): rdot = f_r + b_r u0^2 dr",
     ),
     f(
@@ -752,6 +752,25 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
         "",
         "engagement state: 0 IDLE, 1 ENGAGED, 2 FAILSAFE",
     )),
+    // --- appended: rate limits of the PID baseline ---
+    f(
+        74,
+        "DH_PID_TRATE",
+        10.0,
+        0.1,
+        180.0,
+        "deg/s",
+        "PID: rate limit of the pitch command",
+    ),
+    f(
+        75,
+        "DH_PID_SSLEW",
+        0.0,
+        0.0,
+        1000.0,
+        "deg/s",
+        "PID: stern-plane slew limit; 0 = none",
+    ),
 ];
 
 /// Cross-parameter rules of the daemon table.

@@ -1,0 +1,83 @@
+//! One controller step of each depth law and one reference-generator step, at the daemon's
+//! defaults (REMUS 100, ±15° fins, 50 Hz). Run: `cargo bench -j1 --bench control`.
+
+use depthhold::control::{
+    DepthController, Law, Measurement, RefSample, ReferenceGenerator, Target,
+};
+use depthhold::params::ParamStore;
+use divan::{Bencher, black_box};
+
+fn main() {
+    divan::main();
+}
+
+const DT: f64 = 0.02;
+
+fn measurement(k: usize) -> Measurement {
+    let s = (k as f64 * 0.01).sin();
+    Measurement {
+        z: 5.2 + 0.1 * s,
+        z_dot: 0.05 * s,
+        theta: 0.05 * s,
+        phi: 0.01,
+        psi: 0.3,
+        p: 0.001,
+        q: 0.02 * s,
+        r: 0.002,
+        u: 1.54,
+        w: 0.01 * s,
+        ..Measurement::default()
+    }
+}
+
+fn reference() -> RefSample {
+    RefSample {
+        z: 5.0,
+        z_dot: 0.1,
+        z_ddot: 0.01,
+        z_dddot: 0.001,
+    }
+}
+
+fn bench_law(bencher: Bencher, law: Law) {
+    let mut params = ParamStore::daemon();
+    params.set("DH_LAW", law.param_value() as f32).expect("valid law");
+    let mut ctl = DepthController::new(&params);
+    let meas: Vec<Measurement> = (0..1024).map(measurement).collect();
+    let reference = reference();
+    let mut k = 0usize;
+    bencher.bench_local(|| {
+        k += 1;
+        let m = &meas[k & 1023];
+        ctl.step(black_box(k as f64 * DT), black_box(m), black_box(&reference))
+    });
+}
+
+#[divan::bench]
+fn backstepping_step(bencher: Bencher) {
+    bench_law(bencher, Law::Backstepping);
+}
+
+#[divan::bench]
+fn linearised_step(bencher: Bencher) {
+    bench_law(bencher, Law::Linearised);
+}
+
+#[divan::bench]
+fn pid_step(bencher: Bencher) {
+    bench_law(bencher, Law::Pid);
+}
+
+#[divan::bench]
+fn reference_step(bencher: Bencher) {
+    let params = ParamStore::daemon();
+    let mut generator = ReferenceGenerator::from_params(&params).expect("default limits");
+    generator
+        .set_target(0.0, Target::Hold { depth: 20.0 }, 5.0, 0.0)
+        .expect("valid target");
+    let mut k = 0usize;
+    bencher.bench_local(|| {
+        k += 1;
+        generator.step(black_box(k as f64 * DT))
+    });
+}

@@ -1,0 +1,163 @@
+//! The yaw loops of the paper's Sec. 4.1: the yaw-rate law (40)–(41) with the known quadratic
+//! yaw damping as `f_r`, and a heading hold on top that commands the yaw rate. Owns the held
+//! heading; pure.
+//!
+//! ```text
+//! ṙ = f_r + b_r u0² δr,   f_r = N_r|r|' r|r|                                          (40)
+//! r_cmd = sat(k_ψ ssa(ψ_d − ψ), r_max)                     (heading hold, beyond the paper)
+//! δr = [−f_r − k_r (r − r_cmd)] / (b_r u0²)                                         (41)
+//! ```
+//! (41) is the paper's law with `r` replaced by the rate error; with r_cmd = 0 it is (41) as
+//! printed. On REMUS `b_r = N_uuδr/(I_zz − N_ṙ) = −0.738` (δr > 0 gives a negative yaw moment,
+//! auv-model.md §5.3) and `N_r|r|' = −94/8.33`. The rudder is clipped to DH_FIN_MAX.
+
+use super::{Fault, MIN_AUTHORITY, MIN_SPEED, Measurement, wrap_pi};
+use crate::params::ParamStore;
+
+/// Gains of (41) and of the heading hold.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadingConfig {
+    /// b_r (1/(m² rad)), signed.
+    pub br: f64,
+    /// N_r|r| / (I_zz − N_ṙ) (1/rad), the known yaw damping of f_r.
+    pub nrr: f64,
+    /// k_r (1/s).
+    pub kr: f64,
+    /// k_ψ (1/s).
+    pub kpsi: f64,
+    /// Yaw-rate command limit (rad/s).
+    pub yaw_rate_max: f64,
+    /// u0 (m/s).
+    pub u0: f64,
+    /// Rudder limit (rad).
+    pub fin_max: f64,
+    /// Heading set-point (rad); `None` = hold the heading at engagement.
+    pub heading: Option<f64>,
+}
+
+impl HeadingConfig {
+    pub fn from_params(p: &ParamStore) -> Self {
+        let g = |n: &str| f64::from(p.get(n));
+        let hdg = g("DH_HDG");
+        Self {
+            br: g("DH_BR"),
+            nrr: g("DH_NRR"),
+            kr: g("DH_KR"),
+            kpsi: g("DH_KPSI"),
+            yaw_rate_max: g("DH_YAWR_MAX").to_radians(),
+            u0: g("DH_U0"),
+            fin_max: g("DH_FIN_MAX").to_radians(),
+            heading: (hdg >= 0.0).then(|| wrap_pi(hdg.to_radians())),
+        }
+    }
+}
+
+/// One step of the yaw loops.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct HeadingOutput {
+    /// Rudder command (rad), after the fin limit (δr > 0 gives a negative yaw moment).
+    pub rudder: f64,
+    /// Yaw-rate command of the heading hold (rad/s).
+    pub r_cmd: f64,
+    /// Heading error ssa(ψ_d − ψ) (rad); 0 with no heading to hold.
+    pub heading_error: f64,
+    /// The rudder command of (41) was clipped.
+    pub saturated: bool,
+    pub fault: Option<Fault>,
+}
+
+/// Heading hold over the yaw-rate law (41).
+#[derive(Debug, Clone)]
+pub struct HeadingController {
+    cfg: HeadingConfig,
+    /// The heading captured at engagement (used when the config has none).
+    held: Option<f64>,
+}
+
+impl HeadingController {
+    pub fn new(cfg: HeadingConfig) -> Self {
+        Self { cfg, held: None }
+    }
+
+    pub fn from_params(p: &ParamStore) -> Self {
+        Self::new(HeadingConfig::from_params(p))
+    }
+
+    /// New gains or set-point; the heading held since engagement is kept.
+    pub fn set_params(&mut self, p: &ParamStore) {
+        self.cfg = HeadingConfig::from_params(p);
+    }
+
+    pub fn set_config(&mut self, cfg: HeadingConfig) {
+        self.cfg = cfg;
+    }
+
+    pub fn config(&self) -> &HeadingConfig {
+        &self.cfg
+    }
+
+    /// Capture the measured heading as the one to hold (when DH_HDG = −1). A non-finite
+    /// heading leaves only the yaw-rate loop (r_cmd = 0).
+    pub fn engage(&mut self, psi: f64) {
+        self.held = psi.is_finite().then(|| wrap_pi(psi));
+    }
+
+    /// Forget the held heading.
+    pub fn disengage(&mut self) {
+        self.held = None;
+    }
+
+    /// The heading being held (rad), if any.
+    pub fn heading(&self) -> Option<f64> {
+        self.cfg.heading.or(self.held)
+    }
+
+    pub fn step(&self, meas: &Measurement) -> HeadingOutput {
+        let c = &self.cfg;
+        for (name, v) in [("r", meas.r), ("u", meas.u)] {
+            if !v.is_finite() {
+                return HeadingOutput::safe(Fault::NonFiniteMeasurement(name));
+            }
+        }
+        if meas.u <= MIN_SPEED {
+            return HeadingOutput::safe(Fault::TooSlow { u: meas.u });
+        }
+        let authority = c.br * c.u0 * c.u0; // b_r u0²
+        if !(authority.abs() >= MIN_AUTHORITY) {
+            return HeadingOutput::safe(Fault::NoFinAuthority { authority });
+        }
+        let (r_cmd, heading_error) = match self.heading() {
+            Some(psi_d) => {
+                if !meas.psi.is_finite() {
+                    return HeadingOutput::safe(Fault::NonFiniteMeasurement("psi"));
+                }
+                let e = wrap_pi(psi_d - meas.psi);
+                (
+                    (c.kpsi * e).clamp(-c.yaw_rate_max, c.yaw_rate_max),
+                    e,
+                )
+            }
+            None => (0.0, 0.0),
+        };
+        let r = meas.r;
+        let f_r = c.nrr * r * r.abs(); // (40)
+        let raw = (-f_r - c.kr * (r - r_cmd)) / authority; // (41)
+        let rudder = raw.clamp(-c.fin_max, c.fin_max);
+        HeadingOutput {
+            rudder,
+            r_cmd,
+            heading_error,
+            saturated: rudder != raw,
+            fault: None,
+        }
+    }
+}
+
+impl HeadingOutput {
+    fn safe(fault: Fault) -> Self {
+        Self {
+            fault: Some(fault),
+            ..Self::default()
+        }
+    }
+}

@@ -1,0 +1,503 @@
+//! The depth reference generator: turns a target — a set-point, a sine, a ramp or a waypoint
+//! list — into a smooth `z_d(t)` with `ż_d, z̈_d, z⃛_d` under the limits DH_DZ_MAX, DH_DZ_ACC
+//! and DH_DZ_JERK. Owns the follower state; pure (vehicle time is passed in).
+//!
+//! **Limited mode (default).** A third-order follower chases the target's own signal
+//! `(p*, ṗ*, p̈*)`. Its state `(z_d, ż_d, z̈_d)` is integrated exactly under a jerk that is
+//! constant over internal sub-steps of at most [`SUBSTEP`] s, so the four outputs are exact
+//! derivatives of each other (finite differences agree to rounding). The jerk comes from a
+//! cascade: the largest rate from which the follower can still stop within the remaining
+//! distance under the acceleration and jerk limits, `v = √(a₀² + 2A|e|) − a₀` with
+//! `a₀ = A²/(2J)`, capped at DH_DZ_MAX; the largest acceleration that still lets the rate settle
+//! under the jerk limit, `√(2J|Δv|)`, capped at DH_DZ_ACC; and a jerk that reaches it within a
+//! sub-step, capped at DH_DZ_JERK. The follower **starts from the measured depth and rate**
+//! ([`ReferenceGenerator::engage`], and every [`ReferenceGenerator::set_target`]), so x1 of
+//! (10) starts near zero and β of (14) stays inside the pitch clip. Its acceleration starts at
+//! 0 on engage and carries over on a target change, so z̈_d does not jump.
+//!
+//! A sine is entered the same way: the limited follower starts at the measured state and
+//! converges onto `mean + A sin(ω (t − t_start))`; if the sine asks for more than the limits
+//! allow (the paper's trajectory 3 on REMUS) it follows at the limits and lags — the
+//! generator never hands the law a rate the pitch limit cannot fly.
+//!
+//! **Raw mode** ([`ReferenceGenerator::set_raw`]) bypasses the follower and outputs the
+//! target's own signal and analytic derivatives — a step jumps, a sine starts at its phase 0
+//! — which is what the offline simulator needs to reproduce the paper's runs exactly.
+//!
+//! The configuration is refused unless `DH_DZ_MAX < u0 sin θ_max` (Lemma 1 with the pitch
+//! clip needs `|ż_d| < u0 s`, control-law.md step 1) and every limit is positive.
+
+use super::RefSample;
+use crate::params::ParamStore;
+
+/// Longest internal integration step of the follower (s).
+pub const SUBSTEP: f64 = 0.005;
+/// Longest interval one call advances; a longer gap advances the follower this much only.
+pub const MAX_ADVANCE: f64 = 10.0;
+
+/// Why a configuration or a target was refused. Each names the input and the rule.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RefError {
+    #[error(
+        "dive-rate limit {dz_max} m/s must stay below u0 sin(pitch_max) = {limit:.4} m/s (Lemma 1)"
+    )]
+    RateAbovePitchLimit { dz_max: f64, limit: f64 },
+    #[error("{name} = {value} must be a positive finite number")]
+    NonPositive { name: &'static str, value: f64 },
+    #[error("pitch limit {value} rad must lie in (0, pi/2]")]
+    PitchLimit { value: f64 },
+    #[error("{what} is not a finite number")]
+    NonFinite { what: &'static str },
+    #[error("{what} would put the reference at {depth} m, above the surface (depth is positive down)")]
+    AboveSurface { what: &'static str, depth: f64 },
+    #[error("waypoints: {reason}")]
+    Waypoints { reason: String },
+}
+
+/// Limits of the limited follower and the speed/pitch they are checked against.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefLimits {
+    /// DH_DZ_MAX (m/s).
+    pub dz_max: f64,
+    /// DH_DZ_ACC (m/s²).
+    pub acc_max: f64,
+    /// DH_DZ_JERK (m/s³).
+    pub jerk_max: f64,
+    /// DH_U0 (m/s).
+    pub u0: f64,
+    /// DH_PITCH_MAX (rad).
+    pub pitch_max: f64,
+}
+
+impl RefLimits {
+    pub fn from_params(p: &ParamStore) -> Self {
+        let g = |n: &str| f64::from(p.get(n));
+        Self {
+            dz_max: g("DH_DZ_MAX"),
+            acc_max: g("DH_DZ_ACC"),
+            jerk_max: g("DH_DZ_JERK"),
+            u0: g("DH_U0"),
+            pitch_max: g("DH_PITCH_MAX").to_radians(),
+        }
+    }
+
+    /// The rules: positive finite limits, a pitch limit in (0, π/2], `dz_max < u0 sin θ_max`.
+    pub fn validate(&self) -> Result<(), RefError> {
+        for (name, value) in [
+            ("dz_max", self.dz_max),
+            ("acc_max", self.acc_max),
+            ("jerk_max", self.jerk_max),
+            ("u0", self.u0),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(RefError::NonPositive { name, value });
+            }
+        }
+        if !(self.pitch_max > 0.0 && self.pitch_max <= std::f64::consts::FRAC_PI_2) {
+            return Err(RefError::PitchLimit {
+                value: self.pitch_max,
+            });
+        }
+        let limit = self.u0 * self.pitch_max.sin();
+        if self.dz_max >= limit {
+            return Err(RefError::RateAbovePitchLimit {
+                dz_max: self.dz_max,
+                limit,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// What the reference should do. Times of waypoints are seconds after the target was set.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Target {
+    /// Hold a depth (a set-point step).
+    Hold { depth: f64 },
+    /// `mean + amplitude sin(omega (t − t_start))` (the paper's trajectories 2 and 3).
+    Sine {
+        mean: f64,
+        amplitude: f64,
+        omega: f64,
+    },
+    /// From `from` to `to` at `rate` m/s (> 0), then hold `to`.
+    Ramp { from: f64, to: f64, rate: f64 },
+    /// Piecewise-linear through `(t, depth)` pairs, times strictly increasing; holds the first
+    /// depth before the first time and the last after the last.
+    Waypoints(Vec<(f64, f64)>),
+}
+
+impl Target {
+    /// DH_TRAJ = 0: hold DH_DEPTH; 1: DH_DEPTH + DH_TRAJ_AMP sin(DH_TRAJ_OMG t).
+    pub fn from_params(p: &ParamStore) -> Self {
+        let depth = f64::from(p.get("DH_DEPTH"));
+        if p.get_int("DH_TRAJ") == 1 {
+            Self::Sine {
+                mean: depth,
+                amplitude: f64::from(p.get("DH_TRAJ_AMP")),
+                omega: f64::from(p.get("DH_TRAJ_OMG")),
+            }
+        } else {
+            Self::Hold { depth }
+        }
+    }
+
+    /// Refuse a target that is not finite, goes above the surface, or is malformed.
+    pub fn validate(&self) -> Result<(), RefError> {
+        let finite = |what: &'static str, v: f64| {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(RefError::NonFinite { what })
+            }
+        };
+        let below = |what: &'static str, depth: f64| {
+            if depth >= 0.0 {
+                Ok(())
+            } else {
+                Err(RefError::AboveSurface { what, depth })
+            }
+        };
+        match self {
+            Self::Hold { depth } => {
+                finite("hold depth", *depth)?;
+                below("hold depth", *depth)
+            }
+            Self::Sine {
+                mean,
+                amplitude,
+                omega,
+            } => {
+                finite("sine mean", *mean)?;
+                finite("sine amplitude", *amplitude)?;
+                finite("sine omega", *omega)?;
+                below("sine mean - |amplitude|", mean - amplitude.abs())
+            }
+            Self::Ramp { from, to, rate } => {
+                finite("ramp from", *from)?;
+                finite("ramp to", *to)?;
+                if !(rate.is_finite() && *rate > 0.0) {
+                    return Err(RefError::NonPositive {
+                        name: "ramp rate",
+                        value: *rate,
+                    });
+                }
+                below("ramp from", *from)?;
+                below("ramp to", *to)
+            }
+            Self::Waypoints(points) => {
+                if points.is_empty() {
+                    return Err(RefError::Waypoints {
+                        reason: "the list is empty".into(),
+                    });
+                }
+                for (n, &(t, d)) in points.iter().enumerate() {
+                    if !(t.is_finite() && d.is_finite()) {
+                        return Err(RefError::Waypoints {
+                            reason: format!("point {n} ({t}, {d}) is not finite"),
+                        });
+                    }
+                    if d < 0.0 {
+                        return Err(RefError::AboveSurface {
+                            what: "a waypoint",
+                            depth: d,
+                        });
+                    }
+                    if n > 0 && t <= points[n - 1].0 {
+                        return Err(RefError::Waypoints {
+                            reason: format!(
+                                "point {n} time {t} s does not come after {} s",
+                                points[n - 1].0
+                            ),
+                        });
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// The target's own signal at `tau` seconds after it was set.
+    pub fn sample(&self, tau: f64) -> RefSample {
+        match self {
+            Self::Hold { depth } => RefSample {
+                z: *depth,
+                ..RefSample::default()
+            },
+            Self::Sine {
+                mean,
+                amplitude: a,
+                omega: w,
+            } => {
+                let (s, c) = (w * tau).sin_cos();
+                RefSample {
+                    z: mean + a * s,
+                    z_dot: a * w * c,
+                    z_ddot: -a * w * w * s,
+                    z_dddot: -a * w * w * w * c,
+                }
+            }
+            Self::Ramp { from, to, rate } => {
+                let span = to - from;
+                let duration = span.abs() / rate;
+                if tau <= 0.0 {
+                    RefSample {
+                        z: *from,
+                        ..RefSample::default()
+                    }
+                } else if tau < duration {
+                    let v = rate.copysign(span);
+                    RefSample {
+                        z: from + v * tau,
+                        z_dot: v,
+                        ..RefSample::default()
+                    }
+                } else {
+                    RefSample {
+                        z: *to,
+                        ..RefSample::default()
+                    }
+                }
+            }
+            Self::Waypoints(points) => {
+                let hold = |d: f64| RefSample {
+                    z: d,
+                    ..RefSample::default()
+                };
+                let Some(&(t0, d0)) = points.first() else {
+                    return RefSample::default();
+                };
+                if tau <= t0 {
+                    return hold(d0);
+                }
+                let next = points.partition_point(|&(t, _)| t <= tau);
+                if next >= points.len() {
+                    return hold(points[points.len() - 1].1);
+                }
+                let (ta, da) = points[next - 1];
+                let (tb, db) = points[next];
+                let v = (db - da) / (tb - ta);
+                RefSample {
+                    z: da + v * (tau - ta),
+                    z_dot: v,
+                    ..RefSample::default()
+                }
+            }
+        }
+    }
+}
+
+/// Follower state: depth, rate, acceleration of the reference.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Kinematic {
+    p: f64,
+    v: f64,
+    a: f64,
+}
+
+/// The generator.
+#[derive(Debug, Clone)]
+pub struct ReferenceGenerator {
+    limits: RefLimits,
+    target: Target,
+    raw: bool,
+    /// Vehicle time the target was set (its phase origin).
+    t_start: f64,
+    /// Time of the follower state, `None` before the first engage/step.
+    t_state: Option<f64>,
+    state: Kinematic,
+    /// Jerk the next sub-step applies (reported as z⃛_d).
+    jerk: f64,
+}
+
+impl ReferenceGenerator {
+    /// A generator holding `target`, not yet engaged. Refuses limits that break the rules.
+    pub fn new(limits: RefLimits, target: Target) -> Result<Self, RefError> {
+        limits.validate()?;
+        target.validate()?;
+        Ok(Self {
+            limits,
+            target,
+            raw: false,
+            t_start: 0.0,
+            t_state: None,
+            state: Kinematic::default(),
+            jerk: 0.0,
+        })
+    }
+
+    /// From DH_DZ_MAX, DH_DZ_ACC, DH_DZ_JERK, DH_U0, DH_PITCH_MAX and the DH_DEPTH/DH_TRAJ* target.
+    pub fn from_params(p: &ParamStore) -> Result<Self, RefError> {
+        Self::new(RefLimits::from_params(p), Target::from_params(p))
+    }
+
+    /// New limits from the store; the target and the follower state are kept. On `Err`
+    /// nothing changes.
+    pub fn set_params(&mut self, p: &ParamStore) -> Result<(), RefError> {
+        self.set_limits(RefLimits::from_params(p))
+    }
+
+    pub fn set_limits(&mut self, limits: RefLimits) -> Result<(), RefError> {
+        limits.validate()?;
+        self.limits = limits;
+        Ok(())
+    }
+
+    pub fn limits(&self) -> &RefLimits {
+        &self.limits
+    }
+
+    pub fn target(&self) -> &Target {
+        &self.target
+    }
+
+    /// Raw mode: output the target's own signal, no limits (paper reproduction).
+    pub fn set_raw(&mut self, raw: bool) {
+        self.raw = raw;
+    }
+
+    pub fn is_raw(&self) -> bool {
+        self.raw
+    }
+
+    /// Restart the follower at the measured depth and rate, with zero acceleration.
+    /// Non-finite inputs are refused and change nothing.
+    pub fn engage(&mut self, t: f64, z: f64, z_dot: f64) -> Result<(), RefError> {
+        for (what, v) in [("engage time", t), ("measured depth", z), ("measured rate", z_dot)] {
+            if !v.is_finite() {
+                return Err(RefError::NonFinite { what });
+            }
+        }
+        self.state = Kinematic {
+            p: z,
+            v: z_dot,
+            a: 0.0,
+        };
+        self.t_state = Some(t);
+        self.jerk = self.jerk_for(t, &self.state);
+        Ok(())
+    }
+
+    /// A new target from time `t`, restarting the follower at the measured depth and rate
+    /// (the reference's acceleration carries over, clipped to the limit). On `Err` nothing
+    /// changes.
+    pub fn set_target(
+        &mut self,
+        t: f64,
+        target: Target,
+        z: f64,
+        z_dot: f64,
+    ) -> Result<(), RefError> {
+        target.validate()?;
+        for (what, v) in [("target time", t), ("measured depth", z), ("measured rate", z_dot)] {
+            if !v.is_finite() {
+                return Err(RefError::NonFinite { what });
+            }
+        }
+        let a = if self.t_state.is_some() {
+            self.state.a.clamp(-self.limits.acc_max, self.limits.acc_max)
+        } else {
+            0.0
+        };
+        self.target = target;
+        self.t_start = t;
+        self.state = Kinematic { p: z, v: z_dot, a };
+        self.t_state = Some(t);
+        self.jerk = self.jerk_for(t, &self.state);
+        Ok(())
+    }
+
+    /// The reference at vehicle time `t`. Before any engage the follower starts on the target
+    /// itself. A `t` that does not advance (or is not finite) returns the current sample.
+    pub fn step(&mut self, t: f64) -> RefSample {
+        if self.raw {
+            let tau = if t.is_finite() { t - self.t_start } else { 0.0 };
+            let s = self.target.sample(tau);
+            if t.is_finite() {
+                self.state = Kinematic {
+                    p: s.z,
+                    v: s.z_dot,
+                    a: s.z_ddot,
+                };
+                self.t_state = Some(t);
+                self.jerk = s.z_dddot;
+            }
+            return s;
+        }
+        let Some(t_state) = self.t_state else {
+            if t.is_finite() {
+                let s = self.target.sample(t - self.t_start);
+                self.state = Kinematic {
+                    p: s.z,
+                    v: s.z_dot.clamp(-self.limits.dz_max, self.limits.dz_max),
+                    a: 0.0,
+                };
+                self.t_state = Some(t);
+                self.jerk = self.jerk_for(t, &self.state);
+            }
+            return self.sample();
+        };
+        if t.is_finite() && t > t_state {
+            let span = (t - t_state).min(MAX_ADVANCE);
+            let n = (span / SUBSTEP).ceil().max(1.0);
+            let h = span / n;
+            let mut time = t - span;
+            for _ in 0..n as usize {
+                let j = self.jerk_for(time, &self.state);
+                let Kinematic { p, v, a } = self.state;
+                self.state = Kinematic {
+                    p: p + h * (v + h * (a / 2.0 + h * j / 6.0)),
+                    v: v + h * (a + h * j / 2.0),
+                    a: a + h * j,
+                };
+                time += h;
+            }
+            self.t_state = Some(t);
+            self.jerk = self.jerk_for(t, &self.state);
+        }
+        self.sample()
+    }
+
+    fn sample(&self) -> RefSample {
+        RefSample {
+            z: self.state.p,
+            z_dot: self.state.v,
+            z_ddot: self.state.a,
+            z_dddot: self.jerk,
+        }
+    }
+
+    /// The follower's jerk for state `k` at time `t` (the cascade of the module comment).
+    fn jerk_for(&self, t: f64, k: &Kinematic) -> f64 {
+        let RefLimits {
+            dz_max,
+            acc_max,
+            jerk_max,
+            ..
+        } = self.limits;
+        let goal = self.target.sample(t - self.t_start);
+        // Rate from which the follower can still stop in the remaining distance.
+        let e = goal.z - k.p;
+        let a0 = acc_max * acc_max / (2.0 * jerk_max);
+        let v_stop = ((a0 * a0 + 2.0 * acc_max * e.abs()).sqrt() - a0).copysign(e);
+        let v_dem = (goal.z_dot + v_stop).clamp(-dz_max, dz_max);
+        // Acceleration that still lets the rate settle under the jerk limit.
+        let kv = 8.0 * jerk_max / acc_max;
+        let a_settle = sqrt_controller(v_dem - k.v, kv, jerk_max);
+        let a_dem = (goal.z_ddot.clamp(-acc_max, acc_max) + a_settle).clamp(-acc_max, acc_max);
+        // Jerk that reaches it within one sub-step.
+        ((a_dem - k.a) / SUBSTEP).clamp(-jerk_max, jerk_max)
+    }
+}
+
+/// Linear `k·e` near zero, `√(2 lim (|e| − lim/(2k²)))` beyond `|e| = lim/k²` (C¹ at the
+/// join): the largest correction that still settles under the second-order limit `lim`
+/// without the infinite gain of a pure square root at `e = 0`.
+fn sqrt_controller(e: f64, k: f64, lim: f64) -> f64 {
+    let linear = lim / (k * k);
+    if e.abs() <= linear {
+        k * e
+    } else {
+        (2.0 * lim * (e.abs() - linear / 2.0)).sqrt().copysign(e)
+    }
+}
