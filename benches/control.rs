@@ -41,7 +41,9 @@ fn reference() -> RefSample {
 
 fn bench_law(bencher: Bencher, law: Law) {
     let mut params = ParamStore::daemon();
-    params.set("DH_LAW", law.param_value() as f32).expect("valid law");
+    params
+        .set("DH_LAW", law.param_value() as f32)
+        .expect("valid law");
     let mut ctl = DepthController::new(&params);
     let meas: Vec<Measurement> = (0..1024).map(measurement).collect();
     let reference = reference();
@@ -49,7 +51,11 @@ fn bench_law(bencher: Bencher, law: Law) {
     bencher.bench_local(|| {
         k += 1;
         let m = &meas[k & 1023];
-        ctl.step(black_box(k as f64 * DT), black_box(m), black_box(&reference))
+        ctl.step(
+            black_box(k as f64 * DT),
+            black_box(m),
+            black_box(&reference),
+        )
     });
 }
 

@@ -89,22 +89,21 @@ impl Adaptation {
         let hg = h * gamma;
         let den = 1.0 + hg * sigma;
         let mut delta = [0.0; N_PHI];
-        for n in 0..N_PHI {
-            let next = (self.theta_hat[n] + hg * (x3 * phi[n] + sigma * theta0[n])) / den;
-            delta[n] = next - self.theta_hat[n];
+        for (((d, th), p), t0) in delta.iter_mut().zip(&self.theta_hat).zip(phi).zip(&theta0) {
+            *d = (th + hg * (x3 * p + sigma * t0)) / den - th;
         }
         if fin_direction != 0.0 {
             let push = -dot(phi, &delta) / authority;
             let phi2 = dot(phi, phi);
             if push * fin_direction > 0.0 && phi2 > 0.0 {
                 let along = dot(phi, &delta) / phi2;
-                for n in 0..N_PHI {
-                    delta[n] -= along * phi[n];
+                for (d, p) in delta.iter_mut().zip(phi) {
+                    *d -= along * p;
                 }
             }
         }
-        for n in 0..N_PHI {
-            self.theta_hat[n] += delta[n];
+        for (th, d) in self.theta_hat.iter_mut().zip(&delta) {
+            *th += d;
         }
         if radius > 0.0 {
             self.project();
@@ -117,16 +116,17 @@ impl Adaptation {
         if r <= 0.0 {
             return;
         }
-        let mut d2 = 0.0;
-        for n in 0..N_PHI {
-            let d = self.theta_hat[n] - self.cfg.theta0[n];
-            d2 += d * d;
-        }
+        let c = &self.cfg.theta0;
+        let d2: f64 = self
+            .theta_hat
+            .iter()
+            .zip(c)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum();
         if d2 > r * r {
             let scale = r / d2.sqrt();
-            for n in 0..N_PHI {
-                let c = self.cfg.theta0[n];
-                self.theta_hat[n] = c + (self.theta_hat[n] - c) * scale;
+            for (th, c) in self.theta_hat.iter_mut().zip(c) {
+                *th = c + (*th - c) * scale;
             }
         }
     }

@@ -225,7 +225,7 @@ impl Backstepping {
         check_reference(reference)?;
         let c = &self.cfg;
         let authority = c.fs * c.u0 * c.u0; // F_s u0²
-        if !(authority.abs() >= MIN_AUTHORITY) {
+        if authority.is_nan() || authority.abs() < MIN_AUTHORITY {
             return Err(Fault::NoFinAuthority { authority });
         }
         let phi = self.regressor.evaluate(meas)?;

@@ -123,7 +123,7 @@ impl HeadingController {
             return HeadingOutput::safe(Fault::TooSlow { u: meas.u });
         }
         let authority = c.br * c.u0 * c.u0; // b_r u0²
-        if !(authority.abs() >= MIN_AUTHORITY) {
+        if authority.is_nan() || authority.abs() < MIN_AUTHORITY {
             return HeadingOutput::safe(Fault::NoFinAuthority { authority });
         }
         let (r_cmd, heading_error) = match self.heading() {
@@ -132,10 +132,7 @@ impl HeadingController {
                     return HeadingOutput::safe(Fault::NonFiniteMeasurement("psi"));
                 }
                 let e = wrap_pi(psi_d - meas.psi);
-                (
-                    (c.kpsi * e).clamp(-c.yaw_rate_max, c.yaw_rate_max),
-                    e,
-                )
+                ((c.kpsi * e).clamp(-c.yaw_rate_max, c.yaw_rate_max), e)
             }
             None => (0.0, 0.0),
         };

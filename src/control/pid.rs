@@ -192,7 +192,9 @@ impl Pid {
         let theta_ff = -(reference.z_dot / c.u0).clamp(-s, s).asin();
         let theta_unl = theta_ff + c.kpz * ez + self.depth_int;
         let theta_lim = theta_unl.clamp(-c.pitch_max, c.pitch_max);
-        let prev_theta = self.theta_cmd.unwrap_or(meas.theta.clamp(-c.pitch_max, c.pitch_max));
+        let prev_theta = self
+            .theta_cmd
+            .unwrap_or(meas.theta.clamp(-c.pitch_max, c.pitch_max));
         let theta_d = rate_limit(prev_theta, theta_lim, c.pitch_rate_max, h);
         let q_cmd = if h > 0.0 {
             (theta_d - prev_theta) / h

@@ -5,12 +5,13 @@
 //! **Limited mode (default).** A third-order follower chases the target's own signal
 //! `(p*, ṗ*, p̈*)`. Its state `(z_d, ż_d, z̈_d)` is integrated exactly under a jerk that is
 //! constant over internal sub-steps of at most [`SUBSTEP`] s, so the four outputs are exact
-//! derivatives of each other (finite differences agree to rounding). The jerk comes from a
-//! cascade: the largest rate from which the follower can still stop within the remaining
-//! distance under the acceleration and jerk limits, `v = √(a₀² + 2A|e|) − a₀` with
-//! `a₀ = A²/(2J)`, capped at DH_DZ_MAX; the largest acceleration that still lets the rate settle
-//! under the jerk limit, `√(2J|Δv|)`, capped at DH_DZ_ACC; and a jerk that reaches it within a
-//! sub-step, capped at DH_DZ_JERK. The follower **starts from the measured depth and rate**
+//! derivatives of each other (finite differences agree to rounding). Each sub-step's jerk is
+//! the one, among those the limits allow (|z⃛| ≤ DH_DZ_JERK, |z̈| ≤ DH_DZ_ACC after the sub-step,
+//! and a rate that could still be held under DH_DZ_MAX), after which a stop at full
+//! acceleration and jerk would bring the follower to rest relative to the target exactly on
+//! it (found by bisection; a time-optimal, overshoot-free approach). Close to the target a
+//! linear law with a triple pole takes over, so the jerk does not chatter at rest. The
+//! follower **starts from the measured depth and rate**
 //! ([`ReferenceGenerator::engage`], and every [`ReferenceGenerator::set_target`]), so x1 of
 //! (10) starts near zero and β of (14) stays inside the pitch clip. Its acceleration starts at
 //! 0 on engage and carries over on a target change, so z̈_d does not jump.
@@ -48,7 +49,9 @@ pub enum RefError {
     PitchLimit { value: f64 },
     #[error("{what} is not a finite number")]
     NonFinite { what: &'static str },
-    #[error("{what} would put the reference at {depth} m, above the surface (depth is positive down)")]
+    #[error(
+        "{what} would put the reference at {depth} m, above the surface (depth is positive down)"
+    )]
     AboveSurface { what: &'static str, depth: f64 },
     #[error("waypoints: {reason}")]
     Waypoints { reason: String },
@@ -363,7 +366,11 @@ impl ReferenceGenerator {
     /// Restart the follower at the measured depth and rate, with zero acceleration.
     /// Non-finite inputs are refused and change nothing.
     pub fn engage(&mut self, t: f64, z: f64, z_dot: f64) -> Result<(), RefError> {
-        for (what, v) in [("engage time", t), ("measured depth", z), ("measured rate", z_dot)] {
+        for (what, v) in [
+            ("engage time", t),
+            ("measured depth", z),
+            ("measured rate", z_dot),
+        ] {
             if !v.is_finite() {
                 return Err(RefError::NonFinite { what });
             }
@@ -374,7 +381,7 @@ impl ReferenceGenerator {
             a: 0.0,
         };
         self.t_state = Some(t);
-        self.jerk = self.jerk_for(t, &self.state);
+        self.jerk = self.jerk_for(t, &self.state, SUBSTEP);
         Ok(())
     }
 
@@ -389,13 +396,19 @@ impl ReferenceGenerator {
         z_dot: f64,
     ) -> Result<(), RefError> {
         target.validate()?;
-        for (what, v) in [("target time", t), ("measured depth", z), ("measured rate", z_dot)] {
+        for (what, v) in [
+            ("target time", t),
+            ("measured depth", z),
+            ("measured rate", z_dot),
+        ] {
             if !v.is_finite() {
                 return Err(RefError::NonFinite { what });
             }
         }
         let a = if self.t_state.is_some() {
-            self.state.a.clamp(-self.limits.acc_max, self.limits.acc_max)
+            self.state
+                .a
+                .clamp(-self.limits.acc_max, self.limits.acc_max)
         } else {
             0.0
         };
@@ -403,7 +416,7 @@ impl ReferenceGenerator {
         self.t_start = t;
         self.state = Kinematic { p: z, v: z_dot, a };
         self.t_state = Some(t);
-        self.jerk = self.jerk_for(t, &self.state);
+        self.jerk = self.jerk_for(t, &self.state, SUBSTEP);
         Ok(())
     }
 
@@ -433,7 +446,7 @@ impl ReferenceGenerator {
                     a: 0.0,
                 };
                 self.t_state = Some(t);
-                self.jerk = self.jerk_for(t, &self.state);
+                self.jerk = self.jerk_for(t, &self.state, SUBSTEP);
             }
             return self.sample();
         };
@@ -443,7 +456,7 @@ impl ReferenceGenerator {
             let h = span / n;
             let mut time = t - span;
             for _ in 0..n as usize {
-                let j = self.jerk_for(time, &self.state);
+                let j = self.jerk_for(time, &self.state, h);
                 let Kinematic { p, v, a } = self.state;
                 self.state = Kinematic {
                     p: p + h * (v + h * (a / 2.0 + h * j / 6.0)),
@@ -453,7 +466,7 @@ impl ReferenceGenerator {
                 time += h;
             }
             self.t_state = Some(t);
-            self.jerk = self.jerk_for(t, &self.state);
+            self.jerk = self.jerk_for(t, &self.state, SUBSTEP);
         }
         self.sample()
     }
@@ -467,8 +480,10 @@ impl ReferenceGenerator {
         }
     }
 
-    /// The follower's jerk for state `k` at time `t` (the cascade of the module comment).
-    fn jerk_for(&self, t: f64, k: &Kinematic) -> f64 {
+    /// The follower's jerk for state `k` at time `t` over a sub-step `h`: the jerk, within the
+    /// limits, after which the follower — braking as hard as the limits allow — would come to
+    /// rest relative to the target exactly on it (the module comment).
+    fn jerk_for(&self, t: f64, k: &Kinematic, h: f64) -> f64 {
         let RefLimits {
             dz_max,
             acc_max,
@@ -476,28 +491,110 @@ impl ReferenceGenerator {
             ..
         } = self.limits;
         let goal = self.target.sample(t - self.t_start);
-        // Rate from which the follower can still stop in the remaining distance.
-        let e = goal.z - k.p;
-        let a0 = acc_max * acc_max / (2.0 * jerk_max);
-        let v_stop = ((a0 * a0 + 2.0 * acc_max * e.abs()).sqrt() - a0).copysign(e);
-        let v_dem = (goal.z_dot + v_stop).clamp(-dz_max, dz_max);
-        // Acceleration that still lets the rate settle under the jerk limit.
-        let kv = 8.0 * jerk_max / acc_max;
-        let a_settle = sqrt_controller(v_dem - k.v, kv, jerk_max);
-        let a_dem = (goal.z_ddot.clamp(-acc_max, acc_max) + a_settle).clamp(-acc_max, acc_max);
-        // Jerk that reaches it within one sub-step.
-        ((a_dem - k.a) / SUBSTEP).clamp(-jerk_max, jerk_max)
+        let after = |j: f64| Kinematic {
+            p: k.p + h * (k.v + h * (k.a / 2.0 + h * j / 6.0)),
+            v: k.v + h * (k.a + h * j / 2.0),
+            a: k.a + h * j,
+        };
+        // The rate reached if the acceleration were taken to 0 at once (rate limit check).
+        let v_pred = |j: f64| {
+            let n = after(j);
+            n.v + n.a * n.a.abs() / (2.0 * jerk_max)
+        };
+        // Feasible jerks: |j| ≤ J, |a| ≤ A after the sub-step, |v_pred| ≤ V.
+        let mut hi = jerk_max.min((acc_max - k.a) / h);
+        let mut lo = (-jerk_max).max((-acc_max - k.a) / h);
+        if lo > hi {
+            // Only after a limit change: recover the acceleration limit first.
+            return if k.a > 0.0 { -jerk_max } else { jerk_max };
+        }
+        if v_pred(hi) > dz_max {
+            hi = if v_pred(lo) > dz_max {
+                lo
+            } else {
+                bisect(lo, hi, |j| v_pred(j) > dz_max)
+            };
+        }
+        if v_pred(lo) < -dz_max {
+            lo = if v_pred(hi) < -dz_max {
+                hi
+            } else {
+                bisect(lo, hi, |j| v_pred(j) >= -dz_max)
+            };
+        }
+        // Close to the target a linear law of bandwidth ω (a triple pole at −ω) takes over:
+        // the time-optimal rule alone would chatter ±J around rest.
+        let omega = (4.0 * jerk_max / acc_max)
+            .max(4.0 * (jerk_max / dz_max).sqrt())
+            .min(0.2 / SUBSTEP);
+        let (e, ev, ea) = (k.p - goal.z, k.v - goal.z_dot, k.a - goal.z_ddot);
+        let w2 = omega * omega;
+        if e.abs() * w2 * omega <= jerk_max
+            && ev.abs() * w2 <= jerk_max
+            && ea.abs() * omega <= jerk_max
+        {
+            let linear = goal.z_dddot - (w2 * omega * e + 3.0 * w2 * ev + 3.0 * omega * ea);
+            return linear.clamp(lo, hi);
+        }
+        // Where the follower would come to rest relative to the target after jerk j.
+        let tail = |j: f64| {
+            let n = after(j);
+            let rel_p = n.p - (goal.z + h * (goal.z_dot + h * goal.z_ddot / 2.0));
+            let rel_v = n.v - (goal.z_dot + h * goal.z_ddot);
+            let rel_a = n.a - goal.z_ddot;
+            rel_p + stop_offset(rel_v, rel_a, acc_max, jerk_max)
+        };
+        if tail(lo) >= 0.0 {
+            lo
+        } else if tail(hi) <= 0.0 {
+            hi
+        } else {
+            bisect(lo, hi, |j| tail(j) > 0.0)
+        }
     }
 }
 
-/// Linear `k·e` near zero, `√(2 lim (|e| − lim/(2k²)))` beyond `|e| = lim/k²` (C¹ at the
-/// join): the largest correction that still settles under the second-order limit `lim`
-/// without the infinite gain of a pure square root at `e = 0`.
-fn sqrt_controller(e: f64, k: f64, lim: f64) -> f64 {
-    let linear = lim / (k * k);
-    if e.abs() <= linear {
-        k * e
-    } else {
-        (2.0 * lim * (e.abs() - linear / 2.0)).sqrt().copysign(e)
+/// The boundary of a monotone predicate on `[lo, hi]` (false at `lo`, true at `hi`).
+fn bisect(mut lo: f64, mut hi: f64, above: impl Fn(f64) -> bool) -> f64 {
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if above(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
     }
+    0.5 * (lo + hi)
+}
+
+/// Displacement while bringing rate `v` and acceleration `a` to rest as fast as the limits
+/// `|a| ≤ A`, `|j| ≤ J` allow: jerk toward a peak acceleration, hold it, jerk back to 0.
+fn stop_offset(v: f64, a: f64, acc_max: f64, jerk_max: f64) -> f64 {
+    let mut k = Kinematic { p: 0.0, v, a };
+    let mut phase = |j: f64, dt: f64| {
+        let dt = dt.max(0.0);
+        k = Kinematic {
+            p: k.p + dt * (k.v + dt * (k.a / 2.0 + dt * j / 6.0)),
+            v: k.v + dt * (k.a + dt * j / 2.0),
+            a: k.a + dt * j,
+        };
+    };
+    let v_pred = v + a * a.abs() / (2.0 * jerk_max);
+    if v_pred == 0.0 {
+        phase(-a.signum() * jerk_max, a.abs() / jerk_max);
+        return k.p;
+    }
+    let s = -v_pred.signum();
+    let peak2 = (a * a - 2.0 * s * jerk_max * v) / 2.0;
+    let peak = s * peak2.max(0.0).sqrt().min(acc_max);
+    let t1 = (peak - a) / (s * jerk_max);
+    let t2 = if peak.abs() < acc_max {
+        0.0
+    } else {
+        (-v - (2.0 * peak * peak - a * a) / (2.0 * s * jerk_max)) / peak
+    };
+    phase(s * jerk_max, t1);
+    phase(0.0, t2);
+    phase(-s * jerk_max, peak.abs() / jerk_max);
+    k.p
 }

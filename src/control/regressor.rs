@@ -120,8 +120,19 @@ impl Regressor {
 
 /// The measurement field a non-finite term most likely came from (for the fault message).
 const INPUT_OF_TERM: [&str; N_PHI] = [
-    "u_dot", "w_dot", "u or q", "v or p", "v or r", "w", "w", "w or q", "q", "q", "r or p",
-    "theta", "theta or phi",
+    "u_dot",
+    "w_dot",
+    "u or q",
+    "v or p",
+    "v or r",
+    "w",
+    "w",
+    "w or q",
+    "q",
+    "q",
+    "r or p",
+    "theta",
+    "theta or phi",
 ];
 
 /// `ΦᵀΘ̂`.

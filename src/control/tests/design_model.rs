@@ -89,15 +89,16 @@ impl DesignModel {
             .regressor
             .evaluate(&m)
             .expect("design-model state is finite");
-        let q_dot = (dot(&phi, &self.theta_true) + self.fs * self.u0 * self.u0 * stern + delta)
-            / self.mq;
+        let q_dot =
+            (dot(&phi, &self.theta_true) + self.fs * self.u0 * self.u0 * stern + delta) / self.mq;
         [self.z_dot_of(s[1]), s[2], q_dot]
     }
 
     /// Advance by `h` with the fin and disturbance held (RK4).
     pub fn advance(&mut self, h: f64, stern: f64, delta: f64) {
         let s0 = [self.z, self.theta, self.q];
-        let add = |a: [f64; 3], b: [f64; 3], k: f64| [a[0] + k * b[0], a[1] + k * b[1], a[2] + k * b[2]];
+        let add =
+            |a: [f64; 3], b: [f64; 3], k: f64| [a[0] + k * b[0], a[1] + k * b[1], a[2] + k * b[2]];
         let k1 = self.deriv(s0, stern, delta);
         let k2 = self.deriv(add(s0, k1, h / 2.0), stern, delta);
         let k3 = self.deriv(add(s0, k2, h / 2.0), stern, delta);
@@ -142,4 +143,77 @@ impl Noise {
         self.0 = x;
         (x.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
     }
+}
+
+use crate::control::backstepping::{Backstepping, BacksteppingConfig, Variant};
+use crate::control::{AdaptationConfig, DepthOutput};
+
+/// The paper's gains (k1, k2, k3) = (2, 8, 120) on `model`, no pitch limit, no fin limit,
+/// no bounded cross term, Θ̂ fixed at the true Θ.
+pub fn paper_config(model: &DesignModel) -> BacksteppingConfig {
+    BacksteppingConfig {
+        variant: Variant::Sin,
+        k1: 2.0,
+        k2: 8.0,
+        k3: 120.0,
+        cq: 0.0,
+        eps: 0.05,
+        mq: model.mq,
+        fs: model.fs,
+        u0: model.u0,
+        pitch_max: std::f64::consts::FRAC_PI_2,
+        fin_max: f64::INFINITY,
+        x1_bound: 0.0,
+        phi_mask: model.regressor.mask(),
+        adaptation: AdaptationConfig {
+            gamma: 0.0,
+            sigma: 0.0,
+            theta0: model.theta_true,
+            radius: 0.0,
+        },
+    }
+}
+
+/// Adaptation on (Γ = 1, σ = 0) from Θ0 = 0.5 Θ (the paper's prior).
+pub fn adaptive(mut cfg: BacksteppingConfig, model: &DesignModel) -> BacksteppingConfig {
+    cfg.adaptation.gamma = 1.0;
+    cfg.adaptation.theta0 = model.theta_true.map(|v| 0.5 * v);
+    cfg
+}
+
+/// Close the loop for `duration` s at step `dt`, calling `each` after every law step
+/// (before the plant moves). `delta(t)` is the unstructured disturbance Δ.
+pub fn run(
+    law: &mut Backstepping,
+    model: &mut DesignModel,
+    reference: impl Fn(f64) -> RefSample,
+    mut delta: impl FnMut(f64) -> f64,
+    dt: f64,
+    duration: f64,
+    mut each: impl FnMut(f64, &DepthOutput, &DesignModel, &Backstepping),
+) {
+    let n = (duration / dt).round() as usize;
+    for k in 0..=n {
+        let t = k as f64 * dt;
+        let out = law.step(t, &model.measurement(), &reference(t));
+        assert!(out.fault.is_none(), "fault at t = {t}: {:?}", out.fault);
+        each(t, &out, model, law);
+        model.advance(dt, out.stern, delta(t));
+    }
+}
+
+/// V3 of (32) with Γ: ½x1² + ½x2² + ½ m_q x3² + ½ Θ̃ᵀΘ̃ / Γ (Θ̃ term only when adapting).
+pub fn v3(out: &DepthOutput, model: &DesignModel, law: &Backstepping) -> f64 {
+    let cfg = law.config();
+    let mut v = 0.5 * out.x1 * out.x1 + 0.5 * out.x2 * out.x2 + 0.5 * model.mq * out.x3 * out.x3;
+    if cfg.adaptation.gamma > 0.0 {
+        let tilde: f64 = model
+            .theta_true
+            .iter()
+            .zip(law.theta_hat())
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum();
+        v += 0.5 * tilde / cfg.adaptation.gamma;
+    }
+    v
 }

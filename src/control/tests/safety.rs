@@ -1,0 +1,433 @@
+//! Safe outputs, the PID baseline (anti-wind-up, closed loop), bumpless law switches, live
+//! gain changes, and the surge and heading loops.
+
+use super::design_model::DesignModel;
+use crate::control::{
+    DepthController, DepthOutput, Fault, HeadingController, Law, Measurement, Pid, PidConfig,
+    RefSample, ReferenceGenerator, SurgeController, Target,
+};
+use crate::params::ParamStore;
+
+fn level(z: f64) -> Measurement {
+    Measurement {
+        z,
+        u: 1.54,
+        ..Measurement::default()
+    }
+}
+
+fn hold(z: f64) -> RefSample {
+    RefSample {
+        z,
+        ..RefSample::default()
+    }
+}
+
+fn assert_safe(out: &DepthOutput, what: &str) {
+    assert!(out.fault.is_some(), "{what}: no fault reported");
+    assert_eq!(out.stern, 0.0, "{what}: fin not neutral");
+    for v in [out.stern, out.theta_cmd, out.q_cmd, out.x1, out.x2, out.x3] {
+        assert!(v.is_finite(), "{what}: NaN in the safe output");
+    }
+    assert!(!out.fault.unwrap().to_string().is_empty());
+}
+
+#[test]
+fn meaningless_inputs_give_neutral_fin_frozen_adaptation_and_a_reason() {
+    for law in [0, 1, 2] {
+        let mut p = ParamStore::daemon();
+        p.set("DH_LAW", law as f32).unwrap();
+        p.set("DH_GAMMA", 50.0).unwrap();
+        let mut ctl = DepthController::new(&p);
+        let good = Measurement {
+            z: 6.0,
+            q: 0.05,
+            w: 0.02,
+            ..level(6.0)
+        };
+        ctl.step(0.0, &good, &hold(5.0));
+        let theta_hat = *ctl.theta_hat();
+        let cases: Vec<(&str, Measurement, RefSample, f64)> = vec![
+            ("slow", Measurement { u: 0.1, ..good }, hold(5.0), 0.1),
+            ("stopped", Measurement { u: 0.0, ..good }, hold(5.0), 0.2),
+            (
+                "NaN depth",
+                Measurement {
+                    z: f64::NAN,
+                    ..good
+                },
+                hold(5.0),
+                0.3,
+            ),
+            (
+                "inf pitch",
+                Measurement {
+                    theta: f64::INFINITY,
+                    ..good
+                },
+                hold(5.0),
+                0.4,
+            ),
+            (
+                "NaN q",
+                Measurement {
+                    q: f64::NAN,
+                    ..good
+                },
+                hold(5.0),
+                0.5,
+            ),
+            (
+                "NaN w",
+                Measurement {
+                    w: f64::NAN,
+                    ..good
+                },
+                hold(5.0),
+                0.6,
+            ),
+            (
+                "vertical",
+                Measurement {
+                    theta: 1.5700,
+                    ..good
+                },
+                hold(5.0),
+                0.7,
+            ),
+            ("NaN reference", good, hold(f64::NAN), 0.8),
+            (
+                "inf reference rate",
+                good,
+                RefSample {
+                    z_dot: f64::INFINITY,
+                    ..hold(5.0)
+                },
+                0.9,
+            ),
+            ("NaN time", good, hold(5.0), f64::NAN),
+        ];
+        for (what, m, r, t) in cases {
+            let out = ctl.step(t, &m, &r);
+            assert_safe(&out, &format!("law {law}, {what}"));
+            assert_eq!(ctl.theta_hat(), &theta_hat, "law {law}, {what}: Θ̂ moved");
+        }
+        // And it recovers on good input.
+        let out = ctl.step(1.0, &good, &hold(5.0));
+        assert!(
+            out.fault.is_none() && out.stern != 0.0,
+            "law {law}: {out:?}"
+        );
+    }
+    // No fin authority (F_s = 0).
+    let mut p = ParamStore::daemon();
+    p.set("DH_FS", 0.0).unwrap();
+    let mut ctl = DepthController::new(&p);
+    let out = ctl.step(0.0, &level(6.0), &hold(5.0));
+    assert_safe(&out, "F_s = 0");
+    assert!(matches!(out.fault, Some(Fault::NoFinAuthority { .. })));
+}
+
+#[test]
+fn a_heave_term_needs_an_attitude_where_w_can_be_estimated() {
+    let mut p = ParamStore::daemon();
+    let mut ctl = DepthController::new(&p);
+    let m = Measurement {
+        theta: 89.5f64.to_radians(),
+        ..level(6.0)
+    };
+    let out = ctl.step(0.0, &m, &hold(5.0));
+    assert!(
+        matches!(out.fault, Some(Fault::AttitudeSingular { .. })),
+        "{out:?}"
+    );
+    // Without the w terms the same attitude is flown.
+    let mask = crate::params::table::PHI_MASK_DAEMON & !((1 << 5) | (1 << 6) | (1 << 7));
+    p.set("DH_PHI_MASK", mask as f32).unwrap();
+    ctl.set_params(&p);
+    assert!(ctl.step(0.1, &m, &hold(5.0)).fault.is_none());
+}
+
+fn pid_cfg() -> PidConfig {
+    PidConfig::from_params(&ParamStore::daemon())
+}
+
+/// Held in saturation for 100 s, the pitch integrator never grows; when the error reverses
+/// the fin leaves the limit at once instead of unwinding a huge integral.
+#[test]
+fn pid_integrators_do_not_wind_up_in_saturation() {
+    let cfg = pid_cfg();
+    let mut pid = Pid::new(cfg);
+    // Far too shallow and pitched up: the fin sits at +limit (nose down).
+    let stuck = Measurement {
+        theta: 0.4,
+        ..level(2.0)
+    };
+    let mut first_sat = None;
+    for k in 0..5000 {
+        let out = pid.step(k as f64 * 0.02, &stuck, &hold(10.0));
+        if out.saturated && first_sat.is_none() {
+            first_sat = Some(pid.integrators());
+        }
+        if let Some((iz0, it0)) = first_sat {
+            let (iz, it) = pid.integrators();
+            assert!(iz.abs() <= iz0.abs() + 1e-12 && it.abs() <= it0.abs() + 1e-12);
+        }
+    }
+    let (_, it) = pid.integrators();
+    assert!(it.abs() < 0.05, "pitch integrator wound up to {it}");
+    // The error reverses: nose down and deep. The fin leaves +limit within one second.
+    let reversed = Measurement {
+        theta: -0.4,
+        ..level(10.5)
+    };
+    let mut left = None;
+    for k in 0..100 {
+        let t = 100.0 + k as f64 * 0.02;
+        let out = pid.step(t, &reversed, &hold(10.0));
+        if out.stern < cfg.fin_max * 0.5 {
+            left = Some(t - 100.0);
+            break;
+        }
+    }
+    assert!(left.is_some_and(|s| s < 1.0), "stayed saturated: {left:?}");
+}
+
+/// The PID baseline, honestly tuned, holds depth on the REMUS design model: a 10 m step
+/// through the reference generator settles with little overshoot and no offset.
+#[test]
+fn pid_baseline_holds_depth_on_the_design_model() {
+    let p = ParamStore::daemon();
+    let mut pid = Pid::from_params(&p);
+    let mut model = DesignModel::remus().at(5.0, 0.0, 0.0);
+    let mut reference = ReferenceGenerator::from_params(&p).unwrap();
+    reference
+        .set_target(0.0, Target::Hold { depth: 15.0 }, 5.0, 0.0)
+        .unwrap();
+    let dt = 0.02;
+    let mut max_z: f64 = 0.0;
+    let mut z_end = 0.0;
+    for k in 0..15_000 {
+        let t = k as f64 * dt;
+        let r = reference.step(t);
+        let out = pid.step(t, &model.measurement(), &r);
+        assert!(out.fault.is_none());
+        model.advance(dt, out.stern, 0.0);
+        max_z = max_z.max(model.z);
+        z_end = model.z;
+    }
+    assert!(max_z < 15.0 + 0.5, "overshoot to {max_z}");
+    assert!((z_end - 15.0).abs() < 0.05, "ended at {z_end}");
+}
+
+/// Switching law mid-flight (during a depth change, where the laws disagree): the fin
+/// command is continuous at the switch, although the new law alone would have jumped, and
+/// afterwards it moves no faster than the blend and the new law imply.
+#[test]
+fn law_switches_are_bumpless() {
+    for (from, to) in [(0, 2), (2, 0), (0, 1), (1, 2), (2, 1)] {
+        let mut p = ParamStore::daemon();
+        p.set("DH_LAW", from as f32).unwrap();
+        let mut ctl = DepthController::new(&p);
+        let mut model = DesignModel::remus().at(5.0, 0.0, 0.0);
+        let r = hold(6.0);
+        let dt = 0.02;
+        let switch = 60;
+        let mut last = 0.0;
+        let mut biggest_jump: f64 = 0.0;
+        let mut bump = 0.0;
+        for k in 0..1000 {
+            let t = k as f64 * dt;
+            let m = model.measurement();
+            if k == switch {
+                p.set("DH_LAW", to as f32).unwrap();
+                // What the new law alone would command now.
+                let mut alone = ctl.clone();
+                alone.set_params(&p);
+                alone.reset();
+                bump = (alone.step(t, &m, &r).stern - last).abs();
+                ctl.set_params(&p);
+                assert_eq!(ctl.law(), Law::from_param(to));
+            }
+            let out = ctl.step(t, &m, &r);
+            assert!(out.fault.is_none());
+            if k == switch {
+                assert!(
+                    (out.stern - last).abs() < 1e-9,
+                    "{from} -> {to}: fin jumped {} rad at the switch",
+                    (out.stern - last).abs()
+                );
+            } else if k > switch {
+                biggest_jump = biggest_jump.max((out.stern - last).abs());
+            }
+            last = out.stern;
+            model.advance(dt, out.stern, 0.0);
+        }
+        if from != 2 && to != 2 {
+            continue; // the two backstepping variants agree at small pitch: nothing to blend
+        }
+        assert!(
+            bump > 0.03,
+            "{from} -> {to}: no bump to remove ({bump}); test is vacuous"
+        );
+        assert!(
+            biggest_jump < 0.5 * bump,
+            "{from} -> {to}: fin moved {biggest_jump} rad in one step after the switch (bump {bump})"
+        );
+    }
+}
+
+/// A gain changed in flight moves the next command by exactly what the new gain implies.
+#[test]
+fn live_gain_change_has_no_jump_beyond_the_gain() {
+    // Backstepping: after a k3 change, at the same instant and state, the command moves by
+    // −Δk3 x3 / (F_s u0²) and nothing else.
+    let mut p = ParamStore::daemon();
+    let mut ctl = DepthController::new(&p);
+    let m = Measurement {
+        q: 0.002,
+        theta: 0.001,
+        ..level(5.0)
+    };
+    let r = hold(5.0);
+    for k in 0..50 {
+        ctl.step(k as f64 * 0.02, &m, &r);
+    }
+    let t = 49.0 * 0.02;
+    let before = ctl.step(t, &m, &r);
+    assert!(!before.saturated && before.x3 != 0.0, "{before:?}");
+    p.set("DH_K3", 50.0).unwrap();
+    ctl.set_params(&p);
+    let after = ctl.step(t, &m, &r);
+    let c = ctl.backstepping_config();
+    let implied = -(50.0 - 40.0) * before.x3 / (c.fs * c.u0 * c.u0);
+    assert!(
+        (after.stern - before.stern - implied).abs() < 1e-12,
+        "moved {} instead of {implied}",
+        after.stern - before.stern
+    );
+
+    // PID: a K_iθ change moves nothing (integrator in output units); a K_pθ change moves the
+    // command by ΔK_pθ · e_θ.
+    let mut p = ParamStore::daemon();
+    p.set("DH_LAW", 2.0).unwrap();
+    let mut ctl = DepthController::new(&p);
+    for k in 0..50 {
+        ctl.step(k as f64 * 0.02, &m, &r);
+    }
+    let before = ctl.step(t, &m, &r);
+    p.set("DH_PID_KIT", 3.0).unwrap();
+    ctl.set_params(&p);
+    let same = ctl.step(t, &m, &r);
+    assert!(
+        (same.stern - before.stern).abs() < 1e-12,
+        "K_i change kicked the fin"
+    );
+    p.set("DH_PID_KPT", 6.0).unwrap();
+    ctl.set_params(&p);
+    let after = ctl.step(t, &m, &r);
+    let implied = (6.0 - 5.0) * before.x2;
+    assert!((after.stern - before.stern - implied).abs() < 1e-9);
+}
+
+#[test]
+fn freeze_and_reset_keep_or_restore_theta_hat() {
+    let mut p = ParamStore::daemon();
+    p.set("DH_GAMMA", 20.0).unwrap();
+    let mut ctl = DepthController::new(&p);
+    let theta0 = *ctl.theta_hat();
+    let m = Measurement {
+        q: 0.05,
+        theta: 0.1,
+        ..level(5.5)
+    };
+    for k in 0..100 {
+        ctl.step(k as f64 * 0.02, &m, &hold(5.0));
+    }
+    let adapted = *ctl.theta_hat();
+    assert_ne!(adapted, theta0, "no adaptation happened");
+    ctl.freeze_adaptation(true);
+    for k in 100..200 {
+        ctl.step(k as f64 * 0.02, &m, &hold(5.0));
+    }
+    assert_eq!(ctl.theta_hat(), &adapted, "frozen adaptation moved");
+    ctl.freeze_adaptation(false);
+    ctl.reset();
+    assert_eq!(ctl.theta_hat(), &adapted, "reset lost Θ̂");
+    // After a reset the first step integrates nothing, even across a time jump back.
+    ctl.step(1.0, &m, &hold(5.0));
+    assert_eq!(ctl.theta_hat(), &adapted);
+    ctl.reset_adaptation();
+    assert_eq!(ctl.theta_hat(), &theta0);
+}
+
+#[test]
+fn surge_law_holds_speed_and_clamps_thrust() {
+    let p = ParamStore::daemon();
+    let surge = SurgeController::from_params(&p);
+    let c = *surge.config();
+    // At u0 the thrust is the drag −X_u|u| u0².
+    let at = surge.step(&Measurement {
+        u: c.u0,
+        ..Measurement::default()
+    });
+    assert!((at.thrust + c.xuu * c.u0 * c.u0).abs() < 1e-9 && !at.saturated);
+    // Closed loop on u̇ = f_u + τ/m_u from rest: reaches u0, thrust within 0..max.
+    let mut u = 0.3;
+    for _ in 0..3000 {
+        let out = surge.step(&Measurement {
+            u,
+            ..Measurement::default()
+        });
+        assert!((0.0..=c.thrust_max).contains(&out.thrust));
+        u += 0.02 * (c.xuu * u * u.abs() / c.mu + out.thrust / c.mu);
+    }
+    assert!((u - c.u0).abs() < 1e-3, "u = {u}");
+    let fast = surge.step(&Measurement {
+        u: 3.0,
+        ..Measurement::default()
+    });
+    assert_eq!(fast.thrust, 0.0);
+    let bad = surge.step(&Measurement {
+        u: f64::NAN,
+        ..Measurement::default()
+    });
+    assert!(bad.fault.is_some() && bad.thrust.is_finite());
+}
+
+#[test]
+fn heading_hold_turns_the_right_way_and_settles() {
+    let p = ParamStore::daemon();
+    let mut heading = HeadingController::from_params(&p);
+    let c = *heading.config();
+    heading.engage(0.0);
+    // Yaw model ṙ = f_r + b_r u0² δr; start 40° off the held heading.
+    let (mut psi, mut r) = (-40f64.to_radians(), 0.0f64);
+    let first = heading.step(&Measurement {
+        psi,
+        r,
+        u: c.u0,
+        ..Measurement::default()
+    });
+    assert!(first.r_cmd > 0.0, "should turn to starboard");
+    assert!(first.rudder < 0.0, "δr < 0 gives a positive yaw moment");
+    assert!(first.rudder.abs() <= c.fin_max);
+    for _ in 0..3000 {
+        let out = heading.step(&Measurement {
+            psi,
+            r,
+            u: c.u0,
+            ..Measurement::default()
+        });
+        assert!(out.r_cmd.abs() <= c.yaw_rate_max + 1e-12);
+        let r_dot = c.nrr * r * r.abs() + c.br * c.u0 * c.u0 * out.rudder;
+        r += 0.01 * r_dot;
+        psi += 0.01 * r;
+    }
+    assert!(psi.abs() < 1e-3 && r.abs() < 1e-3, "psi {psi}, r {r}");
+    let slow = heading.step(&Measurement {
+        u: 0.05,
+        ..Measurement::default()
+    });
+    assert!(slow.fault.is_some() && slow.rudder == 0.0);
+}
