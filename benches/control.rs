@@ -59,27 +59,39 @@ fn bench_law(bencher: Bencher, law: Law) {
     });
 }
 
-#[divan::bench]
+#[divan::bench(sample_count = 200, sample_size = 1000)]
 fn backstepping_step(bencher: Bencher) {
     bench_law(bencher, Law::Backstepping);
 }
 
-#[divan::bench]
+#[divan::bench(sample_count = 200, sample_size = 1000)]
 fn linearised_step(bencher: Bencher) {
     bench_law(bencher, Law::Linearised);
 }
 
-#[divan::bench]
+#[divan::bench(sample_count = 200, sample_size = 1000)]
 fn pid_step(bencher: Bencher) {
     bench_law(bencher, Law::Pid);
 }
 
-#[divan::bench]
-fn reference_step(bencher: Bencher) {
+/// A reference step while the follower is moving (a far set-point: the time-optimal rule
+/// runs on every sub-step, four per 20 ms step).
+#[divan::bench(sample_count = 200, sample_size = 1000)]
+fn reference_step_moving(bencher: Bencher) {
+    bench_reference(bencher, 5000.0);
+}
+
+/// A reference step once the follower has settled on its set-point (the linear terminal law).
+#[divan::bench(sample_count = 200, sample_size = 1000)]
+fn reference_step_settled(bencher: Bencher) {
+    bench_reference(bencher, 5.0);
+}
+
+fn bench_reference(bencher: Bencher, depth: f64) {
     let params = ParamStore::daemon();
     let mut generator = ReferenceGenerator::from_params(&params).expect("default limits");
     generator
-        .set_target(0.0, Target::Hold { depth: 20.0 }, 5.0, 0.0)
+        .set_target(0.0, Target::Hold { depth }, 5.0, 0.0)
         .expect("valid target");
     let mut k = 0usize;
     bencher.bench_local(|| {

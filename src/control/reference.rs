@@ -556,7 +556,7 @@ impl ReferenceGenerator {
 
 /// The boundary of a monotone predicate on `[lo, hi]` (false at `lo`, true at `hi`).
 fn bisect(mut lo: f64, mut hi: f64, above: impl Fn(f64) -> bool) -> f64 {
-    for _ in 0..40 {
+    for _ in 0..32 {
         let mid = 0.5 * (lo + hi);
         if above(mid) {
             hi = mid;

@@ -57,8 +57,14 @@ impl Regressor {
         if self.mask == 0 {
             return Ok(phi);
         }
+        let (sin_theta, cos_theta) = m.theta.sin_cos();
+        let ctcp = if self.mask & (W_TERMS | (1 << 12)) != 0 {
+            cos_theta * m.phi.cos()
+        } else {
+            0.0
+        };
         if self.mask & W_TERMS != 0 {
-            let c = m.theta.cos() * m.phi.cos();
+            let c = ctcp;
             if !c.is_finite() {
                 return Err(Fault::NonFiniteMeasurement("phi"));
             }
@@ -104,10 +110,10 @@ impl Regressor {
             phi[10] = m.r * m.p;
         }
         if on(11) {
-            phi[11] = m.theta.sin();
+            phi[11] = sin_theta;
         }
         if on(12) {
-            phi[12] = m.theta.cos() * m.phi.cos();
+            phi[12] = ctcp;
         }
         for (n, v) in phi.iter().enumerate() {
             if !v.is_finite() {

@@ -84,10 +84,8 @@ impl StabilisingConfig {
         let (x1_dot, x1_ddot) = if self.linearised {
             (-i.z_d_dot - u0 * i.theta, -i.z_d_ddot - u0 * i.q)
         } else {
-            (
-                -i.z_d_dot - u0 * i.theta.sin(),
-                -i.z_d_ddot - u0 * i.q * i.theta.cos(),
-            )
+            let (sin, cos) = i.theta.sin_cos();
+            (-i.z_d_dot - u0 * sin, -i.z_d_ddot - u0 * i.q * cos)
         };
         let beta_dot = (self.k1 * x1_dot - i.z_d_ddot) / u0;
         let beta_ddot = (self.k1 * x1_ddot - i.z_d_dddot) / u0;
@@ -124,9 +122,9 @@ impl StabilisingConfig {
         // The bounded cross term σ(x1) = L tanh(x1/L) and σ̇.
         let (sig, sig_dot) = if self.x1_bound > 0.0 {
             let l = self.x1_bound;
-            let a = x1 / l;
-            let ch = a.cosh();
-            (l * a.tanh(), x1_dot / (ch * ch))
+            let th = (x1 / l).tanh();
+            // 1/cosh² = 1 − tanh²
+            (l * th, x1_dot * (1.0 - th * th))
         } else {
             (x1, x1_dot)
         };
