@@ -70,7 +70,7 @@ pub struct Stabilising {
     pub x2: f64,
     pub alpha2: f64,
     pub alpha2_dot: f64,
-    /// σ(x1) and σ̇ of the bounded cross term.
+    /// σ(x1) of the bounded cross term (= x1 when L = 0).
     pub sigma_x1: f64,
 }
 
