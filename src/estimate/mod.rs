@@ -5,6 +5,7 @@
 
 pub mod depth_filter;
 
+use crate::control::Measurement;
 use crate::params::ParamStore;
 use depth_filter::{DepthFilter, DepthFilterConfig, SampleOutcome};
 
@@ -81,6 +82,28 @@ pub struct VehicleState {
     pub speed_measured: bool,
     /// `w` is observable (|cos θ cos φ| large enough); else w = 0.
     pub w_valid: bool,
+}
+
+impl VehicleState {
+    /// The laws' input. u̇ and ẇ are not estimated (0): their regressor terms stay off.
+    pub fn measurement(&self) -> Measurement {
+        let a = self.attitude;
+        Measurement {
+            z: self.z,
+            z_dot: self.z_dot,
+            theta: a.pitch,
+            phi: a.roll,
+            psi: a.yaw,
+            p: a.p,
+            q: a.q,
+            r: a.r,
+            u: self.u,
+            v: self.v,
+            w: self.w,
+            u_dot: 0.0,
+            w_dot: 0.0,
+        }
+    }
 }
 
 /// How old each input is (s); infinite when never received.

@@ -128,7 +128,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(40, "DH_XUU", -1.62, -1.0e4, 0.0, "kg/m", "axial drag X_u|u| of the surge model"),
     f(41, "DH_KU", 0.5, 0.0, 100.0, "1/s", "surge gain k_u of (39)"),
     f(42, "DH_THR_MAX", 12.0, 0.0, 1000.0, "N", "propeller thrust limit"),
-    f(43, "DH_BR", -0.738, -1.0e4, 1.0e4, "1/(m rad)", "yaw model N_uudr/(Izz - Nrdot): rdot = f_r + b_r u0^2 dr"),
+    f(43, "DH_BR", -0.738, -1.0e4, 1.0e4, "1/(m^2 rad)", "yaw model N_uudr/(Izz - Nrdot): rdot = f_r + b_r u0^2 dr"),
     f(44, "DH_NRR", -11.28, -1.0e5, 0.0, "1/rad", "yaw damping N_r|r|/(Izz - Nrdot) of f_r"),
     f(45, "DH_KR", 2.0, 0.0, 100.0, "1/s", "yaw-rate gain k_r of (41)"),
     f(46, "DH_KPSI", 0.5, 0.0, 100.0, "1/s", "heading gain: yaw-rate command = k_psi * heading error"),
@@ -161,10 +161,13 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(71, "DH_PROP_US_N", 33.333, -1000.0, 1000.0, "us/N", "propeller PWM per newton of thrust"),
     f(72, "DH_NV_RATE", 10.0, 0.0, 50.0, "Hz", "rate of the NAMED_VALUE_FLOAT reports; 0 = off"),
     ro(i(73, "DH_STATE", 0, 0, 2, "", "engagement state: 0 IDLE, 1 ENGAGED, 2 FAILSAFE")),
+    // --- rate limits of the PID baseline ---
+    f(74, "DH_PID_TRATE", 10.0, 0.1, 180.0, "deg/s", "PID: rate limit of the pitch command"),
+    f(75, "DH_PID_SSLEW", 0.0, 0.0, 1000.0, "deg/s", "PID: stern-plane slew limit; 0 = none"),
     // --- the estimator ---
-    f(74, "DH_EST_ZNOISE", 0.02, 0.0001, 10.0, "m", "standard deviation of one depth sample"),
-    f(75, "DH_EST_ACC", 0.3, 0.001, 100.0, "m/s^2", "unmodelled vertical acceleration of the depth filter"),
-    f(76, "DH_EST_GATE", 6.0, 1.0, 1000.0, "sigma", "depth samples beyond this innovation (and 0.25 m) are glitches"),
+    f(76, "DH_EST_ZNOISE", 0.02, 0.0001, 10.0, "m", "standard deviation of one depth sample"),
+    f(77, "DH_EST_ACC", 0.3, 0.001, 100.0, "m/s^2", "unmodelled vertical acceleration of the depth filter"),
+    f(78, "DH_EST_GATE", 6.0, 1.0, 1000.0, "sigma", "depth samples beyond this innovation (and 0.25 m) are glitches"),
 ];
 
 /// Cross-parameter rules of the daemon table.
