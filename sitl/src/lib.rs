@@ -1,3 +1,7 @@
 //! depthhold-sitl: everything simulated — the REMUS 100 plant, its sensors, the ArduSub-like
 //! vehicle over MAVLink, the ArduPilot JSON physics backend and the offline closed loop.
 //! Depends on `depthhold` (never the other way round).
+
+pub mod plant;
+pub mod rng;
+pub mod sensors;

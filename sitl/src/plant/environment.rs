@@ -1,0 +1,149 @@
+//! What the world does to the vehicle besides its actuators: extra buoyancy, a constant current,
+//! an external moment, white-noise moments, and the paper's random pitch disturbance
+//! (`offset − uniform·rand()`, Li & Lee 2005 §4.2, drawn by the caller at each control step).
+//! All randomness comes from seeded `Rng`s. Owns no dynamics.
+
+use crate::rng::Rng;
+use nalgebra::Vector3;
+
+/// Conditions held constant over one `Plant::step`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Environment {
+    /// Buoyancy added to the model's B (N); with the default neutral model this is B − W.
+    /// Positive floats the vehicle (Prestero's measured hull: about +7 N).
+    pub buoyancy_offset_n: f64,
+    /// Constant water current in NED (m/s). Hydrodynamic terms see ν_r = ν − ν_c, rigid-body
+    /// terms see ν (Fossen's convention).
+    pub current_ned_m_s: Vector3<f64>,
+    /// External moment on the hull in body axes [K, M, N] (N m): e.g. the pitch disturbance of
+    /// a `Disturbance` in the middle component.
+    pub external_moment_nm: Vector3<f64>,
+    /// Standard deviation of white-noise moments [K, M, N] (N m) that the plant draws from its
+    /// own seeded generator, one sample per `PlantConfig::moment_noise_interval_s`, held.
+    pub moment_noise_std_nm: Vector3<f64>,
+}
+
+impl Environment {
+    /// Still water, neutral buoyancy, no disturbance.
+    pub fn calm() -> Self {
+        Self::default()
+    }
+
+    /// The same environment with an external pitch moment (N m).
+    pub fn with_pitch_moment(mut self, pitch_moment_nm: f64) -> Self {
+        self.external_moment_nm.y = pitch_moment_nm;
+        self
+    }
+
+    pub(crate) fn problem(&self) -> Option<&'static str> {
+        let finite = self.buoyancy_offset_n.is_finite()
+            && self.current_ned_m_s.iter().all(|v| v.is_finite())
+            && self.external_moment_nm.iter().all(|v| v.is_finite());
+        if !finite {
+            return Some("environment values must be finite");
+        }
+        if !self
+            .moment_noise_std_nm
+            .iter()
+            .all(|v| v.is_finite() && *v >= 0.0)
+        {
+            return Some("moment noise standard deviations must be 0 or positive");
+        }
+        None
+    }
+}
+
+/// The paper's pitch disturbance d = offset − uniform·rand(), rand() uniform on [0, 1)
+/// (Li & Lee 2005: Δ = 3 − 4·rand()), from a seeded generator.
+#[derive(Debug, Clone)]
+pub struct Disturbance {
+    pub offset_nm: f64,
+    pub uniform_nm: f64,
+    rng: Rng,
+}
+
+impl Disturbance {
+    pub fn new(offset_nm: f64, uniform_nm: f64, seed: u64) -> Self {
+        Self {
+            offset_nm,
+            uniform_nm,
+            rng: Rng::stream(seed, STREAM_DISTURBANCE),
+        }
+    }
+
+    /// Li & Lee's Δ = 3 − 4·rand() N m.
+    pub fn paper(seed: u64) -> Self {
+        Self::new(3.0, 4.0, seed)
+    }
+
+    /// The next value (N m): one draw per call.
+    pub fn sample(&mut self) -> f64 {
+        self.offset_nm - self.uniform_nm * self.rng.uniform()
+    }
+}
+
+/// Stream numbers of the plant's generators (sensors use their own, see `sensors.rs`).
+pub(crate) const STREAM_DISTURBANCE: u64 = 1;
+pub(crate) const STREAM_MOMENT_NOISE: u64 = 2;
+
+/// White-noise moments: a Gaussian sample per axis every `interval_s` of plant time, held.
+#[derive(Debug, Clone)]
+pub(crate) struct MomentNoise {
+    rng: Rng,
+    interval_s: f64,
+    next_draw_s: f64,
+    unit_sample: Vector3<f64>,
+}
+
+impl MomentNoise {
+    pub fn new(seed: u64, interval_s: f64) -> Self {
+        Self {
+            rng: Rng::stream(seed, STREAM_MOMENT_NOISE),
+            interval_s,
+            next_draw_s: 0.0,
+            unit_sample: Vector3::zeros(),
+        }
+    }
+
+    /// The moment (N m) to apply from plant time `t` on, for standard deviations `std`.
+    pub fn moment(&mut self, t: f64, std: &Vector3<f64>) -> Vector3<f64> {
+        while t >= self.next_draw_s {
+            self.unit_sample = Vector3::new(
+                self.rng.gaussian(),
+                self.rng.gaussian(),
+                self.rng.gaussian(),
+            );
+            self.next_draw_s += self.interval_s;
+        }
+        self.unit_sample.component_mul(std)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_disturbance_is_bounded_and_seeded() {
+        let mut a = Disturbance::paper(9);
+        let mut b = Disturbance::paper(9);
+        let mut mean = 0.0;
+        for _ in 0..10_000 {
+            let d = a.sample();
+            assert_eq!(d, b.sample());
+            assert!(d > -1.0 && d <= 3.0);
+            mean += d / 10_000.0;
+        }
+        assert!((mean - 1.0).abs() < 0.05);
+    }
+
+    #[test]
+    fn moment_noise_holds_between_draws() {
+        let mut noise = MomentNoise::new(3, 0.1);
+        let std = Vector3::new(1.0, 2.0, 0.0);
+        let first = noise.moment(0.0, &std);
+        assert_eq!(noise.moment(0.05, &std), first);
+        assert_ne!(noise.moment(0.1, &std), first);
+        assert_eq!(first.z, 0.0);
+    }
+}
