@@ -189,6 +189,16 @@ fn trim_with_seven_newtons_of_buoyancy() {
             0.05,
         );
     }
+    // With the default ±15° stern plane the 1 m/s trim is out of reach (§2.5: −17°).
+    let limited = Plant::new(
+        Model::remus100(),
+        PlantConfig::default(),
+        InitialState::at_depth(DEEP, 1.0),
+    )
+    .expect("plant");
+    let slow = trim_level_flight(&limited, 1.0, DEEP, &floating).expect("trim");
+    assert!(!slow.stern_within_limit && slow.thrust_within_limit);
+    assert!(trim.stern_within_limit);
     // The trimmed state really is steady: it holds depth and pitch open loop for a moment
     // (the dive plane is unstable, so only briefly).
     let mut plant = plant;

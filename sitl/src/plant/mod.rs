@@ -8,6 +8,7 @@
 
 mod actuators;
 mod coefficients;
+mod config;
 mod dynamics;
 mod environment;
 mod integrate;
@@ -20,6 +21,7 @@ mod trim;
 
 pub use actuators::ActuatorLimits;
 pub use coefficients::Coefficients;
+pub use config::{ActuatorCommand, PlantConfig, Propulsion, RollTorque};
 pub use environment::{Disturbance, Environment};
 pub use integrate::rk4_step;
 pub use linearise::{InputVar, Linearisation, StateVar, linearise};
@@ -33,130 +35,15 @@ use dynamics::{Dynamics, Loads, NU, POSITION, QUATERNION, StateVector};
 use environment::MomentNoise;
 use nalgebra::{Matrix6, Quaternion, UnitQuaternion, Vector3, Vector6};
 
-/// How the propeller is commanded.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Propulsion {
-    /// Thrust (N), clamped to the propeller's limits.
-    Thrust(f64),
-    /// Shaft speed n (rad/s); thrust T = X_nabsn·n|n| (auv-model.md §2.6), then clamped.
-    ShaftSpeed(f64),
-}
-
-/// One actuator command, held for the duration of a `step`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ActuatorCommand {
-    /// Stern plane δs (rad); > 0 pitches the nose down.
-    pub stern_rad: f64,
-    /// Rudder δr (rad); > 0 gives a negative yaw moment.
-    pub rudder_rad: f64,
-    pub propulsion: Propulsion,
-}
-
-impl ActuatorCommand {
-    /// Fins at `stern_rad` and `rudder_rad`, propeller at `thrust_n`.
-    pub fn thrust(stern_rad: f64, rudder_rad: f64, thrust_n: f64) -> Self {
-        Self {
-            stern_rad,
-            rudder_rad,
-            propulsion: Propulsion::Thrust(thrust_n),
-        }
-    }
-
-    /// Fins neutral, propeller stopped.
-    pub fn neutral() -> Self {
-        Self::thrust(0.0, 0.0, 0.0)
-    }
-}
-
-/// Where the propeller's roll reaction torque comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum RollTorque {
-    /// No roll torque.
-    Off,
-    /// Prestero's constant K_prop whatever the thrust (his simulation's choice).
-    Constant,
-    /// Q = K_nabsn·n|n| with n|n| = T/X_nabsn: proportional to the actual thrust, zero with the
-    /// propeller stopped (−0.551 N m at 3.86 N).
-    Propeller,
-}
-
-/// Everything about a plant run that is not the vehicle's hydrodynamics.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PlantConfig {
-    /// Physics rate (Hz): the largest RK4 sub-step is 1/rate.
-    pub physics_rate_hz: f64,
-    pub stern: ActuatorLimits,
-    pub rudder: ActuatorLimits,
-    /// Propeller thrust limits (N; min < 0 allows astern) and dynamics.
-    pub thrust: ActuatorLimits,
-    pub roll_torque: RollTorque,
-    /// Interval (s) between white-noise moment draws (each held for the interval).
-    pub moment_noise_interval_s: f64,
-    /// Seed of the plant's own random draws (white-noise moments).
-    pub seed: u64,
-}
-
-impl Default for PlantConfig {
-    /// 200 Hz physics; fins ±15°, 60°/s, 0.1 s lag; thrust 0…12 N, instant; roll torque from
-    /// the propeller; noise moments drawn at 100 Hz; seed 0.
-    fn default() -> Self {
-        let fin = ActuatorLimits::fin(15f64.to_radians(), Some(60f64.to_radians()), 0.1);
-        Self {
-            physics_rate_hz: 200.0,
-            stern: fin,
-            rudder: fin,
-            thrust: ActuatorLimits {
-                min: 0.0,
-                max: 12.0,
-                rate_limit: None,
-                time_constant_s: 0.0,
-            },
-            roll_torque: RollTorque::Propeller,
-            moment_noise_interval_s: 0.01,
-            seed: 0,
-        }
-    }
-}
-
-impl PlantConfig {
-    /// Fins and propeller that act at once within ±`fin_limit_rad` (the conditions of the
-    /// regression numbers in auv-model.md §5.2), with no propeller roll torque.
-    pub fn instant_actuators(fin_limit_rad: f64) -> Self {
-        let fin = ActuatorLimits::fin(fin_limit_rad, None, 0.0);
-        Self {
-            stern: fin,
-            rudder: fin,
-            roll_torque: RollTorque::Off,
-            ..Self::default()
-        }
-    }
-
-    fn problem(&self) -> Option<String> {
-        if !(self.physics_rate_hz.is_finite() && self.physics_rate_hz > 0.0) {
-            return Some("physics_rate_hz must be a positive number".into());
-        }
-        if !(self.moment_noise_interval_s.is_finite() && self.moment_noise_interval_s > 0.0) {
-            return Some("moment_noise_interval_s must be a positive number".into());
-        }
-        for (name, limits) in [
-            ("stern", &self.stern),
-            ("rudder", &self.rudder),
-            ("thrust", &self.thrust),
-        ] {
-            if let Some(rule) = limits.problem() {
-                return Some(format!("{name}: {rule}"));
-            }
-        }
-        None
-    }
-}
+/// The longest single `step` (s): a day of vehicle time.
+pub const MAX_STEP_S: f64 = 86_400.0;
 
 /// Why the plant refused a request.
 #[derive(Debug, thiserror::Error)]
 pub enum PlantError {
     #[error("plant configuration: {0}")]
     Config(String),
-    #[error("step dt = {0} s: must be a finite number ≥ 0")]
+    #[error("step dt = {0} s: must be a number from 0 to {MAX_STEP_S} s")]
     BadStep(f64),
     #[error("actuator command {0:?}: every value must be finite")]
     BadCommand(ActuatorCommand),
@@ -291,7 +178,7 @@ impl Plant {
         command: &ActuatorCommand,
         environment: &Environment,
     ) -> Result<(), PlantError> {
-        if !(dt.is_finite() && dt >= 0.0) {
+        if !(0.0..=MAX_STEP_S).contains(&dt) {
             return Err(PlantError::BadStep(dt));
         }
         let thrust_command = match command.propulsion {
@@ -346,8 +233,9 @@ impl Plant {
         Ok(())
     }
 
-    /// ẋ of the plant at `state` (its actuator positions as given) under `environment`, without
-    /// noise: ν̇, the NED velocity and the Euler-angle rates. Used for linearisation and trim.
+    /// ẋ of the plant at `state` under `environment`, without noise: ν̇, the NED velocity and
+    /// the Euler-angle rates. The actuator positions are taken as given, not limited to their
+    /// travel (a trim may need more than the fins give). Used for linearisation and trim.
     pub fn derivative(&self, state: &PlantState, environment: &Environment) -> StateDerivative {
         let mut x = StateVector::zeros();
         x.fixed_rows_mut::<3>(POSITION)
@@ -358,7 +246,7 @@ impl Plant {
         x[QUATERNION + 2] = q.j;
         x[QUATERNION + 3] = q.k;
         x.fixed_rows_mut::<6>(NU).copy_from(&state.nu);
-        let thrust = self.config.thrust.clamp(state.thrust_n);
+        let thrust = state.thrust_n;
         let loads = Loads {
             stern_rad: state.stern_rad,
             rudder_rad: state.rudder_rad,

@@ -3,7 +3,7 @@
 //! by Newton's method with a central-difference Jacobian of `Plant::derivative`. Lateral states
 //! are held at zero (set the roll torque off for a true 6-DOF equilibrium). The stern angle is
 //! not limited to the fin travel, so a trim that needs more than the fins give is reported as it
-//! is, with `stern_within_limit` false. Owns no dynamics of its own.
+//! is, with `stern_within_limit` (or `thrust_within_limit`) false. Owns no dynamics of its own.
 
 use super::{Environment, Euler, Plant, PlantState};
 use nalgebra::{Matrix4, Vector4};
@@ -16,8 +16,10 @@ pub struct Trim {
     pub pitch_rad: f64,
     pub stern_rad: f64,
     pub thrust_n: f64,
-    /// Whether |δs| is within the plant's stern-plane travel.
+    /// Whether δs is within the plant's stern-plane travel.
     pub stern_within_limit: bool,
+    /// Whether T is within the plant's thrust limits.
+    pub thrust_within_limit: bool,
     /// The trimmed state (at the requested depth, heading north), ready for `set_state`.
     pub state: PlantState,
 }
@@ -100,14 +102,15 @@ pub fn trim_level_flight(
             iterations: ITERATIONS,
         });
     }
-    let stern = plant.config().stern;
+    let (stern, thrust) = (plant.config().stern, plant.config().thrust);
     Ok(Trim {
         speed_m_s,
         w_m_s: x[0],
         pitch_rad: x[1],
         stern_rad: x[2],
         thrust_n: x[3],
-        stern_within_limit: x[2] >= stern.min && x[2] <= stern.max,
+        stern_within_limit: (stern.min..=stern.max).contains(&x[2]),
+        thrust_within_limit: (thrust.min..=thrust.max).contains(&x[3]),
         state: state_of(&base, speed_m_s, &x),
     })
 }
