@@ -4,4 +4,5 @@
 //! Modules and the direction of their dependencies (DESIGN.md):
 //! `daemon → control, estimate, params, link`; `control` imports nothing of ours but `params`.
 
+pub mod link;
 pub mod params;

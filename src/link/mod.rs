@@ -1,0 +1,27 @@
+//! MAVLink for both sides of the wire: the daemon and the simulated vehicle share it.
+//!
+//! Pure parts (no socket, no clock; every decision is a function of its inputs):
+//! - `messages`: builders for what we send, name/text helpers, a message's target.
+//! - `param_server`: the PARAM_* protocol over a `ParamStore`, ArduPilot style.
+//! - `router`: ArduPilot's routing rules over an abstract client key.
+//! - `frame`: MAVLink frames ↔ bytes for a socket we own (the SITL's multi-client UDP server).
+//! - `tlog`: the `.tlog` format pymavlink reads.
+//! - `url`: `--connect` strings.
+//!
+//! Impure part: `transport` owns a rust-mavlink connection and keeps it alive (reconnects with
+//! backoff). It moves messages and nothing else: it never looks inside them.
+//!
+//! One dialect everywhere: `mavlink::dialects::ardupilotmega` (it contains all of common.xml).
+//! The control law, the estimator and the plant never import this module's sockets.
+
+pub mod frame;
+pub mod messages;
+pub mod param_server;
+pub mod router;
+pub mod tlog;
+pub mod transport;
+pub mod url;
+
+pub use mavlink::dialects::ardupilotmega as dialect;
+pub use mavlink::dialects::ardupilotmega::MavMessage;
+pub use mavlink::{MavHeader, MavlinkVersion};
