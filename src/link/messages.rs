@@ -204,8 +204,10 @@ pub fn statustext_continued(
 
 /// Wrap `text` into lines of at most `width` bytes at spaces, never inside a UTF-8 character.
 /// Lines after the first start with `continuation` (dropped if it would leave fewer than half
-/// the width). A range written `a .. b` stays on one line when it fits. A word longer than a
-/// line is cut. Runs of whitespace become one space.
+/// the width). As few lines as greedy filling needs, but balanced: the lines are made as even
+/// as that count allows, so no lone unit or number dangles on a last line. A range written
+/// `a .. b` stays on one line when it fits. A word longer than a line is cut. Runs of
+/// whitespace become one space.
 pub fn wrap_text(text: &str, width: usize, continuation: &str) -> Vec<String> {
     let width = width.max(1);
     let continuation = if continuation.len() * 2 > width {
@@ -213,6 +215,20 @@ pub fn wrap_text(text: &str, width: usize, continuation: &str) -> Vec<String> {
     } else {
         continuation
     };
+    let words = glued_words(text);
+    let greedy = wrap_greedy(&words, width, continuation);
+    if greedy.len() < 2 {
+        return greedy;
+    }
+    // The narrowest width that still needs no more lines than the full width does.
+    let floor = text.len() / greedy.len();
+    (floor.max(continuation.len() + 1)..width)
+        .map(|w| wrap_greedy(&words, w, continuation))
+        .find(|lines| lines.len() == greedy.len())
+        .unwrap_or(greedy)
+}
+
+fn wrap_greedy(words: &[String], width: usize, continuation: &str) -> Vec<String> {
     let mut wrap = Wrap {
         width,
         continuation,
@@ -220,8 +236,8 @@ pub fn wrap_text(text: &str, width: usize, continuation: &str) -> Vec<String> {
         line: String::new(),
         has_words: false,
     };
-    for word in glued_words(text) {
-        wrap.add_word(&word);
+    for word in words {
+        wrap.add_word(word);
     }
     if wrap.has_words {
         wrap.lines.push(wrap.line);
@@ -456,10 +472,9 @@ mod tests {
     fn overlong_word_and_multibyte_text_are_cut_safely() {
         let word = "a".repeat(120);
         let lines = wrap_text(&word, 50, "");
-        assert_eq!(
-            lines.iter().map(String::len).collect::<Vec<_>>(),
-            [50, 50, 20]
-        );
+        assert_eq!(lines.len(), 3, "{lines:?}");
+        assert!(lines.iter().all(|l| l.len() <= 50), "{lines:?}");
+        assert_eq!(lines.concat(), word);
         let text = "ü".repeat(40); // 80 bytes, 2 per char
         let lines = wrap_text(&text, 50, "");
         assert!(lines.iter().all(|l| l.len() <= 50));
@@ -469,6 +484,34 @@ mod tests {
         assert_eq!(lines, ["ü", "ü"]);
         for l in statustext(MavSeverity::MAV_SEVERITY_WARNING, &text) {
             assert!(!text_of(&l).1.is_empty());
+        }
+    }
+
+    proptest::proptest! {
+        /// Words no longer than a line: nothing lost, nothing reordered, every line fits and
+        /// carries the prefix, and no more lines than plain greedy filling would use.
+        #[test]
+        fn wrapping_keeps_every_word_and_fits(
+            words in proptest::collection::vec("[a-zA-Z0-9_.:()*/=-]{1,20}", 0..30),
+            prefix in "[A-Z_]{0,12}",
+        ) {
+            let prefix = if prefix.is_empty() { String::new() } else { format!("{prefix}: ") };
+            let text = words.join(" ");
+            let lines = wrap_text(&text, 50, &prefix);
+            let glued = glued_words(&text);
+            proptest::prop_assert_eq!(lines.len(), wrap_greedy(&glued, 50, &prefix).len());
+            for (i, l) in lines.iter().enumerate() {
+                proptest::prop_assert!(l.len() <= 50, "{:?}", l);
+                if i > 0 {
+                    proptest::prop_assert!(l.starts_with(&prefix), "{:?}", l);
+                }
+            }
+            let rejoined: Vec<&str> = lines
+                .iter()
+                .enumerate()
+                .map(|(i, l)| if i == 0 { l.as_str() } else { &l[prefix.len()..] })
+                .collect();
+            proptest::prop_assert_eq!(rejoined.join(" "), text);
         }
     }
 

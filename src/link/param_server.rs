@@ -623,6 +623,19 @@ mod tests {
     }
 
     #[test]
+    fn out_of_range_refusal_keeps_the_range_and_its_unit_together() {
+        let mut s = ParamServer::new(ParamStore::daemon(), SYS, COMP).unwrap();
+        let r = s.handle(&gcs(), &set("DH_K1", 1.0e9, REAL));
+        let t = texts(&r.send);
+        assert_eq!(t.len(), 2, "{t:?}");
+        assert!(t[0].1.starts_with("DH_K1: 1000000000 is outside"), "{t:?}");
+        assert!(
+            t[1].1.starts_with("DH_K1: ") && t[1].1.ends_with("0.001 .. 20 1/s"),
+            "{t:?}"
+        );
+    }
+
+    #[test]
     fn long_refusal_is_split_legibly() {
         let mut s = ParamServer::new(ParamStore::daemon(), SYS, COMP).unwrap();
         let r = s.handle(&gcs(), &set("DH_DZ_MAX", 5.0, REAL));
