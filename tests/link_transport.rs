@@ -299,3 +299,37 @@ async fn shutdown_wakes_a_reader_that_waits_for_data_or_for_a_peer() {
         assert!(link.recv().await.is_err(), "{url}: recv after shutdown");
     }
 }
+
+#[tokio::test]
+async fn a_busy_udp_port_is_retried_until_it_frees_up() {
+    let squatter = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = squatter.local_addr().unwrap().port();
+    let link = link(&format!("udpin:127.0.0.1:{port}"));
+    let (mut rx, reader) = spawn_reader(&link);
+    wait_until("two failed binds", || link.stats().failed_attempts >= 2).await;
+    assert!(!link.is_connected() && !reader.is_finished());
+    drop(squatter);
+    wait_until("the bind to succeed", || link.is_connected()).await;
+    let peer = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let f = FrameEncoder::default()
+        .encode(&header(1, 1), &heartbeat_with_mode(3))
+        .unwrap();
+    peer.send_to(&f, ("127.0.0.1", port)).await.unwrap();
+    assert_eq!(mode_of(&next(&mut rx).await.1), 3);
+    link.shutdown();
+    timeout(LIMIT, reader).await.unwrap().unwrap();
+}
+
+#[tokio::test]
+async fn a_missing_serial_device_is_retried_not_fatal() {
+    let link = link("serial:/dev/depthhold-no-such-tty:57600");
+    let (_rx, reader) = spawn_reader(&link);
+    wait_until("two failed opens", || link.stats().failed_attempts >= 2).await;
+    assert!(!reader.is_finished(), "recv keeps trying");
+    assert!(matches!(
+        link.send(&header(1, 192), &param_value()).await,
+        Err(SendError::NotConnected { .. })
+    ));
+    link.shutdown();
+    timeout(LIMIT, reader).await.unwrap().unwrap();
+}
