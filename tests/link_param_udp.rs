@@ -53,10 +53,8 @@ impl Vehicle {
         for d in decode_datagram(&buf[..n]) {
             let route = self.router.route(from, &d.header, &d.msg, now);
             for to in &route.forward_to {
-                // Forwarded unchanged: same header, sender's sequence kept.
-                let mut bytes = Vec::new();
-                mavlink::write_versioned_msg(&mut bytes, d.version, d.header, &d.msg).unwrap();
-                self.socket.send_to(&bytes, to).await.unwrap();
+                // Forwarded byte for byte.
+                self.socket.send_to(&buf[d.span.clone()], to).await.unwrap();
             }
             if route.handle_locally {
                 let reply = self.params.handle(&d.header, &d.msg);

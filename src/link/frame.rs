@@ -18,6 +18,9 @@ pub struct Decoded {
     pub header: MavHeader,
     pub msg: MavMessage,
     pub version: MavlinkVersion,
+    /// Where the frame lies in the datagram: forward `&datagram[span]` to pass it on byte for
+    /// byte (signature and sender's sequence included) instead of re-encoding it.
+    pub span: std::ops::Range<usize>,
 }
 
 /// Every valid frame in `bytes`, in order.
@@ -53,6 +56,7 @@ pub fn decode_datagram_into(bytes: &[u8], out: &mut Vec<Decoded>) -> usize {
                     header,
                     msg,
                     version,
+                    span: start..start + len,
                 });
                 pos = start + len;
             }

@@ -11,7 +11,8 @@
 //! - RADIO, RADIO_STATUS, ADSB_VEHICLE: handled, never forwarded.
 //! - HEARTBEAT: handled, and forwarded to every other client except those the same sender
 //!   is known to speak through.
-//! - No target field, or target (0, 0): handled, and forwarded to every other client.
+//! - No target field, or target (0, 0): handled, and forwarded to every other client (every
+//!   one a sender has been learned on).
 //! - Target (sysid 0, compid c ≠ 0): forwarded to every other client; handled only if c is our
 //!   compid or there was nobody to forward it to.
 //! - Target (our sysid, our compid): handled only.
