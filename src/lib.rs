@@ -6,4 +6,5 @@
 
 pub mod control;
 pub mod estimate;
+pub mod link;
 pub mod params;
