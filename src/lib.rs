@@ -5,6 +5,7 @@
 //! `daemon → control, estimate, params, link`; `control` imports nothing of ours but `params`.
 
 pub mod control;
+pub mod daemon;
 pub mod estimate;
 pub mod link;
 pub mod params;

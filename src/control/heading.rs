@@ -151,7 +151,7 @@ impl HeadingController {
 }
 
 impl HeadingOutput {
-    fn safe(fault: Fault) -> Self {
+    pub fn safe(fault: Fault) -> Self {
         Self {
             fault: Some(fault),
             ..Self::default()

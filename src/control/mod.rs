@@ -127,6 +127,10 @@ pub enum Fault {
     AttitudeSingular { cos_theta_cos_phi: f64 },
     /// `|F_s u0²|` (or `|b_r u0²|` for the rudder) below [`MIN_AUTHORITY`]: no fin authority to divide by.
     NoFinAuthority { authority: f64 },
+    /// The pilot is not engaged: nothing is commanded.
+    NotEngaged,
+    /// No depth or attitude has been received yet.
+    NoState,
 }
 
 /// Surge speed at or below which the laws give their safe output (m/s).
@@ -159,6 +163,8 @@ impl fmt::Display for Fault {
                 f,
                 "fin authority {authority:e} is too small to divide by (check DH_FS, DH_BR, DH_U0)"
             ),
+            Self::NotEngaged => f.write_str("not engaged"),
+            Self::NoState => f.write_str("no depth and attitude received yet"),
         }
     }
 }

@@ -220,9 +220,16 @@ pub fn wrap_text(text: &str, width: usize, continuation: &str) -> Vec<String> {
     if greedy.len() < 2 {
         return greedy;
     }
-    // The narrowest width that still needs no more lines than the full width does.
+    // The narrowest width that still needs no more lines than the full width does, and that
+    // cuts no word the full width keeps whole.
     let floor = text.len() / greedy.len();
-    (floor.max(continuation.len() + 1)..width)
+    let longest = words
+        .iter()
+        .map(String::len)
+        .filter(|&l| l + continuation.len() <= width)
+        .max();
+    let narrowest = continuation.len() + longest.unwrap_or(1);
+    (floor.max(narrowest)..width)
         .map(|w| wrap_greedy(&words, w, continuation))
         .find(|lines| lines.len() == greedy.len())
         .unwrap_or(greedy)

@@ -1,0 +1,321 @@
+//! The pilot: one control tick of the depth hold — estimator state → reference → depth law,
+//! surge loop, heading loop → fin and propeller commands. It is the single place where the
+//! pieces of `control` and `estimate` are wired, and both the daemon (`depthhold run`) and the
+//! offline simulator (`depthhold-sitl sim`) drive it, so the simulator measures exactly what the
+//! daemon would do. Pure: vehicle time is passed in; no I/O, no clock.
+
+use crate::control::{
+    DepthController, DepthOutput, Fault, HeadingController, HeadingOutput, Law, RefError,
+    RefSample, ReferenceGenerator, SurgeController, SurgeOutput, Target,
+};
+use crate::estimate::{Estimator, EstimatorConfig, VehicleState};
+use crate::params::ParamStore;
+
+/// What the pilot asks of the actuators.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Commands {
+    /// Stern plane (rad), δs > 0 pitches the nose down.
+    pub stern: f64,
+    /// Rudder (rad), δr > 0 yaws to port.
+    pub rudder: f64,
+    /// Propeller thrust (N).
+    pub thrust: f64,
+}
+
+impl Commands {
+    /// Fins neutral, propeller stopped.
+    pub const NEUTRAL: Self = Self {
+        stern: 0.0,
+        rudder: 0.0,
+        thrust: 0.0,
+    };
+}
+
+/// Everything one tick computed (for the actuators, the log and the ground station).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tick {
+    pub t: f64,
+    /// The estimated state the laws saw (`None`: no depth or attitude yet).
+    pub state: Option<VehicleState>,
+    pub reference: RefSample,
+    pub depth: DepthOutput,
+    pub surge: SurgeOutput,
+    pub heading: HeadingOutput,
+    pub commands: Commands,
+}
+
+/// Why the pilot refused a configuration or a target; nothing changed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PilotError {
+    #[error("reference: {0}")]
+    Reference(#[from] RefError),
+    #[error("no depth and attitude yet: cannot engage")]
+    NoState,
+}
+
+#[derive(Debug, Clone)]
+pub struct Pilot {
+    estimator: Estimator,
+    reference: ReferenceGenerator,
+    depth: DepthController,
+    surge: SurgeController,
+    heading: HeadingController,
+    /// The target as the parameters define it (DH_DEPTH, DH_TRAJ*), to notice a change.
+    param_target: Target,
+    engaged: bool,
+}
+
+impl Pilot {
+    pub fn new(p: &ParamStore) -> Result<Self, PilotError> {
+        Ok(Self {
+            estimator: Estimator::new(EstimatorConfig::from_params(p)),
+            reference: ReferenceGenerator::from_params(p)?,
+            depth: DepthController::new(p),
+            surge: SurgeController::from_params(p),
+            heading: HeadingController::from_params(p),
+            param_target: Target::from_params(p),
+            engaged: false,
+        })
+    }
+
+    /// Apply a changed parameter set at vehicle time `t`. Gains take effect at the next tick
+    /// without resetting any state; a changed set-point or trajectory restarts the reference
+    /// from the measured depth and rate. On `Err` nothing changes.
+    pub fn set_params(&mut self, t: f64, p: &ParamStore) -> Result<(), PilotError> {
+        let target = Target::from_params(p);
+        let mut reference = self.reference.clone();
+        reference.set_params(p)?;
+        if target != self.param_target {
+            self.retarget(&mut reference, t, target.clone())?;
+        }
+        self.reference = reference;
+        self.param_target = target;
+        self.estimator.set_config(EstimatorConfig::from_params(p));
+        self.depth.set_params(p);
+        self.surge.set_params(p);
+        self.heading.set_params(p);
+        Ok(())
+    }
+
+    /// A set-point from outside the parameters (e.g. SET_POSITION_TARGET_*), from time `t`.
+    pub fn set_target(&mut self, t: f64, target: Target) -> Result<(), PilotError> {
+        let mut reference = self.reference.clone();
+        self.retarget(&mut reference, t, target)?;
+        self.reference = reference;
+        Ok(())
+    }
+
+    fn retarget(
+        &self,
+        reference: &mut ReferenceGenerator,
+        t: f64,
+        target: Target,
+    ) -> Result<(), PilotError> {
+        match self.estimator.state(t) {
+            Some(s) => reference.set_target(t, target, s.z, s.z_dot)?,
+            None => {
+                // Not flying yet: the new target starts from itself at the next engage.
+                target.validate()?;
+                *reference = ReferenceGenerator::new(*reference.limits(), target)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Start holding at vehicle time `t`: the reference starts at the measured depth and rate
+    /// (so x1 starts at zero), the heading hold captures the measured heading.
+    pub fn engage(&mut self, t: f64) -> Result<(), PilotError> {
+        let s = self.estimator.state(t).ok_or(PilotError::NoState)?;
+        self.reference.engage(t, s.z, s.z_dot)?;
+        self.heading.engage(s.attitude.yaw);
+        self.depth.reset();
+        self.engaged = true;
+        Ok(())
+    }
+
+    /// Stop holding. Θ̂ is kept for the next engagement.
+    pub fn disengage(&mut self) {
+        self.engaged = false;
+        self.heading.disengage();
+    }
+
+    pub fn is_engaged(&self) -> bool {
+        self.engaged
+    }
+
+    /// An autopilot reboot: forget every sample and the reference state; keep Θ̂.
+    pub fn reboot(&mut self) {
+        self.estimator.reset();
+        self.depth.reset();
+        self.engaged = false;
+    }
+
+    /// Freeze or release the adaptation (stale telemetry freezes it).
+    pub fn freeze_adaptation(&mut self, frozen: bool) {
+        self.depth.freeze_adaptation(frozen);
+    }
+
+    pub fn estimator(&self) -> &Estimator {
+        &self.estimator
+    }
+
+    /// Feed telemetry here.
+    pub fn estimator_mut(&mut self) -> &mut Estimator {
+        &mut self.estimator
+    }
+
+    pub fn reference(&self) -> &ReferenceGenerator {
+        &self.reference
+    }
+
+    /// Raw reference mode and other direct uses (the paper's reproduction).
+    pub fn reference_mut(&mut self) -> &mut ReferenceGenerator {
+        &mut self.reference
+    }
+
+    pub fn depth_controller(&self) -> &DepthController {
+        &self.depth
+    }
+
+    pub fn law(&self) -> Law {
+        self.depth.law()
+    }
+
+    /// One control tick at vehicle time `t`. Not engaged, or no state yet: neutral fins and
+    /// no thrust, with the reason in `depth.fault`.
+    pub fn tick(&mut self, t: f64) -> Tick {
+        let state = self.estimator.state(t);
+        let reference = self.reference.step(t);
+        let (Some(s), true) = (state, self.engaged) else {
+            let fault = if state.is_none() {
+                Fault::NoState
+            } else {
+                Fault::NotEngaged
+            };
+            return Tick {
+                t,
+                state,
+                reference,
+                depth: DepthOutput::safe(fault),
+                surge: SurgeOutput {
+                    thrust: 0.0,
+                    error: 0.0,
+                    saturated: false,
+                    fault: Some(fault),
+                },
+                heading: HeadingOutput::safe(fault),
+                commands: Commands::NEUTRAL,
+            };
+        };
+        let meas = s.measurement();
+        let depth = self.depth.step(t, &meas, &reference);
+        let surge = self.surge.step(&meas);
+        let heading = self.heading.step(&meas);
+        let commands = Commands {
+            stern: depth.stern,
+            rudder: heading.rudder,
+            thrust: surge.thrust,
+        };
+        Tick {
+            t,
+            state,
+            reference,
+            depth,
+            surge,
+            heading,
+            commands,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimate::Attitude;
+
+    fn feed(p: &mut Pilot, t: f64, z: f64, pitch: f64) {
+        p.estimator_mut().on_depth(t, z);
+        p.estimator_mut().on_attitude(
+            t,
+            Attitude {
+                pitch,
+                ..Attitude::default()
+            },
+        );
+    }
+
+    #[test]
+    fn idle_and_stateless_ticks_are_neutral() {
+        let params = ParamStore::daemon();
+        let mut p = Pilot::new(&params).unwrap();
+        assert_eq!(p.tick(0.0).commands, Commands::NEUTRAL);
+        assert!(p.engage(0.0).is_err(), "engaged without a state");
+        feed(&mut p, 0.0, 5.0, 0.0);
+        let t = p.tick(0.0);
+        assert_eq!(t.commands, Commands::NEUTRAL);
+        assert!(t.depth.fault.is_some());
+    }
+
+    #[test]
+    fn engaging_starts_the_reference_at_the_measured_depth() {
+        let mut params = ParamStore::daemon();
+        params.set("DH_DEPTH", 10.0).unwrap();
+        let mut p = Pilot::new(&params).unwrap();
+        feed(&mut p, 1.0, 3.0, 0.0);
+        p.engage(1.0).unwrap();
+        let t = p.tick(1.0);
+        assert!(
+            (t.reference.z - 3.0).abs() < 1e-9,
+            "z_d = {}",
+            t.reference.z
+        );
+        assert!(t.depth.x1.abs() < 1e-9);
+        assert!(t.depth.fault.is_none() && t.commands.thrust > 0.0);
+    }
+
+    #[test]
+    fn a_new_depth_parameter_restarts_the_reference_from_the_measured_state() {
+        let mut params = ParamStore::daemon();
+        params.set("DH_DEPTH", 10.0).unwrap();
+        let mut p = Pilot::new(&params).unwrap();
+        feed(&mut p, 0.0, 4.0, 0.0);
+        p.engage(0.0).unwrap();
+        for i in 1..100 {
+            let t = i as f64 * 0.02;
+            feed(&mut p, t, 4.0, 0.0);
+            p.tick(t);
+        }
+        params.set("DH_DEPTH", 2.0).unwrap();
+        p.set_params(2.0, &params).unwrap();
+        let t = p.tick(2.0);
+        assert!(
+            (t.reference.z - 4.0).abs() < 0.02,
+            "z_d = {}",
+            t.reference.z
+        );
+        // It heads for the new set-point (up).
+        let later = (1..200)
+            .map(|i| p.tick(2.0 + i as f64 * 0.02))
+            .last()
+            .unwrap();
+        assert!(later.reference.z < 4.0 && later.reference.z_dot < 0.0);
+    }
+
+    #[test]
+    fn a_gain_change_keeps_the_adaptation() {
+        let mut params = ParamStore::daemon();
+        let mut p = Pilot::new(&params).unwrap();
+        feed(&mut p, 0.0, 5.0, 0.05);
+        p.engage(0.0).unwrap();
+        for i in 1..50 {
+            let t = i as f64 * 0.02;
+            feed(&mut p, t, 5.0 + 0.01 * t, 0.05);
+            p.tick(t);
+        }
+        let before = *p.depth_controller().theta_hat();
+        params.set("DH_K3", 30.0).unwrap();
+        p.set_params(1.0, &params).unwrap();
+        assert_eq!(p.depth_controller().theta_hat(), &before);
+        assert!(p.is_engaged());
+    }
+}
