@@ -1,4 +1,25 @@
-//! The supervisor: engagement and failsafe state machine, the control tick in vehicle time,
-//! and the outputs. `pilot` is the pure tick shared with the offline simulator.
+//! The daemon (`depthhold run`): the supervisor (engagement/failsafe state machine), the control
+//! tick in vehicle time, the outputs, and the tokio tasks that connect them to the autopilot.
+//!
+//! Pure parts (no socket, no file, no clock — every time is passed in):
+//! - `pilot`: the control tick shared with the offline simulator (estimator → reference →
+//!   depth law, surge, heading → commands) and the surfacing command.
+//! - `supervisor`: IDLE → ENGAGED → FAILSAFE.
+//! - `core`: everything the tick task decides, fed with messages and wall time.
+//! - `clock`, `telemetry`, `identity`, `streams`, `outputs`, `setpoint`, `gcs_check`, `report`:
+//!   its parts, one job each.
+//!
+//! Impure parts: `run` (the tokio tasks: reader, tick, writer, parameters; signals) and `logger`
+//! (the thread that writes the CSV, the .tlog, the latency log and the parameter file).
 
+pub mod clock;
+pub mod core;
+pub mod gcs_check;
+pub mod identity;
+pub mod outputs;
 pub mod pilot;
+pub mod report;
+pub mod setpoint;
+pub mod streams;
+pub mod supervisor;
+pub mod telemetry;

@@ -3,12 +3,16 @@
 //! pieces of `control` and `estimate` are wired, and both the daemon (`depthhold run`) and the
 //! offline simulator (`depthhold-sitl sim`) drive it, so the simulator measures exactly what the
 //! daemon would do. Pure: vehicle time is passed in; no I/O, no clock.
+//!
+//! Besides the normal tick it computes the surfacing command of a latched failsafe
+//! ([`Pilot::surfacing`]): which state the daemon is in is the supervisor's business, not the
+//! pilot's, so the offline simulator keeps flying the laws alone.
 
 use crate::control::{
     DepthController, DepthOutput, Fault, HeadingController, HeadingOutput, Law, RefError,
     RefSample, ReferenceGenerator, SurgeController, SurgeOutput, Target,
 };
-use crate::estimate::{Estimator, EstimatorConfig, VehicleState};
+use crate::estimate::{Attitude, Estimator, EstimatorConfig, VehicleState};
 use crate::params::ParamStore;
 
 /// What the pilot asks of the actuators.
@@ -29,6 +33,52 @@ impl Commands {
         rudder: 0.0,
         thrust: 0.0,
     };
+}
+
+/// The surfacing command of a latched failsafe (DH_SURF_*): a PD on pitch toward a nose-up
+/// attitude with the stern plane, the propeller at a fixed thrust, the rudder neutral.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfacingConfig {
+    /// Pitch to hold (rad, nose up positive).
+    pub pitch: f64,
+    /// Stern plane per radian of pitch error.
+    pub kp: f64,
+    /// Stern plane per rad/s of pitch rate (s).
+    pub kd: f64,
+    /// Propeller thrust (N).
+    pub thrust: f64,
+    /// Fin limit (rad).
+    pub fin_max: f64,
+}
+
+impl SurfacingConfig {
+    pub fn from_params(p: &ParamStore) -> Self {
+        let g = |n: &str| f64::from(p.get(n));
+        Self {
+            pitch: g("DH_SURF_PITCH").to_radians(),
+            kp: g("DH_SURF_KP"),
+            kd: g("DH_SURF_KD"),
+            thrust: g("DH_SURF_THR").clamp(0.0, g("DH_THR_MAX")),
+            fin_max: g("DH_FIN_MAX").to_radians(),
+        }
+    }
+
+    /// `δs = kp (θ − θ_surf) + kd q`, clipped: below the surfacing pitch δs < 0, the nose-up
+    /// moment (δs > 0 pitches the nose down). Without an attitude (stale telemetry) the fins
+    /// stay neutral and only the propeller works: a blind deflection could loop the vehicle.
+    pub fn command(&self, attitude: Option<&Attitude>) -> Commands {
+        let stern = match attitude {
+            Some(a) if a.pitch.is_finite() && a.q.is_finite() => (self.kp * (a.pitch - self.pitch)
+                + self.kd * a.q)
+                .clamp(-self.fin_max, self.fin_max),
+            _ => 0.0,
+        };
+        Commands {
+            stern,
+            rudder: 0.0,
+            thrust: self.thrust,
+        }
+    }
 }
 
 /// Everything one tick computed (for the actuators, the log and the ground station).
@@ -60,6 +110,7 @@ pub struct Pilot {
     depth: DepthController,
     surge: SurgeController,
     heading: HeadingController,
+    surfacing: SurfacingConfig,
     /// The target as the parameters define it (DH_DEPTH, DH_TRAJ*), to notice a change.
     param_target: Target,
     engaged: bool,
@@ -73,6 +124,7 @@ impl Pilot {
             depth: DepthController::new(p),
             surge: SurgeController::from_params(p),
             heading: HeadingController::from_params(p),
+            surfacing: SurfacingConfig::from_params(p),
             param_target: Target::from_params(p),
             engaged: false,
         })
@@ -94,6 +146,7 @@ impl Pilot {
         self.depth.set_params(p);
         self.surge.set_params(p);
         self.heading.set_params(p);
+        self.surfacing = SurfacingConfig::from_params(p);
         Ok(())
     }
 
@@ -179,6 +232,23 @@ impl Pilot {
 
     pub fn law(&self) -> Law {
         self.depth.law()
+    }
+
+    /// The surfacing command at vehicle time `t` (a latched failsafe): from the attitude when
+    /// `fresh`, else fins neutral with the propeller on. The reference keeps moving, so a later
+    /// re-engage starts from a current state.
+    pub fn surfacing(&mut self, t: f64, fresh: bool) -> Commands {
+        self.reference.step(t);
+        let attitude = if fresh {
+            self.estimator.state(t).map(|s| s.attitude)
+        } else {
+            None
+        };
+        self.surfacing.command(attitude.as_ref())
+    }
+
+    pub fn surfacing_config(&self) -> &SurfacingConfig {
+        &self.surfacing
     }
 
     /// One control tick at vehicle time `t`. Not engaged, or no state yet: neutral fins and
@@ -299,6 +369,31 @@ mod tests {
             .last()
             .unwrap();
         assert!(later.reference.z < 4.0 && later.reference.z_dot < 0.0);
+    }
+
+    #[test]
+    fn surfacing_pitches_the_nose_up_and_runs_the_propeller() {
+        let params = ParamStore::daemon();
+        let mut p = Pilot::new(&params).unwrap();
+        // Nose down 20°: full nose-up fin (negative δs), propeller at DH_SURF_THR.
+        feed(&mut p, 0.0, 30.0, -20f64.to_radians());
+        let c = p.surfacing(0.0, true);
+        assert!(c.stern < 0.0, "stern {}", c.stern);
+        assert!(
+            (c.stern + 15f64.to_radians()).abs() < 1e-9,
+            "clipped at the fin limit"
+        );
+        assert_eq!(c.thrust, 5.0);
+        assert_eq!(c.rudder, 0.0);
+        // At the surfacing pitch and still: neutral fin.
+        feed(&mut p, 0.1, 30.0, 15f64.to_radians());
+        assert!(p.surfacing(0.1, true).stern.abs() < 1e-9);
+        // Too nose-up: nose-down fin.
+        feed(&mut p, 0.2, 30.0, 40f64.to_radians());
+        assert!(p.surfacing(0.2, true).stern > 0.0);
+        // Blind: fins neutral, propeller on.
+        let c = p.surfacing(0.3, false);
+        assert_eq!((c.stern, c.thrust), (0.0, 5.0));
     }
 
     #[test]

@@ -168,6 +168,14 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(76, "DH_EST_ZNOISE", 0.02, 0.0001, 10.0, "m", "standard deviation of one depth sample"),
     f(77, "DH_EST_ACC", 0.3, 0.001, 100.0, "m/s^2", "unmodelled vertical acceleration of the depth filter"),
     f(78, "DH_EST_GATE", 6.0, 1.0, 1000.0, "sigma", "depth samples beyond this innovation (and 0.25 m) are glitches"),
+    // --- the daemon: recovery, surfacing, output pacing, logging ---
+    f(79, "DH_FS_RECOVER", 1.0, 0.0, 60.0, "s", "fresh, finite telemetry needed to leave a telemetry FAILSAFE"),
+    f(80, "DH_SURF_PITCH", 15.0, 0.0, 45.0, "deg", "nose-up pitch held while surfacing in a latched FAILSAFE"),
+    f(81, "DH_SURF_THR", 5.0, 0.0, 1000.0, "N", "propeller thrust while surfacing in a latched FAILSAFE"),
+    f(82, "DH_SURF_KP", 1.0, 0.0, 100.0, "rad/rad", "surfacing: stern plane per radian of pitch error"),
+    f(83, "DH_SURF_KD", 0.5, 0.0, 100.0, "s", "surfacing: stern plane per rad/s of pitch rate"),
+    f(84, "DH_SRV_KEEP_HZ", 1.0, 0.1, 50.0, "Hz", "resend rate of an unchanged servo command (wall clock)"),
+    i(85, "DH_LOG_TLOG", 0, 0, 1, "", "1 = also log everything received to a .tlog under --log"),
 ];
 
 /// Cross-parameter rules of the daemon table.

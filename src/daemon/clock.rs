@@ -1,0 +1,272 @@
+//! Vehicle time: the autopilot's `time_boot_ms` turned into seconds, with reboot detection; the
+//! tick schedule in vehicle time; and the measured rate of a telemetry stream in vehicle time.
+//! Pure: every time is passed in. Owns no message decoding (`telemetry.rs`) and no wall clock.
+
+/// The telemetry streams whose times are tracked separately (each arrives in order).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Source {
+    Attitude,
+    Depth,
+    Velocity,
+}
+
+const SOURCES: usize = 3;
+
+impl Source {
+    fn index(self) -> usize {
+        match self {
+            Self::Attitude => 0,
+            Self::Depth => 1,
+            Self::Velocity => 2,
+        }
+    }
+}
+
+/// What one timestamp means.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Stamp {
+    /// Vehicle time in seconds.
+    Time(f64),
+    /// The stream's time went backwards: the autopilot rebooted. Vehicle time restarts here
+    /// (seconds); every source's history is forgotten.
+    Reboot(f64),
+}
+
+/// Tracks `time_boot_ms` per stream. A stream whose time goes backwards means an autopilot
+/// reboot (the streams are each delivered in order by every transport we support, so a
+/// backwards step within one stream cannot be reordering).
+#[derive(Debug, Clone, Default)]
+pub struct VehicleClock {
+    last_ms: [Option<u32>; SOURCES],
+    /// The newest vehicle time seen on any stream (s).
+    latest: Option<f64>,
+}
+
+impl VehicleClock {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// A sample of `source` stamped `ms` (`time_boot_ms`).
+    pub fn observe(&mut self, source: Source, ms: u32) -> Stamp {
+        let t = f64::from(ms) / 1000.0;
+        let slot = &mut self.last_ms[source.index()];
+        if slot.is_some_and(|last| ms < last) {
+            self.last_ms = [None; SOURCES];
+            self.last_ms[source.index()] = Some(ms);
+            self.latest = Some(t);
+            return Stamp::Reboot(t);
+        }
+        *slot = Some(ms);
+        self.latest = Some(self.latest.map_or(t, |l| l.max(t)));
+        Stamp::Time(t)
+    }
+
+    /// The newest vehicle time seen (for a message that carries no time, e.g. VFR_HUD).
+    pub fn latest(&self) -> Option<f64> {
+        self.latest
+    }
+
+    /// Forget everything (a new autopilot).
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+}
+
+/// The control tick schedule in vehicle time. Tick `k` is due at `k·T` after the first; a
+/// sample at time `t` closes the tick when `t ≥ due − T/4`. The quarter-period tolerance keeps
+/// a same-rate stream with timestamp jitter (ArduPilot stamps in whole milliseconds) from
+/// skipping ticks, while a stream faster than the control rate still ticks at the control rate.
+/// After a gap longer than a period the schedule restarts from the sample that ends it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickClock {
+    period: f64,
+    due: Option<f64>,
+}
+
+impl TickClock {
+    /// `rate_hz` > 0.
+    pub fn new(rate_hz: f64) -> Self {
+        Self {
+            period: 1.0 / rate_hz,
+            due: None,
+        }
+    }
+
+    pub fn period(&self) -> f64 {
+        self.period
+    }
+
+    /// A new rate from the next tick on; the phase is kept.
+    pub fn set_rate(&mut self, rate_hz: f64) {
+        let period = 1.0 / rate_hz;
+        if let Some(due) = self.due.as_mut() {
+            *due += period - self.period;
+        }
+        self.period = period;
+    }
+
+    /// Restart (a reboot: vehicle time starts again).
+    pub fn reset(&mut self) {
+        self.due = None;
+    }
+
+    /// Does a sample at vehicle time `t` close a tick?
+    pub fn closes(&mut self, t: f64) -> bool {
+        if !t.is_finite() {
+            return false;
+        }
+        let tol = self.period / 4.0;
+        match self.due {
+            None => {
+                self.due = Some(t + self.period);
+                true
+            }
+            Some(due) if t >= due - tol => {
+                // On schedule (within one period): keep the phase; after a gap: resync.
+                self.due = Some(if t < due + self.period {
+                    due + self.period
+                } else {
+                    t + self.period
+                });
+                true
+            }
+            Some(due) if t < due - 2.0 * self.period - tol => {
+                // Far before the schedule (time moved back without a reboot being detected,
+                // e.g. after a rate change): resync rather than wait.
+                self.due = Some(t + self.period);
+                true
+            }
+            Some(_) => false,
+        }
+    }
+}
+
+/// The rate of a stream measured in vehicle time over windows of `window` seconds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RateMeter {
+    window: f64,
+    start: Option<f64>,
+    count: u32,
+}
+
+impl RateMeter {
+    pub fn new(window: f64) -> Self {
+        Self {
+            window,
+            start: None,
+            count: 0,
+        }
+    }
+
+    pub fn reset(&mut self) {
+        self.start = None;
+        self.count = 0;
+    }
+
+    /// Count one sample at vehicle time `t`; at the end of a window returns its rate (Hz).
+    pub fn sample(&mut self, t: f64) -> Option<f64> {
+        let Some(start) = self.start else {
+            self.start = Some(t);
+            self.count = 0;
+            return None;
+        };
+        if t < start {
+            self.start = Some(t);
+            self.count = 0;
+            return None;
+        }
+        self.count += 1;
+        let span = t - start;
+        if span >= self.window {
+            let rate = f64::from(self.count) / span;
+            self.start = Some(t);
+            self.count = 0;
+            return Some(rate);
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_backwards_step_in_one_stream_is_a_reboot() {
+        let mut c = VehicleClock::new();
+        assert_eq!(c.observe(Source::Attitude, 1000), Stamp::Time(1.0));
+        assert_eq!(c.observe(Source::Depth, 990), Stamp::Time(0.99));
+        // Other streams lag a little: not a reboot.
+        assert_eq!(c.observe(Source::Attitude, 1020), Stamp::Time(1.02));
+        assert_eq!(c.observe(Source::Depth, 1000), Stamp::Time(1.0));
+        assert_eq!(c.latest(), Some(1.02));
+        // Equal times are not backwards.
+        assert_eq!(c.observe(Source::Attitude, 1020), Stamp::Time(1.02));
+        assert_eq!(c.observe(Source::Attitude, 40), Stamp::Reboot(0.04));
+        // After the reboot the depth stream starts afresh too.
+        assert_eq!(c.observe(Source::Depth, 30), Stamp::Time(0.03));
+        assert_eq!(c.latest(), Some(0.04));
+    }
+
+    #[test]
+    fn ticks_at_the_control_rate_from_streams_at_and_above_it() {
+        for (stream_hz, jitter_ms) in [
+            (50.0, 0.0),
+            (50.0, 1.0),
+            (100.0, 0.0),
+            (60.0, 0.0),
+            (200.0, 0.0),
+        ] {
+            let mut tc = TickClock::new(50.0);
+            let n = (20.0 * stream_hz) as usize;
+            let mut ticks = 0;
+            for k in 0..n {
+                let j = if k % 2 == 0 { jitter_ms } else { -jitter_ms };
+                let t = ((k as f64 * 1000.0 / stream_hz + j).round()) / 1000.0 + 5.0;
+                if tc.closes(t) {
+                    ticks += 1;
+                }
+            }
+            let rate = f64::from(ticks) / 20.0;
+            // A stream that is not a multiple of the control rate ticks a little faster on
+            // average, never slower.
+            let ok = if stream_hz == 60.0 {
+                (49.9..=60.0).contains(&rate)
+            } else {
+                (rate - 50.0).abs() <= 0.1
+            };
+            assert!(ok, "stream {stream_hz} Hz ±{jitter_ms} ms → {rate} Hz");
+        }
+    }
+
+    #[test]
+    fn a_slower_stream_ticks_on_every_sample_and_a_gap_resyncs() {
+        let mut tc = TickClock::new(50.0);
+        let ticks = (0..100).filter(|k| tc.closes(*k as f64 * 0.1)).count();
+        assert_eq!(ticks, 100, "10 Hz attitude: every sample closes a tick");
+        let mut tc = TickClock::new(50.0);
+        assert!(tc.closes(1.0));
+        assert!(tc.closes(1.02));
+        assert!(tc.closes(3.0), "after a gap");
+        assert!(!tc.closes(3.01));
+        assert!(tc.closes(3.02));
+    }
+
+    #[test]
+    fn the_rate_meter_measures_in_vehicle_time() {
+        let mut m = RateMeter::new(5.0);
+        let mut got = None;
+        for k in 0..=500 {
+            if let Some(r) = m.sample(k as f64 * 0.02) {
+                got = Some(r);
+                break;
+            }
+        }
+        let r = got.expect("a window completed");
+        assert!((r - 50.0).abs() < 0.5, "{r}");
+        let mut m = RateMeter::new(5.0);
+        let r = (0..=60).find_map(|k| m.sample(k as f64 * 0.1)).unwrap();
+        assert!((r - 10.0).abs() < 0.5, "{r}");
+    }
+}

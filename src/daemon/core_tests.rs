@@ -1,0 +1,674 @@
+//! The core driven by a scripted autopilot: messages in, commands out, no sockets. The depth
+//! and pitch the script reports are whatever a test wants; closed-loop behaviour is tested
+//! against the simulated vehicle (`sitl/tests/daemon_*.rs`).
+
+use super::*;
+use crate::estimate::PA_PER_M_FRESH;
+use crate::link::messages::{self, DAEMON_COMPID};
+use mavlink::dialects::ardupilotmega::{
+    self as apm, MavAutopilot, MavFrame, MavModeFlag, MavResult, MavType, PositionTargetTypemask,
+};
+
+const SURFACE_HPA: f64 = 1013.25;
+
+struct Rig {
+    core: Core,
+    store: ParamStore,
+    out: Out,
+    wall: f64,
+    ms: u32,
+    /// Wall seconds per vehicle second (1/speed-up).
+    wall_per_s: f64,
+    sent: Vec<Outgoing>,
+    notices: Vec<Notice>,
+    states: Vec<f32>,
+    depth_cmds: Vec<f32>,
+    rows: Vec<TickRow>,
+    next_timer: f64,
+    /// The autopilot's armed flag in its 1 Hz HEARTBEAT (`None`: not heard yet).
+    armed: Option<bool>,
+    next_heartbeat_ms: u32,
+    last_pitch: Option<f64>,
+}
+
+fn ap() -> MavHeader {
+    messages::header(1, 1)
+}
+
+impl Rig {
+    fn new(set: &[(&str, f32)]) -> Self {
+        let mut store = ParamStore::daemon();
+        store.set("DH_ENABLE", 1.0).unwrap();
+        store.set("DH_DEPTH", 10.0).unwrap();
+        for (n, v) in set {
+            store.set(n, *v).unwrap();
+        }
+        let (core, _) = Core::new(store.clone(), DAEMON_COMPID).unwrap();
+        Self {
+            core,
+            store,
+            out: Out::default(),
+            wall: 0.0,
+            ms: 1000,
+            wall_per_s: 1.0,
+            sent: Vec::new(),
+            notices: Vec::new(),
+            states: Vec::new(),
+            depth_cmds: Vec::new(),
+            rows: Vec::new(),
+            next_timer: 0.0,
+            armed: None,
+            next_heartbeat_ms: 0,
+            last_pitch: None,
+        }
+    }
+
+    fn collect(&mut self) {
+        self.sent.append(&mut self.out.send);
+        self.notices.append(&mut self.out.notices);
+        self.rows.append(&mut self.out.rows);
+        for c in self.out.params.drain(..) {
+            // What the parameter task does.
+            match c {
+                ParamCmd::State(v) => {
+                    self.store.set_internal("DH_STATE", v).unwrap();
+                    self.states.push(v);
+                }
+                ParamCmd::Depth(d) => {
+                    self.depth_cmds.push(d);
+                    if self.store.set("DH_DEPTH", d).is_ok() {
+                        self.core.queue_params(self.store.clone());
+                    }
+                }
+                ParamCmd::Sysid(_) => {}
+            }
+        }
+        self.out.clear();
+    }
+
+    fn msg_from(&mut self, h: MavHeader, m: MavMessage) {
+        self.core.on_message(self.wall, &h, &m, &mut self.out);
+        self.collect();
+    }
+
+    fn msg(&mut self, m: MavMessage) {
+        self.msg_from(ap(), m);
+    }
+
+    fn timers_until(&mut self, wall: f64) {
+        while self.next_timer <= wall {
+            self.core.on_timer(self.next_timer, &mut self.out);
+            self.collect();
+            self.next_timer += 0.01;
+        }
+        self.wall = wall;
+    }
+
+    fn heartbeat(&mut self, armed: bool) {
+        self.armed = Some(armed);
+        self.next_heartbeat_ms = self.ms + 1000;
+        self.msg(messages::heartbeat(
+            MavType::MAV_TYPE_SUBMARINE,
+            MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            if armed {
+                MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED
+            } else {
+                MavModeFlag::empty()
+            },
+            19,
+            MavState::MAV_STATE_STANDBY,
+        ));
+    }
+
+    fn set_param(&mut self, name: &str, v: f32) {
+        self.store.set(name, v).unwrap();
+        self.core.queue_params(self.store.clone());
+    }
+
+    /// 20 ms of vehicle time: pressure for depth `z`, then ATTITUDE with `pitch` (closes a tick).
+    fn step(&mut self, z: f64, pitch: f64) {
+        self.ms += 20;
+        let wall = self.wall + 0.02 * self.wall_per_s;
+        self.timers_until(wall);
+        if let Some(armed) = self.armed
+            && self.ms >= self.next_heartbeat_ms
+        {
+            self.heartbeat(armed);
+        }
+        let sg = f64::from(self.store.get("DH_SPEC_GRAV"));
+        self.msg(MavMessage::SCALED_PRESSURE2(apm::SCALED_PRESSURE2_DATA {
+            time_boot_ms: self.ms,
+            press_abs: (SURFACE_HPA + z * PA_PER_M_FRESH * sg / 100.0) as f32,
+            press_diff: 0.0,
+            temperature: 1500,
+        }));
+        // The pitch rate that goes with the pitch the script reports.
+        let q = self.last_pitch.map_or(0.0, |p| (pitch - p) / 0.02);
+        self.last_pitch = Some(pitch);
+        self.msg(MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+            time_boot_ms: self.ms,
+            pitch: pitch as f32,
+            pitchspeed: q as f32,
+            ..apm::ATTITUDE_DATA::DEFAULT
+        }));
+    }
+
+    fn steps(&mut self, n: usize, z: f64, pitch: f64) {
+        for _ in 0..n {
+            self.step(z, pitch);
+        }
+    }
+
+    /// Wall time passes with no message at all.
+    fn silence(&mut self, seconds: f64) {
+        self.timers_until(self.wall + seconds);
+    }
+
+    /// Adopt, calibrate the surface while disarmed, answer the stream requests.
+    fn boot(&mut self) {
+        self.heartbeat(false);
+        for _ in 0..3 {
+            self.msg(MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
+                command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+                result: MavResult::MAV_RESULT_ACCEPTED,
+            }));
+        }
+        self.steps(30, 0.0, 0.0);
+        assert!(self.core.pilot().estimator().surface_hpa().is_some());
+    }
+
+    fn take_sent(&mut self) -> Vec<Outgoing> {
+        std::mem::take(&mut self.sent)
+    }
+
+    fn texts(&self) -> Vec<String> {
+        self.notices.iter().map(|n| n.text.clone()).collect()
+    }
+}
+
+fn servos(sent: &[Outgoing]) -> Vec<(u8, u16)> {
+    sent.iter()
+        .filter_map(|o| match &o.msg {
+            MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_DO_SET_SERVO => {
+                assert_eq!((c.target_system, c.target_component), (1, 1));
+                assert_eq!(o.header.component_id, DAEMON_COMPID);
+                Some((c.param1 as u8, c.param2 as u16))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+fn statustexts(sent: &[Outgoing]) -> Vec<String> {
+    sent.iter()
+        .filter_map(|o| match &o.msg {
+            MavMessage::STATUSTEXT(s) => Some(messages::field_text(&s.text).into_owned()),
+            _ => None,
+        })
+        .collect()
+}
+
+fn last_pwm(sent: &[Outgoing], ch: u8) -> Option<u16> {
+    servos(sent)
+        .into_iter()
+        .rev()
+        .find(|(c, _)| *c == ch)
+        .map(|(_, p)| p)
+}
+
+#[test]
+fn adopts_the_autopilot_and_asks_for_telemetry_one_message_at_a_time() {
+    let mut r = Rig::new(&[]);
+    r.timers_until(0.0);
+    let hb: Vec<_> = r
+        .take_sent()
+        .into_iter()
+        .filter(|o| matches!(o.msg, MavMessage::HEARTBEAT(_)))
+        .collect();
+    assert_eq!(hb.len(), 1, "a heartbeat before any autopilot is heard");
+    r.msg_from(
+        messages::header(255, 190),
+        messages::heartbeat(
+            MavType::MAV_TYPE_GCS,
+            MavAutopilot::MAV_AUTOPILOT_INVALID,
+            MavModeFlag::empty(),
+            0,
+            MavState::MAV_STATE_ACTIVE,
+        ),
+    );
+    assert!(r.take_sent().is_empty(), "a GCS is not adopted");
+    r.heartbeat(false);
+    assert_eq!(r.core.identity().sysid(), 1);
+    let mut asked = Vec::new();
+    for _ in 0..4 {
+        let sent = r.take_sent();
+        for o in &sent {
+            if let MavMessage::COMMAND_LONG(c) = &o.msg {
+                assert_eq!(c.command, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL);
+                assert_eq!(c.param2, 20_000.0, "50 Hz");
+                asked.push(c.param1 as u32);
+            }
+        }
+        assert!(sent.len() <= 1, "one request outstanding at a time");
+        r.msg(MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
+            command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            result: MavResult::MAV_RESULT_ACCEPTED,
+        }));
+    }
+    assert_eq!(asked, vec![30, 137, 32]);
+}
+
+#[test]
+fn heartbeat_at_one_hertz_reports_the_state() {
+    let mut r = Rig::new(&[]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(150, 5.0, 0.0);
+    let status: Vec<MavState> = r
+        .take_sent()
+        .iter()
+        .filter_map(|o| match &o.msg {
+            MavMessage::HEARTBEAT(h) => {
+                assert_eq!(h.mavtype, MavType::MAV_TYPE_ONBOARD_CONTROLLER);
+                assert_eq!(h.autopilot, MavAutopilot::MAV_AUTOPILOT_INVALID);
+                Some(h.system_status)
+            }
+            _ => None,
+        })
+        .collect();
+    assert!(
+        (3..=4).contains(&status.len()),
+        "{} heartbeats in 3 s",
+        status.len()
+    );
+    assert_eq!(*status.last().unwrap(), MavState::MAV_STATE_ACTIVE);
+    r.silence(1.5);
+    let last = r
+        .take_sent()
+        .iter()
+        .rev()
+        .find_map(|o| match &o.msg {
+            MavMessage::HEARTBEAT(h) => Some(h.system_status),
+            _ => None,
+        })
+        .unwrap();
+    assert_eq!(
+        last,
+        MavState::MAV_STATE_CRITICAL,
+        "stale telemetry is a failsafe"
+    );
+}
+
+#[test]
+fn idle_sends_no_commands_and_engaging_drives_every_tick() {
+    let mut r = Rig::new(&[("DH_ENABLE", 0.0), ("DH_DEPTH", 5.0)]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(100, 5.0, 0.0);
+    assert!(
+        servos(&r.take_sent()).is_empty(),
+        "DH_ENABLE = 0: no commands at all"
+    );
+    assert_eq!(r.core.state(), State::Idle);
+    r.set_param("DH_ENABLE", 1.0);
+    r.step(5.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    assert!(r.texts().iter().any(|t| t.starts_with("ENGAGED")));
+    assert!(
+        statustexts(&r.sent)
+            .iter()
+            .any(|t| t.starts_with("DH: ENGAGED"))
+    );
+    assert_eq!(r.states.last(), Some(&1.0));
+    r.take_sent();
+    // Holding 5 m, the vehicle pitching a little: the stern plane works both ways.
+    r.rows.clear();
+    for k in 0..100 {
+        let phase = f64::from(k) * 0.05;
+        r.step(5.0 + 0.02 * phase.sin(), 0.01 * phase.cos());
+    }
+    let sent = r.take_sent();
+    let stern: Vec<u16> = servos(&sent)
+        .iter()
+        .filter(|(c, _)| *c == 9)
+        .map(|(_, p)| *p)
+        .collect();
+    // Every tick whose stern PWM changed sent it.
+    let changes = r
+        .rows
+        .windows(2)
+        .filter(|w| w[0].pwm[0] != w[1].pwm[0])
+        .count();
+    assert!(changes > 20, "{changes} changes");
+    assert!(
+        stern.len() >= changes,
+        "{} commands for {changes} changes",
+        stern.len()
+    );
+    assert!(
+        stern.len() <= changes + 3,
+        "and little more: {}",
+        stern.len()
+    );
+    assert!(stern.iter().any(|&p| p > 1500) && stern.iter().any(|&p| p < 1500));
+    let prop = last_pwm(&sent, 11).unwrap();
+    assert!(prop > 1500, "propeller on: {prop}");
+    assert!(sent.iter().filter(|o| o.from_tick).count() >= stern.len());
+}
+
+#[test]
+fn telemetry_that_stops_goes_neutral_by_the_wall_clock_and_recovers_after_a_second() {
+    let mut r = Rig::new(&[]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(100, 5.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    r.take_sent();
+    r.silence(0.4);
+    assert_eq!(r.core.state(), State::Engaged, "not before DH_FS_TIMEOUT");
+    r.silence(0.2);
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::Stale));
+    let sent = r.take_sent();
+    assert_eq!(last_pwm(&sent, 9), Some(1500));
+    assert_eq!(last_pwm(&sent, 10), Some(1500));
+    assert_eq!(last_pwm(&sent, 11), Some(1500), "propeller neutral too");
+    assert!(statustexts(&sent).iter().any(|t| t.contains("FAILSAFE")));
+    assert!(r.core.pilot().depth_controller().adaptation_frozen());
+    // Data again: neutral for DH_FS_RECOVER, then engaged.
+    r.steps(45, 5.0, 0.0);
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::Stale));
+    assert!(servos(&r.take_sent()).iter().all(|(_, p)| *p == 1500));
+    r.steps(10, 5.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    assert!(!r.core.pilot().depth_controller().adaptation_frozen());
+}
+
+#[test]
+fn a_gap_in_vehicle_time_is_stale_even_when_the_wall_clock_hardly_moved() {
+    // A SITL at ×50: 2 s of vehicle time pass in 40 ms of wall time.
+    let mut r = Rig::new(&[]);
+    r.wall_per_s = 1.0 / 50.0;
+    r.boot();
+    r.heartbeat(true);
+    r.steps(100, 5.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    r.ms += 2000;
+    r.step(5.0, 0.0);
+    assert_eq!(
+        r.core.state(),
+        State::Engaged,
+        "both samples are new: fresh"
+    );
+    // Depth stops while attitude goes on: stale in vehicle time at the next ticks.
+    for _ in 0..30 {
+        r.ms += 20;
+        let ms = r.ms;
+        r.msg(MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+            time_boot_ms: ms,
+            ..apm::ATTITUDE_DATA::DEFAULT
+        }));
+    }
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::Stale));
+}
+
+#[test]
+fn the_depth_limit_latches_and_surfaces_until_enable_is_toggled() {
+    let mut r = Rig::new(&[("DH_DEPTH_MAX", 12.0)]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(50, 10.0, 0.0);
+    r.take_sent();
+    r.steps(10, 12.5, -0.1);
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::DepthLimit));
+    assert!(
+        statustexts(&r.sent)
+            .iter()
+            .any(|t| t.contains("DH_DEPTH_MAX"))
+    );
+    // Nose down: the surfacing command pitches up (δs < 0 → below trim) with the propeller on.
+    let sent = r.take_sent();
+    assert!(last_pwm(&sent, 9).unwrap() < 1500);
+    assert!(last_pwm(&sent, 11).unwrap() > 1500);
+    // Shallow again: still latched.
+    r.steps(200, 3.0, 0.0);
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::DepthLimit));
+    r.set_param("DH_ENABLE", 0.0);
+    r.step(3.0, 0.0);
+    assert_eq!(r.core.state(), State::Idle);
+    r.set_param("DH_ENABLE", 1.0);
+    r.step(3.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+}
+
+#[test]
+fn the_pitch_limit_latches() {
+    let mut r = Rig::new(&[("DH_FS_PITCH", 30.0)]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(20, 10.0, 0.0);
+    r.step(10.0, 35f64.to_radians());
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::PitchLimit));
+    r.steps(100, 10.0, 0.0);
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::PitchLimit));
+}
+
+#[test]
+fn disarming_sends_neutral_a_few_times_then_nothing() {
+    let mut r = Rig::new(&[]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(100, 5.0, 0.0);
+    r.take_sent();
+    r.heartbeat(false);
+    r.steps(100, 5.0, 0.0);
+    let cmds = servos(&r.take_sent());
+    assert_eq!(r.core.state(), State::Idle);
+    assert_eq!(cmds.len(), 3 * usize::from(NEUTRAL_REPEATS));
+    assert!(cmds.iter().all(|(_, p)| *p == 1500));
+    r.steps(100, 5.0, 0.0);
+    assert!(servos(&r.take_sent()).is_empty());
+}
+
+#[test]
+fn a_reboot_restarts_the_estimator_and_keeps_the_adaptation() {
+    let mut r = Rig::new(&[]);
+    r.boot();
+    r.heartbeat(true);
+    for k in 0..300 {
+        r.step(5.0 + 0.002 * f64::from(k), 0.02);
+    }
+    let theta = *r.core.pilot().depth_controller().theta_hat();
+    r.take_sent();
+    r.ms = 100; // time_boot_ms went back
+    r.step(5.6, 0.0);
+    assert!(r.texts().iter().any(|t| t.contains("rebooted")));
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::Stale));
+    assert_eq!(*r.core.pilot().depth_controller().theta_hat(), theta);
+    let asked = r
+        .take_sent()
+        .iter()
+        .filter(|o| matches!(&o.msg, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL))
+        .count();
+    assert_eq!(
+        asked, 1,
+        "the rebooted autopilot is asked for telemetry again"
+    );
+    r.steps(60, 5.6, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+}
+
+#[test]
+fn set_points_become_dh_depth_and_too_deep_is_refused() {
+    let mut r = Rig::new(&[("DH_DEPTH_MAX", 30.0)]);
+    r.boot();
+    let local = |z: f32, tc: u8| {
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(apm::SET_POSITION_TARGET_LOCAL_NED_DATA {
+            z,
+            target_system: 1,
+            target_component: tc,
+            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+            type_mask: PositionTargetTypemask::empty(),
+            ..apm::SET_POSITION_TARGET_LOCAL_NED_DATA::DEFAULT
+        })
+    };
+    r.msg_from(messages::header(255, 190), local(20.0, DAEMON_COMPID));
+    assert_eq!(r.depth_cmds, vec![20.0]);
+    r.step(0.0, 0.0);
+    assert_eq!(
+        r.core.params().get("DH_DEPTH"),
+        20.0,
+        "applied at the next tick"
+    );
+    r.msg_from(messages::header(255, 190), local(40.0, DAEMON_COMPID));
+    assert_eq!(r.depth_cmds, vec![20.0]);
+    assert!(statustexts(&r.sent).iter().any(|t| t.contains("refused")));
+    r.msg_from(messages::header(255, 190), local(15.0, 1));
+    assert_eq!(r.depth_cmds, vec![20.0], "aimed at the autopilot, not us");
+}
+
+#[test]
+fn a_refused_channel_is_reported_and_dropped() {
+    // Keep-alive at every tick, so each tick sends all three channels.
+    let mut r = Rig::new(&[("DH_SRV_KEEP_HZ", 50.0)]);
+    r.boot();
+    r.heartbeat(true);
+    for _ in 0..20 {
+        r.step(5.0, 0.0);
+        let n = servos(&r.sent).len();
+        r.take_sent();
+        // The rudder (second command of a tick) is refused.
+        for k in 0..n {
+            let result = if k == 1 && n == 3 {
+                MavResult::MAV_RESULT_FAILED
+            } else {
+                MavResult::MAV_RESULT_ACCEPTED
+            };
+            r.msg(MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
+                command: MavCmd::MAV_CMD_DO_SET_SERVO,
+                result,
+            }));
+        }
+    }
+    assert!(
+        r.core
+            .outputs()
+            .is_refused(super::super::outputs::Role::Rudder)
+    );
+    assert!(
+        r.texts().iter().any(|t| t.contains("servo 10")),
+        "{:?}",
+        r.texts()
+    );
+    r.take_sent();
+    r.steps(100, 5.0, 0.0);
+    assert!(servos(&r.sent).iter().all(|(c, _)| *c != 10));
+}
+
+#[test]
+fn named_values_at_ten_hertz_of_wall_time() {
+    let mut r = Rig::new(&[]);
+    r.boot();
+    r.heartbeat(true);
+    r.take_sent();
+    r.steps(100, 5.0, 0.0);
+    let names: Vec<String> = r
+        .sent
+        .iter()
+        .filter_map(|o| match &o.msg {
+            MavMessage::NAMED_VALUE_FLOAT(n) => Some(messages::field_text(&n.name).into_owned()),
+            _ => None,
+        })
+        .collect();
+    let zd = names.iter().filter(|n| *n == "DH_ZD").count();
+    assert!((19..=21).contains(&zd), "{zd} DH_ZD in 2 s");
+    for n in ["DH_ZERR", "DH_DS", "DH_THD", "DH_STATE"] {
+        assert!(names.iter().any(|m| m == n), "{n}");
+    }
+}
+
+#[test]
+fn a_slow_stream_is_reported() {
+    let mut r = Rig::new(&[]);
+    r.boot();
+    r.notices.clear();
+    // ATTITUDE at 10 Hz only.
+    for k in 0..70 {
+        if k % 10 == 0 {
+            r.heartbeat(false);
+        }
+        r.ms += 100;
+        r.timers_until(r.wall + 0.1);
+        let ms = r.ms;
+        r.msg(MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+            time_boot_ms: ms,
+            ..apm::ATTITUDE_DATA::DEFAULT
+        }));
+    }
+    let said = r
+        .texts()
+        .iter()
+        .find_map(|t| {
+            t.strip_prefix("ATTITUDE arrives at ")
+                .and_then(|rest| rest.split(' ').next())
+                .and_then(|hz| hz.parse::<f64>().ok())
+        })
+        .expect("a warning about ATTITUDE");
+    assert!(said < 25.0, "{said} Hz");
+}
+
+#[test]
+fn calibration_waits_for_a_disarmed_vehicle() {
+    let mut r = Rig::new(&[]);
+    r.heartbeat(true);
+    r.steps(40, 3.0, 0.0);
+    assert!(r.core.pilot().estimator().surface_hpa().is_none());
+    assert!(r.texts().iter().any(|t| t.contains("DH_SURF_PRESS")));
+    assert_eq!(
+        r.core.state(),
+        State::Failsafe(Failsafe::Stale),
+        "armed without depth"
+    );
+    // With DH_SURF_PRESS set, depth is known at once.
+    let mut r = Rig::new(&[("DH_SURF_PRESS", SURFACE_HPA as f32)]);
+    r.heartbeat(true);
+    r.steps(5, 3.0, 0.0);
+    // Armed before any telemetry came: a failsafe, left after DH_FS_RECOVER of good data.
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::Stale));
+    r.steps(50, 3.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    let z = r.rows.last().unwrap().z;
+    assert!((z - 3.0).abs() < 0.01, "z = {z}");
+}
+
+#[test]
+fn shutdown_neutralises_only_what_was_commanded() {
+    let mut r = Rig::new(&[]);
+    r.boot();
+    let mut out = Out::default();
+    assert!(!r.core.shutdown(r.wall, &mut out), "nothing commanded yet");
+    r.heartbeat(true);
+    r.steps(50, 5.0, 0.0);
+    assert!(r.core.shutdown(r.wall, &mut out));
+    let cmds = servos(&out.send);
+    assert_eq!(cmds, vec![(9, 1500), (10, 1500), (11, 1500)]);
+}
+
+#[test]
+fn a_gain_change_is_applied_at_the_next_tick() {
+    let mut r = Rig::new(&[]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(100, 5.0, 0.02);
+    let before = r.rows.last().unwrap().stern;
+    r.set_param("DH_K3", 80.0);
+    assert_eq!(
+        r.core.params().get("DH_K3"),
+        40.0,
+        "queued, not yet applied"
+    );
+    r.step(5.0, 0.02);
+    assert_eq!(r.core.params().get("DH_K3"), 80.0);
+    let after = r.rows.last().unwrap().stern;
+    assert!(after.is_finite() && before.is_finite());
+    assert_eq!(r.core.state(), State::Engaged);
+}

@@ -1,0 +1,272 @@
+//! Asking the autopilot for telemetry at the control rate: MAV_CMD_SET_MESSAGE_INTERVAL for each
+//! wanted message, one at a time (COMMAND_ACK carries no message id, so only one request may be
+//! outstanding for its answer to be attributable), falling back to REQUEST_DATA_STREAM for that
+//! message's stream group when the command is refused or unanswered after [`RETRIES`] tries.
+//! Pure: the caller passes the wall time and sends what comes back.
+
+use super::telemetry::{message_name, stream_of};
+use crate::link::messages::command_long;
+use mavlink::dialects::ardupilotmega::{self as apm, MavCmd, MavMessage, MavResult};
+
+/// Wall seconds to wait for a COMMAND_ACK before trying again.
+pub const ACK_TIMEOUT: f64 = 1.0;
+/// SET_MESSAGE_INTERVAL attempts per message before the fallback.
+pub const RETRIES: u32 = 2;
+
+/// How a message's rate was finally requested.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Requested {
+    Interval,
+    /// SET_MESSAGE_INTERVAL refused (the result) or unanswered (`None`): REQUEST_DATA_STREAM.
+    Stream(Option<MavResult>),
+}
+
+/// A line for the log about one message's request.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RequestNote {
+    pub message_id: u32,
+    pub how: Requested,
+    pub text: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Outstanding {
+    index: usize,
+    sent_at: f64,
+    tries: u32,
+}
+
+#[derive(Debug, Clone)]
+pub struct StreamRequester {
+    target: (u8, u8),
+    rate_hz: f64,
+    wanted: Vec<u32>,
+    next: usize,
+    outstanding: Option<Outstanding>,
+}
+
+impl StreamRequester {
+    pub fn new() -> Self {
+        Self {
+            target: (0, 0),
+            rate_hz: 0.0,
+            wanted: Vec::new(),
+            next: 0,
+            outstanding: None,
+        }
+    }
+
+    /// Start (or restart) asking `target` for `wanted` at `rate_hz`.
+    pub fn start(
+        &mut self,
+        wall: f64,
+        target: (u8, u8),
+        wanted: Vec<u32>,
+        rate_hz: f64,
+        out: &mut Vec<MavMessage>,
+    ) {
+        self.target = target;
+        self.wanted = wanted;
+        self.rate_hz = rate_hz;
+        self.next = 0;
+        self.outstanding = None;
+        self.send_next(wall, out);
+    }
+
+    /// Every request has been answered or fallen back.
+    pub fn is_done(&self) -> bool {
+        self.outstanding.is_none() && self.next >= self.wanted.len()
+    }
+
+    /// A COMMAND_ACK for MAV_CMD_SET_MESSAGE_INTERVAL arrived.
+    pub fn on_ack(
+        &mut self,
+        wall: f64,
+        result: MavResult,
+        out: &mut Vec<MavMessage>,
+    ) -> Option<RequestNote> {
+        let o = self.outstanding.take()?;
+        let id = self.wanted[o.index];
+        let note = match result {
+            MavResult::MAV_RESULT_ACCEPTED => RequestNote {
+                message_id: id,
+                how: Requested::Interval,
+                text: format!(
+                    "{} requested at {} Hz (SET_MESSAGE_INTERVAL accepted)",
+                    message_name(id),
+                    self.rate_hz
+                ),
+            },
+            MavResult::MAV_RESULT_IN_PROGRESS => {
+                // Not final: keep waiting for the real answer.
+                self.outstanding = Some(o);
+                return None;
+            }
+            refused => self.fallback(id, Some(refused), out),
+        };
+        self.send_next(wall, out);
+        Some(note)
+    }
+
+    /// Time out an unanswered request: retry, then fall back.
+    pub fn poll(&mut self, wall: f64, out: &mut Vec<MavMessage>) -> Option<RequestNote> {
+        let o = self.outstanding?;
+        if wall - o.sent_at < ACK_TIMEOUT {
+            return None;
+        }
+        if o.tries < RETRIES {
+            self.outstanding = Some(Outstanding {
+                sent_at: wall,
+                tries: o.tries + 1,
+                ..o
+            });
+            out.push(self.interval_command(self.wanted[o.index]));
+            return None;
+        }
+        self.outstanding = None;
+        let note = self.fallback(self.wanted[o.index], None, out);
+        self.send_next(wall, out);
+        Some(note)
+    }
+
+    // REQUEST_DATA_STREAM is deprecated in favour of SET_MESSAGE_INTERVAL, and used here
+    // exactly when the latter is refused (older firmware, MAVn_OPTIONS).
+    #[allow(deprecated)]
+    fn fallback(
+        &self,
+        id: u32,
+        result: Option<MavResult>,
+        out: &mut Vec<MavMessage>,
+    ) -> RequestNote {
+        let stream = stream_of(id);
+        out.push(MavMessage::REQUEST_DATA_STREAM(
+            apm::REQUEST_DATA_STREAM_DATA {
+                req_message_rate: self.rate_hz.round().clamp(1.0, f64::from(u16::MAX)) as u16,
+                target_system: self.target.0,
+                target_component: self.target.1,
+                req_stream_id: stream,
+                start_stop: 1,
+            },
+        ));
+        let why = match result {
+            Some(r) => format!("refused ({r:?})"),
+            None => "unanswered".to_string(),
+        };
+        RequestNote {
+            message_id: id,
+            how: Requested::Stream(result),
+            text: format!(
+                "SET_MESSAGE_INTERVAL for {} {why}; asked for stream {stream:?} at {} Hz instead",
+                message_name(id),
+                self.rate_hz
+            ),
+        }
+    }
+
+    fn send_next(&mut self, wall: f64, out: &mut Vec<MavMessage>) {
+        if self.next >= self.wanted.len() {
+            return;
+        }
+        let index = self.next;
+        self.next += 1;
+        self.outstanding = Some(Outstanding {
+            index,
+            sent_at: wall,
+            tries: 1,
+        });
+        out.push(self.interval_command(self.wanted[index]));
+    }
+
+    fn interval_command(&self, id: u32) -> MavMessage {
+        let interval_us = (1.0e6 / self.rate_hz).round() as f32;
+        command_long(
+            self.target.0,
+            self.target.1,
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            [id as f32, interval_us, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+    }
+}
+
+impl Default for StreamRequester {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+#[cfg(test)]
+#[allow(deprecated)]
+mod tests {
+    use super::*;
+
+    fn interval_of(m: &MavMessage) -> (u32, f32) {
+        let MavMessage::COMMAND_LONG(c) = m else {
+            panic!("{m:?}")
+        };
+        assert_eq!(c.command, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL);
+        assert_eq!((c.target_system, c.target_component), (1, 1));
+        (c.param1 as u32, c.param2)
+    }
+
+    #[test]
+    fn asks_one_message_at_a_time_and_moves_on_at_each_ack() {
+        let mut r = StreamRequester::new();
+        let mut out = Vec::new();
+        r.start(0.0, (1, 1), vec![30, 137, 32], 50.0, &mut out);
+        assert_eq!(out.len(), 1);
+        assert_eq!(interval_of(&out[0]), (30, 20_000.0));
+        out.clear();
+        let n = r
+            .on_ack(0.01, MavResult::MAV_RESULT_ACCEPTED, &mut out)
+            .unwrap();
+        assert_eq!(n.how, Requested::Interval);
+        assert_eq!(interval_of(&out[0]).0, 137);
+        out.clear();
+        r.on_ack(0.02, MavResult::MAV_RESULT_ACCEPTED, &mut out);
+        out.clear();
+        r.on_ack(0.03, MavResult::MAV_RESULT_ACCEPTED, &mut out);
+        assert!(out.is_empty() && r.is_done());
+        // A stray ack changes nothing.
+        assert!(
+            r.on_ack(0.04, MavResult::MAV_RESULT_ACCEPTED, &mut out)
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn a_refusal_falls_back_to_the_stream_group() {
+        let mut r = StreamRequester::new();
+        let mut out = Vec::new();
+        r.start(0.0, (1, 1), vec![30, 137], 50.0, &mut out);
+        out.clear();
+        let n = r
+            .on_ack(0.1, MavResult::MAV_RESULT_UNSUPPORTED, &mut out)
+            .unwrap();
+        assert_eq!(
+            n.how,
+            Requested::Stream(Some(MavResult::MAV_RESULT_UNSUPPORTED))
+        );
+        let MavMessage::REQUEST_DATA_STREAM(s) = &out[0] else {
+            panic!("{:?}", out[0])
+        };
+        assert_eq!(s.req_stream_id, apm::MavDataStream::MAV_DATA_STREAM_EXTRA1);
+        assert_eq!((s.req_message_rate, s.start_stop), (50, 1));
+        assert_eq!(interval_of(&out[1]).0, 137, "then the next message");
+    }
+
+    #[test]
+    fn silence_retries_then_falls_back() {
+        let mut r = StreamRequester::new();
+        let mut out = Vec::new();
+        r.start(0.0, (1, 1), vec![137], 50.0, &mut out);
+        out.clear();
+        assert!(r.poll(0.5, &mut out).is_none() && out.is_empty());
+        assert!(r.poll(1.1, &mut out).is_none());
+        assert_eq!(interval_of(&out[0]).0, 137, "retried");
+        out.clear();
+        let n = r.poll(2.2, &mut out).unwrap();
+        assert_eq!(n.how, Requested::Stream(None));
+        assert!(matches!(out[0], MavMessage::REQUEST_DATA_STREAM(_)));
+        assert!(r.is_done());
+    }
+}

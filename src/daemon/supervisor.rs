@@ -1,0 +1,604 @@
+//! The engagement and failsafe state machine: IDLE → ENGAGED → FAILSAFE, decided from what the
+//! tick knows (armed, DH_ENABLE, telemetry freshness, a finite estimate, depth and pitch).
+//! Pure: vehicle time is passed in (`None` when the wall-clock watchdog evaluates it because no
+//! message arrived); it sends nothing and knows nothing of MAVLink or of the laws. The caller
+//! turns a [`Step`] into commands and reports every [`Transition`].
+//!
+//! Rules, checked in this order at every step:
+//! 1. DH_ENABLE = 0 → IDLE, and any latch is cleared (the only way to clear it).
+//! 2. Disarmed → IDLE. A latch survives: re-arming goes straight back to the latched FAILSAFE.
+//! 3. A latch is set → FAILSAFE (that reason): surface until DH_ENABLE is toggled.
+//! 4. Telemetry stale → FAILSAFE(Stale): neutral fins, propeller neutral, adaptation frozen.
+//! 5. The estimate is not finite → FAILSAFE(NonFinite): neutral.
+//! 6. Depth beyond DH_DEPTH_MAX → latch FAILSAFE(DepthLimit): surface.
+//! 7. |pitch| beyond DH_FS_PITCH → latch FAILSAFE(PitchLimit): surface.
+//! 8. Otherwise all is well: IDLE engages at once; a recoverable FAILSAFE engages only after
+//!    DH_FS_RECOVER seconds (vehicle time) of uninterrupted good data; ENGAGED stays.
+
+use std::fmt;
+
+/// Why the supervisor is in FAILSAFE.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Failsafe {
+    /// Attitude or depth older than DH_FS_TIMEOUT (or never received). Recovers.
+    Stale,
+    /// The estimate or the command is not a finite number. Recovers.
+    NonFinite,
+    /// Deeper than DH_DEPTH_MAX. Latched.
+    DepthLimit,
+    /// |pitch| beyond DH_FS_PITCH. Latched.
+    PitchLimit,
+}
+
+impl Failsafe {
+    /// A latched failsafe holds until DH_ENABLE is toggled.
+    pub fn latched(self) -> bool {
+        matches!(self, Self::DepthLimit | Self::PitchLimit)
+    }
+}
+
+/// The engagement state (DH_STATE: 0 IDLE, 1 ENGAGED, 2 FAILSAFE).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum State {
+    #[default]
+    Idle,
+    Engaged,
+    Failsafe(Failsafe),
+}
+
+impl State {
+    /// The value of DH_STATE.
+    pub fn param_value(self) -> f32 {
+        match self {
+            Self::Idle => 0.0,
+            Self::Engaged => 1.0,
+            Self::Failsafe(_) => 2.0,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Idle => "IDLE",
+            Self::Engaged => "ENGAGED",
+            Self::Failsafe(_) => "FAILSAFE",
+        }
+    }
+}
+
+impl fmt::Display for State {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What the actuators do in the state reached by a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Output {
+    /// No commands at all (IDLE). Leaving ENGAGED/FAILSAFE for IDLE still neutralises once:
+    /// see [`Transition::neutralise`].
+    Off,
+    /// The pilot's commands.
+    Control,
+    /// Fins neutral, propeller neutral.
+    Neutral,
+    /// The surfacing command: fins to rise, propeller on.
+    Surface,
+}
+
+/// Why a transition happened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cause {
+    Disabled,
+    Disarmed,
+    /// Armed and enabled with good telemetry.
+    Engage,
+    /// Good telemetry for DH_FS_RECOVER after a recoverable failsafe.
+    Recovered,
+    /// Entered (or re-entered after re-arming) a failsafe for this reason.
+    Failsafe(Failsafe),
+}
+
+/// A change of state, to report (STATUSTEXT + log) and act on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Transition {
+    pub from: State,
+    pub to: State,
+    pub cause: Cause,
+}
+
+impl Transition {
+    /// Leaving a commanding state for IDLE: send neutral fins and propeller once, because
+    /// DO_SET_SERVO holds its last value forever.
+    pub fn neutralise(&self) -> bool {
+        self.to == State::Idle && self.from != State::Idle
+    }
+}
+
+/// The result of one step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Step {
+    pub state: State,
+    pub output: Output,
+    pub transition: Option<Transition>,
+    /// The pilot must (re)engage now: the reference restarts at the measured depth.
+    pub engage: bool,
+}
+
+/// The thresholds (SI units, radians).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// DH_DEPTH_MAX (m).
+    pub depth_max: f64,
+    /// DH_FS_PITCH (rad).
+    pub pitch_max: f64,
+    /// DH_FS_RECOVER (s of vehicle time).
+    pub recover: f64,
+}
+
+impl Limits {
+    pub fn from_params(p: &crate::params::ParamStore) -> Self {
+        Self {
+            depth_max: f64::from(p.get("DH_DEPTH_MAX")),
+            pitch_max: f64::from(p.get("DH_FS_PITCH")).to_radians(),
+            recover: f64::from(p.get("DH_FS_RECOVER")),
+        }
+    }
+}
+
+/// What the supervisor is told at each step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inputs {
+    pub armed: bool,
+    pub enabled: bool,
+    /// Attitude and depth are both younger than DH_FS_TIMEOUT.
+    pub fresh: bool,
+    /// The estimate (depth, rate, attitude) is finite.
+    pub finite: bool,
+    /// Estimated depth (m); read only when `fresh && finite`.
+    pub depth: f64,
+    /// Pitch (rad); read only when `fresh && finite`.
+    pub pitch: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct Supervisor {
+    limits: Limits,
+    state: State,
+    latch: Option<Failsafe>,
+    /// Vehicle time since which all inputs have been good (recoverable failsafe only).
+    good_since: Option<f64>,
+}
+
+impl Supervisor {
+    pub fn new(limits: Limits) -> Self {
+        Self {
+            limits,
+            state: State::Idle,
+            latch: None,
+            good_since: None,
+        }
+    }
+
+    pub fn set_limits(&mut self, limits: Limits) {
+        self.limits = limits;
+    }
+
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+
+    pub fn state(&self) -> State {
+        self.state
+    }
+
+    /// The latched failsafe waiting for DH_ENABLE to be toggled, if any.
+    pub fn latch(&self) -> Option<Failsafe> {
+        self.latch
+    }
+
+    /// The output of the current state.
+    pub fn output(&self) -> Output {
+        output_of(self.state)
+    }
+
+    /// Forget the recovery progress (an autopilot reboot restarts vehicle time).
+    pub fn reset_clock(&mut self) {
+        self.good_since = None;
+    }
+
+    /// One evaluation. `t` is the vehicle time of a control tick, `None` for a wall-clock
+    /// watchdog evaluation (it can leave ENGAGED but never starts a recovery timer).
+    pub fn step(&mut self, t: Option<f64>, i: &Inputs) -> Step {
+        let (next, cause) = self.decide(t, i);
+        self.finish(next, cause)
+    }
+
+    /// The pilot's command came out non-finite although the inputs were: neutral now
+    /// (FAILSAFE(NonFinite)), recover like stale telemetry.
+    pub fn command_fault(&mut self) -> Step {
+        self.good_since = None;
+        if matches!(self.state, State::Engaged) {
+            self.finish(
+                State::Failsafe(Failsafe::NonFinite),
+                Cause::Failsafe(Failsafe::NonFinite),
+            )
+        } else {
+            self.finish(self.state, Cause::Failsafe(Failsafe::NonFinite))
+        }
+    }
+
+    fn decide(&mut self, t: Option<f64>, i: &Inputs) -> (State, Cause) {
+        if !i.enabled {
+            self.latch = None;
+            self.good_since = None;
+            return (State::Idle, Cause::Disabled);
+        }
+        if !i.armed {
+            self.good_since = None;
+            return (State::Idle, Cause::Disarmed);
+        }
+        if let Some(l) = self.latch {
+            return (State::Failsafe(l), Cause::Failsafe(l));
+        }
+        let bad = if !i.fresh {
+            Some(Failsafe::Stale)
+        } else if !i.finite || !i.depth.is_finite() || !i.pitch.is_finite() {
+            Some(Failsafe::NonFinite)
+        } else if i.depth > self.limits.depth_max {
+            Some(Failsafe::DepthLimit)
+        } else if i.pitch.abs() > self.limits.pitch_max {
+            Some(Failsafe::PitchLimit)
+        } else {
+            None
+        };
+        if let Some(f) = bad {
+            self.good_since = None;
+            if f.latched() {
+                self.latch = Some(f);
+            }
+            return (State::Failsafe(f), Cause::Failsafe(f));
+        }
+        match self.state {
+            State::Engaged => (State::Engaged, Cause::Engage),
+            State::Idle => (State::Engaged, Cause::Engage),
+            State::Failsafe(f) => {
+                let Some(t) = t else {
+                    return (self.state, Cause::Failsafe(f));
+                };
+                let since = *self.good_since.get_or_insert(t);
+                if t - since >= self.limits.recover {
+                    self.good_since = None;
+                    (State::Engaged, Cause::Recovered)
+                } else {
+                    (self.state, Cause::Failsafe(f))
+                }
+            }
+        }
+    }
+
+    fn finish(&mut self, next: State, cause: Cause) -> Step {
+        let from = self.state;
+        self.state = next;
+        let transition = (next != from).then_some(Transition {
+            from,
+            to: next,
+            cause,
+        });
+        Step {
+            state: next,
+            output: output_of(next),
+            transition,
+            engage: next == State::Engaged && from != State::Engaged,
+        }
+    }
+}
+
+fn output_of(s: State) -> Output {
+    match s {
+        State::Idle => Output::Off,
+        State::Engaged => Output::Control,
+        State::Failsafe(f) if f.latched() => Output::Surface,
+        State::Failsafe(_) => Output::Neutral,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn limits() -> Limits {
+        Limits {
+            depth_max: 50.0,
+            pitch_max: 60f64.to_radians(),
+            recover: 1.0,
+        }
+    }
+
+    fn good() -> Inputs {
+        Inputs {
+            armed: true,
+            enabled: true,
+            fresh: true,
+            finite: true,
+            depth: 10.0,
+            pitch: 0.05,
+        }
+    }
+
+    #[test]
+    fn arming_and_enabling_engages_at_once() {
+        let mut s = Supervisor::new(limits());
+        let off = Inputs {
+            armed: false,
+            ..good()
+        };
+        let st = s.step(Some(0.0), &off);
+        assert_eq!(
+            (st.state, st.output, st.transition),
+            (State::Idle, Output::Off, None)
+        );
+        let st = s.step(Some(0.02), &good());
+        assert_eq!(st.state, State::Engaged);
+        assert!(st.engage);
+        assert_eq!(st.output, Output::Control);
+        let tr = st.transition.unwrap();
+        assert_eq!(
+            (tr.from, tr.to, tr.cause),
+            (State::Idle, State::Engaged, Cause::Engage)
+        );
+        let st = s.step(Some(0.04), &good());
+        assert!(!st.engage && st.transition.is_none());
+    }
+
+    #[test]
+    fn disabled_means_idle_even_when_armed() {
+        let mut s = Supervisor::new(limits());
+        let st = s.step(
+            Some(0.0),
+            &Inputs {
+                enabled: false,
+                ..good()
+            },
+        );
+        assert_eq!(st.state, State::Idle);
+        assert_eq!(st.output, Output::Off);
+    }
+
+    #[test]
+    fn stale_telemetry_goes_neutral_and_recovers_after_a_second_of_fresh_data() {
+        let mut s = Supervisor::new(limits());
+        s.step(Some(0.0), &good());
+        let stale = Inputs {
+            fresh: false,
+            ..good()
+        };
+        // The watchdog (no vehicle time) can leave ENGAGED.
+        let st = s.step(None, &stale);
+        assert_eq!(st.state, State::Failsafe(Failsafe::Stale));
+        assert_eq!(st.output, Output::Neutral);
+        assert!(
+            !st.transition.unwrap().neutralise(),
+            "neutral, but not IDLE"
+        );
+        // Fresh again: 1 s of it is needed, in vehicle time.
+        for k in 0..50 {
+            let st = s.step(Some(10.0 + k as f64 * 0.02), &good());
+            assert_eq!(st.state, State::Failsafe(Failsafe::Stale), "k = {k}");
+        }
+        // A stale blip restarts the count.
+        s.step(Some(11.0), &stale);
+        let st = s.step(Some(11.02), &good());
+        assert_eq!(st.state, State::Failsafe(Failsafe::Stale));
+        let st = s.step(Some(12.0), &good());
+        assert_eq!(st.state, State::Failsafe(Failsafe::Stale), "0.98 s only");
+        let st = s.step(Some(12.02), &good());
+        assert_eq!(st.state, State::Engaged);
+        assert!(st.engage);
+        assert_eq!(st.transition.unwrap().cause, Cause::Recovered);
+    }
+
+    #[test]
+    fn the_watchdog_never_starts_a_recovery() {
+        let mut s = Supervisor::new(limits());
+        s.step(
+            None,
+            &Inputs {
+                fresh: false,
+                ..good()
+            },
+        );
+        for _ in 0..10 {
+            let st = s.step(None, &good());
+            assert_eq!(st.state, State::Failsafe(Failsafe::Stale));
+        }
+    }
+
+    #[test]
+    fn armed_and_enabled_without_telemetry_is_a_failsafe() {
+        let mut s = Supervisor::new(limits());
+        let st = s.step(
+            None,
+            &Inputs {
+                fresh: false,
+                ..good()
+            },
+        );
+        assert_eq!(st.state, State::Failsafe(Failsafe::Stale));
+        assert_eq!(st.output, Output::Neutral);
+    }
+
+    #[test]
+    fn a_non_finite_estimate_is_neutral_and_recovers() {
+        let mut s = Supervisor::new(limits());
+        s.step(Some(0.0), &good());
+        let st = s.step(
+            Some(0.02),
+            &Inputs {
+                finite: false,
+                ..good()
+            },
+        );
+        assert_eq!(st.state, State::Failsafe(Failsafe::NonFinite));
+        assert_eq!(st.output, Output::Neutral);
+        // A NaN depth counts as non-finite even if the flag says otherwise.
+        let st = s.step(
+            Some(0.04),
+            &Inputs {
+                depth: f64::NAN,
+                ..good()
+            },
+        );
+        assert_eq!(st.state, State::Failsafe(Failsafe::NonFinite));
+        s.step(Some(1.0), &good());
+        let st = s.step(Some(2.0), &good());
+        assert_eq!(st.state, State::Engaged);
+    }
+
+    #[test]
+    fn a_non_finite_command_is_a_failsafe() {
+        let mut s = Supervisor::new(limits());
+        s.step(Some(0.0), &good());
+        let st = s.command_fault();
+        assert_eq!(st.state, State::Failsafe(Failsafe::NonFinite));
+        assert_eq!(st.output, Output::Neutral);
+        assert!(st.transition.is_some());
+    }
+
+    #[test]
+    fn depth_limit_latches_until_enable_is_toggled() {
+        let mut s = Supervisor::new(limits());
+        s.step(Some(0.0), &good());
+        let deep = Inputs {
+            depth: 50.5,
+            ..good()
+        };
+        let st = s.step(Some(0.02), &deep);
+        assert_eq!(st.state, State::Failsafe(Failsafe::DepthLimit));
+        assert_eq!(st.output, Output::Surface);
+        assert_eq!(s.latch(), Some(Failsafe::DepthLimit));
+        // Back above the limit for a long time: still latched, still surfacing.
+        for k in 0..200 {
+            let st = s.step(Some(1.0 + k as f64 * 0.1), &good());
+            assert_eq!(st.output, Output::Surface);
+        }
+        // Stale telemetry does not unlatch either.
+        let st = s.step(
+            None,
+            &Inputs {
+                fresh: false,
+                ..good()
+            },
+        );
+        assert_eq!(st.state, State::Failsafe(Failsafe::DepthLimit));
+        // Disarm: IDLE, neutral once; re-arm: straight back to the latch.
+        let st = s.step(
+            Some(30.0),
+            &Inputs {
+                armed: false,
+                ..good()
+            },
+        );
+        assert_eq!(st.state, State::Idle);
+        assert!(st.transition.unwrap().neutralise());
+        let st = s.step(Some(31.0), &good());
+        assert_eq!(st.state, State::Failsafe(Failsafe::DepthLimit));
+        assert!(!st.engage);
+        // Toggle DH_ENABLE: 0 clears, 1 engages.
+        let st = s.step(
+            Some(32.0),
+            &Inputs {
+                enabled: false,
+                ..good()
+            },
+        );
+        assert_eq!(st.state, State::Idle);
+        assert!(st.transition.unwrap().neutralise());
+        assert_eq!(s.latch(), None);
+        let st = s.step(Some(32.02), &good());
+        assert_eq!(st.state, State::Engaged);
+        assert!(st.engage);
+    }
+
+    #[test]
+    fn pitch_limit_latches_both_ways() {
+        for pitch in [61f64.to_radians(), -61f64.to_radians()] {
+            let mut s = Supervisor::new(limits());
+            s.step(Some(0.0), &good());
+            let st = s.step(Some(0.02), &Inputs { pitch, ..good() });
+            assert_eq!(st.state, State::Failsafe(Failsafe::PitchLimit));
+            assert_eq!(st.output, Output::Surface);
+            let st = s.step(Some(5.0), &good());
+            assert_eq!(st.state, State::Failsafe(Failsafe::PitchLimit));
+        }
+    }
+
+    #[test]
+    fn engaging_deeper_than_the_limit_latches_at_once() {
+        let mut s = Supervisor::new(limits());
+        let st = s.step(
+            Some(0.0),
+            &Inputs {
+                depth: 80.0,
+                ..good()
+            },
+        );
+        assert_eq!(st.state, State::Failsafe(Failsafe::DepthLimit));
+        assert!(!st.engage);
+    }
+
+    #[test]
+    fn a_stale_failsafe_can_latch_when_data_returns_beyond_a_limit() {
+        let mut s = Supervisor::new(limits());
+        s.step(Some(0.0), &good());
+        s.step(
+            None,
+            &Inputs {
+                fresh: false,
+                ..good()
+            },
+        );
+        let st = s.step(
+            Some(3.0),
+            &Inputs {
+                depth: 60.0,
+                ..good()
+            },
+        );
+        assert_eq!(st.state, State::Failsafe(Failsafe::DepthLimit));
+    }
+
+    #[test]
+    fn every_state_change_is_one_transition() {
+        let mut s = Supervisor::new(limits());
+        let seq = [
+            good(),
+            Inputs {
+                fresh: false,
+                ..good()
+            },
+            Inputs {
+                armed: false,
+                ..good()
+            },
+            good(),
+            Inputs {
+                enabled: false,
+                ..good()
+            },
+        ];
+        let mut transitions = 0;
+        let mut prev = s.state();
+        for (k, i) in seq.iter().enumerate() {
+            let st = s.step(Some(k as f64), i);
+            if st.state != prev {
+                transitions += 1;
+                assert!(st.transition.is_some());
+            } else {
+                assert!(st.transition.is_none());
+            }
+            prev = st.state;
+        }
+        assert_eq!(transitions, 5);
+        assert_eq!(State::Failsafe(Failsafe::Stale).param_value(), 2.0);
+    }
+}
