@@ -1,10 +1,13 @@
 //! The `depthhold` command line: a thin layer over the library.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use depthhold::daemon::run::{self, RunOptions, Stats};
+use depthhold::link::url::ConnectUrl;
 use depthhold::params::{self, ParamStore};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
 
 #[derive(Parser)]
 #[command(
@@ -19,6 +22,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run the depth-hold daemon beside the autopilot.
+    Run(RunArgs),
     /// Print the parameter table, or check a .parm file.
     Params {
         /// Print a Markdown table (the README embeds it).
@@ -29,6 +34,29 @@ enum Command {
     },
 }
 
+#[derive(clap::Args)]
+struct RunArgs {
+    /// The autopilot link: udpin:ADDR:PORT, udpout:HOST:PORT, tcpin:ADDR:PORT,
+    /// tcpout:HOST:PORT or serial:DEVICE:BAUD.
+    #[arg(long, value_name = "URL")]
+    connect: ConnectUrl,
+    /// Parameter file (MAVProxy format); created with the defaults when missing.
+    #[arg(long, value_name = "FILE", default_value = "depthhold.parm")]
+    params: PathBuf,
+    /// Our MAVLink component id (191 and 194 are taken on BlueOS).
+    #[arg(long, value_name = "N", default_value_t = depthhold::link::messages::DAEMON_COMPID)]
+    compid: u8,
+    /// Directory of the per-run logs (tick CSV, latency CSV, .tlog).
+    #[arg(long, value_name = "DIR", default_value = "logs")]
+    log: PathBuf,
+    /// Keep parameter changes in memory only; never write the parameter file.
+    #[arg(long)]
+    no_save: bool,
+    /// Also log everything received to a .tlog (as DH_LOG_TLOG = 1).
+    #[arg(long)]
+    tlog: bool,
+}
+
 #[derive(Subcommand)]
 enum ParamsAction {
     /// Validate a .parm file: every line parses, every name exists, every value is allowed.
@@ -36,7 +64,7 @@ enum ParamsAction {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    match run_cli(Cli::parse()) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("depthhold: {e:#}");
@@ -45,8 +73,9 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(cli: Cli) -> Result<ExitCode> {
+fn run_cli(cli: Cli) -> Result<ExitCode> {
     match cli.command {
+        Command::Run(args) => run_daemon(args),
         Command::Params {
             markdown,
             action: None,
@@ -58,6 +87,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 params::render_text(defs)
             };
             print!("{text}");
+            Ok(ExitCode::SUCCESS)
         }
         Command::Params {
             action: Some(ParamsAction::Check { file }),
@@ -66,7 +96,58 @@ fn run(cli: Cli) -> Result<ExitCode> {
             let mut store = ParamStore::daemon();
             params::file::load(&file, &mut store)?;
             println!("{}: ok", file.display());
+            Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+fn run_daemon(args: RunArgs) -> Result<ExitCode> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let opts = RunOptions {
+        params_path: args.params,
+        compid: args.compid,
+        log_dir: args.log,
+        save: !args.no_save,
+        tlog: args.tlog,
+        ..RunOptions::new(args.connect)
+    };
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the runtime")?;
+    rt.block_on(async {
+        // Listen for the signals before anything starts, so an early SIGTERM is not fatal.
+        let stop = stop_signal()?;
+        run::run(opts, Arc::new(Stats::default()), stop).await?;
+        anyhow::Ok(())
+    })?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// A future that completes on SIGINT or SIGTERM (registered now, inside the runtime).
+fn stop_signal() -> Result<impl std::future::Future<Output = ()>> {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        let mut term = signal(SignalKind::terminate()).context("cannot listen for SIGTERM")?;
+        let mut int = signal(SignalKind::interrupt()).context("cannot listen for SIGINT")?;
+        Ok(async move {
+            tokio::select! {
+                _ = int.recv() => {}
+                _ = term.recv() => {}
+            }
+        })
+    }
+    #[cfg(not(unix))]
+    {
+        Ok(async {
+            let _ = tokio::signal::ctrl_c().await;
+        })
+    }
 }

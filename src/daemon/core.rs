@@ -42,6 +42,8 @@ pub const RATE_WINDOW: f64 = 5.0;
 /// (a single lost datagram must not leave a fin deflected forever).
 pub const NEUTRAL_REPEATS: u8 = 3;
 pub const NEUTRAL_SPACING: f64 = 0.1;
+/// Wall seconds without any autopilot after which the log says so (and again as often).
+pub const ABSENCE_REPORT: f64 = 10.0;
 /// Prefix of every STATUSTEXT the daemon sends.
 pub const TEXT_PREFIX: &str = "DH: ";
 
@@ -163,6 +165,10 @@ pub struct Core {
     calibration_blocked_said: bool,
     /// An autopilot was adopted before (a later adoption restarts vehicle time).
     had_autopilot: bool,
+    /// Shutting down: only forced (neutral) commands go out.
+    stopping: bool,
+    /// Wall time from which a missing autopilot is reported (again).
+    report_absence_at: f64,
 }
 
 impl Core {
@@ -193,6 +199,8 @@ impl Core {
             seq: 0,
             calibration_blocked_said: false,
             had_autopilot: false,
+            stopping: false,
+            report_absence_at: ABSENCE_REPORT,
             pilot,
             settings,
             params,
@@ -320,6 +328,17 @@ impl Core {
     /// The passing of wall time (call every 10 ms or so): HEARTBEAT, reports, request
     /// timeouts, the repeated neutral, and the watchdog that acts when no tick runs.
     pub fn on_timer(&mut self, wall: f64, out: &mut Out) {
+        if self.identity.autopilot().is_some() {
+            self.report_absence_at = wall + ABSENCE_REPORT;
+        } else if wall >= self.report_absence_at {
+            self.report_absence_at = wall + ABSENCE_REPORT;
+            self.note(
+                Level::Warn,
+                "no autopilot HEARTBEAT heard yet (check --connect and the router endpoint)",
+                false,
+                out,
+            );
+        }
         if let Some(lost) = self.identity.check_timeout(wall) {
             self.note(
                 Level::Warn,
@@ -376,6 +395,7 @@ impl Core {
     /// Stopping (SIGINT/SIGTERM): neutral fins and propeller if anything we drive may be off
     /// neutral or the state is not IDLE. Returns whether commands were queued.
     pub fn shutdown(&mut self, wall: f64, out: &mut Out) -> bool {
+        self.stopping = true;
         let must = self.outputs.needs_neutral() || self.state() != State::Idle;
         if must && self.identity.autopilot().is_some() {
             self.note(
@@ -846,6 +866,9 @@ impl Core {
     }
 
     fn drive(&mut self, wall: f64, pwm: [u16; 3], force: bool, from_tick: bool, out: &mut Out) {
+        if self.stopping && !force {
+            return;
+        }
         let Some(ap) = self.identity.autopilot().copied() else {
             return;
         };

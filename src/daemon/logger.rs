@@ -1,0 +1,357 @@
+//! The daemon's one writer of files, on its own thread so that no file system stall ever
+//! reaches the control tick: the per-run CSV of ticks, the per-run latency log (receipt of the
+//! ATTITUDE that closed a tick → its last servo command on the wire, for the benchmark), the
+//! optional `.tlog` of everything received (pymavlink's format, `link::tlog`), and the
+//! parameter file (saved atomically with `params::file::write_atomic`).
+//!
+//! Files of one run share a stem `depthhold-YYYYMMDD-HHMMSS` (UTC) under the log directory.
+//! Test seam: with `DEPTHHOLD_TEST_PAUSE_BEFORE_RENAME=<marker path>` in the environment, a
+//! parameter save stops after the temporary file is written and fsynced and before it is
+//! renamed over the old file, creates the marker, and waits forever — so a test can kill the
+//! process at exactly the worst moment and check the old file survived.
+
+use super::report::{CSV_HEADER, TickRow, csv_row};
+use crate::link::tlog::TlogWriter;
+use crate::params::ParamStore;
+use crate::params::file::{self, FileError};
+use mavlink::MavHeader;
+use mavlink::dialects::ardupilotmega::MavMessage;
+use std::fs::{self, File};
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::thread::JoinHandle;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use tracing::{info, warn};
+
+/// The environment variable of the test seam (see the module comment).
+pub const PAUSE_BEFORE_RENAME_ENV: &str = "DEPTHHOLD_TEST_PAUSE_BEFORE_RENAME";
+
+/// How often buffered log lines reach the disk at the latest.
+const FLUSH_EVERY: Duration = Duration::from_secs(1);
+
+/// What the logger is asked to do.
+#[derive(Debug)]
+pub enum LogMsg {
+    Row(TickRow),
+    /// Receipt of a tick's closing ATTITUDE → its last command sent, nanoseconds.
+    Latency {
+        seq: u64,
+        t: f64,
+        ns: u64,
+    },
+    /// A received message for the `.tlog` (Unix microseconds of receipt).
+    Tlog {
+        unix_us: u64,
+        header: MavHeader,
+        msg: Box<MavMessage>,
+    },
+    /// Write the parameter file (the latest store wins).
+    SaveParams(Box<ParamStore>),
+    /// Flush everything and answer.
+    Flush(mpsc::Sender<()>),
+}
+
+/// Where the logger writes.
+#[derive(Debug, Clone)]
+pub struct LoggerConfig {
+    pub dir: PathBuf,
+    /// `None`: changes are kept in memory only (`--no-save`).
+    pub params_path: Option<PathBuf>,
+}
+
+/// Why the logger could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    #[error("log directory {path}: {source}")]
+    Dir { path: PathBuf, source: io::Error },
+    #[error("{path}: {source}")]
+    Create { path: PathBuf, source: io::Error },
+}
+
+/// The running logger. Dropping the last sender ends it; [`Logger::close`] waits for that.
+pub struct Logger {
+    tx: mpsc::Sender<LogMsg>,
+    thread: Option<JoinHandle<()>>,
+    csv_path: PathBuf,
+}
+
+impl Logger {
+    pub fn spawn(cfg: LoggerConfig) -> Result<Self, LogError> {
+        fs::create_dir_all(&cfg.dir).map_err(|source| LogError::Dir {
+            path: cfg.dir.clone(),
+            source,
+        })?;
+        let stem = unique_stem(&cfg.dir, &run_stem(SystemTime::now()));
+        let csv_path = cfg.dir.join(format!("{stem}.csv"));
+        let lat_path = cfg.dir.join(format!("{stem}-latency.csv"));
+        let tlog_path = cfg.dir.join(format!("{stem}.tlog"));
+        let create = |p: &Path| {
+            File::create(p)
+                .map(BufWriter::new)
+                .map_err(|source| LogError::Create {
+                    path: p.to_path_buf(),
+                    source,
+                })
+        };
+        let mut csv = create(&csv_path)?;
+        let mut lat = create(&lat_path)?;
+        let header_ok =
+            writeln!(csv, "{CSV_HEADER}").and_then(|()| writeln!(lat, "seq,t,latency_ns"));
+        if let Err(source) = header_ok {
+            return Err(LogError::Create {
+                path: csv_path,
+                source,
+            });
+        }
+        let pause_marker = std::env::var_os(PAUSE_BEFORE_RENAME_ENV).map(PathBuf::from);
+        let (tx, rx) = mpsc::channel();
+        let mut worker = Worker {
+            csv,
+            lat,
+            tlog: None,
+            tlog_path,
+            params_path: cfg.params_path,
+            pause_marker,
+            line: String::with_capacity(256),
+        };
+        let thread = std::thread::Builder::new()
+            .name("depthhold-logger".into())
+            .spawn(move || worker.run(&rx))
+            .map_err(|source| LogError::Create {
+                path: csv_path.clone(),
+                source,
+            })?;
+        Ok(Self {
+            tx,
+            thread: Some(thread),
+            csv_path,
+        })
+    }
+
+    pub fn sender(&self) -> mpsc::Sender<LogMsg> {
+        self.tx.clone()
+    }
+
+    /// The CSV of this run.
+    pub fn csv_path(&self) -> &Path {
+        &self.csv_path
+    }
+
+    /// Flush and stop (waits for pending writes, parameter saves included).
+    pub fn close(mut self) {
+        let (done_tx, done_rx) = mpsc::channel();
+        if self.tx.send(LogMsg::Flush(done_tx)).is_ok() {
+            let _ = done_rx.recv_timeout(Duration::from_secs(10));
+        }
+        drop(self.tx);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+struct Worker {
+    csv: BufWriter<File>,
+    lat: BufWriter<File>,
+    tlog: Option<TlogWriter<BufWriter<File>>>,
+    tlog_path: PathBuf,
+    params_path: Option<PathBuf>,
+    pause_marker: Option<PathBuf>,
+    line: String,
+}
+
+impl Worker {
+    fn run(&mut self, rx: &mpsc::Receiver<LogMsg>) {
+        loop {
+            match rx.recv_timeout(FLUSH_EVERY) {
+                Ok(m) => self.handle(m),
+                Err(mpsc::RecvTimeoutError::Timeout) => self.flush(),
+                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            }
+        }
+        self.flush();
+    }
+
+    fn handle(&mut self, m: LogMsg) {
+        match m {
+            LogMsg::Row(r) => {
+                self.line.clear();
+                csv_row(&r, &mut self.line);
+                if let Err(e) = self.csv.write_all(self.line.as_bytes()) {
+                    warn!(error = %e, "tick log write failed");
+                }
+            }
+            LogMsg::Latency { seq, t, ns } => {
+                let _ = writeln!(self.lat, "{seq},{t:.3},{ns}");
+            }
+            LogMsg::Tlog {
+                unix_us,
+                header,
+                msg,
+            } => self.tlog(unix_us, &header, &msg),
+            LogMsg::SaveParams(store) => self.save(&store),
+            LogMsg::Flush(done) => {
+                self.flush();
+                let _ = done.send(());
+            }
+        }
+    }
+
+    fn tlog(&mut self, unix_us: u64, header: &MavHeader, msg: &MavMessage) {
+        if self.tlog.is_none() {
+            match TlogWriter::create(&self.tlog_path) {
+                Ok(w) => {
+                    info!(path = %self.tlog_path.display(), "telemetry log started");
+                    self.tlog = Some(w);
+                }
+                Err(e) => {
+                    warn!(error = %e, "cannot write the .tlog");
+                    return;
+                }
+            }
+        }
+        if let Some(w) = self.tlog.as_mut()
+            && let Err(e) = w.write_message(unix_us, header, msg)
+        {
+            warn!(error = %e, "tlog write failed");
+        }
+    }
+
+    fn save(&mut self, store: &ParamStore) {
+        let Some(path) = self.params_path.clone() else {
+            return;
+        };
+        let text = file::render(store, PARAMS_HEADER);
+        let marker = self.pause_marker.clone();
+        let result = file::write_atomic(&path, text.as_bytes(), || {
+            if let Some(m) = marker {
+                pause_forever(&m);
+            }
+        });
+        match result {
+            Ok(()) => info!(path = %path.display(), "parameters saved"),
+            Err(e) => warn!(error = %e, "parameters NOT saved"),
+        }
+    }
+
+    fn flush(&mut self) {
+        let _ = self.csv.flush();
+        let _ = self.lat.flush();
+        if let Some(w) = self.tlog.as_mut() {
+            let _ = w.flush();
+        }
+    }
+}
+
+/// The comment at the top of a saved parameter file.
+pub const PARAMS_HEADER: &str = "depthhold parameters (written by depthhold run; MAVProxy format)";
+
+/// Save `store` to `path` now (used at start to create a missing file).
+pub fn save_params_now(path: &Path, store: &ParamStore) -> Result<(), FileError> {
+    file::save(path, store, PARAMS_HEADER)
+}
+
+/// The test seam: announce the pause and never return (the test kills the process).
+fn pause_forever(marker: &Path) {
+    let _ = fs::write(marker, b"paused before rename\n");
+    loop {
+        std::thread::sleep(Duration::from_secs(3600));
+    }
+}
+
+/// `depthhold-YYYYMMDD-HHMMSS` for a time (UTC).
+pub fn run_stem(t: SystemTime) -> String {
+    let secs = t.duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let (y, m, d) = civil_from_days((secs / 86_400) as i64);
+    let s = secs % 86_400;
+    format!(
+        "depthhold-{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        s / 3600,
+        (s / 60) % 60,
+        s % 60
+    )
+}
+
+/// A stem whose CSV does not exist yet (two runs in one second get `-1`, `-2`, …).
+fn unique_stem(dir: &Path, stem: &str) -> String {
+    if !dir.join(format!("{stem}.csv")).exists() {
+        return stem.to_string();
+    }
+    (1..)
+        .map(|n| format!("{stem}-{n}"))
+        .find(|s| !dir.join(format!("{s}.csv")).exists())
+        .unwrap_or_else(|| stem.to_string())
+}
+
+/// Days since 1970-01-01 → (year, month, day), proleptic Gregorian (Howard Hinnant's
+/// `civil_from_days` algorithm).
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (if m <= 2 { y + 1 } else { y }, m, d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_stems_are_utc_dates() {
+        assert_eq!(run_stem(UNIX_EPOCH), "depthhold-19700101-000000");
+        let t = UNIX_EPOCH + Duration::from_secs(1_709_251_199); // 2024-02-29 23:59:59
+        assert_eq!(run_stem(t), "depthhold-20240229-235959");
+        let t = UNIX_EPOCH + Duration::from_secs(951_782_400); // 2000-02-29 00:00:00
+        assert_eq!(run_stem(t), "depthhold-20000229-000000");
+    }
+
+    #[test]
+    fn writes_rows_latency_tlog_and_parameters() {
+        let dir = tempfile::tempdir().unwrap();
+        let params = dir.path().join("dh.parm");
+        let logger = Logger::spawn(LoggerConfig {
+            dir: dir.path().join("logs"),
+            params_path: Some(params.clone()),
+        })
+        .unwrap();
+        let csv = logger.csv_path().to_path_buf();
+        let tx = logger.sender();
+        tx.send(LogMsg::Latency {
+            seq: 1,
+            t: 2.0,
+            ns: 12_345,
+        })
+        .unwrap();
+        let hb = crate::link::messages::companion_heartbeat(
+            mavlink::dialects::ardupilotmega::MavState::MAV_STATE_ACTIVE,
+        );
+        tx.send(LogMsg::Tlog {
+            unix_us: 1,
+            header: crate::link::messages::header(1, 192),
+            msg: Box::new(hb),
+        })
+        .unwrap();
+        let mut store = ParamStore::daemon();
+        store.set("DH_K1", 2.5).unwrap();
+        tx.send(LogMsg::SaveParams(Box::new(store))).unwrap();
+        drop(tx);
+        logger.close();
+        let text = fs::read_to_string(&csv).unwrap();
+        assert_eq!(text.lines().next(), Some(CSV_HEADER));
+        let stem = csv.file_stem().unwrap().to_string_lossy().into_owned();
+        let lat = fs::read_to_string(csv.with_file_name(format!("{stem}-latency.csv"))).unwrap();
+        assert_eq!(lat.lines().nth(1), Some("1,2.000,12345"));
+        let tlog = fs::read(csv.with_extension("tlog")).unwrap();
+        assert!(tlog.len() > 8 + 12, "one entry");
+        let mut back = ParamStore::daemon();
+        file::load(&params, &mut back).unwrap();
+        assert_eq!(back.get("DH_K1"), 2.5);
+    }
+}

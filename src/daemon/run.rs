@@ -1,0 +1,634 @@
+//! `depthhold run`: the tokio tasks around the pure [`Core`] and [`ParamServer`].
+//!
+//! ```text
+//!            ┌────────── reader ──────────┐   PARAM_*           ┌── params ──┐
+//!  Link ───► │ recv, stamp (Instant),     │ ──────────────────► │ ParamServer│──► writer
+//!            │ copy to .tlog, route       │                     └─────┬──────┘   (replies)
+//!            └───────────┬────────────────┘                  new store│  ▲ DH_STATE,
+//!                        │ everything else                            ▼  │ DH_DEPTH, sysid
+//!                        ▼                                   ┌───────────┴──┐
+//!                  ┌──── tick ────┐ ◄──────────────────────── │  (channels)  │
+//!                  │ Core: ticks, │ ─► writer: commands, HEARTBEAT, reports, STATUSTEXT
+//!                  │ timer 10 ms  │ ─► logger: CSV rows        writer ─► Link::send
+//!                  └──────────────┘                            └─► logger: latency
+//! ```
+//! All tasks run on one current-thread runtime; every channel is unbounded and only ever
+//! sent to without waiting, so the tick never waits on I/O. Files are written by the logger's
+//! own thread (`logger.rs`), parameter saves included.
+//!
+//! Stopping (SIGINT/SIGTERM, or [`DaemonHandle::stop`]): the tick task sends neutral fins and
+//! propeller, waits up to 3 × 150 ms for the autopilot to acknowledge them (resending), lets the
+//! writer drain, and the daemon exits cleanly.
+
+use super::core::{Core, Level, Notice, Out, Outgoing, ParamCmd};
+use super::logger::{LogError, LogMsg, Logger, LoggerConfig, save_params_now};
+use super::pilot::PilotError;
+use super::supervisor::State;
+use crate::link::messages::{header, statustext};
+use crate::link::param_server::{ParamServer, ParamServerError, REFUSAL_SEVERITY};
+use crate::link::tlog::unix_micros;
+use crate::link::transport::{Link, LinkOptions, SendError};
+use crate::link::url::ConnectUrl;
+use crate::link::{MavHeader, MavMessage};
+use crate::params::ParamStore;
+use crate::params::file::{self, FileError};
+use std::future::Future;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, mpsc as std_mpsc};
+use std::time::{Duration, Instant, SystemTime};
+use tokio::sync::{mpsc, watch};
+use tracing::{debug, error, info, warn};
+
+/// How often the tick task's timer runs (HEARTBEAT, reports, watchdog).
+pub const TIMER_PERIOD: Duration = Duration::from_millis(10);
+/// How often the parameter task sends the next few PARAM_VALUEs of a list.
+pub const LIST_PERIOD: Duration = Duration::from_millis(20);
+/// PARAM_VALUEs per list period (≈ 250 per second).
+pub const LIST_BURST: usize = 5;
+/// Latency samples kept in memory for [`Stats`] (the log file has all of them).
+const LATENCY_KEEP: usize = 1 << 20;
+
+/// Everything `depthhold run` is told on its command line.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub connect: ConnectUrl,
+    /// The parameter file (created with the defaults when missing, unless `!save`).
+    pub params_path: PathBuf,
+    pub compid: u8,
+    pub log_dir: PathBuf,
+    /// Write accepted parameter changes to `params_path`.
+    pub save: bool,
+    /// Log everything received to a `.tlog` regardless of DH_LOG_TLOG.
+    pub tlog: bool,
+    pub link: LinkOptions,
+}
+
+impl RunOptions {
+    /// The defaults of the command line for `connect`.
+    pub fn new(connect: ConnectUrl) -> Self {
+        Self {
+            connect,
+            params_path: PathBuf::from("depthhold.parm"),
+            compid: crate::link::messages::DAEMON_COMPID,
+            log_dir: PathBuf::from("logs"),
+            save: true,
+            tlog: false,
+            link: LinkOptions::default(),
+        }
+    }
+}
+
+/// Why the daemon did not start.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("{0}")]
+    Params(#[from] FileError),
+    #[error("parameters: {0}")]
+    Pilot(#[from] PilotError),
+    #[error("parameter server: {0}")]
+    ParamServer(#[from] ParamServerError),
+    #[error("{0}")]
+    Log(#[from] LogError),
+    #[error("component id {0}: must be 2..=255 (0 is broadcast, 1 is the autopilot)")]
+    Compid(u8),
+    #[error("cannot start the runtime: {0}")]
+    Runtime(std::io::Error),
+}
+
+/// Counters and measurements a test or the benchmark can read while the daemon runs.
+#[derive(Debug, Default)]
+pub struct Stats {
+    ticks: AtomicU64,
+    state: AtomicU8,
+    send_failures: AtomicU64,
+    latency_ns: Mutex<Vec<u64>>,
+    csv_path: Mutex<Option<PathBuf>>,
+}
+
+impl Stats {
+    /// Control ticks closed.
+    pub fn ticks(&self) -> u64 {
+        self.ticks.load(Ordering::Relaxed)
+    }
+
+    /// DH_STATE: 0 IDLE, 1 ENGAGED, 2 FAILSAFE.
+    pub fn state(&self) -> u8 {
+        self.state.load(Ordering::Relaxed)
+    }
+
+    /// Messages the link could not send (not connected, no peer yet).
+    pub fn send_failures(&self) -> u64 {
+        self.send_failures.load(Ordering::Relaxed)
+    }
+
+    /// Per tick: receipt of the closing ATTITUDE → its last servo command sent (ns).
+    pub fn latencies_ns(&self) -> Vec<u64> {
+        self.latency_ns
+            .lock()
+            .map(|v| v.clone())
+            .unwrap_or_default()
+    }
+
+    /// The CSV of this run.
+    pub fn csv_path(&self) -> Option<PathBuf> {
+        self.csv_path.lock().ok().and_then(|p| p.clone())
+    }
+
+    fn record_latency(&self, ns: u64) {
+        if let Ok(mut v) = self.latency_ns.lock()
+            && v.len() < LATENCY_KEEP
+        {
+            v.push(ns);
+        }
+    }
+}
+
+/// Load the parameter file: a missing file is created with the defaults (when `create`);
+/// any bad line stops the start with `file:line: reason`.
+pub fn load_params(path: &Path, create: bool) -> Result<ParamStore, FileError> {
+    let mut store = ParamStore::daemon();
+    if path.exists() {
+        file::load(path, &mut store)?;
+        info!(path = %path.display(), "parameters loaded");
+    } else if create {
+        save_params_now(path, &store)?;
+        info!(path = %path.display(), "parameter file created with the defaults");
+    } else {
+        info!(path = %path.display(), "no parameter file; defaults in memory (--no-save)");
+    }
+    Ok(store)
+}
+
+/// A daemon running on its own thread (tests, the benchmark, the demo).
+pub struct DaemonHandle {
+    stop: watch::Sender<bool>,
+    thread: Option<std::thread::JoinHandle<Result<(), RunError>>>,
+    stats: Arc<Stats>,
+}
+
+impl DaemonHandle {
+    pub fn stats(&self) -> &Arc<Stats> {
+        &self.stats
+    }
+
+    /// Ask it to stop (neutral, then exit).
+    pub fn stop(&self) {
+        self.stop.send_replace(true);
+    }
+
+    /// Stop and wait for the thread.
+    pub fn join(mut self) -> Result<(), RunError> {
+        self.stop();
+        match self.thread.take().map(std::thread::JoinHandle::join) {
+            Some(Ok(r)) => r,
+            Some(Err(_)) | None => Ok(()),
+        }
+    }
+}
+
+impl Drop for DaemonHandle {
+    fn drop(&mut self) {
+        self.stop();
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Start the daemon on its own thread with its own current-thread runtime. Parameter and
+/// start-up errors are returned here, before the thread starts.
+pub fn spawn(opts: RunOptions) -> Result<DaemonHandle, RunError> {
+    let prepared = prepare(&opts)?;
+    let stats = Arc::new(Stats::default());
+    let (stop, stop_rx) = watch::channel(false);
+    let thread_stats = stats.clone();
+    let thread = std::thread::Builder::new()
+        .name("depthhold".into())
+        .spawn(move || {
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()
+                .map_err(RunError::Runtime)?;
+            let mut stop_rx = stop_rx;
+            rt.block_on(run_prepared(opts, prepared, thread_stats, async move {
+                let _ = stop_rx.wait_for(|&s| s).await;
+            }))
+        })
+        .map_err(RunError::Runtime)?;
+    Ok(DaemonHandle {
+        stop,
+        thread: Some(thread),
+        stats,
+    })
+}
+
+/// Run until `shutdown` completes (the binary passes SIGINT/SIGTERM).
+pub async fn run(
+    opts: RunOptions,
+    stats: Arc<Stats>,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(), RunError> {
+    let prepared = prepare(&opts)?;
+    run_prepared(opts, prepared, stats, shutdown).await
+}
+
+struct Prepared {
+    store: ParamStore,
+    core: Core,
+    server: ParamServer,
+    notices: Vec<Notice>,
+}
+
+fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
+    if opts.compid < 2 {
+        return Err(RunError::Compid(opts.compid));
+    }
+    let store = load_params(&opts.params_path, opts.save)?;
+    let (core, notices) = Core::new(store.clone(), opts.compid)?;
+    let server = ParamServer::new(store.clone(), core.identity().sysid(), opts.compid)?;
+    Ok(Prepared {
+        store,
+        core,
+        server,
+        notices,
+    })
+}
+
+/// What the writer sends; `stamp` marks the last actuator command of a tick.
+struct WriteItem {
+    header: MavHeader,
+    msg: MavMessage,
+    stamp: Option<(u64, f64, Instant)>,
+}
+
+enum ParamInput {
+    Msg(MavHeader, Box<MavMessage>),
+    Cmd(ParamCmd),
+}
+
+async fn run_prepared(
+    opts: RunOptions,
+    p: Prepared,
+    stats: Arc<Stats>,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(), RunError> {
+    let logger = Logger::spawn(LoggerConfig {
+        dir: opts.log_dir.clone(),
+        params_path: opts.save.then(|| opts.params_path.clone()),
+    })?;
+    if let Ok(mut c) = stats.csv_path.lock() {
+        *c = Some(logger.csv_path().to_path_buf());
+    }
+    info!(
+        connect = %opts.connect,
+        compid = opts.compid,
+        params = %opts.params_path.display(),
+        csv = %logger.csv_path().display(),
+        save = opts.save,
+        "depthhold starting"
+    );
+    for n in &p.notices {
+        log_notice(n);
+    }
+    let link = Arc::new(Link::new(opts.connect.clone(), opts.link));
+    let tlog_on = Arc::new(AtomicBool::new(
+        opts.tlog || p.store.get_int("DH_LOG_TLOG") == 1,
+    ));
+    let (tick_tx, tick_rx) = mpsc::unbounded_channel();
+    let (param_tx, param_rx) = mpsc::unbounded_channel();
+    let (store_tx, store_rx) = mpsc::unbounded_channel();
+    let (write_tx, write_rx) = mpsc::unbounded_channel();
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let log = logger.sender();
+
+    let reader = tokio::spawn(reader_task(
+        link.clone(),
+        tick_tx,
+        param_tx.clone(),
+        log.clone(),
+        tlog_on.clone(),
+    ));
+    let writer = tokio::spawn(writer_task(
+        link.clone(),
+        write_rx,
+        log.clone(),
+        stats.clone(),
+    ));
+    let params = tokio::spawn(param_task(
+        p.server,
+        param_rx,
+        store_tx,
+        write_tx.clone(),
+        log.clone(),
+        ParamTaskConfig {
+            save: opts.save,
+            tlog_forced: opts.tlog,
+            tlog_on,
+        },
+        stop_rx.clone(),
+    ));
+    let tick = tokio::spawn(tick_task(
+        p.core,
+        tick_rx,
+        store_rx,
+        write_tx,
+        param_tx,
+        log,
+        stats.clone(),
+        stop_rx,
+    ));
+
+    shutdown.await;
+    info!("stopping");
+    stop_tx.send_replace(true);
+    let _ = tick.await;
+    let _ = params.await;
+    // The writer ends when every sender is gone (tick and params hold them): it drains first.
+    if tokio::time::timeout(Duration::from_secs(2), writer)
+        .await
+        .is_err()
+    {
+        warn!("the writer did not drain in 2 s");
+    }
+    link.shutdown();
+    let _ = reader.await;
+    logger.close();
+    info!("stopped");
+    Ok(())
+}
+
+async fn reader_task(
+    link: Arc<Link>,
+    tick_tx: mpsc::UnboundedSender<(Instant, MavHeader, MavMessage)>,
+    param_tx: mpsc::UnboundedSender<ParamInput>,
+    log: std_mpsc::Sender<LogMsg>,
+    tlog_on: Arc<AtomicBool>,
+) {
+    while let Ok((h, msg)) = link.recv().await {
+        let stamp = Instant::now();
+        if tlog_on.load(Ordering::Relaxed) {
+            let _ = log.send(LogMsg::Tlog {
+                unix_us: unix_micros(SystemTime::now()),
+                header: h,
+                msg: Box::new(msg.clone()),
+            });
+        }
+        let routed = match msg {
+            MavMessage::PARAM_REQUEST_LIST(_)
+            | MavMessage::PARAM_REQUEST_READ(_)
+            | MavMessage::PARAM_SET(_) => param_tx.send(ParamInput::Msg(h, Box::new(msg))).is_ok(),
+            _ => tick_tx.send((stamp, h, msg)).is_ok(),
+        };
+        if !routed {
+            break;
+        }
+    }
+}
+
+async fn writer_task(
+    link: Arc<Link>,
+    mut rx: mpsc::UnboundedReceiver<WriteItem>,
+    log: std_mpsc::Sender<LogMsg>,
+    stats: Arc<Stats>,
+) {
+    while let Some(item) = rx.recv().await {
+        match link.send(&item.header, &item.msg).await {
+            Ok(_) => {
+                if let Some((seq, t, received)) = item.stamp {
+                    let ns = u64::try_from(received.elapsed().as_nanos()).unwrap_or(u64::MAX);
+                    stats.record_latency(ns);
+                    let _ = log.send(LogMsg::Latency { seq, t, ns });
+                }
+            }
+            Err(e) => {
+                stats.send_failures.fetch_add(1, Ordering::Relaxed);
+                match e {
+                    SendError::NotConnected { .. } | SendError::NoPeer { .. } => {
+                        debug!(error = %e, "not sent");
+                    }
+                    SendError::Closed { .. } => break,
+                    SendError::Write { .. } => warn!(error = %e, "send failed"),
+                }
+            }
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+async fn tick_task(
+    mut core: Core,
+    mut rx: mpsc::UnboundedReceiver<(Instant, MavHeader, MavMessage)>,
+    mut store_rx: mpsc::UnboundedReceiver<ParamStore>,
+    write: mpsc::UnboundedSender<WriteItem>,
+    params: mpsc::UnboundedSender<ParamInput>,
+    log: std_mpsc::Sender<LogMsg>,
+    stats: Arc<Stats>,
+    mut stop: watch::Receiver<bool>,
+) {
+    let start = Instant::now();
+    let wall = |at: Instant| at.saturating_duration_since(start).as_secs_f64();
+    let mut out = Out::default();
+    let mut timer = tokio::time::interval(TIMER_PERIOD);
+    timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let ctx = Dispatch {
+        write: &write,
+        params: &params,
+        log: &log,
+        stats: &stats,
+    };
+    loop {
+        tokio::select! {
+            biased;
+            _ = stop.wait_for(|&s| s) => break,
+            m = rx.recv() => {
+                let Some((at, h, msg)) = m else { break };
+                core.on_message(wall(at), &h, &msg, &mut out);
+                ctx.dispatch(&core, &mut out, Some(at));
+            }
+            s = store_rx.recv() => {
+                if let Some(s) = s {
+                    core.queue_params(s);
+                }
+            }
+            _ = timer.tick() => {
+                core.on_timer(wall(Instant::now()), &mut out);
+                ctx.dispatch(&core, &mut out, None);
+            }
+        }
+    }
+    // Stopping: neutral, and wait a little for the autopilot to acknowledge it.
+    if core.shutdown(wall(Instant::now()), &mut out) {
+        ctx.dispatch(&core, &mut out, None);
+        for round in 0..3 {
+            let deadline = tokio::time::Instant::now() + Duration::from_millis(150);
+            while core.outputs_in_flight() > 0 {
+                match tokio::time::timeout_at(deadline, rx.recv()).await {
+                    Ok(Some((at, h, msg))) => {
+                        core.on_message(wall(at), &h, &msg, &mut out);
+                        ctx.dispatch(&core, &mut out, None);
+                    }
+                    Ok(None) | Err(_) => break,
+                }
+            }
+            if core.outputs_in_flight() == 0 && round > 0 {
+                break;
+            }
+            core.resend_neutral(wall(Instant::now()), &mut out);
+            ctx.dispatch(&core, &mut out, None);
+        }
+    }
+    stats
+        .state
+        .store(State::Idle.param_value() as u8, Ordering::Relaxed);
+}
+
+struct Dispatch<'a> {
+    write: &'a mpsc::UnboundedSender<WriteItem>,
+    params: &'a mpsc::UnboundedSender<ParamInput>,
+    log: &'a std_mpsc::Sender<LogMsg>,
+    stats: &'a Stats,
+}
+
+impl Dispatch<'_> {
+    /// Hand everything in `out` to the writer, the parameter task and the logger.
+    fn dispatch(&self, core: &Core, out: &mut Out, received: Option<Instant>) {
+        let last_cmd = out.send.iter().rposition(|o| o.from_tick);
+        for (i, Outgoing { header, msg, .. }) in out.send.drain(..).enumerate() {
+            let stamp = match (received, out.tick, Some(i) == last_cmd) {
+                (Some(at), Some(seq), true) => {
+                    let t = out.rows.last().map_or(f64::NAN, |r| r.t);
+                    Some((seq, t, at))
+                }
+                _ => None,
+            };
+            let _ = self.write.send(WriteItem { header, msg, stamp });
+        }
+        for n in out.notices.drain(..) {
+            log_notice(&n);
+        }
+        for c in out.params.drain(..) {
+            let _ = self.params.send(ParamInput::Cmd(c));
+        }
+        for r in out.rows.drain(..) {
+            let _ = self.log.send(LogMsg::Row(r));
+        }
+        if out.tick.take().is_some() {
+            self.stats.ticks.store(core.ticks(), Ordering::Relaxed);
+        }
+        self.stats
+            .state
+            .store(core.state().param_value() as u8, Ordering::Relaxed);
+    }
+}
+
+struct ParamTaskConfig {
+    save: bool,
+    tlog_forced: bool,
+    tlog_on: Arc<AtomicBool>,
+}
+
+async fn param_task(
+    mut server: ParamServer,
+    mut rx: mpsc::UnboundedReceiver<ParamInput>,
+    store_tx: mpsc::UnboundedSender<ParamStore>,
+    write: mpsc::UnboundedSender<WriteItem>,
+    log: std_mpsc::Sender<LogMsg>,
+    cfg: ParamTaskConfig,
+    mut stop: watch::Receiver<bool>,
+) {
+    let mut pace = tokio::time::interval(LIST_PERIOD);
+    pace.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let send = |server: &ParamServer, msg: MavMessage| {
+        let _ = write.send(WriteItem {
+            header: header(server.sysid(), server.compid()),
+            msg,
+            stamp: None,
+        });
+    };
+    // An accepted change: to the tick (applied at its next tick), to the file, to the tlog switch.
+    let changed = |server: &ParamServer, index: usize| {
+        let store = server.store();
+        if let Some(def) = store.def(index) {
+            info!(
+                name = def.name,
+                value = store.get_index(index).unwrap_or(f32::NAN),
+                "parameter changed"
+            );
+        }
+        let _ = store_tx.send(store.clone());
+        if cfg.save {
+            let _ = log.send(LogMsg::SaveParams(Box::new(store.clone())));
+        }
+        cfg.tlog_on.store(
+            cfg.tlog_forced || store.get_int("DH_LOG_TLOG") == 1,
+            Ordering::Relaxed,
+        );
+    };
+    loop {
+        tokio::select! {
+            biased;
+            _ = stop.wait_for(|&s| s) => break,
+            input = rx.recv() => match input {
+                None => break,
+                Some(ParamInput::Msg(h, msg)) => {
+                    let reply = server.handle(&h, &msg);
+                    for m in reply.send {
+                        if let MavMessage::STATUSTEXT(s) = &m {
+                            warn!(text = %crate::link::messages::field_text(&s.text), "parameter request refused");
+                        }
+                        send(&server, m);
+                    }
+                    if let Some(i) = reply.changed {
+                        changed(&server, i);
+                    }
+                }
+                Some(ParamInput::Cmd(ParamCmd::Sysid(s))) => server.set_sysid(s),
+                Some(ParamInput::Cmd(ParamCmd::State(v))) => {
+                    let before = server.store().get_by_name("DH_STATE");
+                    if server.store_mut().set_internal("DH_STATE", v).is_ok()
+                        && before != Some(v)
+                        && let Some(i) = server.store().index_of("DH_STATE")
+                        && let Some(m) = server.value_message(i)
+                    {
+                        send(&server, m);
+                    }
+                }
+                Some(ParamInput::Cmd(ParamCmd::Depth(d))) => {
+                    let Some(i) = server.store().index_of("DH_DEPTH") else { continue };
+                    let before = server.store().get_index(i);
+                    match server.store_mut().set_index(i, d) {
+                        Ok(()) => {
+                            if let Some(m) = server.value_message(i) {
+                                send(&server, m);
+                            }
+                            if before != Some(d) {
+                                changed(&server, i);
+                            }
+                        }
+                        Err(e) => {
+                            let text = format!("DH: set-point refused: {e}");
+                            warn!("{text}");
+                            for m in statustext(REFUSAL_SEVERITY, &text) {
+                                send(&server, m);
+                            }
+                        }
+                    }
+                }
+            },
+            _ = pace.tick() => {
+                for m in server.poll(LIST_BURST) {
+                    send(&server, m);
+                }
+            }
+        }
+    }
+}
+
+fn log_notice(n: &Notice) {
+    match n.level {
+        Level::Info => info!("{}", n.text),
+        Level::Warn => warn!("{}", n.text),
+        Level::Critical => error!("{}", n.text),
+    }
+}
