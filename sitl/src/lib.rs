@@ -5,3 +5,4 @@
 pub mod plant;
 pub mod rng;
 pub mod sensors;
+pub mod vehicle;

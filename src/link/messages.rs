@@ -2,9 +2,10 @@
 //! NAMED_VALUE_FLOAT, PARAM_VALUE), the checked conversions between names and MAVLink's fixed
 //! `char[N]` fields, and a message's target (system, component) for routing.
 //!
-//! Pure functions only: no I/O, no clock, no state. Knows the ardupilotmega dialect as compiled
-//! *without* `mav2-message-extensions`, so STATUSTEXT has no `id`/`chunk_seq` and COMMAND_ACK no
-//! target fields; long text therefore becomes several independent STATUSTEXTs.
+//! Pure functions only: no I/O, no clock, no state. The workspace compiles the ardupilotmega
+//! dialect *with* `mav2-message-extensions` (SERVO_OUTPUT_RAW servo9..16, RC_CHANNELS_OVERRIDE
+//! chan9..18); builders leave extension fields they do not need at 0 (STATUSTEXT `id` 0: long
+//! text becomes several independent STATUSTEXTs, as ArduPilot sends them).
 
 use crate::params::{ParamDef, ParamKind};
 use mavlink::Message;
@@ -160,9 +161,13 @@ pub fn command_long(
     })
 }
 
-/// COMMAND_ACK (base fields only: without extensions it carries no target).
+/// COMMAND_ACK with no progress and no target (the extension fields left at 0).
 pub fn command_ack(command: MavCmd, result: MavResult) -> MavMessage {
-    MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA { command, result })
+    MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
+        command,
+        result,
+        ..apm::COMMAND_ACK_DATA::DEFAULT
+    })
 }
 
 /// NAMED_VALUE_FLOAT; the name is at most 10 printable ASCII characters.
@@ -197,6 +202,7 @@ pub fn statustext_continued(
             MavMessage::STATUSTEXT(apm::STATUSTEXT_DATA {
                 severity,
                 text: CharArray::from(line.as_str()),
+                ..apm::STATUSTEXT_DATA::DEFAULT
             })
         })
         .collect()

@@ -1,0 +1,365 @@
+//! The ArduSub-like autopilot of the SITL, as a pure state machine over simulated time: the
+//! world (plant, sensors), modes and arming, the 16 servo outputs with their SERVOn_FUNCTION,
+//! RC overrides, the stream schedule, the PARAM protocol over its own table, the commands and
+//! the fault parameters. `handle` takes what arrived, `step` advances one control period and
+//! returns what to send. No socket, no thread, no wall clock: `serve` owns those.
+//!
+//! Where ArduSub's behaviour is imitated, the module that does it cites ardusub-mavlink.md.
+//! The SITL never moves a fin or the propeller by itself: the surfaces follow the outputs only.
+
+pub mod actuation;
+mod commands;
+pub mod modes;
+pub mod output;
+pub mod params;
+pub mod rc;
+pub mod servos;
+pub mod streams;
+pub mod telemetry;
+pub mod world;
+
+use actuation::SurfaceMap;
+use depthhold::link::MavHeader;
+use depthhold::link::dialect::{MavMessage, MavSeverity};
+use depthhold::link::messages::{AUTOPILOT_COMPID, sender_system, statustext};
+use depthhold::link::param_server::{ParamServer, ParamServerError};
+use depthhold::params::{ParamError, ParamStore};
+use modes::Autopilot;
+use output::{Kind, OutputStage};
+use params::{CHANNELS, IDX};
+use rc::RcInput;
+use servos::ServoOutputs;
+use streams::{Schedule, Stream};
+use telemetry::Instant;
+use world::{World, WorldConfig, WorldError};
+
+/// The vehicle's control period (µs): outputs, streams and the physics advance in steps of
+/// 5 ms (200 Hz; ArduSub's main loop runs at 400 Hz). The plant sub-steps at its own rate.
+pub const STEP_US: u64 = 5_000;
+
+/// PARAM_VALUEs of a list request sent per step (1000 per second of simulated time).
+const PARAMS_PER_STEP: usize = 5;
+
+/// The vehicle's MAVLink system id.
+pub const SYSID: u8 = 1;
+
+/// Why a vehicle could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum VehicleError {
+    #[error(transparent)]
+    World(#[from] WorldError),
+    #[error("parameter table: {0}")]
+    Params(#[from] ParamServerError),
+}
+
+/// The simulated autopilot and its world.
+#[derive(Debug)]
+pub struct Vehicle {
+    time_us: u64,
+    world: World,
+    params: ParamServer,
+    autopilot: Autopilot,
+    rc: RcInput,
+    servos: ServoOutputs,
+    servo_pwm: [u16; CHANNELS],
+    schedule: Schedule,
+    output: OutputStage,
+    pending_glitch_m: f64,
+    unix_boot_us: u64,
+}
+
+impl Vehicle {
+    /// A vehicle in `world`, with parameter values `store` (defaults, scenario and file
+    /// already applied), whose SYSTEM_TIME counts from `unix_boot_us`. Boots disarmed in
+    /// MANUAL; the water sensor is calibrated to the surface pressure.
+    pub fn new(
+        world: &WorldConfig,
+        mut store: ParamStore,
+        unix_boot_us: u64,
+    ) -> Result<Self, VehicleError> {
+        let surface_pa = world.sensors.pressure.surface_hpa * 100.0;
+        for name in ["BARO1_GND_PRESS", "BARO2_GND_PRESS"] {
+            // A finite, positive surface pressure always fits; keep the default otherwise.
+            let _ = store.set_internal(name, surface_pa as f32);
+        }
+        let mut world_now = World::new(world)?;
+        world_now.set_baro_noise(f64::from(store.values()[IDX.baro_rnd]))?;
+        if store.values()[IDX.fin_stuck] != 0.0 {
+            world_now.set_fin_stuck(true);
+        }
+        let mut vehicle = Self {
+            time_us: 0,
+            world: world_now,
+            params: ParamServer::new(store, SYSID, AUTOPILOT_COMPID)?,
+            autopilot: Autopilot::default(),
+            rc: RcInput::default(),
+            servos: ServoOutputs::default(),
+            servo_pwm: [0; CHANNELS],
+            schedule: Schedule::default(),
+            output: OutputStage::default(),
+            pending_glitch_m: 0.0,
+            unix_boot_us,
+        };
+        vehicle.update_outputs();
+        let stall = vehicle.param(IDX.tlm_stall);
+        vehicle.output.stall(0, stall);
+        vehicle.pending_glitch_m = f64::from(vehicle.param(IDX.depth_glitch));
+        Ok(vehicle)
+    }
+
+    /// Simulated time since boot (µs).
+    pub fn time_us(&self) -> u64 {
+        self.time_us
+    }
+
+    /// The true state of the plant.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn autopilot(&self) -> &Autopilot {
+        &self.autopilot
+    }
+
+    /// The PWM of outputs 1..16.
+    pub fn servo_pwm(&self) -> [u16; CHANNELS] {
+        self.servo_pwm
+    }
+
+    pub fn params(&self) -> &ParamStore {
+        self.params.store()
+    }
+
+    /// SIM_SPEEDUP.
+    pub fn speedup(&self) -> f64 {
+        f64::from(self.param(IDX.speedup))
+    }
+
+    /// SIM_PKT_LOSS as a probability.
+    pub fn packet_loss(&self) -> f64 {
+        f64::from(self.param(IDX.pkt_loss)) / 100.0
+    }
+
+    fn param(&self, index: usize) -> f32 {
+        self.params.store().values()[index]
+    }
+
+    fn latency_us(&self) -> u64 {
+        (f64::from(self.param(IDX.latency_ms)) * 1000.0) as u64
+    }
+
+    /// Queue messages for every client.
+    fn reply(&mut self, msgs: impl IntoIterator<Item = MavMessage>) {
+        let (now, latency) = (self.time_us, self.latency_us());
+        for m in msgs {
+            self.output.push(now, latency, Kind::Reply, m);
+        }
+    }
+
+    fn text(&mut self, severity: MavSeverity, text: &str) {
+        self.reply(statustext(severity, text));
+    }
+
+    /// Set a parameter from inside (a test's fault injection, the CLI): the table's rules
+    /// apply, and the change is announced with PARAM_VALUE as a PARAM_SET's would be.
+    pub fn set_param(&mut self, name: &str, value: f32) -> Result<f32, ParamError> {
+        let index = self
+            .params
+            .store()
+            .index_of(name)
+            .ok_or_else(|| ParamError::Unknown {
+                name: name.to_string(),
+            })?;
+        let old = self.param(index);
+        self.params.store_mut().set_index(index, value)?;
+        if self.param(index) != old {
+            self.param_changed(index);
+        }
+        self.reply(self.params.value_message(index));
+        Ok(self.param(index))
+    }
+
+    /// Set a parameter the vehicle owns the value of (fault parameters returning to 0) and
+    /// announce it.
+    fn set_internal(&mut self, index: usize, value: f32) {
+        let name = self.params.store().defs()[index].name;
+        if self.params.store_mut().set_internal(name, value).is_ok() {
+            self.reply(self.params.value_message(index));
+        }
+    }
+
+    /// React to a parameter whose value changed.
+    fn param_changed(&mut self, index: usize) {
+        let value = self.param(index);
+        if index == IDX.tlm_stall {
+            self.output.stall(self.time_us, value);
+        } else if index == IDX.depth_glitch {
+            self.pending_glitch_m = f64::from(value);
+        } else if index == IDX.fin_stuck {
+            self.world.set_fin_stuck(value != 0.0);
+        } else if index == IDX.baro_rnd
+            && let Err(e) = self.world.set_baro_noise(f64::from(value))
+        {
+            self.text(MavSeverity::MAV_SEVERITY_WARNING, &e.to_string());
+        }
+    }
+
+    /// Handle one message that the router gave to the vehicle. Replies go out with the next
+    /// [`Self::step`]. (SET_MODE and REQUEST_DATA_STREAM are deprecated, and ArduSub serves
+    /// them.)
+    #[allow(deprecated)]
+    pub fn handle(&mut self, from: &MavHeader, msg: &MavMessage) {
+        match msg {
+            MavMessage::PARAM_REQUEST_LIST(r)
+                if self
+                    .params
+                    .is_addressed_to_us(r.target_system, r.target_component) =>
+            {
+                self.text(
+                    MavSeverity::MAV_SEVERITY_INFO,
+                    "ArduSub V4.7.0-dev (depthhold-sitl)",
+                );
+                self.text(
+                    MavSeverity::MAV_SEVERITY_INFO,
+                    &format!("Frame: {} (depthhold-sitl)", self.world.model().name()),
+                );
+                self.handle_params(from, msg);
+            }
+            MavMessage::PARAM_REQUEST_READ(_) | MavMessage::PARAM_SET(_) => {
+                self.handle_params(from, msg);
+            }
+            MavMessage::COMMAND_LONG(c) => {
+                let p = [
+                    c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+                ];
+                self.command(from, c.command, p);
+            }
+            MavMessage::COMMAND_INT(c) => {
+                let p = [
+                    c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
+                ];
+                self.command(from, c.command, p);
+            }
+            MavMessage::SET_MODE(m) if m.target_system == SYSID || m.target_system == 0 => {
+                self.set_mode_message(from, m);
+            }
+            MavMessage::REQUEST_DATA_STREAM(r)
+                if r.target_system == SYSID || r.target_system == 0 =>
+            {
+                let rate = match r.start_stop {
+                    0 => 0,
+                    1 => r.req_message_rate.min(streams::MAX_GROUP_RATE_HZ),
+                    _ => return,
+                };
+                self.schedule
+                    .request_group(r.req_stream_id, rate, self.time_us);
+            }
+            MavMessage::RC_CHANNELS_OVERRIDE(o) => {
+                let gcs = self.param(IDX.gcs_sysid) as u8;
+                self.rc.apply(sender_system(from), gcs, o, self.time_us);
+            }
+            MavMessage::TIMESYNC(t) if t.tc1 == 0 => {
+                let reply = MavMessage::TIMESYNC(depthhold::link::dialect::TIMESYNC_DATA {
+                    tc1: (self.time_us * 1000) as i64,
+                    ts1: t.ts1,
+                    target_system: sender_system(from).unwrap_or(0),
+                    target_component: from.component_id,
+                });
+                self.reply([reply]);
+            }
+            _ => {}
+        }
+    }
+
+    fn handle_params(&mut self, from: &MavHeader, msg: &MavMessage) {
+        let reply = self.params.handle(from, msg);
+        if let Some(index) = reply.changed {
+            self.param_changed(index);
+        }
+        self.reply(reply.send);
+    }
+
+    /// Recompute the servo outputs from functions, RC inputs and trims.
+    fn update_outputs(&mut self) {
+        let v = self.params.store().values();
+        let mut functions = [0i32; CHANNELS];
+        let mut trims = [0u16; CHANNELS];
+        for n in 0..CHANNELS {
+            functions[n] = v[IDX.servo_function[n]] as i32;
+            trims[n] = v[IDX.servo_trim[n]] as u16;
+        }
+        let radio_in = self.rc.all(self.time_us, v[IDX.rc_override_time]);
+        self.servo_pwm = self.servos.update(&functions, &trims, &radio_in);
+    }
+
+    /// Advance one control period: outputs → surfaces → physics → sensors, then the streams
+    /// due at the new instant and the list stream; append what is due to go out to `out`.
+    pub fn step(&mut self, out: &mut Vec<MavMessage>) -> Result<(), WorldError> {
+        self.update_outputs();
+        let command = SurfaceMap::from_params(self.params.store()).command(&self.servo_pwm);
+        self.world
+            .step(STEP_US as f64 * 1e-6, command, self.params.store())?;
+        self.time_us += STEP_US;
+        if self.output.stall_ended(self.time_us) {
+            self.set_internal(IDX.tlm_stall, 0.0);
+        }
+        self.stream_due();
+        let listed = self.params.poll(PARAMS_PER_STEP);
+        self.reply(listed);
+        self.output.release(self.time_us, out);
+        Ok(())
+    }
+
+    fn stream_due(&mut self) {
+        let due: Vec<Stream> = self.schedule.due(self.time_us).collect();
+        if due.is_empty() {
+            return;
+        }
+        let glitch = if due.contains(&Stream::ScaledPressure2) {
+            self.pending_glitch_m
+        } else {
+            0.0
+        };
+        let radio_in = self.rc.all(self.time_us, self.param(IDX.rc_override_time));
+        let at = Instant {
+            time_us: self.time_us,
+            world: &self.world,
+            autopilot: &self.autopilot,
+            servo_pwm: &self.servo_pwm,
+            radio_in: &radio_in,
+            params: self.params.store(),
+            unix_boot_us: self.unix_boot_us,
+            depth_glitch_m: glitch,
+        };
+        let msgs: Vec<MavMessage> = due
+            .iter()
+            .filter_map(|&s| telemetry::build(s, &at))
+            .collect();
+        let (now, latency) = (self.time_us, self.latency_us());
+        for m in msgs {
+            self.output.push(now, latency, Kind::Stream, m);
+        }
+        if glitch != 0.0 {
+            self.pending_glitch_m = 0.0;
+            self.set_internal(IDX.depth_glitch, 0.0);
+        }
+    }
+
+    /// One message of `stream` now (REQUEST_MESSAGE), as a reply.
+    fn send_once(&mut self, stream: Stream) {
+        let radio_in = self.rc.all(self.time_us, self.param(IDX.rc_override_time));
+        let at = Instant {
+            time_us: self.time_us,
+            world: &self.world,
+            autopilot: &self.autopilot,
+            servo_pwm: &self.servo_pwm,
+            radio_in: &radio_in,
+            params: self.params.store(),
+            unix_boot_us: self.unix_boot_us,
+            depth_glitch_m: 0.0,
+        };
+        if let Some(m) = telemetry::build(stream, &at) {
+            self.reply([m]);
+        }
+    }
+}
