@@ -4,4 +4,5 @@
 
 pub mod plant;
 pub mod rng;
+pub mod scenario;
 pub mod sensors;
