@@ -6,3 +6,4 @@ pub mod plant;
 pub mod rng;
 pub mod scenario;
 pub mod sensors;
+pub mod sim;

@@ -1,0 +1,155 @@
+//! The numbers a controls engineer reads off a run. Owns their definitions; pure arithmetic over
+//! a run's rows.
+//!
+//! The depth error is `e = z − z_target`: the **true** depth minus the scenario's trajectory
+//! itself (for a raw reference that is the z_d the law is given; for a limited reference the
+//! generator's z_d is the shaped path towards it, whose error is `rms_track_m`). So a trajectory
+//! the vehicle cannot fly shows up in `rms_m` and is not hidden by the shaping.
+//!
+//! - `rms_m`, `max_abs_err_m`, `rms_track_m`, `rms_est_m` (estimate minus truth), `fin_sat_pct`
+//!   (share of ticks with the stern command at its limit): over the scoring window
+//!   `t ≥ score_from_s`.
+//! - `final_err_m`: e at the last tick; `steady_err_m`: the mean of e over the last
+//!   [`STEADY_WINDOW_S`] seconds.
+//! - `max_pitch_deg`: largest |θ| over the whole run.
+//! - Hold, ramp and waypoints (a step from the initial depth z0 to the final set-point z_f,
+//!   step = z_f − z0): `overshoot_pct` = 100 · max(0, max over the run of sgn(step)(z − z_f)) /
+//!   |step|, null when |step| < [`MIN_STEP_M`] (a hold where the run starts); the settling band
+//!   is 2 % of |step|.
+//! - Sine (mean m, amplitude A): `overshoot_pct` = 100 · how far the depth goes beyond the
+//!   sine's crest or trough, max(0, z − (m + |A|), (m − |A|) − z) over the scoring window, / |A|;
+//!   the settling band is 2 % of |A|.
+//! - `settle_s`: the earliest time after which |e| stays within the band to the end of the run
+//!   (0 if it never left; null if it is outside at the end). The band is never narrower than
+//!   [`MIN_BAND_M`].
+//! - `diverged`: the run stopped because |e| passed `DIVERGED_M` or the state was not finite.
+
+use super::record::Row;
+use depthhold::control::Target;
+use serde::Serialize;
+
+/// Window of `steady_err_m` (s).
+pub const STEADY_WINDOW_S: f64 = 10.0;
+/// Below this a hold has no step to scale overshoot by (m).
+pub const MIN_STEP_M: f64 = 0.1;
+/// Narrowest settling band (m).
+pub const MIN_BAND_M: f64 = 0.01;
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Metrics {
+    pub rms_m: f64,
+    pub max_abs_err_m: f64,
+    pub final_err_m: f64,
+    pub steady_err_m: f64,
+    pub overshoot_pct: Option<f64>,
+    pub settle_s: Option<f64>,
+    pub settle_band_m: f64,
+    pub max_pitch_deg: f64,
+    pub fin_sat_pct: f64,
+    pub rms_track_m: f64,
+    pub rms_est_m: f64,
+    pub diverged: bool,
+    pub sim_s: f64,
+    pub wall_s: f64,
+    pub realtime_factor: f64,
+}
+
+fn rms<I: Iterator<Item = f64>>(values: I) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for v in values.filter(|v| v.is_finite()) {
+        sum += v * v;
+        n += 1;
+    }
+    if n == 0 {
+        f64::NAN
+    } else {
+        (sum / n as f64).sqrt()
+    }
+}
+
+impl Metrics {
+    pub fn compute(
+        rows: &[Row],
+        target: &Target,
+        z0: f64,
+        score_from_s: f64,
+        diverged: bool,
+        wall_s: f64,
+    ) -> Self {
+        let window: Vec<&Row> = rows.iter().filter(|r| r.t >= score_from_s).collect();
+        let last = rows.last();
+        let sim_s = last.map_or(0.0, |r| r.t);
+        let rms_m = rms(window.iter().map(|r| r.error()));
+        let max_abs_err_m = window.iter().map(|r| r.error().abs()).fold(0.0, f64::max);
+        let final_err_m = last.map_or(f64::NAN, Row::error);
+        let steady: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.t >= sim_s - STEADY_WINDOW_S)
+            .map(Row::error)
+            .collect();
+        let steady_err_m = steady.iter().sum::<f64>() / steady.len().max(1) as f64;
+        let fin_sat_pct = 100.0 * window.iter().filter(|r| r.saturated).count() as f64
+            / window.len().max(1) as f64;
+        let max_pitch_deg = rows
+            .iter()
+            .map(|r| r.theta.abs().to_degrees())
+            .fold(0.0, f64::max);
+
+        let (overshoot_pct, band) = match target {
+            Target::Sine {
+                mean, amplitude, ..
+            } => {
+                let a = amplitude.abs();
+                let beyond = window
+                    .iter()
+                    .map(|r| (r.z - (mean + a)).max((mean - a) - r.z))
+                    .fold(0.0, f64::max);
+                let pct = (a >= MIN_STEP_M).then(|| 100.0 * beyond / a);
+                (pct, 0.02 * a)
+            }
+            _ => {
+                let z_final = match target {
+                    Target::Hold { depth } => *depth,
+                    Target::Ramp { to, .. } => *to,
+                    Target::Waypoints(p) => p.last().map_or(z0, |w| w.1),
+                    Target::Sine { .. } => unreachable!("handled above"),
+                };
+                let step = z_final - z0;
+                if step.abs() < MIN_STEP_M {
+                    (None, 0.0)
+                } else {
+                    let s = step.signum();
+                    let beyond = rows.iter().map(|r| s * (r.z - z_final)).fold(0.0, f64::max);
+                    (Some(100.0 * beyond / step.abs()), 0.02 * step.abs())
+                }
+            }
+        };
+        let settle_band_m = band.max(MIN_BAND_M);
+        let settle_s = match rows.iter().rposition(|r| r.error().abs() > settle_band_m) {
+            None => Some(0.0),
+            Some(i) if i + 1 < rows.len() && !diverged => Some(rows[i + 1].t),
+            Some(_) => None,
+        };
+        Self {
+            rms_m,
+            max_abs_err_m,
+            final_err_m,
+            steady_err_m,
+            overshoot_pct,
+            settle_s,
+            settle_band_m,
+            max_pitch_deg,
+            fin_sat_pct,
+            rms_track_m: rms(window.iter().map(|r| r.z - r.z_d)),
+            rms_est_m: rms(window.iter().map(|r| r.z_est - r.z)),
+            diverged,
+            sim_s,
+            wall_s,
+            realtime_factor: if wall_s > 0.0 {
+                sim_s / wall_s
+            } else {
+                f64::INFINITY
+            },
+        }
+    }
+}

@@ -1,0 +1,457 @@
+//! PNG plots of runs: one run in six panels (depth against reference, depth error with the
+//! settling band, pitch and pitch command, stern plane with its limit, the adaptive moment
+//! ΦᵀΘ̂, and the change of each Θ̂ term), or several laws on one scenario overlaid. Text is
+//! drawn with the bundled DejaVu Sans (registered with plotters' ab_glyph backend), so plots
+//! render on machines without system fonts. Owns the drawing only.
+
+use super::{SimRun, law_name};
+use depthhold::control::Target;
+use depthhold::params::table::PHI_TERMS;
+use plotters::prelude::*;
+use plotters::style::{FontStyle, register_font};
+use std::path::Path;
+use std::sync::Once;
+
+static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
+const FAMILY: &str = "sans-serif";
+const WIDTH: u32 = 1400;
+const PANEL_HEIGHT: u32 = 300;
+const TITLE_HEIGHT: u32 = 60;
+
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    #[error("plot {path}: {message}")]
+    Draw { path: String, message: String },
+    #[error("nothing to plot")]
+    Empty,
+}
+
+fn register() -> Result<(), PlotError> {
+    static ONCE: Once = Once::new();
+    let mut result = Ok(());
+    ONCE.call_once(|| {
+        if register_font(FAMILY, FontStyle::Normal, FONT).is_err() {
+            result = Err(PlotError::Draw {
+                path: "<font>".into(),
+                message: "the bundled DejaVu Sans font does not parse".into(),
+            });
+        }
+    });
+    result
+}
+
+/// A line on a panel.
+struct Line<'a> {
+    label: String,
+    color: RGBColor,
+    width: u32,
+    dashed: bool,
+    points: &'a [(f64, f64)],
+}
+
+/// A panel: its title, y-axis label, lines and whether depth points down the page.
+struct Panel<'a> {
+    title: String,
+    y_desc: &'a str,
+    lines: Vec<Line<'a>>,
+    depth_axis: bool,
+}
+
+const BLUE_: RGBColor = RGBColor(31, 119, 180);
+const ORANGE: RGBColor = RGBColor(230, 115, 0);
+const GREEN_: RGBColor = RGBColor(44, 160, 44);
+const RED_: RGBColor = RGBColor(214, 39, 40);
+const GREY: RGBColor = RGBColor(120, 120, 120);
+const PALETTE: [RGBColor; 8] = [
+    BLUE_,
+    ORANGE,
+    GREEN_,
+    RED_,
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+];
+
+fn law_color(i: usize) -> RGBColor {
+    PALETTE[i % PALETTE.len()]
+}
+
+fn draw_err(path: &Path) -> impl Fn(String) -> PlotError + '_ {
+    move |message| PlotError::Draw {
+        path: path.display().to_string(),
+        message,
+    }
+}
+
+fn y_range(lines: &[Line<'_>], t0: f64, t1: f64) -> (f64, f64) {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for l in lines {
+        for &(t, y) in l.points {
+            if y.is_finite() && t >= t0 && t <= t1 {
+                lo = lo.min(y);
+                hi = hi.max(y);
+            }
+        }
+    }
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let span = (hi - lo).max(1e-3);
+    (lo - 0.08 * span, hi + 0.08 * span)
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    panel: &Panel<'_>,
+    t0: f64,
+    t1: f64,
+) -> Result<(), String> {
+    let (lo, hi) = y_range(&panel.lines, t0, t1);
+    let (y0, y1) = if panel.depth_axis { (hi, lo) } else { (lo, hi) };
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, (FAMILY, 18))
+        .margin_left(10)
+        .margin_right(20)
+        .margin_top(5)
+        .x_label_area_size(38)
+        .y_label_area_size(75)
+        .build_cartesian_2d(t0..t1, y0..y1)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("time (s)")
+        .y_desc(panel.y_desc)
+        .label_style((FAMILY, 14))
+        .axis_desc_style((FAMILY, 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(205, 205, 205))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    for line in &panel.lines {
+        let style = ShapeStyle::from(&line.color).stroke_width(line.width);
+        let color = line.color;
+        let width = line.width;
+        let points = line.points.iter().copied().filter(|p| p.1.is_finite());
+        let anno = if line.dashed {
+            chart
+                .draw_series(DashedLineSeries::new(points, 8, 6, style))
+                .map_err(|e| e.to_string())?
+        } else {
+            chart
+                .draw_series(LineSeries::new(points, style))
+                .map_err(|e| e.to_string())?
+        };
+        if !line.label.is_empty() {
+            anno.label(line.label.clone()).legend(move |(x, y)| {
+                PathElement::new(
+                    vec![(x, y), (x + 24, y)],
+                    ShapeStyle::from(&color).stroke_width(width.max(2)),
+                )
+            });
+        }
+    }
+    if panel.lines.iter().any(|l| !l.label.is_empty()) {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font((FAMILY, 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+fn series(run: &SimRun, f: impl Fn(&super::Row) -> f64) -> Vec<(f64, f64)> {
+    run.rows.iter().map(|r| (r.t, f(r))).collect()
+}
+
+fn constant(run: &SimRun, v: f64) -> Vec<(f64, f64)> {
+    let t1 = run.rows.last().map_or(0.0, |r| r.t);
+    vec![(0.0, v), (t1, v)]
+}
+
+fn title_of(run: &SimRun) -> String {
+    let m = &run.metrics;
+    let settle = m
+        .settle_s
+        .map_or("never".to_string(), |s| format!("{s:.1} s"));
+    let overshoot = m
+        .overshoot_pct
+        .map_or("n/a".to_string(), |o| format!("{o:.1} %"));
+    format!(
+        "{} — {} (seed {}): RMS {:.1} cm from {:.0} s, overshoot {overshoot}, settle {settle}, fins saturated {:.0} %{}",
+        run.scenario,
+        law_name(run.law),
+        run.seed,
+        100.0 * m.rms_m,
+        run.score_from_s,
+        m.fin_sat_pct,
+        if m.diverged { ", DIVERGED" } else { "" }
+    )
+}
+
+fn draw_page(
+    path: &Path,
+    title: &str,
+    subtitle: &str,
+    panels: &[Panel<'_>],
+    t1: f64,
+) -> Result<(), PlotError> {
+    register()?;
+    let fail = draw_err(path);
+    let height = TITLE_HEIGHT + PANEL_HEIGHT * panels.len() as u32;
+    let root = BitMapBackend::new(path, (WIDTH, height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
+    let (head, body) = root.split_vertically(TITLE_HEIGHT);
+    head.draw(&Text::new(
+        title.to_string(),
+        (20, 8),
+        (FAMILY, 22).into_font().color(&BLACK),
+    ))
+    .map_err(|e| fail(e.to_string()))?;
+    head.draw(&Text::new(
+        subtitle.to_string(),
+        (20, 36),
+        (FAMILY, 15).into_font().color(&GREY),
+    ))
+    .map_err(|e| fail(e.to_string()))?;
+    let areas = body.split_evenly((panels.len(), 1));
+    for (area, panel) in areas.iter().zip(panels) {
+        draw_panel(area, panel, 0.0, t1.max(1e-3)).map_err(&fail)?;
+    }
+    root.present().map_err(|e| fail(e.to_string()))?;
+    Ok(())
+}
+
+fn subtitle_of(run: &SimRun) -> String {
+    let kind = match &run.reference.target {
+        Target::Hold { .. } => "hold",
+        Target::Sine { .. } => "sine",
+        Target::Ramp { .. } => "ramp",
+        Target::Waypoints(_) => "waypoints",
+    };
+    format!(
+        "reference: {} ({kind}); stern-plane limit ±{:.0}°; error e = true depth − trajectory; laws fed by the daemon's estimator",
+        run.reference,
+        run.fin_max_rad.to_degrees()
+    )
+}
+
+/// The six-panel plot of one run.
+pub fn plot_run(run: &SimRun, path: &Path) -> Result<(), PlotError> {
+    if run.rows.is_empty() {
+        return Err(PlotError::Empty);
+    }
+    let t1 = run.rows.last().map_or(0.0, |r| r.t);
+    let deg = f64::to_degrees;
+    let z = series(run, |r| r.z);
+    let z_d = series(run, |r| r.z_d);
+    let z_target = series(run, |r| r.z_target);
+    let err = series(run, |r| r.error());
+    let band = run.metrics.settle_band_m;
+    let band_hi = constant(run, band);
+    let band_lo = constant(run, -band);
+    let theta = series(run, |r| deg(r.theta));
+    let theta_d = series(run, |r| deg(r.theta_d));
+    let stern = series(run, |r| deg(r.stern));
+    let stern_cmd = series(run, |r| deg(r.stern_cmd));
+    let lim_hi = constant(run, deg(run.fin_max_rad));
+    let lim_lo = constant(run, -deg(run.fin_max_rad));
+    let moment = series(run, |r| r.adaptive_moment);
+    let first = run.rows[0].theta_hat;
+    // The Θ̂ terms that moved, largest change first (at most six, for a legible legend).
+    let mut moved: Vec<(usize, f64)> = (0..first.len())
+        .map(|i| {
+            let change = run
+                .rows
+                .iter()
+                .map(|r| (r.theta_hat[i] - first[i]).abs())
+                .fold(0.0, f64::max);
+            (i, change)
+        })
+        .filter(|(_, c)| *c > 1e-9)
+        .collect();
+    moved.sort_by(|a, b| b.1.total_cmp(&a.1));
+    moved.truncate(6);
+    let theta_hat: Vec<(usize, Vec<(f64, f64)>)> = moved
+        .iter()
+        .map(|&(i, _)| (i, series(run, |r| r.theta_hat[i] - first[i])))
+        .collect();
+
+    let line = |label: &str, color: RGBColor, width: u32, dashed: bool, points| Line {
+        label: label.to_string(),
+        color,
+        width,
+        dashed,
+        points,
+    };
+    let mut depth_lines = vec![line("true depth z", BLUE_, 2, false, &z)];
+    let shaped = run.rows.iter().any(|r| (r.z_d - r.z_target).abs() > 1e-6);
+    if shaped {
+        depth_lines.push(line("reference z_d (shaped)", ORANGE, 2, true, &z_d));
+        depth_lines.push(line("trajectory", GREY, 1, false, &z_target));
+    } else {
+        depth_lines.push(line("reference z_d", ORANGE, 2, true, &z_d));
+    }
+    let panels = vec![
+        Panel {
+            title: "Depth (down is deeper)".into(),
+            y_desc: "depth (m)",
+            lines: depth_lines,
+            depth_axis: true,
+        },
+        Panel {
+            title: format!(
+                "Depth error e = z − trajectory, settling band ±{:.0} cm",
+                100.0 * band
+            ),
+            y_desc: "error (m)",
+            lines: vec![
+                line("e", RED_, 2, false, &err),
+                line("settling band", GREY, 1, true, &band_hi),
+                line("", GREY, 1, true, &band_lo),
+            ],
+            depth_axis: false,
+        },
+        Panel {
+            title: "Pitch (nose up positive)".into(),
+            y_desc: "pitch (deg)",
+            lines: vec![
+                line("pitch θ", BLUE_, 2, false, &theta),
+                line("pitch command θ_d", ORANGE, 1, false, &theta_d),
+            ],
+            depth_axis: false,
+        },
+        Panel {
+            title: "Stern plane (δs > 0 noses down)".into(),
+            y_desc: "stern plane (deg)",
+            lines: vec![
+                line("command", ORANGE, 1, false, &stern_cmd),
+                line("actual δs", BLUE_, 2, false, &stern),
+                line("limit", RED_, 1, true, &lim_hi),
+                line("", RED_, 1, true, &lim_lo),
+            ],
+            depth_axis: false,
+        },
+        Panel {
+            title: "Adaptive moment ΦᵀΘ̂ (what the adaptation attributes to the modelled terms)"
+                .into(),
+            y_desc: "moment (N m)",
+            lines: vec![line("ΦᵀΘ̂", GREEN_, 2, false, &moment)],
+            depth_axis: false,
+        },
+        Panel {
+            title: if theta_hat.is_empty() {
+                "Θ̂ − Θ̂(0): no term moved (no adaptation in this law)".into()
+            } else {
+                "Θ̂ − Θ̂(0), the terms that moved most (SI units of each term of (36))".into()
+            },
+            y_desc: "change of Θ̂",
+            lines: theta_hat
+                .iter()
+                .enumerate()
+                .map(|(k, (i, pts))| line(PHI_TERMS[*i], law_color(k), 2, false, pts))
+                .collect(),
+            depth_axis: false,
+        },
+    ];
+    draw_page(path, &title_of(run), &subtitle_of(run), &panels, t1)
+}
+
+/// Several runs of one scenario (e.g. the three laws) overlaid: depth, error, pitch, stern.
+pub fn plot_compare(runs: &[SimRun], path: &Path) -> Result<(), PlotError> {
+    let Some(first) = runs.first() else {
+        return Err(PlotError::Empty);
+    };
+    let t1 = runs
+        .iter()
+        .filter_map(|r| r.rows.last().map(|x| x.t))
+        .fold(0.0, f64::max);
+    let deg = f64::to_degrees;
+    let z: Vec<_> = runs.iter().map(|r| series(r, |x| x.z)).collect();
+    let e: Vec<_> = runs.iter().map(|r| series(r, |x| x.error())).collect();
+    let th: Vec<_> = runs.iter().map(|r| series(r, |x| deg(x.theta))).collect();
+    let st: Vec<_> = runs.iter().map(|r| series(r, |x| deg(x.stern))).collect();
+    let target = series(first, |x| x.z_target);
+    let lim_hi = constant(first, deg(first.fin_max_rad));
+    let lim_lo = constant(first, -deg(first.fin_max_rad));
+    let mut depth = lines_of(runs, &z, true);
+    depth.push(Line {
+        label: "trajectory".into(),
+        color: GREY,
+        width: 1,
+        dashed: true,
+        points: &target,
+    });
+    let mut stern = lines_of(runs, &st, false);
+    stern.push(Line {
+        label: "limit".into(),
+        color: RED_,
+        width: 1,
+        dashed: true,
+        points: &lim_hi,
+    });
+    stern.push(Line {
+        label: String::new(),
+        color: RED_,
+        width: 1,
+        dashed: true,
+        points: &lim_lo,
+    });
+    let panels = vec![
+        Panel {
+            title: "Depth (down is deeper)".into(),
+            y_desc: "depth (m)",
+            lines: depth,
+            depth_axis: true,
+        },
+        Panel {
+            title: "Depth error e = z − trajectory".into(),
+            y_desc: "error (m)",
+            lines: lines_of(runs, &e, false),
+            depth_axis: false,
+        },
+        Panel {
+            title: "Pitch (nose up positive)".into(),
+            y_desc: "pitch (deg)",
+            lines: lines_of(runs, &th, false),
+            depth_axis: false,
+        },
+        Panel {
+            title: "Stern plane, actual (δs > 0 noses down)".into(),
+            y_desc: "stern plane (deg)",
+            lines: stern,
+            depth_axis: false,
+        },
+    ];
+    let title = format!("{} — laws compared (seed {})", first.scenario, first.seed);
+    draw_page(path, &title, &subtitle_of(first), &panels, t1)
+}
+
+/// One line per run, in the law colours; the first panel's legend carries the RMS.
+fn lines_of<'a>(runs: &[SimRun], data: &'a [Vec<(f64, f64)>], with_metrics: bool) -> Vec<Line<'a>> {
+    runs.iter()
+        .zip(data)
+        .enumerate()
+        .map(|(i, (r, pts))| Line {
+            label: if with_metrics {
+                format!(
+                    "{} (RMS {:.1} cm{})",
+                    law_name(r.law),
+                    100.0 * r.metrics.rms_m,
+                    if r.metrics.diverged { ", diverged" } else { "" }
+                )
+            } else {
+                law_name(r.law).into()
+            },
+            color: law_color(i),
+            width: 2,
+            dashed: false,
+            points: pts,
+        })
+        .collect()
+}
