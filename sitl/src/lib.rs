@@ -4,5 +4,7 @@
 
 pub mod plant;
 pub mod rng;
+pub mod scenario;
 pub mod sensors;
+pub mod sim;
 pub mod vehicle;
