@@ -176,9 +176,9 @@ impl Core {
     /// pilot refuse (the store's own rules prevent that for stored values).
     pub fn new(params: ParamStore, compid: u8) -> Result<(Self, Vec<Notice>), PilotError> {
         let pilot = Pilot::new(&params)?;
-        let (outputs, refused) = Outputs::new(OutputConfig::from_params(&params));
+        let outputs = Outputs::new(OutputConfig::from_params(&params));
         let settings = Settings::from_params(&params);
-        let mut core = Self {
+        let core = Self {
             supervisor: Supervisor::new(Limits::from_params(&params)),
             identity: Identity::new(compid),
             clock: VehicleClock::new(),
@@ -206,11 +206,7 @@ impl Core {
             params,
             pending_params: None,
         };
-        let mut out = Out::default();
-        for r in refused {
-            core.report_refusal(r, &mut out);
-        }
-        Ok((core, out.notices))
+        Ok((core, Vec::new()))
     }
 
     pub fn state(&self) -> State {
@@ -290,6 +286,12 @@ impl Core {
             return;
         }
         match msg {
+            // An ACK addressed to another requester (MAVLink 2 target fields) is not ours; 0
+            // means the autopilot did not say.
+            MavMessage::COMMAND_ACK(a)
+                if (a.target_system != 0 && a.target_system != self.identity.sysid())
+                    || (a.target_component != 0
+                        && a.target_component != self.identity.compid()) => {}
             MavMessage::COMMAND_ACK(a) => match a.command {
                 MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
                     let mut msgs = Vec::new();
@@ -903,14 +905,10 @@ impl Core {
             .map_or((0, 0), |a| (a.sysid, a.compid));
         let mut msgs = Vec::new();
         let old_mode = self.outputs.config().mode;
-        let refused =
-            self.outputs
-                .set_config(OutputConfig::from_params(&p), wall, target, &mut msgs);
+        self.outputs
+            .set_config(OutputConfig::from_params(&p), wall, target, &mut msgs);
         if self.identity.autopilot().is_some() {
             self.send_all(msgs, out);
-        }
-        for r in refused {
-            self.report_refusal(r, out);
         }
         let old = self.settings;
         self.settings = Settings::from_params(&p);
@@ -943,11 +941,6 @@ impl Core {
                 "servo {} ({}) is in use by the autopilot; no longer commanded",
                 r.channel,
                 r.role.name()
-            ),
-            RefusedBy::Mode => format!(
-                "{} on channel {}: RC_CHANNELS_OVERRIDE reaches channels 1-8 only; not commanded",
-                r.role.name(),
-                r.channel
             ),
         };
         self.note(Level::Warn, &text, true, out);

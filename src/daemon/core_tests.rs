@@ -141,6 +141,7 @@ impl Rig {
             press_abs: (SURFACE_HPA + z * PA_PER_M_FRESH * sg / 100.0) as f32,
             press_diff: 0.0,
             temperature: 1500,
+            ..apm::SCALED_PRESSURE2_DATA::DEFAULT
         }));
         // The pitch rate that goes with the pitch the script reports.
         let q = self.last_pitch.map_or(0.0, |p| (pitch - p) / 0.02);
@@ -168,10 +169,10 @@ impl Rig {
     fn boot(&mut self) {
         self.heartbeat(false);
         for _ in 0..3 {
-            self.msg(MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
-                command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-                result: MavResult::MAV_RESULT_ACCEPTED,
-            }));
+            self.msg(messages::command_ack(
+                MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+                MavResult::MAV_RESULT_ACCEPTED,
+            ));
         }
         self.steps(30, 0.0, 0.0);
         assert!(self.core.pilot().estimator().surface_hpa().is_some());
@@ -250,10 +251,10 @@ fn adopts_the_autopilot_and_asks_for_telemetry_one_message_at_a_time() {
             }
         }
         assert!(sent.len() <= 1, "one request outstanding at a time");
-        r.msg(MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
-            command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-            result: MavResult::MAV_RESULT_ACCEPTED,
-        }));
+        r.msg(messages::command_ack(
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            MavResult::MAV_RESULT_ACCEPTED,
+        ));
     }
     assert_eq!(asked, vec![30, 137, 32]);
 }
@@ -543,10 +544,7 @@ fn a_refused_channel_is_reported_and_dropped() {
             } else {
                 MavResult::MAV_RESULT_ACCEPTED
             };
-            r.msg(MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
-                command: MavCmd::MAV_CMD_DO_SET_SERVO,
-                result,
-            }));
+            r.msg(messages::command_ack(MavCmd::MAV_CMD_DO_SET_SERVO, result));
         }
     }
     assert!(
@@ -554,6 +552,18 @@ fn a_refused_channel_is_reported_and_dropped() {
             .outputs()
             .is_refused(super::super::outputs::Role::Rudder)
     );
+    // A refusal addressed to another requester (a GCS's own DO_SET_SERVO) is not ours.
+    r.step(5.0, 0.0);
+    let before = r.core.outputs().in_flight();
+    assert!(before > 0);
+    r.msg(MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
+        command: MavCmd::MAV_CMD_DO_SET_SERVO,
+        result: MavResult::MAV_RESULT_FAILED,
+        target_system: 255,
+        target_component: 190,
+        ..apm::COMMAND_ACK_DATA::DEFAULT
+    }));
+    assert_eq!(r.core.outputs().in_flight(), before);
     assert!(
         r.texts().iter().any(|t| t.contains("servo 10")),
         "{:?}",

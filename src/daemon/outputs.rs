@@ -10,8 +10,9 @@
 //! [`REFUSALS_TO_STOP`] refusals in a row matched to it, or at once when the autopilot says so
 //! in its own words ("ServoRelayEvent: Channel N is already in use", ardusub-mavlink.md §2.1).
 //!
-//! RC_CHANNELS_OVERRIDE in this build of the dialect (no MAVLink 2 extensions) carries
-//! channels 1–8 only; a channel above 8 is refused at configuration.
+//! RC_CHANNELS_OVERRIDE carries channels 1–18 (MAVLink 2 extensions); ArduPilot obeys 1–16 and
+//! reads "leave unchanged" as UINT16_MAX on 1–8 and 0 on 9–16 (ardusub-mavlink.md §2.2); the
+//! channel parameters stop at 16.
 //!
 //! Pure: wall time is passed in, messages are returned. Knows nothing of the laws or states.
 
@@ -26,8 +27,8 @@ pub const PWM_MIN: f64 = 800.0;
 pub const PWM_MAX: f64 = 2200.0;
 /// Consecutive refusals matched to one channel that stop it being commanded.
 pub const REFUSALS_TO_STOP: u8 = 3;
-/// Highest channel RC_CHANNELS_OVERRIDE can carry in this build.
-pub const RC_OVERRIDE_CHANNELS: u8 = 8;
+/// Highest channel ArduPilot takes from RC_CHANNELS_OVERRIDE.
+const RC_OVERRIDE_CHANNELS: u8 = 16;
 /// Commands in flight kept for ACK matching at most.
 const MAX_PENDING: usize = 64;
 
@@ -154,8 +155,6 @@ pub enum RefusedBy {
     Ack(MavResult),
     /// The autopilot's STATUSTEXT named the channel.
     Text,
-    /// The output mode cannot reach the channel.
-    Mode,
 }
 
 /// A channel that will not be commanded any more.
@@ -193,9 +192,8 @@ pub struct Outputs {
 }
 
 impl Outputs {
-    /// Also returns the channels this configuration cannot drive (RC override above 8).
-    pub fn new(cfg: OutputConfig) -> (Self, Vec<Refusal>) {
-        let mut o = Self {
+    pub fn new(cfg: OutputConfig) -> Self {
+        Self {
             cfg,
             last: [None; 3],
             refused: [false; 3],
@@ -203,9 +201,7 @@ impl Outputs {
             pending: VecDeque::new(),
             srtt: None,
             rc_last: None,
-        };
-        let refusals = o.refuse_unreachable();
-        (o, refusals)
+        }
     }
 
     pub fn config(&self) -> &OutputConfig {
@@ -240,9 +236,9 @@ impl Outputs {
         wall: f64,
         target: (u8, u8),
         out: &mut Vec<MavMessage>,
-    ) -> Vec<Refusal> {
+    ) {
         if cfg == self.cfg {
-            return Vec::new();
+            return;
         }
         let old = self.cfg;
         let old_neutral = old.neutral();
@@ -271,7 +267,6 @@ impl Outputs {
             self.rc_last = None;
         }
         self.cfg = cfg;
-        self.refuse_unreachable()
     }
 
     /// Send `pwm` (per role) where it changed, where `force` says so, or where the last
@@ -373,23 +368,6 @@ impl Outputs {
         }
     }
 
-    fn refuse_unreachable(&mut self) -> Vec<Refusal> {
-        if self.cfg.mode != OutMode::RcOverride {
-            return Vec::new();
-        }
-        let unreachable: Vec<Role> = ROLES
-            .into_iter()
-            .filter(|r| {
-                let i = r.index();
-                self.cfg.channels[i] > RC_OVERRIDE_CHANNELS && !self.refused[i]
-            })
-            .collect();
-        unreachable
-            .into_iter()
-            .map(|r| self.refuse(r, RefusedBy::Mode))
-            .collect()
-    }
-
     fn track(&mut self, role: Role, channel: u8, wall: f64) {
         if self.pending.len() >= MAX_PENDING {
             self.pending.pop_front();
@@ -423,30 +401,42 @@ fn set_servo(target: (u8, u8), channel: u8, pwm: u16) -> MavMessage {
     )
 }
 
-/// One RC_CHANNELS_OVERRIDE: our channels set, every other one UINT16_MAX (left alone).
+/// One RC_CHANNELS_OVERRIDE: our channels set, every other one "leave unchanged"
+/// (UINT16_MAX on 1–8, 0 on 9–18).
 fn rc_override(
     target: (u8, u8),
     cfg: &OutputConfig,
     pwm: [u16; 3],
     refused: &[bool; 3],
 ) -> MavMessage {
-    let mut chans = [u16::MAX; 8];
+    let mut c = [0u16; 18];
+    c[..8].fill(u16::MAX);
     for r in ROLES {
         let i = r.index();
         let ch = cfg.channels[i];
         if (1..=RC_OVERRIDE_CHANNELS).contains(&ch) && !refused[i] {
-            chans[usize::from(ch) - 1] = pwm[i];
+            c[usize::from(ch) - 1] = pwm[i];
         }
     }
     MavMessage::RC_CHANNELS_OVERRIDE(apm::RC_CHANNELS_OVERRIDE_DATA {
-        chan1_raw: chans[0],
-        chan2_raw: chans[1],
-        chan3_raw: chans[2],
-        chan4_raw: chans[3],
-        chan5_raw: chans[4],
-        chan6_raw: chans[5],
-        chan7_raw: chans[6],
-        chan8_raw: chans[7],
+        chan1_raw: c[0],
+        chan2_raw: c[1],
+        chan3_raw: c[2],
+        chan4_raw: c[3],
+        chan5_raw: c[4],
+        chan6_raw: c[5],
+        chan7_raw: c[6],
+        chan8_raw: c[7],
+        chan9_raw: c[8],
+        chan10_raw: c[9],
+        chan11_raw: c[10],
+        chan12_raw: c[11],
+        chan13_raw: c[12],
+        chan14_raw: c[13],
+        chan15_raw: c[14],
+        chan16_raw: c[15],
+        chan17_raw: c[16],
+        chan18_raw: c[17],
         target_system: target.0,
         target_component: target.1,
     })
@@ -524,8 +514,7 @@ mod tests {
 
     #[test]
     fn sends_on_change_and_at_the_keepalive_only() {
-        let (mut o, refused) = Outputs::new(cfg());
-        assert!(refused.is_empty());
+        let mut o = Outputs::new(cfg());
         let mut out = Vec::new();
         assert_eq!(o.drive(0.0, (1, 1), [1510, 1500, 1600], false, &mut out), 3);
         assert_eq!(servo_of(&out[0]), (9, 1510));
@@ -558,7 +547,7 @@ mod tests {
 
     #[test]
     fn a_channel_refused_three_times_in_a_row_is_dropped() {
-        let (mut o, _) = Outputs::new(cfg());
+        let mut o = Outputs::new(cfg());
         let mut out = Vec::new();
         let refused = MavResult::MAV_RESULT_FAILED;
         let ok = MavResult::MAV_RESULT_ACCEPTED;
@@ -584,7 +573,7 @@ mod tests {
 
     #[test]
     fn a_lost_ack_does_not_shift_the_matching_for_long() {
-        let (mut o, _) = Outputs::new(cfg());
+        let mut o = Outputs::new(cfg());
         let mut out = Vec::new();
         let ok = MavResult::MAV_RESULT_ACCEPTED;
         let no = MavResult::MAV_RESULT_FAILED;
@@ -607,7 +596,7 @@ mod tests {
 
     #[test]
     fn the_autopilots_own_words_refuse_at_once() {
-        let (mut o, _) = Outputs::new(cfg());
+        let mut o = Outputs::new(cfg());
         assert_eq!(
             channel_in_use("ServoRelayEvent: Channel 11 is already in use"),
             Some(11)
@@ -632,28 +621,24 @@ mod tests {
         let mut p = ParamStore::daemon();
         p.set("DH_OUT_MODE", 1.0).unwrap();
         p.set("DH_SRV_S_CH", 5.0).unwrap();
-        p.set("DH_SRV_R_CH", 6.0).unwrap();
-        // The propeller stays on 11: unreachable by RC_CHANNELS_OVERRIDE here.
-        let (mut o, refused) = Outputs::new(OutputConfig::from_params(&p));
-        assert_eq!(refused.len(), 1);
-        assert_eq!(
-            (refused[0].role, refused[0].by),
-            (Role::Prop, RefusedBy::Mode)
-        );
+        p.set("DH_SRV_R_CH", 13.0).unwrap();
+        p.set("DH_SRV_T_CH", 0.0).unwrap();
+        let mut o = Outputs::new(OutputConfig::from_params(&p));
         let mut out = Vec::new();
         assert_eq!(o.drive(0.0, (1, 1), [1600, 1400, 1700], false, &mut out), 1);
         let MavMessage::RC_CHANNELS_OVERRIDE(rc) = &out[0] else {
             panic!()
         };
-        assert_eq!((rc.chan5_raw, rc.chan6_raw), (1600, 1400));
+        assert_eq!((rc.chan5_raw, rc.chan13_raw), (1600, 1400));
         assert_eq!((rc.chan1_raw, rc.chan8_raw), (u16::MAX, u16::MAX));
+        assert_eq!((rc.chan9_raw, rc.chan16_raw, rc.chan17_raw), (0, 0, 0));
         assert_eq!(o.drive(0.1, (1, 1), [1600, 1400, 1700], false, &mut out), 0);
         assert_eq!(o.drive(0.2, (1, 1), [1601, 1400, 1700], false, &mut out), 1);
     }
 
     #[test]
     fn a_moved_channel_is_neutralised_on_its_old_number() {
-        let (mut o, _) = Outputs::new(cfg());
+        let mut o = Outputs::new(cfg());
         let mut out = Vec::new();
         o.drive(0.0, (1, 1), [1700, 1500, 1600], false, &mut out);
         out.clear();

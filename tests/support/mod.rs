@@ -127,6 +127,7 @@ impl FakeVehicle {
                                     press_abs: (SURFACE_HPA + st.depth * 9800.0 * 1.0307 / 100.0) as f32,
                                     press_diff: 0.0,
                                     temperature: 1500,
+                                    ..apm::SCALED_PRESSURE2_DATA::DEFAULT
                                 }));
                                 msgs.push(MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
                                     time_boot_ms: ms,
