@@ -6,5 +6,6 @@ pub mod plant;
 pub mod rng;
 pub mod scenario;
 pub mod sensors;
+pub mod serve;
 pub mod sim;
 pub mod vehicle;

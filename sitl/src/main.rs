@@ -5,8 +5,11 @@ use clap::{Args, Parser, Subcommand};
 use depthhold::control::Law;
 use depthhold::params::ParamStore;
 use depthhold_sitl::scenario::Scenario;
+use depthhold_sitl::serve::{JsonConfig, JsonPhysics, Sitl, SitlConfig};
 use depthhold_sitl::sim::{self, SimRun, report};
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 #[derive(Parser)]
 #[command(
@@ -25,6 +28,10 @@ enum Command {
     Sim(SimArgs),
     /// Fly every combination of a parameter grid on a scenario and rank them.
     Sweep(SweepArgs),
+    /// Be an ArduSub autopilot on a REMUS-like vehicle for MAVLink clients (UDP server).
+    Serve(ServeArgs),
+    /// Be the physics of a real ArduSub SITL (`sim_vehicle.py -v ArduSub --model JSON:IP`).
+    JsonPhysics(JsonPhysicsArgs),
 }
 
 /// What both `sim` and `sweep` take.
@@ -209,9 +216,144 @@ fn cmd_sweep(a: &SweepArgs) -> Result<()> {
     Ok(())
 }
 
+#[derive(Args)]
+struct ServeArgs {
+    /// UDP address to serve on; every peer that sends to it is a client.
+    #[arg(long, default_value = "127.0.0.1:14550")]
+    listen: SocketAddr,
+    /// Simulated time per wall-clock time.
+    #[arg(long, default_value_t = 1.0)]
+    speedup: f64,
+    /// Scenario file: plant, environment, sensors and initial state (its vehicle part).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Vehicle parameter file (.parm) loaded at start.
+    #[arg(long)]
+    params: Option<PathBuf>,
+    /// Seed of every random stream (default: the scenario's, else 0).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Stop after this many simulated seconds (default: run until stopped).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Wall seconds between status lines on stderr (0: none).
+    #[arg(long, default_value_t = 10.0)]
+    status_every: f64,
+}
+
+#[derive(Args)]
+struct JsonPhysicsArgs {
+    /// UDP address ArduPilot sends its servo packets to (port 9002 for instance 0).
+    #[arg(long, default_value = "127.0.0.1:9002")]
+    listen: SocketAddr,
+    /// Scenario file: plant, environment and initial state (its vehicle part).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// SITL parameter file (.parm): the SIM_ channel map and scales.
+    #[arg(long)]
+    params: Option<PathBuf>,
+    /// Seed of the plant's random streams (default: the scenario's, else 0).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Wall seconds between status lines on stderr (0: none).
+    #[arg(long, default_value_t = 10.0)]
+    status_every: f64,
+}
+
+/// Sleep in short slices until `period` passed or `done` says stop; false if `done` did.
+fn sleep_unless(period: Duration, mut done: impl FnMut() -> bool) -> bool {
+    let end = Instant::now() + period;
+    while Instant::now() < end {
+        if done() {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    true
+}
+
+fn cmd_serve(a: &ServeArgs) -> Result<()> {
+    let sitl = Sitl::spawn(SitlConfig {
+        listen: a.listen,
+        speedup: a.speedup,
+        scenario: a.scenario.clone(),
+        params: a.params.clone(),
+        seed: a.seed,
+        ..SitlConfig::default()
+    })?;
+    println!(
+        "depthhold-sitl: ArduSub-like vehicle (sysid 1, compid 1) on udp {} at {}x",
+        sitl.local_addr(),
+        a.speedup
+    );
+    let limit = a.duration.map(Duration::from_secs_f64);
+    let status = Duration::from_secs_f64(if a.status_every > 0.0 {
+        a.status_every
+    } else {
+        3600.0
+    });
+    let finished = || !sitl.is_running() || limit.is_some_and(|l| sitl.sim_time() >= l);
+    loop {
+        let timed_out = sleep_unless(status, finished);
+        if a.status_every > 0.0 || !timed_out {
+            let (sent, dropped) = sitl.datagrams();
+            eprintln!(
+                "depthhold-sitl: sim {:.1} s, achieved {:.2}x (asked {}x, {:.0} ms given up), {} datagrams sent, {} dropped",
+                sitl.sim_time().as_secs_f64(),
+                sitl.achieved_speedup(),
+                a.speedup,
+                sitl.lag_given_up().as_secs_f64() * 1e3,
+                sent,
+                dropped
+            );
+        }
+        if let Some(why) = sitl.failure() {
+            bail!("{why}");
+        }
+        if !timed_out {
+            sitl.stop();
+            return Ok(());
+        }
+    }
+}
+
+fn cmd_json_physics(a: &JsonPhysicsArgs) -> Result<()> {
+    let physics = JsonPhysics::spawn(JsonConfig {
+        listen: a.listen,
+        scenario: a.scenario.clone(),
+        params: a.params.clone(),
+        seed: a.seed,
+        ..JsonConfig::default()
+    })?;
+    println!(
+        "depthhold-sitl json-physics: REMUS physics on udp {}, waiting for ArduPilot servo packets",
+        physics.local_addr()
+    );
+    let period = Duration::from_secs_f64(if a.status_every > 0.0 {
+        a.status_every
+    } else {
+        3600.0
+    });
+    loop {
+        std::thread::sleep(period);
+        if a.status_every > 0.0 {
+            eprintln!(
+                "json-physics: {} frames, physics {:.1} s, depth {:.2} m, {} resets, {} ignored",
+                physics.frames(),
+                physics.physics_time().as_secs_f64(),
+                physics.depth(),
+                physics.resets(),
+                physics.ignored()
+            );
+        }
+    }
+}
+
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Sim(a) => cmd_sim(&a),
         Command::Sweep(a) => cmd_sweep(&a),
+        Command::Serve(a) => cmd_serve(&a),
+        Command::JsonPhysics(a) => cmd_json_physics(&a),
     }
 }

@@ -1,7 +1,9 @@
 //! The simulated world both vehicle faces share (`serve` and `json-physics`): the REMUS plant
-//! with its actuators, the environment with the SIM_ parameters applied (buoyancy, current),
-//! the sensors sampled every physics step, a DVL dead-reckoned position, and the stuck-fin
-//! fault. Driven with injected time; no sockets, no wall clock.
+//! with its actuators, the environment with the SIM_ parameters applied (buoyancy, current)
+//! and a scenario's random pitch moment (one draw per step), the sensors (sampled every step,
+//! or sampled and held at a scenario's sensor rates), a DVL dead-reckoned position, and the
+//! stuck-fin fault. Built from a scenario's vehicle part (`scenario::VehicleSetup`) or in
+//! code. Driven with injected time; no sockets, no wall clock.
 //!
 //! The plant's fin travel and thrust limits are widened so the SIM_FIN_MAX / SIM_PROP_MAX
 //! scaling of the servo map is what bounds a surface at run time (their defaults come from the
@@ -9,9 +11,10 @@
 
 use super::params::IDX;
 use crate::plant::{
-    ActuatorCommand, Environment, Euler, InitialState, Model, Plant, PlantConfig, PlantError,
-    PlantState,
+    ActuatorCommand, Disturbance, Environment, Euler, InitialState, Model, Plant, PlantConfig,
+    PlantError, PlantState,
 };
+use crate::scenario::{PitchDisturbance, SensorRates, VehicleSetup};
 use crate::sensors::{DvlFrame, SensorConfig, SensorError, SensorReadings, Sensors};
 use depthhold::params::ParamStore;
 use nalgebra::Vector3;
@@ -29,6 +32,30 @@ pub struct WorldConfig {
     pub environment: Environment,
     pub sensors: SensorConfig,
     pub initial: InitialState,
+    /// The paper's random pitch moment, drawn anew every step; `None` for none.
+    pub pitch_disturbance: Option<PitchDisturbance>,
+    /// Sensor sample rates (`None`: every step); between samples a reading is held.
+    pub sensor_rates: SensorRates,
+    /// Whether a DVL is fitted (SIM_DVL_ENABLE's default).
+    pub dvl: bool,
+    /// Seed of the pitch disturbance (the plant and sensors carry their own).
+    pub seed: u64,
+}
+
+impl From<VehicleSetup> for WorldConfig {
+    fn from(v: VehicleSetup) -> Self {
+        Self {
+            model: v.model,
+            plant: v.plant,
+            environment: v.environment,
+            sensors: v.sensors,
+            initial: v.initial,
+            pitch_disturbance: v.pitch_disturbance,
+            sensor_rates: v.sensor_rates,
+            dvl: v.dvl,
+            seed: v.seed,
+        }
+    }
 }
 
 impl WorldConfig {
@@ -41,6 +68,10 @@ impl WorldConfig {
             environment: Environment::calm(),
             sensors: SensorConfig::for_model(&model),
             initial: InitialState::at_surface(&model, 0.0),
+            pitch_disturbance: None,
+            sensor_rates: SensorRates::default(),
+            dvl: true,
+            seed: 0,
             model,
         }
     }
@@ -55,6 +86,7 @@ impl WorldConfig {
     pub fn with_seed(mut self, seed: u64) -> Self {
         self.plant.seed = seed;
         self.sensors.seed = seed;
+        self.seed = seed;
         self
     }
 
@@ -71,6 +103,7 @@ impl WorldConfig {
             (IDX.current[1], e.current_ned_m_s.y as f32),
             (IDX.current[2], e.current_ned_m_s.z as f32),
             (IDX.baro_rnd, self.sensors.pressure.noise_std_m as f32),
+            (IDX.dvl_enable, if self.dvl { 1.0 } else { 0.0 }),
         ]
     }
 }
@@ -98,6 +131,11 @@ pub struct World {
     pressure_hpa: f64,
     dvl_position_ned: Vector3<f64>,
     stern_stuck_rad: Option<f64>,
+    disturbance: Option<Disturbance>,
+    rates: SensorRates,
+    next_pressure_s: f64,
+    next_attitude_s: f64,
+    next_dvl_s: f64,
 }
 
 impl World {
@@ -122,6 +160,13 @@ impl World {
             pressure_hpa: sensors.pressure_at_depth(state.depth()),
             dvl_position_ned: state.position_ned,
             stern_stuck_rad: None,
+            disturbance: config
+                .pitch_disturbance
+                .map(|d| Disturbance::new(d.offset_nm, d.uniform_nm, config.seed)),
+            rates: config.sensor_rates,
+            next_pressure_s: 0.0,
+            next_attitude_s: 0.0,
+            next_dvl_s: 0.0,
             sensors,
             plant,
         };
@@ -145,6 +190,9 @@ impl World {
             f64::from(v[IDX.current[1]]),
             f64::from(v[IDX.current[2]]),
         );
+        if let Some(d) = &mut self.disturbance {
+            environment.external_moment_nm.y += d.sample();
+        }
         let mut command = command;
         if let Some(stuck) = self.stern_stuck_rad {
             command.stern_rad = stuck;
@@ -159,7 +207,20 @@ impl World {
     fn sample(&mut self) -> Result<(), WorldError> {
         let t = self.plant.time();
         let state = *self.plant.state();
-        self.readings = self.sensors.sample(t, &state)?;
+        let fresh = self.sensors.sample(t, &state)?;
+        // A sensor with a sample rate shows its held reading between samples.
+        let held = self.readings;
+        self.readings = fresh;
+        if !due(&mut self.next_pressure_s, self.rates.pressure_hz, t) {
+            self.readings.pressure_hpa = held.pressure_hpa;
+        }
+        if !due(&mut self.next_attitude_s, self.rates.attitude_hz, t) {
+            self.readings.attitude = held.attitude;
+            self.readings.gyro_rad_s = held.gyro_rad_s;
+        }
+        if !due(&mut self.next_dvl_s, self.rates.dvl_hz, t) {
+            self.readings.velocity_m_s = held.velocity_m_s;
+        }
         if let Some(a) = self.readings.attitude {
             self.attitude = a;
         }
@@ -257,6 +318,22 @@ impl World {
     }
 }
 
+/// Whether a sensor at `rate_hz` (`None`: every step) samples at `t`; moves `next` on.
+fn due(next: &mut f64, rate_hz: Option<f64>, t: f64) -> bool {
+    match rate_hz {
+        Some(rate) if rate > 0.0 => {
+            if t + 1e-9 < *next {
+                return false;
+            }
+            while *next <= t + 1e-9 {
+                *next += 1.0 / rate;
+            }
+            true
+        }
+        _ => true,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -318,6 +395,29 @@ mod tests {
         let err = (w.dvl_position_ned() - w.state().position_ned).norm();
         assert!(w.state().position_ned.x > 5.0);
         assert!(err < 0.05, "{err}");
+    }
+
+    #[test]
+    fn a_sensor_rate_holds_the_reading_between_samples() {
+        let mut store = sitl_store();
+        store.set("SIM_BUOYANCY", 30.0).unwrap();
+        let mut c = WorldConfig::remus100().at_depth(5.0);
+        c.sensors = SensorConfig::ideal(&c.model);
+        c.sensor_rates.pressure_hz = Some(10.0);
+        let mut w = World::new(&c).unwrap();
+        let mut changes = 0;
+        let mut last = w.pressure_hpa();
+        for _ in 0..200 {
+            w.step(0.005, ActuatorCommand::neutral(), &store).unwrap();
+            if w.pressure_hpa() != last {
+                changes += 1;
+                last = w.pressure_hpa();
+            }
+        }
+        assert!(
+            (9..=11).contains(&changes),
+            "{changes} new samples in 1 s at 10 Hz"
+        );
     }
 
     #[test]

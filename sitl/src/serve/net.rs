@@ -1,0 +1,151 @@
+//! The UDP side of `serve`: one socket the SITL owns, every peer that sends a valid frame is a
+//! client (dropped after [`super::CLIENT_TIMEOUT`] of silence), routing with ArduPilot's rules
+//! (`link::router`), frames forwarded byte for byte, and the vehicle's messages encoded per
+//! client (each client sees its own gap-free sequence, as ArduPilot numbers per channel) with
+//! the packet-loss fault applied per datagram. Owns the socket's I/O; decides nothing about
+//! the vehicle.
+
+use crate::rng::Rng;
+use depthhold::link::frame::{FrameEncoder, decode_datagram};
+use depthhold::link::messages::{AUTOPILOT_COMPID, header};
+use depthhold::link::router::Router;
+use depthhold::link::{MavHeader, MavMessage};
+use std::collections::HashMap;
+use std::io::ErrorKind;
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::Sender;
+use std::sync::{Arc, Mutex, PoisonError};
+use std::time::{Duration, Instant};
+
+/// How often the receive loop wakes to check for a stop when no datagram arrives.
+pub const POLL: Duration = Duration::from_millis(20);
+
+/// The routing table the receiver and the sender share.
+pub type SharedRouter = Arc<Mutex<Router<SocketAddr>>>;
+
+/// Something that arrived for the vehicle.
+pub type Inbound = (MavHeader, MavMessage);
+
+/// Lock the router, whatever a panicking thread left behind (the table stays consistent:
+/// every method leaves it whole).
+pub fn lock(router: &SharedRouter) -> std::sync::MutexGuard<'_, Router<SocketAddr>> {
+    router.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// Errors a UDP receive reports that are not the socket failing: a timeout, a signal, or an
+/// ICMP port-unreachable from a client that went away.
+fn transient(kind: ErrorKind) -> bool {
+    matches!(
+        kind,
+        ErrorKind::WouldBlock
+            | ErrorKind::TimedOut
+            | ErrorKind::Interrupted
+            | ErrorKind::ConnectionRefused
+            | ErrorKind::ConnectionReset
+    )
+}
+
+/// Receive until `stop`: route every frame of every datagram, forward what goes to other
+/// clients, hand what is the vehicle's to `inbox`. Garbage and truncated frames are skipped
+/// by the decoder and cost nothing else.
+pub fn receive_loop(
+    socket: &UdpSocket,
+    router: &SharedRouter,
+    inbox: &Sender<Inbound>,
+    stop: &AtomicBool,
+    started: Instant,
+) {
+    let mut buf = vec![0u8; 65_536];
+    let mut last_expiry = Duration::ZERO;
+    while !stop.load(Ordering::Relaxed) {
+        match socket.recv_from(&mut buf) {
+            Ok((n, from)) => {
+                let datagram = &buf[..n];
+                let now = started.elapsed();
+                let mut table = lock(router);
+                for frame in decode_datagram(datagram) {
+                    let route = table.route(from, &frame.header, &frame.msg, now);
+                    for to in &route.forward_to {
+                        // A client that vanished is the router's to expire, not an error.
+                        let _ = socket.send_to(&datagram[frame.span.clone()], to);
+                    }
+                    if route.handle_locally && inbox.send((frame.header, frame.msg)).is_err() {
+                        return; // the vehicle is gone
+                    }
+                }
+            }
+            Err(e) if transient(e.kind()) => {}
+            Err(e) => {
+                eprintln!("depthhold-sitl: UDP receive failed: {e}");
+                std::thread::sleep(POLL);
+            }
+        }
+        let now = started.elapsed();
+        if now.saturating_sub(last_expiry) >= Duration::from_secs(1) {
+            lock(router).expire(now);
+            last_expiry = now;
+        }
+    }
+}
+
+/// Seed stream of the packet-loss draws.
+const STREAM_PACKET_LOSS: u64 = 301;
+
+/// Sends the vehicle's messages to the clients the router names.
+#[derive(Debug)]
+pub struct Outbox {
+    socket: Arc<UdpSocket>,
+    router: SharedRouter,
+    encoders: HashMap<SocketAddr, FrameEncoder>,
+    loss: Rng,
+    buf: Vec<u8>,
+    sent: u64,
+    dropped: u64,
+}
+
+impl Outbox {
+    pub fn new(socket: Arc<UdpSocket>, router: SharedRouter, seed: u64) -> Self {
+        Self {
+            socket,
+            router,
+            encoders: HashMap::new(),
+            loss: Rng::stream(seed, STREAM_PACKET_LOSS),
+            buf: Vec::with_capacity(300),
+            sent: 0,
+            dropped: 0,
+        }
+    }
+
+    /// Send `msg` as the vehicle (sysid 1, compid 1) to every client it is for; each datagram
+    /// is lost with probability `loss`.
+    pub fn send(&mut self, msg: &MavMessage, loss: f64) {
+        let destinations = lock(&self.router).outgoing(msg);
+        let from = header(crate::vehicle::SYSID, AUTOPILOT_COMPID);
+        for to in destinations {
+            let encoder = self.encoders.entry(to).or_default();
+            self.buf.clear();
+            if encoder.encode_into(&mut self.buf, &from, msg).is_err() {
+                continue;
+            }
+            if loss > 0.0 && self.loss.chance(loss) {
+                self.dropped += 1;
+                continue;
+            }
+            let _ = self.socket.send_to(&self.buf, to);
+            self.sent += 1;
+        }
+    }
+
+    /// Forget the sequence counters of clients the router has dropped.
+    pub fn prune(&mut self) {
+        let table = lock(&self.router);
+        let live: Vec<SocketAddr> = table.clients().collect();
+        self.encoders.retain(|addr, _| live.contains(addr));
+    }
+
+    /// (datagrams sent, datagrams dropped by the loss fault).
+    pub fn counts(&self) -> (u64, u64) {
+        (self.sent, self.dropped)
+    }
+}
