@@ -152,6 +152,11 @@ pub struct Core {
     /// Wall time each stream was last received.
     attitude_wall: Option<f64>,
     depth_wall: Option<f64>,
+    /// Vehicle time of the last sample of each stream, and whether the gap before a sample
+    /// exceeded DH_FS_TIMEOUT since the last tick (a stall seen only once data returns).
+    attitude_t: Option<f64>,
+    depth_t: Option<f64>,
+    gap: Option<f64>,
     attitude_rate: RateMeter,
     depth_rate: RateMeter,
     rate_low: [bool; 2],
@@ -189,6 +194,9 @@ impl Core {
             burst: None,
             attitude_wall: None,
             depth_wall: None,
+            attitude_t: None,
+            depth_t: None,
+            gap: None,
             attitude_rate: RateMeter::new(RATE_WINDOW),
             depth_rate: RateMeter::new(RATE_WINDOW),
             rate_low: [false; 2],
@@ -434,6 +442,8 @@ impl Core {
                     return;
                 };
                 self.attitude_wall = Some(wall);
+                self.note_gap(self.attitude_t, t);
+                self.attitude_t = Some(t);
                 self.pilot.estimator_mut().on_attitude(t, attitude);
                 if let Some(rate) = self.attitude_rate.sample(t) {
                     self.check_rate(wall, 0, "ATTITUDE", rate, out);
@@ -498,7 +508,20 @@ impl Core {
         }
     }
 
+    /// A stream's sample at `t` after one at `prev`: a gap longer than DH_FS_TIMEOUT means
+    /// the data was stale in between, even if nobody looked.
+    fn note_gap(&mut self, prev: Option<f64>, t: f64) {
+        if let Some(p) = prev {
+            let gap = t - p;
+            if gap > self.settings.fs_timeout {
+                self.gap = Some(self.gap.map_or(gap, |g| g.max(gap)));
+            }
+        }
+    }
+
     fn count_depth(&mut self, wall: f64, t: f64, out: &mut Out) {
+        self.note_gap(self.depth_t, t);
+        self.depth_t = Some(t);
         if let Some(rate) = self.depth_rate.sample(t) {
             let name = self.settings.depth_src.name();
             self.check_rate(wall, 1, name, rate, out);
@@ -520,6 +543,9 @@ impl Core {
     /// again, Θ̂ is kept; an engaged hold becomes a telemetry failsafe until data is good.
     fn vehicle_restarted(&mut self, wall: f64, why: &str, out: &mut Out) {
         self.pilot.reboot();
+        self.attitude_t = None;
+        self.depth_t = None;
+        self.gap = None;
         self.ticks.reset();
         self.supervisor.reset_clock();
         self.attitude_rate.reset();
@@ -632,7 +658,9 @@ impl Core {
         let ages = est.ages(t);
         let timeout = self.settings.fs_timeout;
         let wall_fresh = self.wall_fresh(wall);
-        let fresh = ages.attitude <= timeout && ages.depth <= timeout && wall_fresh;
+        let gap = self.gap.take();
+        let fresh =
+            ages.attitude <= timeout && ages.depth <= timeout && wall_fresh && gap.is_none();
         let inputs = Inputs {
             armed: self.identity.armed(),
             enabled: self.settings.enabled,

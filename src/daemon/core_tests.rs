@@ -397,9 +397,11 @@ fn a_gap_in_vehicle_time_is_stale_even_when_the_wall_clock_hardly_moved() {
     r.step(5.0, 0.0);
     assert_eq!(
         r.core.state(),
-        State::Engaged,
-        "both samples are new: fresh"
+        State::Failsafe(Failsafe::Stale),
+        "the data was 2 s old before these samples came"
     );
+    r.steps(55, 5.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged, "1 s of fresh data");
     // Depth stops while attitude goes on: stale in vehicle time at the next ticks.
     for _ in 0..30 {
         r.ms += 20;

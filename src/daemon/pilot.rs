@@ -4,6 +4,14 @@
 //! offline simulator (`depthhold-sitl sim`) drive it, so the simulator measures exactly what the
 //! daemon would do. Pure: vehicle time is passed in; no I/O, no clock.
 //!
+//! Speed gate (DH_SPD_GATE): the fins' authority grows with u², and the laws are designed at
+//! u0. While a *measured* surge speed (DVL) is below DH_SPD_GATE·DH_U0 — accelerating from
+//! rest, or slowed down — the reference is held at the present depth with zero rate, so the
+//! vehicle gets up to speed level and only then follows the set-point. Without it a depth
+//! change started from rest saturates the fins at low speed and can leave REMUS in a
+//! self-sustained pitch limit cycle. Not applied in raw reference mode (the paper's runs) or
+//! when the speed is the nominal DH_U0 (no DVL).
+//!
 //! Besides the normal tick it computes the surfacing command of a latched failsafe
 //! ([`Pilot::surfacing`]): which state the daemon is in is the supervisor's business, not the
 //! pilot's, so the offline simulator keeps flying the laws alone.
@@ -88,6 +96,8 @@ pub struct Tick {
     /// The estimated state the laws saw (`None`: no depth or attitude yet).
     pub state: Option<VehicleState>,
     pub reference: RefSample,
+    /// The reference was held at the present depth: the measured speed is below the gate.
+    pub speed_gated: bool,
     pub depth: DepthOutput,
     pub surge: SurgeOutput,
     pub heading: HeadingOutput,
@@ -111,9 +121,15 @@ pub struct Pilot {
     surge: SurgeController,
     heading: HeadingController,
     surfacing: SurfacingConfig,
+    /// DH_SPD_GATE · DH_U0 (m/s); 0 = off.
+    speed_gate: f64,
     /// The target as the parameters define it (DH_DEPTH, DH_TRAJ*), to notice a change.
     param_target: Target,
     engaged: bool,
+}
+
+fn speed_gate(p: &ParamStore) -> f64 {
+    f64::from(p.get("DH_SPD_GATE")) * f64::from(p.get("DH_U0"))
 }
 
 impl Pilot {
@@ -125,6 +141,7 @@ impl Pilot {
             surge: SurgeController::from_params(p),
             heading: HeadingController::from_params(p),
             surfacing: SurfacingConfig::from_params(p),
+            speed_gate: speed_gate(p),
             param_target: Target::from_params(p),
             engaged: false,
         })
@@ -147,6 +164,7 @@ impl Pilot {
         self.surge.set_params(p);
         self.heading.set_params(p);
         self.surfacing = SurfacingConfig::from_params(p);
+        self.speed_gate = speed_gate(p);
         Ok(())
     }
 
@@ -255,6 +273,14 @@ impl Pilot {
     /// no thrust, with the reason in `depth.fault`.
     pub fn tick(&mut self, t: f64) -> Tick {
         let state = self.estimator.state(t);
+        let speed_gated = match state {
+            Some(s) if self.engaged && !self.reference.is_raw() => {
+                let slow = s.speed_measured && s.u < self.speed_gate;
+                // Hold here, level: the reference restarts at the measured depth, rate 0.
+                slow && self.reference.engage(t, s.z, 0.0).is_ok()
+            }
+            _ => false,
+        };
         let reference = self.reference.step(t);
         let (Some(s), true) = (state, self.engaged) else {
             let fault = if state.is_none() {
@@ -266,6 +292,7 @@ impl Pilot {
                 t,
                 state,
                 reference,
+                speed_gated,
                 depth: DepthOutput::safe(fault),
                 surge: SurgeOutput {
                     thrust: 0.0,
@@ -290,6 +317,7 @@ impl Pilot {
             t,
             state,
             reference,
+            speed_gated,
             depth,
             surge,
             heading,
@@ -394,6 +422,44 @@ mod tests {
         // Blind: fins neutral, propeller on.
         let c = p.surfacing(0.3, false);
         assert_eq!((c.stern, c.thrust), (0.0, 5.0));
+    }
+
+    #[test]
+    fn the_reference_waits_at_the_present_depth_until_the_vehicle_is_up_to_speed() {
+        let mut params = ParamStore::daemon();
+        params.set("DH_DEPTH", 10.0).unwrap();
+        let mut p = Pilot::new(&params).unwrap();
+        let dvl = |p: &mut Pilot, t: f64, u: f64| {
+            p.estimator_mut().on_velocity_ned(t, [u, 0.0, 0.0]);
+        };
+        feed(&mut p, 0.0, 4.0, 0.0);
+        dvl(&mut p, 0.0, 0.0);
+        p.engage(0.0).unwrap();
+        // Slow (0.5 m/s < 0.8 · 1.54): the reference stays at the present depth, level.
+        for i in 1..250 {
+            let t = f64::from(i) * 0.02;
+            feed(&mut p, t, 4.0 + 0.0004 * f64::from(i), 0.0);
+            dvl(&mut p, t, 0.5);
+            let k = p.tick(t);
+            assert!(k.speed_gated);
+            assert!((k.reference.z - k.state.unwrap().z).abs() < 1e-9 && k.reference.z_dot == 0.0);
+        }
+        // Up to speed: it heads for 10 m.
+        let mut last = None;
+        for i in 250..500 {
+            let t = f64::from(i) * 0.02;
+            feed(&mut p, t, 4.1, 0.0);
+            dvl(&mut p, t, 1.5);
+            last = Some(p.tick(t));
+        }
+        let k = last.unwrap();
+        assert!(!k.speed_gated && k.reference.z > 4.2 && k.reference.z_dot > 0.0);
+        // Without a DVL the speed is the nominal u0: never gated.
+        let mut p = Pilot::new(&params).unwrap();
+        feed(&mut p, 0.0, 4.0, 0.0);
+        p.engage(0.0).unwrap();
+        feed(&mut p, 0.02, 4.0, 0.0);
+        assert!(!p.tick(0.02).speed_gated);
     }
 
     #[test]

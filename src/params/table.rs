@@ -176,6 +176,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(83, "DH_SURF_KD", 0.5, 0.0, 100.0, "s", "surfacing: stern plane per rad/s of pitch rate"),
     f(84, "DH_SRV_KEEP_HZ", 1.0, 0.1, 50.0, "Hz", "resend rate of an unchanged servo command (wall clock)"),
     i(85, "DH_LOG_TLOG", 0, 0, 1, "", "1 = also log everything received to a .tlog under --log"),
+    f(86, "DH_SPD_GATE", 0.8, 0.0, 1.0, "", "measured speed below this fraction of DH_U0 holds the reference at the present depth; 0 = off"),
 ];
 
 /// Cross-parameter rules of the daemon table.

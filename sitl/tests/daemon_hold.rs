@@ -1,0 +1,145 @@
+//! The daemon holding depth on the simulated REMUS 100: dive from the surface to 10 m and hold
+//! it for 120 simulated seconds (|error| < 10 cm from 60 s on, from the SITL's true depth);
+//! live re-tuning and a law switch over MAVLink without a jump in the fin command; and the
+//! same scenario at ×1 and ×50 tracking alike (RMS within 20 %).
+
+mod daemon_support;
+mod serve_support;
+
+use daemon_support::{Rig, SURFACE_HPA, rms, serial};
+use std::time::Duration;
+
+#[test]
+fn dives_from_the_surface_and_holds_ten_metres() {
+    let _one = serial();
+    let mut rig = Rig::start(0.0, 25.0, &[("DH_DEPTH", 10.0)]);
+    // Disarmed at the surface the daemon calibrates the surface pressure (0.5 s of samples;
+    // without it there is no depth and it would not engage), then it is armed. Depth is
+    // measured from where the sensor was zeroed: the hull floats with its origin this deep
+    // (ArduSub's own calibration at boot has the same reference).
+    let t_boot = rig.sim_time();
+    rig.wait_until("2 s at the surface", Duration::from_secs(10), |r| {
+        r.sim_time() > t_boot + 2.0
+    });
+    let zero = rig.truth().plant.depth();
+    assert!((0.0..0.3).contains(&zero), "floating at {zero} m");
+    rig.arm(true);
+    let t0 = rig.sim_time();
+    rig.wait_until("ENGAGED", Duration::from_secs(10), |r| r.state() == 1);
+    let trace = rig.record_until(t0 + 120.0);
+    assert_eq!(rig.state(), 1, "still engaged");
+    let late: Vec<f64> = trace
+        .iter()
+        .filter(|s| s.time_s >= t0 + 60.0)
+        .map(|s| s.plant.depth() - zero - 10.0)
+        .collect();
+    assert!(late.len() > 100, "{} samples", late.len());
+    let worst = late.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+    assert!(worst < 0.10, "|depth error| after 60 s up to {worst:.3} m");
+    // It really dived (it started floating at the surface).
+    assert!(trace.first().unwrap().plant.depth() < 1.0);
+    let rows = rig.stop_daemon();
+    assert!(rows.iter().any(|r| r.state == 1));
+}
+
+#[test]
+fn retuning_and_switching_laws_in_flight_do_not_kick_the_fin() {
+    let _one = serial();
+    let mut rig = Rig::start(
+        10.0,
+        20.0,
+        &[("DH_DEPTH", 10.0), ("DH_SURF_PRESS", SURFACE_HPA)],
+    );
+    rig.arm(true);
+    rig.wait_until("ENGAGED", Duration::from_secs(10), |r| r.state() == 1);
+    let t0 = rig.sim_time();
+    rig.record_until(t0 + 40.0);
+    let t_gain = rig.sim_time();
+    assert_eq!(rig.set_daemon_param("DH_K3", 60.0), 60.0);
+    rig.record_until(t_gain + 20.0);
+    let t_law = rig.sim_time();
+    assert_eq!(rig.set_daemon_param("DH_LAW", 2.0), 2.0);
+    let after = rig.record_until(t_law + 30.0);
+    let rows = rig.stop_daemon();
+    assert!(
+        rows.iter().all(|r| r.t < t0 || r.state == 1),
+        "stayed engaged"
+    );
+    // The largest tick-to-tick change of the stern command around each change, against the
+    // largest in the quiet 10 s before it.
+    let step = |from: f64, to: f64| {
+        rows.windows(2)
+            .filter(|w| w[0].t >= from && w[1].t <= to)
+            .map(|w| (w[1].stern_deg - w[0].stern_deg).abs())
+            .fold(0.0f64, f64::max)
+    };
+    for (name, t) in [("DH_K3", t_gain), ("DH_LAW", t_law)] {
+        let quiet = step(t - 10.0, t - 0.5);
+        let around = step(t - 0.5, t + 2.0);
+        assert!(
+            around <= quiet.max(0.2) * 3.0 + 0.5,
+            "{name}: the fin moved {around:.2} deg in one tick around the change (quiet: {quiet:.2})"
+        );
+    }
+    // The PID holds too.
+    let late = after.iter().filter(|s| s.time_s > t_law + 15.0);
+    let worst = late
+        .map(|s| (s.plant.depth() - 10.0).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 0.3,
+        "PID after the switch: |error| up to {worst:.2} m"
+    );
+}
+
+/// One run of the shared scenario: from rest at 10 m, hold 12 m for 40 simulated seconds.
+fn step_run(speedup: f64) -> f64 {
+    let mut rig = Rig::start(
+        10.0,
+        speedup,
+        &[("DH_DEPTH", 12.0), ("DH_SURF_PRESS", SURFACE_HPA)],
+    );
+    rig.arm(true);
+    rig.wait_until("ENGAGED", Duration::from_secs(10), |r| r.state() == 1);
+    let t0 = rig.sim_time();
+    let trace = rig.record_until(t0 + 40.0);
+    let achieved = rig.sitl.achieved_speedup();
+    assert!(
+        achieved > 0.9 * speedup,
+        "the machine ran the SITL at x{achieved:.1} of x{speedup}: the comparison would be about it, not the daemon"
+    );
+    let rows = rig.stop_daemon();
+    // Tracking error against the daemon's own reference, from the true depth: the reference
+    // at each true sample's time is the last tick's z_d.
+    let mut k = 0;
+    let errors = trace.iter().filter_map(|s| {
+        while k + 1 < rows.len() && rows[k + 1].t <= s.time_s {
+            k += 1;
+        }
+        let r = rows.get(k)?;
+        (r.state == 1 && (s.time_s - r.t).abs() < 0.1).then(|| s.plant.depth() - r.z_d)
+    });
+    rms(errors)
+}
+
+/// At ×50 every wall-clock microsecond of the loop is 50 simulated ones: this compares the
+/// daemon, not the machine, only when both run optimised (an unoptimised SITL cannot even
+/// keep ×50 here). `tests/run` runs the suite with `--release`.
+#[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "needs an optimised build to run the SITL at x50 (tests/run uses --release)"
+)]
+fn tracks_as_well_at_fifty_times_real_time_as_at_real_time() {
+    let _one = serial();
+    let slow = step_run(1.0);
+    let fast = step_run(50.0);
+    assert!(slow.is_finite() && fast.is_finite());
+    assert!(slow < 0.1, "the real-time run tracks ({slow:.3} m RMS)");
+    let ratio = fast / slow;
+    eprintln!("RMS tracking error: x1 {slow:.4} m, x50 {fast:.4} m");
+    assert!(
+        (0.8..=1.2).contains(&ratio),
+        "RMS tracking error ×1 {slow:.4} m, ×50 {fast:.4} m (ratio {ratio:.2})"
+    );
+}

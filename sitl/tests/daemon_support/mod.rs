@@ -1,0 +1,321 @@
+//! The daemon against the SITL, both in this process on loopback: a SITL (noisy sensors,
+//! fixed seed) at some depth and speed-up, the daemon (`depthhold::daemon::run::spawn`) on
+//! `udpout:` to it, and a ground station (`serve_support::Client`) that arms the vehicle and
+//! talks to the daemon through the SITL's router. Ground truth is the SITL's true state.
+//! Waits are in simulated time with a wall-clock limit; nothing sleeps in place of the vehicle.
+#![allow(dead_code)] // each test file uses a different part
+
+use crate::serve_support::{Client, LIMIT};
+use depthhold::daemon::run::{self, DaemonHandle, RunOptions};
+use depthhold::link::dialect::{self as apm, MavCmd, MavMessage, MavResult};
+use depthhold::link::frame::decode_datagram;
+use depthhold::link::messages::{DAEMON_COMPID, field_text};
+use depthhold::link::transport::LinkOptions;
+use depthhold_sitl::serve::{Sitl, SitlConfig, SitlHandle, TrueState};
+use depthhold_sitl::vehicle::world::WorldConfig;
+use mavlink::types::CharArray;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Tests of one binary run one at a time: each runs a SITL and a daemon flat out, and at a
+/// speed-up every wall-clock millisecond a starved thread loses is 50 simulated ones.
+pub fn serial() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// The SITL's surface pressure (hPa): tests that start under water give it to the daemon
+/// (DH_SURF_PRESS), as an operator would after a dive-start.
+pub const SURFACE_HPA: f32 = 1013.25;
+
+/// A SITL with its default (noisy) sensors, seeded, starting at rest at `depth` m.
+pub fn sitl(depth: f64, speedup: f64, listen: Option<SocketAddr>) -> SitlHandle {
+    let world = if depth > 0.0 {
+        WorldConfig::remus100().at_depth(depth)
+    } else {
+        WorldConfig::remus100()
+    };
+    Sitl::spawn(SitlConfig {
+        listen: listen.unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 0))),
+        speedup,
+        world: world.with_seed(7),
+        seed: Some(7),
+        ..SitlConfig::default()
+    })
+    .expect("SITL starts")
+}
+
+/// Daemon options for the SITL at `addr`, its parameter file holding `params` (plus
+/// DH_ENABLE 1), logs in `dir`.
+pub fn daemon_options(
+    addr: SocketAddr,
+    dir: &std::path::Path,
+    params: &[(&str, f32)],
+) -> RunOptions {
+    let file = dir.join("depthhold.parm");
+    let mut text = String::from("DH_ENABLE 1\n");
+    for (n, v) in params {
+        text.push_str(&format!("{n} {v}\n"));
+    }
+    std::fs::write(&file, text).unwrap();
+    RunOptions {
+        params_path: file,
+        log_dir: dir.join("logs"),
+        link: LinkOptions {
+            initial_backoff: Duration::from_millis(50),
+            max_backoff: Duration::from_millis(500),
+            connect_timeout: Duration::from_secs(2),
+        },
+        ..RunOptions::new(format!("udpout:{addr}").parse().unwrap())
+    }
+}
+
+pub struct Rig {
+    pub sitl: SitlHandle,
+    pub daemon: Option<DaemonHandle>,
+    pub gcs: Client,
+    pub dir: tempfile::TempDir,
+    last_heartbeat: Instant,
+    /// Every STATUSTEXT the daemon sent that the ground station received so far.
+    pub texts: Vec<String>,
+}
+
+impl Rig {
+    /// SITL at `depth` and `speedup`, the daemon with `params`, a ground station.
+    pub fn start(depth: f64, speedup: f64, params: &[(&str, f32)]) -> Self {
+        let sitl = sitl(depth, speedup, None);
+        let dir = tempfile::tempdir().unwrap();
+        let daemon = run::spawn(daemon_options(sitl.local_addr(), dir.path(), params))
+            .expect("daemon starts");
+        let gcs = Client::gcs(sitl.local_addr());
+        let mut rig = Self {
+            sitl,
+            daemon: Some(daemon),
+            gcs,
+            dir,
+            last_heartbeat: Instant::now(),
+            texts: Vec::new(),
+        };
+        rig.wait_daemon_heard();
+        rig
+    }
+
+    pub fn daemon(&self) -> &DaemonHandle {
+        self.daemon.as_ref().expect("daemon running")
+    }
+
+    /// DH_STATE as the daemon holds it.
+    pub fn state(&self) -> u8 {
+        self.daemon().stats().state()
+    }
+
+    pub fn truth(&self) -> TrueState {
+        self.sitl.true_state()
+    }
+
+    pub fn sim_time(&self) -> f64 {
+        self.sitl.sim_time().as_secs_f64()
+    }
+
+    /// Wait until the ground station hears the daemon's HEARTBEAT as (1, 192) through the SITL.
+    pub fn wait_daemon_heard(&mut self) {
+        self.gcs.wait_for("the daemon's HEARTBEAT", |d| {
+            (matches!(d.msg, MavMessage::HEARTBEAT(_))
+                && d.header.system_id == 1
+                && d.header.component_id == DAEMON_COMPID)
+                .then_some(())
+        });
+    }
+
+    pub fn arm(&mut self, armed: bool) {
+        let r = self.gcs.command(
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [if armed { 1.0 } else { 0.0 }, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        );
+        assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    }
+
+    /// Keep the ground station known to the SITL's router (it drops clients silent for 10 s)
+    /// and read what it received, keeping the daemon's STATUSTEXTs.
+    pub fn keep_alive(&mut self) {
+        if self.last_heartbeat.elapsed() > Duration::from_secs(1) {
+            self.gcs.heartbeat();
+            self.last_heartbeat = Instant::now();
+        }
+        self.pump();
+    }
+
+    /// Read every datagram waiting on the ground station's socket.
+    fn pump(&mut self) {
+        let mut buf = vec![0u8; 65_536];
+        self.gcs.socket.set_nonblocking(true).unwrap();
+        while let Ok((n, _)) = self.gcs.socket.recv_from(&mut buf) {
+            for d in decode_datagram(&buf[..n]) {
+                if let MavMessage::STATUSTEXT(t) = &d.msg
+                    && d.header.component_id == DAEMON_COMPID
+                {
+                    self.texts.push(field_text(&t.text).into_owned());
+                }
+            }
+        }
+        self.gcs.socket.set_nonblocking(false).unwrap();
+    }
+
+    /// Wait for `cond` over the true state, checked at every wall millisecond; panics after
+    /// `limit` of wall time.
+    pub fn wait_until(&mut self, what: &str, limit: Duration, mut cond: impl FnMut(&Self) -> bool) {
+        let end = Instant::now() + limit;
+        while !cond(self) {
+            assert!(
+                Instant::now() < end,
+                "timed out waiting for {what} (sim {:.1} s, depth {:.2} m, DH_STATE {})",
+                self.sim_time(),
+                self.truth().plant.depth(),
+                self.state()
+            );
+            assert!(
+                self.sitl.is_running(),
+                "SITL stopped: {:?}",
+                self.sitl.failure()
+            );
+            self.keep_alive();
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// Sample the true state until simulated time `t_end`: (sim s, true state).
+    pub fn record_until(&mut self, t_end: f64) -> Vec<TrueState> {
+        let mut out = Vec::new();
+        let wall_limit = Duration::from_secs_f64((t_end - self.sim_time()).max(0.0) * 2.0) + LIMIT;
+        let end = Instant::now() + wall_limit;
+        let mut last = -1.0;
+        while self.sim_time() < t_end {
+            assert!(
+                Instant::now() < end,
+                "simulation too slow to reach {t_end} s"
+            );
+            assert!(
+                self.sitl.is_running(),
+                "SITL stopped: {:?}",
+                self.sitl.failure()
+            );
+            let s = self.truth();
+            if s.time_s > last {
+                last = s.time_s;
+                out.push(s);
+            }
+            self.keep_alive();
+            std::thread::sleep(Duration::from_micros(500));
+        }
+        out
+    }
+
+    /// PARAM_SET of a daemon parameter from the ground station, through the SITL; returns the
+    /// value the daemon's PARAM_VALUE echoes.
+    pub fn set_daemon_param(&mut self, name: &str, value: f32) -> f32 {
+        self.gcs.send(&MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
+            param_value: value,
+            target_system: 1,
+            target_component: DAEMON_COMPID,
+            param_id: CharArray::from(name),
+            param_type: apm::MavParamType::MAV_PARAM_TYPE_REAL32,
+        }));
+        let name = name.to_string();
+        self.gcs
+            .wait_for("the daemon's PARAM_VALUE", |d| match &d.msg {
+                MavMessage::PARAM_VALUE(v)
+                    if d.header.component_id == DAEMON_COMPID
+                        && field_text(&v.param_id) == name =>
+                {
+                    Some(v.param_value)
+                }
+                _ => None,
+            })
+    }
+
+    /// Wait for a STATUSTEXT from the daemon containing `needle` (any received since the
+    /// start counts).
+    pub fn wait_text(&mut self, needle: &str) -> String {
+        let end = Instant::now() + LIMIT;
+        loop {
+            if let Some(t) = self.texts.iter().find(|t| t.contains(needle)) {
+                return t.clone();
+            }
+            assert!(
+                Instant::now() < end,
+                "no STATUSTEXT with {needle:?}; the daemon said {:?}",
+                self.texts
+            );
+            self.keep_alive();
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// Stop the daemon and return its tick CSV.
+    pub fn stop_daemon(&mut self) -> Vec<CsvRow> {
+        let d = self.daemon.take().expect("daemon running");
+        let csv = d.stats().csv_path().expect("a csv");
+        d.join().expect("daemon stops cleanly");
+        read_csv(&csv)
+    }
+}
+
+/// The columns of the daemon's tick CSV that tests read.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CsvRow {
+    pub t: f64,
+    pub state: u8,
+    pub z: f64,
+    pub z_d: f64,
+    pub x1: f64,
+    pub stern_deg: f64,
+    pub pwm_s: u16,
+    pub glitches: u64,
+}
+
+pub fn read_csv(path: &PathBuf) -> Vec<CsvRow> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
+    let (t, st, z, zd, x1, ds, pwm, gl) = (
+        col("t"),
+        col("state"),
+        col("z"),
+        col("z_d"),
+        col("x1"),
+        col("stern_deg"),
+        col("pwm_s"),
+        col("glitches"),
+    );
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let num = |i: usize| f[i].parse::<f64>().unwrap_or(f64::NAN);
+            CsvRow {
+                t: num(t),
+                state: match f[st] {
+                    "IDLE" => 0,
+                    "ENGAGED" => 1,
+                    _ => 2,
+                },
+                z: num(z),
+                z_d: num(zd),
+                x1: num(x1),
+                stern_deg: num(ds),
+                pwm_s: f[pwm].parse().unwrap_or(0),
+                glitches: f[gl].parse().unwrap_or(0),
+            }
+        })
+        .collect()
+}
+
+/// Root mean square.
+pub fn rms(v: impl IntoIterator<Item = f64>) -> f64 {
+    let (s, n) = v
+        .into_iter()
+        .fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+    (s / n.max(1) as f64).sqrt()
+}
