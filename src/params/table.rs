@@ -83,9 +83,9 @@ pub const PHI_MASK_DAEMON: i32 = 0b1_1111_1110_0100;
 #[rustfmt::skip]
 pub const DAEMON_DEFS: &[ParamDef] = &[
     // --- the depth law (control core) ---
-    f(0, "DH_K1", 1.0, 0.001, 20.0, "1/s", "backstepping gain k1 (depth error)"),
-    f(1, "DH_K2", 4.0, 0.001, 100.0, "1/s", "backstepping gain k2 (pitch error)"),
-    f(2, "DH_K3", 40.0, 0.001, 2000.0, "N m s/rad", "backstepping gain k3 (pitch-rate error)"),
+    f(0, "DH_K1", 1.5, 0.001, 20.0, "1/s", "backstepping gain k1 (depth error)"),
+    f(1, "DH_K2", 3.0, 0.001, 100.0, "1/s", "backstepping gain k2 (pitch error)"),
+    f(2, "DH_K3", 30.0, 0.001, 2000.0, "N m s/rad", "backstepping gain k3 (pitch-rate error)"),
     f(3, "DH_CQ", 0.5, 0.0, 100.0, "N m", "robust gain c_q, bound of the unstructured uncertainty"),
     f(4, "DH_BL_EPS", 0.05, 0.0, 10.0, "rad/s", "boundary layer of sat(x3/eps); 0 = the paper's sgn"),
     f(5, "DH_SIGMA", 0.1, 0.0, 100.0, "1/s", "sigma-modification of the adaptation (30)"),
@@ -117,10 +117,10 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(31, "DH_TH0_SINT", -2.93, -1.0e5, 1.0e5, "N m", "prior Theta0 for sin(theta)"),
     f(32, "DH_TH0_CTCP", 0.0, -1.0e5, 1.0e5, "N m", "prior Theta0 for cos(theta)cos(phi)"),
     // --- cascaded PID baseline (DH_LAW = 2), Fossen's depthHeadingAutopilot structure ---
-    f(33, "DH_PID_KPZ", 0.1, 0.0, 10.0, "rad/m", "PID: depth error to pitch command gain"),
-    f(34, "DH_PID_TIZ", 100.0, 0.0, 10000.0, "s", "PID: depth integral time; 0 = no integral"),
-    f(35, "DH_PID_KPT", 5.0, 0.0, 100.0, "", "PID: pitch error to stern plane gain"),
-    f(36, "DH_PID_KDT", 2.0, 0.0, 100.0, "s", "PID: pitch-rate damping gain"),
+    f(33, "DH_PID_KPZ", 1.2, 0.0, 10.0, "rad/m", "PID: depth error to pitch command gain"),
+    f(34, "DH_PID_TIZ", 50.0, 0.0, 10000.0, "s", "PID: depth integral time; 0 = no integral"),
+    f(35, "DH_PID_KPT", 10.0, 0.0, 100.0, "", "PID: pitch error to stern plane gain"),
+    f(36, "DH_PID_KDT", 3.0, 0.0, 100.0, "s", "PID: pitch-rate damping gain"),
     f(37, "DH_PID_KIT", 0.3, 0.0, 100.0, "1/s", "PID: pitch integral gain"),
     f(38, "DH_PID_KW", 5.0, 0.0, 100.0, "s/m", "PID: heave-velocity feedback gain"),
     // --- surge and heading loops (Sec. 4.1) ---
@@ -233,6 +233,51 @@ mod tests {
             (DAEMON.check)(&ParamStore::daemon()).is_ok(),
             "defaults break a cross rule"
         );
+    }
+
+    /// The realistic preset is the daemon's default: loading `params/remus100.parm` over the
+    /// defaults changes nothing, and every value it names is a default.
+    #[test]
+    fn the_realistic_preset_file_equals_the_defaults() {
+        let text = include_str!("../../params/remus100.parm");
+        let path = std::path::Path::new("params/remus100.parm");
+        let assignments = super::super::file::parse(text).expect("parses");
+        assert!(assignments.len() >= 20, "the preset names the tuned values");
+        let defaults = ParamStore::daemon();
+        for a in &assignments {
+            let def = defaults.def_by_name(&a.name).expect("a known parameter");
+            assert_eq!(
+                a.value.to_bits(),
+                def.default.to_bits(),
+                "params/remus100.parm:{}: {} = {} but the default is {}",
+                a.line,
+                a.name,
+                a.value,
+                def.default
+            );
+        }
+        let mut loaded = ParamStore::daemon();
+        super::super::file::load_str(path, text, &mut loaded).expect("loads");
+        assert_eq!(loaded.values(), defaults.values());
+    }
+
+    /// The paper preset loads and holds the paper's gains (Li & Lee 2005 Sec. 4).
+    #[test]
+    fn the_paper_preset_file_loads() {
+        let text = include_str!("../../params/paper.parm");
+        let mut s = ParamStore::daemon();
+        super::super::file::load_str(std::path::Path::new("params/paper.parm"), text, &mut s)
+            .expect("loads");
+        let get = |n: &str| s.get(n);
+        assert_eq!(
+            (get("DH_K1"), get("DH_K2"), get("DH_K3")),
+            (2.0, 8.0, 120.0)
+        );
+        assert_eq!(
+            (get("DH_CQ"), get("DH_SIGMA"), get("DH_FIN_MAX")),
+            (5.0, 3.0, 60.0)
+        );
+        assert_eq!((get("DH_MQ"), get("DH_FS")), (8.33, -6.15));
     }
 
     /// The contract names keep their indices forever (other tools cache them).

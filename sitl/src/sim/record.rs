@@ -9,7 +9,7 @@ use std::io::{self, Write};
 
 /// Column names with units (angles in degrees, the rest SI). The Θ̂ columns follow (36):
 /// u̇, ẇ, uq, vp, vr, w, w|w|, wq, q, q|q|, rp, sin θ, cos θ cos φ.
-pub const CSV_HEADER: &str = "t_s,z_m,z_d_m,z_target_m,z_est_m,x1_m,theta_deg,theta_d_deg,\
+pub const CSV_HEADER: &str = "t_s,z_m,z_d_m,z_target_m,z_est_m,x1_m,x2_deg,x3_dps,theta_deg,theta_d_deg,\
 q_dps,stern_deg,stern_cmd_deg,rudder_deg,u_mps,w_mps,thrust_n,fin_saturated,\
 adaptive_moment_nm,\
 thhat_udot_kgm,thhat_wdot_kgm,thhat_uq_kgm,thhat_vp_kgm,thhat_vr_kgm,thhat_w_kgm_per_s,\
@@ -30,6 +30,9 @@ pub struct Row {
     pub z_est: f64,
     /// x1 of (10) as the law computed it (z_est − z_d).
     pub x1: f64,
+    /// x2 = θ − α1 and x3 = q − α2 of (10) (rad, rad/s).
+    pub x2: f64,
+    pub x3: f64,
     /// True pitch (rad).
     pub theta: f64,
     /// Pitch command (α1 of (14), or the PID's θ_d).
@@ -74,6 +77,8 @@ impl Row {
             z_target,
             z_est,
             x1: tick.depth.x1,
+            x2: tick.depth.x2,
+            x3: tick.depth.x3,
             theta: e.pitch,
             theta_d: tick.depth.theta_cmd,
             q: truth.nu[4],
@@ -109,13 +114,15 @@ pub fn write_csv(out: &mut impl Write, rows: &[Row]) -> io::Result<()> {
     for r in rows {
         write!(
             out,
-            "{:.4},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.6}",
+            "{:.4},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.6}",
             r.t,
             r.z,
             r.z_d,
             r.z_target,
             r.z_est,
             r.x1,
+            deg(r.x2),
+            deg(r.x3),
             deg(r.theta),
             deg(r.theta_d),
             deg(r.q),

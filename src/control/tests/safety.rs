@@ -227,6 +227,19 @@ fn pid_baseline_holds_depth_on_the_design_model() {
 fn law_switches_are_bumpless() {
     for (from, to) in [(0, 2), (2, 0), (0, 1), (1, 2), (2, 1)] {
         let mut p = ParamStore::daemon();
+        // Gains under which the laws disagree at the switch, so there is a bump to remove
+        // (with the tuned defaults the PID and backstepping commands nearly coincide here).
+        for (name, value) in [
+            ("DH_K1", 1.0),
+            ("DH_K2", 4.0),
+            ("DH_K3", 40.0),
+            ("DH_PID_KPZ", 0.1),
+            ("DH_PID_TIZ", 100.0),
+            ("DH_PID_KPT", 5.0),
+            ("DH_PID_KDT", 2.0),
+        ] {
+            p.set(name, value).unwrap();
+        }
         p.set("DH_LAW", from as f32).unwrap();
         let mut ctl = DepthController::new(&p);
         let mut model = DesignModel::remus().at(5.0, 0.0, 0.0);
@@ -296,11 +309,12 @@ fn live_gain_change_has_no_jump_beyond_the_gain() {
     let t = 49.0 * 0.02;
     let before = ctl.step(t, &m, &r);
     assert!(!before.saturated && before.x3 != 0.0, "{before:?}");
+    let k3_before = f64::from(p.get("DH_K3"));
     p.set("DH_K3", 50.0).unwrap();
     ctl.set_params(&p);
     let after = ctl.step(t, &m, &r);
     let c = ctl.backstepping_config();
-    let implied = -(50.0 - 40.0) * before.x3 / (c.fs * c.u0 * c.u0);
+    let implied = -(50.0 - k3_before) * before.x3 / (c.fs * c.u0 * c.u0);
     assert!(
         (after.stern - before.stern - implied).abs() < 1e-12,
         "moved {} instead of {implied}",
@@ -323,10 +337,11 @@ fn live_gain_change_has_no_jump_beyond_the_gain() {
         (same.stern - before.stern).abs() < 1e-12,
         "K_i change kicked the fin"
     );
-    p.set("DH_PID_KPT", 6.0).unwrap();
+    let kpt_before = f64::from(p.get("DH_PID_KPT"));
+    p.set("DH_PID_KPT", kpt_before as f32 + 1.0).unwrap();
     ctl.set_params(&p);
     let after = ctl.step(t, &m, &r);
-    let implied = (6.0 - 5.0) * before.x2;
+    let implied = 1.0 * before.x2;
     assert!((after.stern - before.stern - implied).abs() < 1e-9);
 }
 

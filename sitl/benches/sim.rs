@@ -1,0 +1,36 @@
+//! Speed of the offline simulator: one 600 s closed-loop run of realistic trajectory 2 (the
+//! daemon's Pilot at 50 Hz, the plant at 200 Hz, all sensors, the record of every tick).
+//! The target is "well under a second" (real-time factor above 1000). Run with
+//! `cargo bench -p depthhold-sitl --bench sim`.
+
+use depthhold_sitl::scenario::Scenario;
+use depthhold_sitl::sim;
+use std::path::Path;
+
+fn main() {
+    divan::main();
+}
+
+fn scenario() -> Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/realistic-traj2.toml");
+    let mut s = Scenario::load(&path).expect("scenario");
+    s.duration_s = 600.0;
+    s
+}
+
+#[divan::bench(sample_count = 10)]
+fn run_600_s_backstepping() -> f64 {
+    let s = scenario();
+    sim::run(divan::black_box(&s)).expect("run").metrics.rms_m
+}
+
+#[divan::bench(sample_count = 10)]
+fn run_600_s_pid() -> f64 {
+    let s = scenario();
+    let mut params = s.control.params.clone();
+    params.set("DH_LAW", 2.0).expect("law");
+    sim::run_with(divan::black_box(&s), &params)
+        .expect("run")
+        .metrics
+        .rms_m
+}

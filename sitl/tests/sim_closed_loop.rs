@@ -1,0 +1,232 @@
+//! The offline simulator as a user runs it: every shipped scenario loads, a seed names a run
+//! byte for byte, and the closed loop (the daemon's Pilot and estimator on the REMUS plant)
+//! does what the presets promise — and, where the paper's claims do not carry over to REMUS,
+//! what it really does.
+
+use depthhold::control::Law;
+use depthhold_sitl::scenario::Scenario;
+use depthhold_sitl::sim::{self, SimRun};
+use std::path::{Path, PathBuf};
+
+fn scenarios_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
+}
+
+fn load(name: &str) -> Scenario {
+    let path = scenarios_dir().join(format!("{name}.toml"));
+    Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn fly(scenario: &Scenario, law: Law) -> SimRun {
+    let mut params = scenario.control.params.clone();
+    params.set("DH_LAW", law.param_value() as f32).unwrap();
+    sim::run_with(scenario, &params).unwrap_or_else(|e| panic!("{}: {e}", scenario.name))
+}
+
+fn csv_bytes(run: &SimRun) -> Vec<u8> {
+    let mut out = Vec::new();
+    sim::write_csv(&mut out, &run.rows).unwrap();
+    out
+}
+
+#[test]
+fn every_shipped_scenario_loads() {
+    let mut names = Vec::new();
+    for entry in std::fs::read_dir(scenarios_dir()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let s = Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            assert!(s.duration_s > s.score_from_s, "{}", path.display());
+            names.push(s.name);
+        }
+    }
+    for wanted in [
+        "paper-traj1",
+        "paper-traj2",
+        "paper-traj3",
+        "realistic-traj1",
+        "realistic-traj2",
+        "realistic-traj3",
+        "realistic-dive",
+        "realistic-buoyancy",
+        "realistic-current",
+        "realistic-mismatch",
+    ] {
+        assert!(names.iter().any(|n| n == wanted), "{wanted} is not shipped");
+    }
+}
+
+#[test]
+fn the_same_seed_gives_the_same_csv_bytes_and_another_seed_does_not() {
+    let mut s = load("realistic-traj1");
+    s.duration_s = 40.0;
+    s.score_from_s = 10.0;
+    let a = csv_bytes(&sim::run(&s).unwrap());
+    let b = csv_bytes(&sim::run(&s).unwrap());
+    assert!(a == b, "two runs with seed {} differ", s.seed());
+    assert!(a.starts_with(sim::CSV_HEADER.as_bytes()));
+    s.set_seed(s.seed() + 1);
+    let c = csv_bytes(&sim::run(&s).unwrap());
+    assert!(a != c, "a new seed changed nothing");
+}
+
+#[test]
+fn realistic_trajectory_2_is_tracked_within_5_cm() {
+    let s = load("realistic-traj2");
+    let run = fly(&s, Law::Backstepping);
+    let m = &run.metrics;
+    assert!(!m.diverged);
+    assert!(m.rms_m < 0.05, "RMS {} m", m.rms_m);
+    // The auv-model.md 7.2 anchor with gains (1, 4, 40) is 2.3 cm; the tuned preset beats it.
+    assert!(
+        m.rms_m < 0.023,
+        "RMS {} m does not beat the 2.3 cm anchor",
+        m.rms_m
+    );
+    assert!(m.max_pitch_deg < 30.0 && m.fin_sat_pct < 10.0, "{m:?}");
+}
+
+#[test]
+fn realistic_dive_reaches_and_holds_10_m() {
+    let s = load("realistic-dive");
+    let run = fly(&s, Law::Backstepping);
+    let m = &run.metrics;
+    let settle = m.settle_s.expect("it settles");
+    // Anchors (auv-model.md 7.2, gains (1, 4, 40)): 7.2 % overshoot, 25.7 s to settle.
+    assert!(settle < 25.7, "settles at {settle} s");
+    assert!(m.overshoot_pct.unwrap() < 7.2, "{m:?}");
+    assert!(
+        m.final_err_m.abs() < 0.02 && m.max_abs_err_m < 0.05,
+        "{m:?}"
+    );
+    let last = run.rows.last().unwrap();
+    assert!((last.z - 10.0).abs() < 0.02, "ends at {} m", last.z);
+}
+
+/// The +7 N case. The PID's depth integral removes the offset. The backstepping law cannot:
+/// its step 1 models the depth rate as `−u0 sin θ`, but holding depth against the buoyancy
+/// needs a nose-down trim (−2.5°) with an upward heave speed w, which that model reads as a
+/// dive; Θ̂ adapts pitch moments only, so a depth offset of a few cm remains, smaller than the
+/// non-adaptive check's 6.6 cm (auv-model.md 7.2) but not under 1 cm.
+#[test]
+fn the_buoyancy_offset_is_removed_by_the_pid_and_reduced_by_backstepping() {
+    let s = load("realistic-buoyancy");
+    let pid = fly(&s, Law::Pid);
+    assert!(
+        pid.metrics.steady_err_m.abs() < 0.01,
+        "PID steady error {} m",
+        pid.metrics.steady_err_m
+    );
+    let bs = fly(&s, Law::Backstepping);
+    let e = bs.metrics.steady_err_m;
+    assert!(!bs.metrics.diverged);
+    assert!(e < 0.0 && e > -0.066, "backstepping steady error {e} m");
+}
+
+/// On the paper preset (±60° fins, the paper's gains, its raw trajectories) both laws track
+/// trajectory 2 within a few cm and the sin law does better; trajectory 3 is infeasible for
+/// REMUS at 1.54 m/s (|ż_d| = 1.5 m/s needs |θ| ≈ 77°) and both laws lose it — the linearised
+/// law is not worse there, because neither can fly it (see the report).
+#[test]
+fn paper_preset_trajectory_2_tracks_and_trajectory_3_defeats_both_laws() {
+    let s = load("paper-traj2");
+    let sin = fly(&s, Law::Backstepping);
+    let lin = fly(&s, Law::Linearised);
+    assert!(sin.metrics.rms_m < 0.05 && lin.metrics.rms_m < 0.05);
+    assert!(
+        sin.metrics.rms_m < lin.metrics.rms_m,
+        "sin {} lin {}",
+        sin.metrics.rms_m,
+        lin.metrics.rms_m
+    );
+    let s = load("paper-traj3");
+    for law in [Law::Backstepping, Law::Linearised] {
+        let m = fly(&s, law).metrics;
+        assert!(
+            m.rms_m > 2.0,
+            "{law:?} tracked an infeasible trajectory: {m:?}"
+        );
+        assert!(
+            m.max_pitch_deg > 80.0 && m.fin_sat_pct > 50.0,
+            "{law:?}: {m:?}"
+        );
+    }
+}
+
+#[test]
+fn the_json_line_parses_and_has_every_key() {
+    let out_dir = tempfile::tempdir().unwrap();
+    let scenario = scenarios_dir().join("realistic-traj1.toml");
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_depthhold-sitl"))
+        .args([
+            "sim",
+            scenario.to_str().unwrap(),
+            "--json",
+            "--seed",
+            "3",
+            "--set",
+            "DH_K3=35",
+        ])
+        .arg("--out")
+        .arg(out_dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    let last = stdout.lines().last().unwrap();
+    let v: serde_json::Value = serde_json::from_str(last).unwrap();
+    for key in [
+        "rms_m",
+        "max_abs_err_m",
+        "final_err_m",
+        "overshoot_pct",
+        "settle_s",
+        "max_pitch_deg",
+        "fin_sat_pct",
+        "diverged",
+        "sim_s",
+        "wall_s",
+        "steady_err_m",
+        "law",
+        "seed",
+    ] {
+        assert!(v.get(key).is_some(), "{key} missing from {last}");
+    }
+    assert_eq!(v["seed"], 3);
+    assert_eq!(v["law"], "backstepping");
+    assert!(v["rms_m"].as_f64().unwrap() < 0.05);
+    assert!(out_dir.path().join("realistic-traj1.csv").is_file());
+    let png = std::fs::read(out_dir.path().join("realistic-traj1.png")).unwrap();
+    assert!(
+        png.starts_with(b"\x89PNG") && png.len() > 50_000,
+        "not a real plot"
+    );
+}
+
+#[test]
+fn bad_command_lines_are_refused_with_the_reason() {
+    let scenario = scenarios_dir().join("realistic-traj1.toml");
+    let run = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_depthhold-sitl"))
+            .args([
+                "sim",
+                scenario.to_str().unwrap(),
+                "--no-plot",
+                "--out",
+                "/nonexistent-dir-x/y",
+            ])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = run(&["--set", "DH_NOPE=1"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("DH_NOPE"));
+    let o = run(&["--law", "fuzzy"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("fuzzy"));
+}
