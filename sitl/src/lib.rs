@@ -4,4 +4,6 @@
 
 pub mod plant;
 pub mod rng;
+pub mod scenario;
 pub mod sensors;
+pub mod sim;
