@@ -44,6 +44,8 @@ pub struct DepthFilter {
     z: f64,
     zdot: f64,
     p: [[f64; 2]; 2],
+    /// Time of the last accepted depth sample (rate samples do not make depth fresh).
+    t_depth: f64,
     initialised: bool,
     rejects: u32,
 }
@@ -59,6 +61,7 @@ impl DepthFilter {
             z: 0.0,
             zdot: 0.0,
             p: [[0.0; 2]; 2],
+            t_depth: 0.0,
             initialised: false,
             rejects: 0,
         }
@@ -76,9 +79,9 @@ impl DepthFilter {
         self.initialised
     }
 
-    /// Time of the last accepted sample.
+    /// Time of the last accepted depth sample.
     pub fn last_time(&self) -> Option<f64> {
-        self.initialised.then_some(self.t)
+        self.initialised.then_some(self.t_depth)
     }
 
     /// Depth and depth rate extrapolated to `t` (constant velocity).
@@ -93,11 +96,52 @@ impl DepthFilter {
     fn start(&mut self, t: f64, z: f64) {
         let r = self.cfg.noise_m.powi(2).max(1e-8);
         self.t = t;
+        self.t_depth = t;
         self.z = z;
         self.zdot = 0.0;
         self.p = [[r, 0.0], [0.0, 0.25]];
         self.initialised = true;
         self.rejects = 0;
+    }
+
+    /// Feed one measurement of the depth rate (m/s, e.g. a DVL's vertical velocity over ground)
+    /// with standard deviation `noise` (m/s), taken at vehicle time `t`. Before the first depth
+    /// sample, or older than the state, it is ignored.
+    pub fn update_rate(&mut self, t: f64, zdot: f64, noise: f64) -> SampleOutcome {
+        if !self.initialised || !t.is_finite() || !zdot.is_finite() || t < self.t {
+            return SampleOutcome::Ignored;
+        }
+        self.predict(t);
+        let r = noise.powi(2).max(1e-10);
+        let [[p00, p01], [_, p11]] = self.p;
+        let s = p11 + r;
+        let innovation = zdot - self.zdot;
+        let (k0, k1) = (p01 / s, p11 / s);
+        self.z += k0 * innovation;
+        self.zdot += k1 * innovation;
+        self.p = [
+            [p00 - k0 * p01, (1.0 - k1) * p01],
+            [(1.0 - k1) * p01, (1.0 - k1) * p11],
+        ];
+        SampleOutcome::Accepted
+    }
+
+    /// Move the state and its covariance forward to `t` (constant velocity).
+    fn predict(&mut self, t: f64) {
+        let (z, p) = self.predicted(t);
+        self.z = z;
+        self.p = p;
+        self.t = t;
+    }
+
+    fn predicted(&self, t: f64) -> (f64, [[f64; 2]; 2]) {
+        let dt = t - self.t;
+        let q = self.cfg.accel_noise.powi(2);
+        let [[p00, p01], [_, p11]] = self.p;
+        let pp00 = p00 + 2.0 * dt * p01 + dt * dt * p11 + q * dt.powi(4) / 4.0;
+        let pp01 = p01 + dt * p11 + q * dt.powi(3) / 2.0;
+        let pp11 = p11 + q * dt * dt;
+        (self.z + self.zdot * dt, [[pp00, pp01], [pp01, pp11]])
     }
 
     /// Feed one depth sample taken at vehicle time `t`.
@@ -113,13 +157,7 @@ impl DepthFilter {
             return SampleOutcome::Ignored;
         }
         // Predict to t.
-        let dt = t - self.t;
-        let q = self.cfg.accel_noise.powi(2);
-        let [[p00, p01], [_, p11]] = self.p;
-        let pp00 = p00 + 2.0 * dt * p01 + dt * dt * p11 + q * dt.powi(4) / 4.0;
-        let pp01 = p01 + dt * p11 + q * dt.powi(3) / 2.0;
-        let pp11 = p11 + q * dt * dt;
-        let z_pred = self.z + self.zdot * dt;
+        let (z_pred, [[pp00, pp01], [_, pp11]]) = self.predicted(t);
         // Gate.
         let r = self.cfg.noise_m.powi(2).max(1e-8);
         let s = pp00 + r;
@@ -138,6 +176,7 @@ impl DepthFilter {
         let k0 = pp00 / s;
         let k1 = pp01 / s;
         self.t = t;
+        self.t_depth = t;
         self.z = z_pred + k0 * innovation;
         self.zdot += k1 * innovation;
         self.p = [
@@ -192,6 +231,35 @@ mod tests {
         }
         assert_eq!(last, SampleOutcome::Accepted);
         assert!((f.at(4.3).unwrap().0 - 20.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_rate_measurement_smooths_the_depth_and_does_not_make_it_fresh() {
+        let cfg = DepthFilterConfig::default();
+        let (mut plain, mut fused) = (DepthFilter::new(cfg), DepthFilter::new(cfg));
+        let (rate, dt) = (0.2, 0.02);
+        let (mut err_plain, mut err_fused) = (0.0, 0.0);
+        for i in 0..3000 {
+            let t = i as f64 * dt;
+            let z = 2.0 + rate * t + 0.03 * noise(i);
+            plain.update(t, z);
+            fused.update(t, z);
+            fused.update_rate(t, rate + 0.01 * noise(i + 7777), 0.01);
+            if i > 500 {
+                err_plain += (plain.at(t).unwrap().0 - (2.0 + rate * t)).powi(2);
+                err_fused += (fused.at(t).unwrap().0 - (2.0 + rate * t)).powi(2);
+            }
+        }
+        assert!(
+            err_fused < 0.5 * err_plain,
+            "fused {err_fused} plain {err_plain}"
+        );
+        let (_, zdot) = fused.at(60.0).unwrap();
+        assert!((zdot - rate).abs() < 0.005, "zdot = {zdot}");
+        // Rate samples alone keep the filter moving but not the depth fresh.
+        let last = fused.last_time().unwrap();
+        fused.update_rate(100.0, rate, 0.01);
+        assert_eq!(fused.last_time(), Some(last));
     }
 
     #[test]

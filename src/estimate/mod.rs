@@ -1,7 +1,7 @@
 //! Telemetry → vehicle state. Owns the conversion of pressure to depth (ArduPilot's
 //! BARO_SPEC_GRAV convention), the surface-pressure calibration, the depth filter (z, ż), the
-//! kinematic heave estimate w, the choice of forward speed (DVL when fresh, else DH_U0), and the
-//! age of every input. Times are vehicle seconds passed in by the caller; no clock, no I/O.
+//! body speeds (a fresh DVL velocity when there is one; else u = DH_U0, v = 0 and w from the
+//! depth rate by the kinematics), and the age of every input. Times are vehicle seconds passed in by the caller; no clock, no I/O.
 
 pub mod depth_filter;
 
@@ -28,6 +28,9 @@ pub struct EstimatorConfig {
     pub u0: f64,
     /// A speed measurement older than this is not used (s).
     pub speed_timeout: f64,
+    /// Standard deviation of a measured vertical velocity (m/s) fused into the depth filter;
+    /// 0 = do not fuse.
+    pub velocity_noise: f64,
     pub depth: DepthFilterConfig,
 }
 
@@ -39,6 +42,7 @@ impl EstimatorConfig {
             surface_hpa: (surf > 0.0).then_some(surf),
             u0: f64::from(p.get("DH_U0")),
             speed_timeout: f64::from(p.get("DH_FS_TIMEOUT")),
+            velocity_noise: f64::from(p.get("DH_EST_VNOISE")),
             depth: DepthFilterConfig {
                 noise_m: f64::from(p.get("DH_EST_ZNOISE")),
                 accel_noise: f64::from(p.get("DH_EST_ACC")),
@@ -78,7 +82,8 @@ pub struct VehicleState {
     pub u: f64,
     pub v: f64,
     pub w: f64,
-    /// `u`, `v` come from a fresh velocity measurement (else u = u0, v = 0).
+    /// `u`, `v`, `w` come from a fresh velocity measurement (else u = u0, v = 0 and w from
+    /// the depth rate).
     pub speed_measured: bool,
     /// `w` is observable (|cos θ cos φ| large enough); else w = 0.
     pub w_valid: bool,
@@ -208,12 +213,16 @@ impl Estimator {
         SampleOutcome::Accepted
     }
 
-    /// A velocity over ground in NED (m/s), e.g. LOCAL_POSITION_NED from a DVL-aided EKF.
+    /// A velocity over ground in NED (m/s), e.g. LOCAL_POSITION_NED from a DVL-aided EKF. Its
+    /// down component also feeds the depth filter as a depth-rate measurement.
     pub fn on_velocity_ned(&mut self, t: f64, v: [f64; 3]) -> SampleOutcome {
         if !t.is_finite() || v.iter().any(|x| !x.is_finite()) {
             return SampleOutcome::Ignored;
         }
         self.velocity_ned = Some((t, v));
+        if self.cfg.velocity_noise > 0.0 {
+            self.depth.update_rate(t, v[2], self.cfg.velocity_noise);
+        }
         SampleOutcome::Accepted
     }
 
@@ -229,27 +238,12 @@ impl Estimator {
     pub fn state(&self, now: f64) -> Option<VehicleState> {
         let (z, z_dot) = self.depth.at(now)?;
         let (_, att) = self.attitude?;
-        let (sp, cp) = att.roll.sin_cos();
+        let cp = att.roll.cos();
         let (st, ct) = att.pitch.sin_cos();
         let fresh = self
             .velocity_ned
             .filter(|(t, _)| now - t <= self.cfg.speed_timeout);
-        let (u, v, speed_measured) = match fresh {
-            Some((_, vn)) => {
-                let b = ned_to_body(vn, att);
-                (b[0], b[1], true)
-            }
-            None => (self.cfg.u0, 0.0, false),
-        };
-        // ż = −u sθ + v cθ sφ + w cθ cφ (control-law.md, last section), solved for w.
-        let c = ct * cp;
-        let w_valid = c.abs() >= MIN_COS_FOR_W;
-        let w = if w_valid {
-            (z_dot + u * st - v * ct * sp) / c
-        } else {
-            0.0
-        };
-        Some(VehicleState {
+        let state = |u, v, w, speed_measured, w_valid| VehicleState {
             z,
             z_dot,
             attitude: att,
@@ -258,7 +252,20 @@ impl Estimator {
             w,
             speed_measured,
             w_valid,
-        })
+        };
+        if let Some((_, vn)) = fresh {
+            // A velocity measurement gives all three body speeds directly, far less noisy
+            // than a heave speed differentiated from pressure.
+            let [u, v, w] = ned_to_body(vn, att);
+            return Some(state(u, v, w, true, true));
+        }
+        // ż = −u sθ + v cθ sφ + w cθ cφ (control-law.md, last section), solved for w, with
+        // u = u0 and v = 0.
+        let u = self.cfg.u0;
+        let c = ct * cp;
+        let w_valid = c.abs() >= MIN_COS_FOR_W;
+        let w = if w_valid { (z_dot + u * st) / c } else { 0.0 };
+        Some(state(u, 0.0, w, false, w_valid))
     }
 }
 

@@ -168,6 +168,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(76, "DH_EST_ZNOISE", 0.02, 0.0001, 10.0, "m", "standard deviation of one depth sample"),
     f(77, "DH_EST_ACC", 0.3, 0.001, 100.0, "m/s^2", "unmodelled vertical acceleration of the depth filter"),
     f(78, "DH_EST_GATE", 6.0, 1.0, 1000.0, "sigma", "depth samples beyond this innovation (and 0.25 m) are glitches"),
+    f(79, "DH_EST_VNOISE", 0.02, 0.0, 10.0, "m/s", "noise of the measured vertical velocity fused into depth; 0 = not fused"),
 ];
 
 /// Cross-parameter rules of the daemon table.
