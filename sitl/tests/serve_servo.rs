@@ -60,12 +60,12 @@ fn do_set_servo_moves_the_stern_plane_and_holds() {
     assert_eq!(outputs(&mut gcs)[8], 1700);
     assert_eq!(sitl.true_state().servo_pwm[8], 1700);
 
-    // 1500 brings it back; a raw value beyond 1900 is shown raw, the fin stops at full travel.
-    assert_eq!(set_servo(&mut gcs, 9, 2000), MavResult::MAV_RESULT_ACCEPTED);
+    // A raw value beyond 1900 is shown raw; the fin stops at full travel.
+    assert_eq!(set_servo(&mut gcs, 9, 1950), MavResult::MAV_RESULT_ACCEPTED);
     let t = gcs.vehicle_ms();
     gcs.wait_vehicle_ms(t + 2_000);
     assert!((sitl.true_state().plant.stern_rad - 15f64.to_radians()).abs() < 1e-3);
-    assert_eq!(outputs(&mut gcs)[8], 2000);
+    assert_eq!(outputs(&mut gcs)[8], 1950);
 }
 
 #[test]

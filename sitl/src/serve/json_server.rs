@@ -123,7 +123,7 @@ fn serve(socket: &UdpSocket, mut backend: JsonBackend, shared: &Shared) {
         };
         match backend.handle(&buf[..n]) {
             Some(reply) => {
-                let _ = socket.send_to(reply.as_bytes(), from);
+                // Publish first: whoever got the reply may look at the counters at once.
                 shared.frames.fetch_add(1, Ordering::Relaxed);
                 shared.resets.store(backend.resets(), Ordering::Relaxed);
                 shared
@@ -133,6 +133,7 @@ fn serve(socket: &UdpSocket, mut backend: JsonBackend, shared: &Shared) {
                     .depth_m
                     .lock()
                     .unwrap_or_else(PoisonError::into_inner) = backend.world().state().depth();
+                let _ = socket.send_to(reply.as_bytes(), from);
             }
             None => {
                 shared.ignored.fetch_add(1, Ordering::Relaxed);

@@ -7,8 +7,10 @@
 //!   ends; PWM > 1500 gives δ > 0, i.e. the stern plane pitches the nose down (DESIGN.md).
 //! - Propeller: 1500 no thrust, 1900 SIM_PROP_MAX ahead, linear in thrust; below 1500 astern,
 //!   1100 full astern; clamped at ±SIM_PROP_MAX.
-//! - A pulse outside 800…2200 µs (0 above all: no pulse, an output with nothing on it) is no
-//!   signal: fin neutral, propeller off. Output 0 in the map means "not connected".
+//! - Only a pulse strictly between 1000 and 2000 µs is a command, the rule of ArduPilot's own
+//!   submarine SITL (`SIM_Submarine`): 0 (no pulse: an output with nothing on it) and the
+//!   1000 µs ArduPilot puts on unconfigured outputs at boot are no signal — fin neutral,
+//!   propeller off. Output 0 in the map means "not connected".
 
 use super::params::IDX;
 use crate::plant::ActuatorCommand;
@@ -18,13 +20,9 @@ use depthhold::params::ParamStore;
 pub const PWM_NEUTRAL: f64 = 1500.0;
 /// Pulse width change (µs) from neutral to full travel.
 pub const PWM_HALF_RANGE: f64 = 400.0;
-/// Pulse widths a servo or ESC accepts as a signal.
-pub const PWM_VALID: std::ops::RangeInclusive<u16> = 800..=2200;
-
-/// Full travel −1…+1 of a pulse, or `None` for no signal.
+/// Full travel −1…+1 of a pulse, or `None` for no signal (not strictly within 1000…2000 µs).
 pub fn normalised(pwm: u16) -> Option<f64> {
-    PWM_VALID
-        .contains(&pwm)
+    (pwm > 1000 && pwm < 2000)
         .then(|| ((f64::from(pwm) - PWM_NEUTRAL) / PWM_HALF_RANGE).clamp(-1.0, 1.0))
 }
 
@@ -105,10 +103,16 @@ mod tests {
         );
         assert!((m.fin_angle(1100) + max).abs() < 1e-12);
         assert!((m.fin_angle(1700) - max / 2.0).abs() < 1e-12);
-        assert!((m.fin_angle(2100) - max).abs() < 1e-12, "clamped");
+        assert!((m.fin_angle(1950) - max).abs() < 1e-12, "clamped");
+        assert!((m.fin_angle(1001) + max).abs() < 1e-12, "clamped");
         assert_eq!(m.fin_angle(0), 0.0, "no pulse: neutral");
+        assert_eq!(
+            m.fin_angle(1000),
+            0.0,
+            "ArduPilot's boot value of an idle output"
+        );
+        assert_eq!(m.fin_angle(2000), 0.0);
         assert_eq!(m.fin_angle(65535), 0.0);
-        assert_eq!(m.fin_angle(500), 0.0);
     }
 
     #[test]

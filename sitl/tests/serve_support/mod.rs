@@ -157,8 +157,8 @@ impl Client {
         })
     }
 
-    /// PARAM_SET on the vehicle; returns the echoed PARAM_VALUE's value.
-    pub fn param_set(&mut self, name: &str, value: f32) -> f32 {
+    /// Send a PARAM_SET to the vehicle without waiting.
+    pub fn param_set_send(&mut self, name: &str, value: f32) {
         self.send(&MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
             param_value: value,
             target_system: 1,
@@ -166,6 +166,11 @@ impl Client {
             param_id: CharArray::from(name),
             param_type: apm::MavParamType::MAV_PARAM_TYPE_REAL32,
         }));
+    }
+
+    /// PARAM_SET on the vehicle; returns the echoed PARAM_VALUE's value.
+    pub fn param_set(&mut self, name: &str, value: f32) -> f32 {
+        self.param_set_send(name, value);
         self.param_value(name)
     }
 
