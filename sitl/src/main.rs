@@ -293,28 +293,28 @@ fn cmd_serve(a: &ServeArgs) -> Result<()> {
         3600.0
     });
     let finished = || !sitl.is_running() || limit.is_some_and(|l| sitl.sim_time() >= l);
-    loop {
-        let timed_out = sleep_unless(status, finished);
-        if a.status_every > 0.0 || !timed_out {
-            let (sent, dropped) = sitl.datagrams();
-            eprintln!(
-                "depthhold-sitl: sim {:.1} s, achieved {:.2}x (asked {}x, {:.0} ms given up), {} datagrams sent, {} dropped",
-                sitl.sim_time().as_secs_f64(),
-                sitl.achieved_speedup(),
-                a.speedup,
-                sitl.lag_given_up().as_secs_f64() * 1e3,
-                sent,
-                dropped
-            );
-        }
-        if let Some(why) = sitl.failure() {
-            bail!("{why}");
-        }
-        if !timed_out {
-            sitl.stop();
-            return Ok(());
+    let report = || {
+        let (sent, dropped) = sitl.datagrams();
+        eprintln!(
+            "depthhold-sitl: sim {:.1} s, achieved {:.2}x (asked {}x, {:.0} ms given up), \
+             {sent} datagrams sent, {dropped} dropped",
+            sitl.sim_time().as_secs_f64(),
+            sitl.achieved_speedup(),
+            a.speedup,
+            sitl.lag_given_up().as_secs_f64() * 1e3,
+        );
+    };
+    while sleep_unless(status, finished) && !finished() {
+        if a.status_every > 0.0 {
+            report();
         }
     }
+    report();
+    if let Some(why) = sitl.failure() {
+        bail!("{why}");
+    }
+    sitl.stop();
+    Ok(())
 }
 
 fn cmd_json_physics(a: &JsonPhysicsArgs) -> Result<()> {
