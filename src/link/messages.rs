@@ -570,12 +570,14 @@ mod tests {
         );
         assert!(named_value_float(0, "ELEVENCHARS", 0.0).is_err());
 
+        // With the MAVLink 2 extension fields the ack has target fields; left at 0 they mean
+        // "everyone", which routes it as before.
         let ack = command_ack(MavCmd::MAV_CMD_DO_SET_SERVO, MavResult::MAV_RESULT_ACCEPTED);
         assert_eq!(
             target_of(&ack),
             Target {
-                system: None,
-                component: None
+                system: Some(0),
+                component: Some(0)
             }
         );
     }
