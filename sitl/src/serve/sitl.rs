@@ -268,18 +268,20 @@ fn run_vehicle(
             ));
             return;
         }
+        // Publish the state before the telemetry that reports it, so an observer that has
+        // seen a message never reads an older truth.
+        *shared.state.lock().unwrap_or_else(PoisonError::into_inner) = TrueState::of(&vehicle);
+        shared.sim_us.store(vehicle.time_us(), Ordering::Relaxed);
         let loss = vehicle.packet_loss();
         for m in out.drain(..) {
             outbox.send(&m, loss);
         }
-        shared.sim_us.store(vehicle.time_us(), Ordering::Relaxed);
         shared
             .given_up_us
             .store(pacer.given_up().as_micros() as u64, Ordering::Relaxed);
         let (sent, dropped) = outbox.counts();
         shared.sent.store(sent, Ordering::Relaxed);
         shared.dropped.store(dropped, Ordering::Relaxed);
-        *shared.state.lock().unwrap_or_else(PoisonError::into_inner) = TrueState::of(&vehicle);
         steps += 1;
         if steps.is_multiple_of(2000) {
             outbox.prune();
