@@ -1,7 +1,9 @@
 //! depthhold-sitl: everything simulated — the REMUS 100 plant, its sensors, the ArduSub-like
-//! vehicle over MAVLink, the ArduPilot JSON physics backend and the offline closed loop.
+//! vehicle over MAVLink, the ArduPilot JSON physics backend, the offline closed loop and the
+//! demo (the SITL and the real daemon over loopback MAVLink).
 //! Depends on `depthhold` (never the other way round).
 
+pub mod demo;
 pub mod plant;
 pub mod rng;
 pub mod scenario;

@@ -4,11 +4,14 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use depthhold::control::Law;
 use depthhold::params::ParamStore;
+use depthhold_sitl::demo::{self, DemoConfig, status::StatusLine};
 use depthhold_sitl::scenario::Scenario;
 use depthhold_sitl::serve::{JsonConfig, JsonPhysics, Sitl, SitlConfig};
 use depthhold_sitl::sim::{self, SimRun, report};
+use std::io::IsTerminal;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 #[derive(Parser)]
@@ -32,6 +35,9 @@ enum Command {
     Serve(ServeArgs),
     /// Be the physics of a real ArduSub SITL (`sim_vehicle.py -v ArduSub --model JSON:IP`).
     JsonPhysics(JsonPhysicsArgs),
+    /// The main job: the SITL and the depthhold daemon over MAVLink on loopback UDP, armed
+    /// by a ground station; dive to 10 m, hold, follow 10 + 2 sin(0.1 t); summary, CSV, PNG.
+    Demo(DemoArgs),
 }
 
 /// What both `sim` and `sweep` take.
@@ -260,6 +266,67 @@ struct JsonPhysicsArgs {
     status_every: f64,
 }
 
+#[derive(Args)]
+struct DemoArgs {
+    /// Simulated time per wall-clock time.
+    #[arg(long, default_value_t = 10.0)]
+    speedup: f64,
+    /// Simulated seconds from the SITL's boot to the end.
+    #[arg(long, default_value_t = 180.0)]
+    duration: f64,
+    /// Directory for demo.csv, demo.png and the daemon's files (demo-daemon/).
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Depth law: backstepping, linearized or pid.
+    #[arg(long, default_value = "backstepping", value_parser = parse_law_arg)]
+    law: Law,
+    /// Seed of the SITL's sensor and plant noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Daemon parameter the ground station sets by PARAM_SET before arming (repeatable).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    set: Vec<String>,
+}
+
+fn cmd_demo(a: &DemoArgs) -> Result<ExitCode> {
+    let mut sets = Vec::new();
+    for spec in &a.set {
+        let (name, value) = spec
+            .split_once('=')
+            .with_context(|| format!("--set {spec:?}: expected NAME=VALUE"))?;
+        let value: f32 = value
+            .trim()
+            .parse()
+            .with_context(|| format!("--set {spec:?}: {value:?} is not a number"))?;
+        sets.push((name.trim().to_string(), value));
+    }
+    let config = DemoConfig {
+        speedup: a.speedup,
+        duration_s: a.duration,
+        out: a.out.clone(),
+        law: a.law,
+        seed: a.seed,
+        sets,
+    };
+    let stdout = std::io::stdout();
+    let tty = stdout.is_terminal();
+    println!(
+        "depthhold-sitl demo: {} law, {} simulated s at x{} (about {:.0} s of wall time)",
+        sim::law_name(a.law),
+        a.duration,
+        a.speedup,
+        a.duration / a.speedup
+    );
+    let outcome = demo::run(&config, StatusLine::new(stdout, tty))?;
+    println!();
+    print!("{}", outcome.report());
+    Ok(if outcome.success() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}
+
 /// Sleep in short slices until `period` passed or `done` says stop; false if `done` did.
 fn sleep_unless(period: Duration, mut done: impl FnMut() -> bool) -> bool {
     let end = Instant::now() + period;
@@ -349,11 +416,12 @@ fn cmd_json_physics(a: &JsonPhysicsArgs) -> Result<()> {
     }
 }
 
-fn main() -> Result<()> {
+fn main() -> Result<ExitCode> {
     match Cli::parse().command {
-        Command::Sim(a) => cmd_sim(&a),
-        Command::Sweep(a) => cmd_sweep(&a),
-        Command::Serve(a) => cmd_serve(&a),
-        Command::JsonPhysics(a) => cmd_json_physics(&a),
+        Command::Sim(a) => cmd_sim(&a).map(|()| ExitCode::SUCCESS),
+        Command::Sweep(a) => cmd_sweep(&a).map(|()| ExitCode::SUCCESS),
+        Command::Serve(a) => cmd_serve(&a).map(|()| ExitCode::SUCCESS),
+        Command::JsonPhysics(a) => cmd_json_physics(&a).map(|()| ExitCode::SUCCESS),
+        Command::Demo(a) => cmd_demo(&a),
     }
 }

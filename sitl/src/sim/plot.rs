@@ -2,7 +2,8 @@
 //! settling band, pitch and pitch command, stern plane with its limit, the adaptive moment
 //! ΦᵀΘ̂, and the change of each Θ̂ term), or several laws on one scenario overlaid. Text is
 //! drawn with the bundled DejaVu Sans (registered with plotters' ab_glyph backend), so plots
-//! render on machines without system fonts. Owns the drawing only.
+//! render on machines without system fonts. Owns the drawing only; the page, panel and line
+//! types are shared with the demo's plot (`crate::demo`).
 
 use super::{SimRun, law_name};
 use depthhold::control::Target;
@@ -41,27 +42,27 @@ fn register() -> Result<(), PlotError> {
 }
 
 /// A line on a panel.
-struct Line<'a> {
-    label: String,
-    color: RGBColor,
-    width: u32,
-    dashed: bool,
-    points: &'a [(f64, f64)],
+pub(crate) struct Line<'a> {
+    pub label: String,
+    pub color: RGBColor,
+    pub width: u32,
+    pub dashed: bool,
+    pub points: &'a [(f64, f64)],
 }
 
 /// A panel: its title, y-axis label, lines and whether depth points down the page.
-struct Panel<'a> {
-    title: String,
-    y_desc: &'a str,
-    lines: Vec<Line<'a>>,
-    depth_axis: bool,
+pub(crate) struct Panel<'a> {
+    pub title: String,
+    pub y_desc: &'a str,
+    pub lines: Vec<Line<'a>>,
+    pub depth_axis: bool,
 }
 
-const BLUE_: RGBColor = RGBColor(31, 119, 180);
-const ORANGE: RGBColor = RGBColor(230, 115, 0);
-const GREEN_: RGBColor = RGBColor(44, 160, 44);
-const RED_: RGBColor = RGBColor(214, 39, 40);
-const GREY: RGBColor = RGBColor(120, 120, 120);
+pub(crate) const BLUE_: RGBColor = RGBColor(31, 119, 180);
+pub(crate) const ORANGE: RGBColor = RGBColor(230, 115, 0);
+pub(crate) const GREEN_: RGBColor = RGBColor(44, 160, 44);
+pub(crate) const RED_: RGBColor = RGBColor(214, 39, 40);
+pub(crate) const GREY: RGBColor = RGBColor(120, 120, 120);
 const PALETTE: [RGBColor; 8] = [
     BLUE_,
     ORANGE,
@@ -194,7 +195,7 @@ fn title_of(run: &SimRun) -> String {
     )
 }
 
-fn draw_page(
+pub(crate) fn draw_page(
     path: &Path,
     title: &str,
     subtitle: &str,
