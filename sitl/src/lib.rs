@@ -2,6 +2,7 @@
 //! vehicle over MAVLink, the ArduPilot JSON physics backend and the offline closed loop.
 //! Depends on `depthhold` (never the other way round).
 
+pub mod bench;
 pub mod plant;
 pub mod rng;
 pub mod scenario;

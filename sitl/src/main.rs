@@ -32,6 +32,24 @@ enum Command {
     Serve(ServeArgs),
     /// Be the physics of a real ArduSub SITL (`sim_vehicle.py -v ArduSub --model JSON:IP`).
     JsonPhysics(JsonPhysicsArgs),
+    /// Measure the daemon on loopback against the SITL: tick latency, CPU share, memory.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// The depthhold binary (default: the one beside this executable).
+    #[arg(long)]
+    daemon: Option<PathBuf>,
+    /// Wall seconds measured, after the hold has started.
+    #[arg(long, default_value_t = 30.0)]
+    seconds: f64,
+    /// DH_RATE_HZ of the daemon.
+    #[arg(long, default_value_t = 50)]
+    rate: u32,
+    /// One line of JSON instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 /// What both `sim` and `sweep` take.
@@ -355,5 +373,33 @@ fn main() -> Result<()> {
         Command::Sweep(a) => cmd_sweep(&a),
         Command::Serve(a) => cmd_serve(&a),
         Command::JsonPhysics(a) => cmd_json_physics(&a),
+        Command::Bench(a) => cmd_bench(&a),
     }
+}
+
+fn cmd_bench(a: &BenchArgs) -> Result<()> {
+    let daemon = match &a.daemon {
+        Some(p) => p.clone(),
+        None => std::env::current_exe()?
+            .parent()
+            .context("no directory of this executable")?
+            .join("depthhold"),
+    };
+    if !daemon.exists() {
+        bail!(
+            "{} not found: build it (cargo build --release -p depthhold) or pass --daemon",
+            daemon.display()
+        );
+    }
+    let report = depthhold_sitl::bench::run(&depthhold_sitl::bench::BenchConfig {
+        daemon,
+        seconds: a.seconds,
+        rate_hz: a.rate,
+    })?;
+    if a.json {
+        println!("{}", report.json());
+    } else {
+        println!("{}", report.text(a.rate));
+    }
+    Ok(())
 }

@@ -42,6 +42,8 @@ pub const RATE_WINDOW: f64 = 5.0;
 /// (a single lost datagram must not leave a fin deflected forever).
 pub const NEUTRAL_REPEATS: u8 = 3;
 pub const NEUTRAL_SPACING: f64 = 0.1;
+/// Longest sleep between two timer calls (wall s): a floor under [`Core::next_timer`].
+pub const TIMER_MAX: f64 = 0.25;
 /// Wall seconds without any autopilot after which the log says so (and again as often).
 pub const ABSENCE_REPORT: f64 = 10.0;
 /// Prefix of every STATUSTEXT the daemon sends.
@@ -248,6 +250,27 @@ impl Core {
         self.pending_params = Some(store);
     }
 
+    /// Whether [`Self::on_message`] does anything with a message of this kind (the reader
+    /// drops the rest: SYS_STATUS, RC_CHANNELS, … need not wake the tick).
+    pub fn wants(msg: &MavMessage) -> bool {
+        matches!(
+            msg,
+            MavMessage::HEARTBEAT(_)
+                | MavMessage::ATTITUDE(_)
+                | MavMessage::SCALED_PRESSURE(_)
+                | MavMessage::SCALED_PRESSURE2(_)
+                | MavMessage::SCALED_PRESSURE3(_)
+                | MavMessage::GLOBAL_POSITION_INT(_)
+                | MavMessage::VFR_HUD(_)
+                | MavMessage::LOCAL_POSITION_NED(_)
+                | MavMessage::COMMAND_ACK(_)
+                | MavMessage::STATUSTEXT(_)
+                | MavMessage::PARAM_VALUE(_)
+                | MavMessage::SET_POSITION_TARGET_GLOBAL_INT(_)
+                | MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)
+        )
+    }
+
     /// One received message at wall time `wall` (seconds since start, monotonic).
     pub fn on_message(&mut self, wall: f64, h: &MavHeader, msg: &MavMessage, out: &mut Out) {
         if self.identity.is_self(h) {
@@ -389,6 +412,58 @@ impl Core {
             let text = v.text(self.identity.sysid());
             self.note(level, &text, level != Level::Info, out);
         }
+        if !self.ticking(wall) {
+            // While ticks run they send the reports (no wake-up of their own).
+            self.named_values(wall, out);
+        }
+        self.watchdog(wall, out);
+        self.neutral_repeats(wall, out);
+    }
+
+    /// When [`Self::on_timer`] has something to do next (wall time), at most [`TIMER_MAX`]
+    /// after `wall`: the next HEARTBEAT, report, request time-out, repeat of the neutral,
+    /// the moment telemetry would turn stale, the autopilot's time-out. The caller sleeps
+    /// until then instead of waking at a fixed rate (each wake-up costs more CPU than the
+    /// work it does).
+    pub fn next_timer(&self, wall: f64) -> f64 {
+        let mut next = wall + TIMER_MAX;
+        let mut at = |t: f64| {
+            if t > wall && t < next {
+                next = t;
+            }
+        };
+        at(self.next_heartbeat);
+        if self.settings.nv_period.is_some() {
+            at(self.next_nv);
+        }
+        if let Some(t) = self.streams.deadline() {
+            at(t);
+        }
+        if let Some(t) = self.gcs_check.as_ref().and_then(GcsCheck::deadline) {
+            at(t);
+        }
+        if let Some(b) = self.burst {
+            at(b.next);
+        }
+        match self.identity.autopilot() {
+            Some(a) => at(a.last_heartbeat + super::identity::AUTOPILOT_TIMEOUT),
+            None => at(self.report_absence_at),
+        }
+        let timeout = self.settings.fs_timeout;
+        for w in [self.attitude_wall, self.depth_wall].into_iter().flatten() {
+            at(w + timeout);
+        }
+        next
+    }
+
+    /// Are control ticks running (ATTITUDE received within DH_FS_TIMEOUT of wall time)?
+    fn ticking(&self, wall: f64) -> bool {
+        self.attitude_wall
+            .is_some_and(|w| wall - w <= self.settings.fs_timeout)
+    }
+
+    /// NAMED_VALUE_FLOAT reports when due (DH_NV_RATE, wall time).
+    fn named_values(&mut self, wall: f64, out: &mut Out) {
         if let Some(nv) = self.settings.nv_period
             && wall >= self.next_nv
         {
@@ -398,8 +473,6 @@ impl Core {
                 self.send(m, false, out);
             }
         }
-        self.watchdog(wall, out);
-        self.neutral_repeats(wall, out);
     }
 
     /// Stopping (SIGINT/SIGTERM): neutral fins and propeller if anything we drive may be off
@@ -743,6 +816,7 @@ impl Core {
         };
         self.last_row = Some(row);
         out.rows.push(row);
+        self.named_values(wall, out);
     }
 
     /// Turn a supervisor step into actions and reports.
@@ -829,8 +903,7 @@ impl Core {
     /// When no tick runs (attitude not received for DH_FS_TIMEOUT of wall time), or the
     /// vehicle is disarmed or disabled, the supervisor is evaluated here.
     fn watchdog(&mut self, wall: f64, out: &mut Out) {
-        let timeout = self.settings.fs_timeout;
-        let ticking = self.attitude_wall.is_some_and(|w| wall - w <= timeout);
+        let ticking = self.ticking(wall);
         if !ticking && self.pending_params.is_some() {
             let t = self.clock.latest().unwrap_or(0.0);
             self.apply_params(t, wall, out);

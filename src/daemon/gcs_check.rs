@@ -83,6 +83,11 @@ impl GcsCheck {
         }
     }
 
+    /// When the verdict is due (wall s); `None` once given.
+    pub fn deadline(&self) -> Option<f64> {
+        (!self.done).then_some(self.started + WAIT)
+    }
+
     /// The verdict once [`WAIT`] has passed (once only).
     pub fn poll(&mut self, wall: f64, sysid: u8) -> Option<Verdict> {
         if self.done || wall - self.started < WAIT {

@@ -29,16 +29,21 @@ pub const PAUSE_BEFORE_RENAME_ENV: &str = "DEPTHHOLD_TEST_PAUSE_BEFORE_RENAME";
 
 /// How often buffered log lines reach the disk at the latest.
 const FLUSH_EVERY: Duration = Duration::from_secs(1);
+/// The logger looks for work this often instead of blocking on its channel: a sender then
+/// never has to wake a sleeping thread (a system call on the control tick's path), and the
+/// thread wakes 20 times a second instead of 100+.
+const POLL: Duration = Duration::from_millis(50);
 
 /// What the logger is asked to do.
 #[derive(Debug)]
 pub enum LogMsg {
     Row(TickRow),
-    /// Receipt of a tick's closing ATTITUDE → its last command sent, nanoseconds.
+    /// Receipt of a tick's closing ATTITUDE → its first and its last command sent (ns).
     Latency {
         seq: u64,
         t: f64,
-        ns: u64,
+        first_ns: u64,
+        last_ns: u64,
     },
     /// A received message for the `.tlog` (Unix microseconds of receipt).
     Tlog {
@@ -97,7 +102,7 @@ impl Logger {
         let mut csv = create(&csv_path)?;
         let mut lat = create(&lat_path)?;
         let header_ok =
-            writeln!(csv, "{CSV_HEADER}").and_then(|()| writeln!(lat, "seq,t,latency_ns"));
+            writeln!(csv, "{CSV_HEADER}").and_then(|()| writeln!(lat, "seq,t,first_ns,last_ns"));
         if let Err(source) = header_ok {
             return Err(LogError::Create {
                 path: csv_path,
@@ -163,12 +168,20 @@ struct Worker {
 
 impl Worker {
     fn run(&mut self, rx: &mpsc::Receiver<LogMsg>) {
-        loop {
-            match rx.recv_timeout(FLUSH_EVERY) {
-                Ok(m) => self.handle(m),
-                Err(mpsc::RecvTimeoutError::Timeout) => self.flush(),
-                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        let mut last_flush = std::time::Instant::now();
+        'outer: loop {
+            loop {
+                match rx.try_recv() {
+                    Ok(m) => self.handle(m),
+                    Err(mpsc::TryRecvError::Empty) => break,
+                    Err(mpsc::TryRecvError::Disconnected) => break 'outer,
+                }
             }
+            if last_flush.elapsed() >= FLUSH_EVERY {
+                self.flush();
+                last_flush = std::time::Instant::now();
+            }
+            std::thread::sleep(POLL);
         }
         self.flush();
     }
@@ -182,8 +195,13 @@ impl Worker {
                     warn!(error = %e, "tick log write failed");
                 }
             }
-            LogMsg::Latency { seq, t, ns } => {
-                let _ = writeln!(self.lat, "{seq},{t:.3},{ns}");
+            LogMsg::Latency {
+                seq,
+                t,
+                first_ns,
+                last_ns,
+            } => {
+                let _ = writeln!(self.lat, "{seq},{t:.3},{first_ns},{last_ns}");
             }
             LogMsg::Tlog {
                 unix_us,
@@ -326,7 +344,8 @@ mod tests {
         tx.send(LogMsg::Latency {
             seq: 1,
             t: 2.0,
-            ns: 12_345,
+            first_ns: 10_000,
+            last_ns: 12_345,
         })
         .unwrap();
         let hb = crate::link::messages::companion_heartbeat(
@@ -347,7 +366,7 @@ mod tests {
         assert_eq!(text.lines().next(), Some(CSV_HEADER));
         let stem = csv.file_stem().unwrap().to_string_lossy().into_owned();
         let lat = fs::read_to_string(csv.with_file_name(format!("{stem}-latency.csv"))).unwrap();
-        assert_eq!(lat.lines().nth(1), Some("1,2.000,12345"));
+        assert_eq!(lat.lines().nth(1), Some("1,2.000,10000,12345"));
         let tlog = fs::read(csv.with_extension("tlog")).unwrap();
         assert!(tlog.len() > 8 + 12, "one entry");
         let mut back = ParamStore::daemon();

@@ -40,8 +40,6 @@ use std::time::{Duration, Instant, SystemTime};
 use tokio::sync::{mpsc, watch};
 use tracing::{debug, error, info, warn};
 
-/// How often the tick task's timer runs (HEARTBEAT, reports, watchdog).
-pub const TIMER_PERIOD: Duration = Duration::from_millis(10);
 /// How often the parameter task sends the next few PARAM_VALUEs of a list.
 pub const LIST_PERIOD: Duration = Duration::from_millis(20);
 /// PARAM_VALUEs per list period (≈ 250 per second).
@@ -255,11 +253,22 @@ fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
     })
 }
 
-/// What the writer sends; `stamp` marks the last actuator command of a tick.
+/// What the writer sends; `tick` marks the actuator commands of a control tick.
 struct WriteItem {
     header: MavHeader,
     msg: MavMessage,
-    stamp: Option<(u64, f64, Instant)>,
+    tick: Option<TickStamp>,
+}
+
+/// A command of a control tick: which tick, when its closing ATTITUDE was received, and
+/// whether it is the tick's first and/or last command.
+#[derive(Debug, Clone, Copy)]
+struct TickStamp {
+    seq: u64,
+    t: f64,
+    received: Instant,
+    first: bool,
+    last: bool,
 }
 
 enum ParamInput {
@@ -378,7 +387,8 @@ async fn reader_task(
             MavMessage::PARAM_REQUEST_LIST(_)
             | MavMessage::PARAM_REQUEST_READ(_)
             | MavMessage::PARAM_SET(_) => param_tx.send(ParamInput::Msg(h, Box::new(msg))).is_ok(),
-            _ => tick_tx.send((stamp, h, msg)).is_ok(),
+            m if Core::wants(&m) => tick_tx.send((stamp, h, m)).is_ok(),
+            _ => true,
         };
         if !routed {
             break;
@@ -392,13 +402,24 @@ async fn writer_task(
     log: std_mpsc::Sender<LogMsg>,
     stats: Arc<Stats>,
 ) {
+    let mut first_ns = 0;
     while let Some(item) = rx.recv().await {
         match link.send(&item.header, &item.msg).await {
             Ok(_) => {
-                if let Some((seq, t, received)) = item.stamp {
-                    let ns = u64::try_from(received.elapsed().as_nanos()).unwrap_or(u64::MAX);
-                    stats.record_latency(ns);
-                    let _ = log.send(LogMsg::Latency { seq, t, ns });
+                if let Some(s) = item.tick {
+                    let ns = u64::try_from(s.received.elapsed().as_nanos()).unwrap_or(u64::MAX);
+                    if s.first {
+                        first_ns = ns;
+                    }
+                    if s.last {
+                        stats.record_latency(ns);
+                        let _ = log.send(LogMsg::Latency {
+                            seq: s.seq,
+                            t: s.t,
+                            first_ns,
+                            last_ns: ns,
+                        });
+                    }
                 }
             }
             Err(e) => {
@@ -428,9 +449,11 @@ async fn tick_task(
 ) {
     let start = Instant::now();
     let wall = |at: Instant| at.saturating_duration_since(start).as_secs_f64();
+    let at_wall =
+        |w: f64| tokio::time::Instant::from_std(start + Duration::from_secs_f64(w.max(0.0)));
     let mut out = Out::default();
-    let mut timer = tokio::time::interval(TIMER_PERIOD);
-    timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    // The timer sleeps until the core's next duty (Core::next_timer), not at a fixed rate.
+    let mut next_timer = 0.0f64;
     let ctx = Dispatch {
         write: &write,
         params: &params,
@@ -443,17 +466,24 @@ async fn tick_task(
             _ = stop.wait_for(|&s| s) => break,
             m = rx.recv() => {
                 let Some((at, h, msg)) = m else { break };
-                core.on_message(wall(at), &h, &msg, &mut out);
+                let w = wall(at);
+                core.on_message(w, &h, &msg, &mut out);
                 ctx.dispatch(&core, &mut out, Some(at));
+                // A message may bring a duty forward (a request sent, data that will age).
+                next_timer = next_timer.min(core.next_timer(w));
             }
             s = store_rx.recv() => {
                 if let Some(s) = s {
                     core.queue_params(s);
+                    // Applied by the next tick, or by the timer soon if no tick runs.
+                    next_timer = next_timer.min(wall(Instant::now()) + 0.02);
                 }
             }
-            _ = timer.tick() => {
-                core.on_timer(wall(Instant::now()), &mut out);
+            () = tokio::time::sleep_until(at_wall(next_timer)) => {
+                let w = wall(Instant::now());
+                core.on_timer(w, &mut out);
                 ctx.dispatch(&core, &mut out, None);
+                next_timer = core.next_timer(w);
             }
         }
     }
@@ -493,16 +523,22 @@ struct Dispatch<'a> {
 impl Dispatch<'_> {
     /// Hand everything in `out` to the writer, the parameter task and the logger.
     fn dispatch(&self, core: &Core, out: &mut Out, received: Option<Instant>) {
+        let first_cmd = out.send.iter().position(|o| o.from_tick);
         let last_cmd = out.send.iter().rposition(|o| o.from_tick);
-        for (i, Outgoing { header, msg, .. }) in out.send.drain(..).enumerate() {
-            let stamp = match (received, out.tick, Some(i) == last_cmd) {
-                (Some(at), Some(seq), true) => {
-                    let t = out.rows.last().map_or(f64::NAN, |r| r.t);
-                    Some((seq, t, at))
-                }
+        let t = out.rows.last().map_or(f64::NAN, |r| r.t);
+        for (i, o) in out.send.drain(..).enumerate() {
+            let tick = match (received, out.tick, o.from_tick) {
+                (Some(received), Some(seq), true) => Some(TickStamp {
+                    seq,
+                    t,
+                    received,
+                    first: Some(i) == first_cmd,
+                    last: Some(i) == last_cmd,
+                }),
                 _ => None,
             };
-            let _ = self.write.send(WriteItem { header, msg, stamp });
+            let Outgoing { header, msg, .. } = o;
+            let _ = self.write.send(WriteItem { header, msg, tick });
         }
         for n in out.notices.drain(..) {
             log_notice(&n);
@@ -543,7 +579,7 @@ async fn param_task(
         let _ = write.send(WriteItem {
             header: header(server.sysid(), server.compid()),
             msg,
-            stamp: None,
+            tick: None,
         });
     };
     // An accepted change: to the tick (applied at its next tick), to the file, to the tlog switch.
@@ -616,7 +652,8 @@ async fn param_task(
                     }
                 }
             },
-            _ = pace.tick() => {
+            // Paced only while a list is being sent: no wake-ups otherwise.
+            _ = pace.tick(), if server.listing().is_some() => {
                 for m in server.poll(LIST_BURST) {
                     send(&server, m);
                 }

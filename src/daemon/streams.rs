@@ -73,6 +73,11 @@ impl StreamRequester {
         self.send_next(wall, out);
     }
 
+    /// When the outstanding request times out (wall s), if one is outstanding.
+    pub fn deadline(&self) -> Option<f64> {
+        self.outstanding.map(|o| o.sent_at + ACK_TIMEOUT)
+    }
+
     /// Every request has been answered or fallen back.
     pub fn is_done(&self) -> bool {
         self.outstanding.is_none() && self.next >= self.wanted.len()

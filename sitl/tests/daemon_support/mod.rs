@@ -319,3 +319,33 @@ pub fn rms(v: impl IntoIterator<Item = f64>) -> f64 {
         .fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
     (s / n.max(1) as f64).sqrt()
 }
+
+/// The `depthhold` binary of this build profile, built first if needed (the sitl package's
+/// tests do not build the other package's binary by themselves).
+pub fn depthhold_bin() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    // target/<profile>/deps/<test> → target/<profile>/depthhold
+    let profile_dir = exe.parent().and_then(|d| d.parent()).unwrap().to_path_buf();
+    let release = profile_dir.file_name().is_some_and(|n| n == "release");
+    let mut cmd = std::process::Command::new(env!("CARGO"));
+    cmd.args([
+        "build",
+        "-j1",
+        "-q",
+        "-p",
+        "depthhold",
+        "--bin",
+        "depthhold",
+    ]);
+    if release {
+        cmd.arg("--release");
+    }
+    let target_dir = profile_dir.parent().unwrap();
+    cmd.env("CARGO_TARGET_DIR", target_dir)
+        .current_dir(env!("CARGO_MANIFEST_DIR"));
+    let status = cmd.status().expect("run cargo build");
+    assert!(status.success(), "cargo build of depthhold failed");
+    let bin = profile_dir.join("depthhold");
+    assert!(bin.exists(), "{} missing", bin.display());
+    bin
+}
