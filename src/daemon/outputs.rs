@@ -10,7 +10,10 @@
 //! [`REFUSALS_TO_STOP`] refusals in a row matched to it, or at once when the autopilot says so
 //! in its own words ("ServoRelayEvent: Channel N is already in use", ardusub-mavlink.md §2.1).
 //!
-//! RC_CHANNELS_OVERRIDE carries channels 1–18 (MAVLink 2 extensions); ArduPilot obeys 1–16 and
+//! RC_CHANNELS_OVERRIDE is sent at every call (every control tick): the autopilot drops an
+//! override RC_OVERRIDE_TIME after its last refresh *in its own time*, so a wall-clock
+//! keep-alive would let it lapse on a sped-up SITL; one small message per tick is no flood.
+//! It carries channels 1–18 (MAVLink 2 extensions); ArduPilot obeys 1–16 and
 //! reads "leave unchanged" as UINT16_MAX on 1–8 and 0 on 9–16 (ardusub-mavlink.md §2.2); the
 //! channel parameters stop at 16.
 //!
@@ -303,17 +306,12 @@ impl Outputs {
                 n
             }
             OutMode::RcOverride => {
-                let due = match self.rc_last {
-                    None => true,
-                    Some((w, p)) => force || p != pwm || wall - w >= self.cfg.keepalive,
-                };
-                if !due
-                    || self
-                        .cfg
-                        .channels
-                        .iter()
-                        .zip(&self.refused)
-                        .all(|(&c, &r)| c == 0 || r)
+                if self
+                    .cfg
+                    .channels
+                    .iter()
+                    .zip(&self.refused)
+                    .all(|(&c, &r)| c == 0 || r)
                 {
                     return 0;
                 }
@@ -632,8 +630,15 @@ mod tests {
         assert_eq!((rc.chan5_raw, rc.chan13_raw), (1600, 1400));
         assert_eq!((rc.chan1_raw, rc.chan8_raw), (u16::MAX, u16::MAX));
         assert_eq!((rc.chan9_raw, rc.chan16_raw, rc.chan17_raw), (0, 0, 0));
-        assert_eq!(o.drive(0.1, (1, 1), [1600, 1400, 1700], false, &mut out), 0);
-        assert_eq!(o.drive(0.2, (1, 1), [1601, 1400, 1700], false, &mut out), 1);
+        // Refreshed at every call, changed or not (the override lapses in vehicle time).
+        assert_eq!(
+            o.drive(0.01, (1, 1), [1600, 1400, 1700], false, &mut out),
+            1
+        );
+        assert_eq!(
+            o.drive(0.02, (1, 1), [1601, 1400, 1700], false, &mut out),
+            1
+        );
     }
 
     #[test]

@@ -80,6 +80,8 @@ pub struct Rig {
     last_heartbeat: Instant,
     /// Every STATUSTEXT the daemon sent that the ground station received so far.
     pub texts: Vec<String>,
+    /// Every STATUSTEXT of the autopilot received so far.
+    pub autopilot_texts: Vec<String>,
 }
 
 impl Rig {
@@ -97,9 +99,31 @@ impl Rig {
             dir,
             last_heartbeat: Instant::now(),
             texts: Vec::new(),
+            autopilot_texts: Vec::new(),
         };
         rig.wait_daemon_heard();
         rig
+    }
+
+    /// A rig around a SITL and a daemon already started (with options of a test's own).
+    pub fn from_parts(sitl: SitlHandle, daemon: DaemonHandle, dir: tempfile::TempDir) -> Self {
+        let gcs = Client::gcs(sitl.local_addr());
+        let mut rig = Self {
+            sitl,
+            daemon: Some(daemon),
+            gcs,
+            dir,
+            last_heartbeat: Instant::now(),
+            texts: Vec::new(),
+            autopilot_texts: Vec::new(),
+        };
+        rig.wait_daemon_heard();
+        rig
+    }
+
+    /// Everything the daemon said, one string.
+    pub fn all_texts(&self) -> String {
+        self.texts.join(" ")
     }
 
     pub fn daemon(&self) -> &DaemonHandle {
@@ -153,10 +177,13 @@ impl Rig {
         self.gcs.socket.set_nonblocking(true).unwrap();
         while let Ok((n, _)) = self.gcs.socket.recv_from(&mut buf) {
             for d in decode_datagram(&buf[..n]) {
-                if let MavMessage::STATUSTEXT(t) = &d.msg
-                    && d.header.component_id == DAEMON_COMPID
-                {
-                    self.texts.push(field_text(&t.text).into_owned());
+                if let MavMessage::STATUSTEXT(t) = &d.msg {
+                    let text = field_text(&t.text).into_owned();
+                    if d.header.component_id == DAEMON_COMPID {
+                        self.texts.push(text);
+                    } else {
+                        self.autopilot_texts.push(text);
+                    }
                 }
             }
         }
