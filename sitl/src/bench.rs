@@ -309,8 +309,13 @@ impl Gcs {
         );
         let mut buf = vec![0u8; 65_536];
         let end = Instant::now() + Duration::from_secs(10);
-        self.send(&cmd)?;
+        let mut resend = Instant::now();
         while Instant::now() < end {
+            // Retransmitted each second, as the MAVLink command protocol does.
+            if Instant::now() >= resend {
+                self.send(&cmd)?;
+                resend = Instant::now() + Duration::from_secs(1);
+            }
             let Ok((n, _)) = self.socket.recv_from(&mut buf) else {
                 continue;
             };

@@ -6,7 +6,7 @@ mod daemon_support;
 mod serve_support;
 
 use daemon_support::{SURFACE_HPA, depthhold_bin, serial, sitl};
-use depthhold::link::dialect::{MavCmd, MavMessage, MavResult};
+use depthhold::link::dialect::{MavMessage, MavResult};
 use serve_support::{Client, servo_outputs};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -41,13 +41,7 @@ fn sigterm_puts_the_fins_neutral_and_exits_zero() {
         MavResult::MAV_RESULT_ACCEPTED,
         "SERVO_OUTPUT_RAW at 20 Hz"
     );
-    assert_eq!(
-        gcs.command(
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        ),
-        MavResult::MAV_RESULT_ACCEPTED
-    );
+    daemon_support::arm(&mut gcs, true);
     // Holding (heading for 12 m): the stern plane is away from neutral.
     let end = Instant::now() + Duration::from_secs(30);
     loop {

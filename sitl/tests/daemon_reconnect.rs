@@ -32,13 +32,7 @@ fn a_restarted_sitl_on_the_same_port_is_adopted_and_held() {
     .unwrap();
     let stats = daemon.stats().clone();
     let mut gcs = Client::gcs(addr);
-    let arm = |gcs: &mut Client| {
-        let r = gcs.command(
-            depthhold::link::dialect::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        );
-        assert_eq!(r, depthhold::link::dialect::MavResult::MAV_RESULT_ACCEPTED);
-    };
+    let arm = |gcs: &mut Client| daemon_support::arm(gcs, true);
     arm(&mut gcs);
     wait("ENGAGED on the first SITL", Duration::from_secs(20), || {
         stats.state() == 1

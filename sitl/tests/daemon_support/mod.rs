@@ -9,7 +9,7 @@ use crate::serve_support::{Client, LIMIT};
 use depthhold::daemon::run::{self, DaemonHandle, RunOptions};
 use depthhold::link::dialect::{self as apm, MavCmd, MavMessage, MavResult};
 use depthhold::link::frame::decode_datagram;
-use depthhold::link::messages::{DAEMON_COMPID, field_text};
+use depthhold::link::messages::{DAEMON_COMPID, command_long, field_text};
 use depthhold::link::transport::LinkOptions;
 use depthhold_sitl::serve::{Sitl, SitlConfig, SitlHandle, TrueState};
 use depthhold_sitl::vehicle::world::WorldConfig;
@@ -154,11 +154,7 @@ impl Rig {
     }
 
     pub fn arm(&mut self, armed: bool) {
-        let r = self.gcs.command(
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [if armed { 1.0 } else { 0.0 }, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        );
-        assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+        arm(&mut self.gcs, armed);
     }
 
     /// Keep the ground station known to the SITL's router (it drops clients silent for 10 s)
@@ -375,4 +371,29 @@ pub fn depthhold_bin() -> PathBuf {
     let bin = profile_dir.join("depthhold");
     assert!(bin.exists(), "{} missing", bin.display());
     bin
+}
+
+/// Arm or disarm through `gcs`, retransmitting as the MAVLink command protocol does (a
+/// datagram may be lost, e.g. to a vehicle that has only just started).
+pub fn arm(gcs: &mut Client, armed: bool) {
+    let cmd = command_long(
+        1,
+        1,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [if armed { 1.0 } else { 0.0 }, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    for _ in 0..10 {
+        gcs.send(&cmd);
+        let end = Instant::now() + Duration::from_secs(1);
+        while Instant::now() < end {
+            if let Some(d) = gcs.next(Duration::from_millis(50))
+                && let MavMessage::COMMAND_ACK(a) = &d.msg
+                && a.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM
+            {
+                assert_eq!(a.result, MavResult::MAV_RESULT_ACCEPTED);
+                return;
+            }
+        }
+    }
+    panic!("no answer to COMPONENT_ARM_DISARM in 10 tries");
 }
