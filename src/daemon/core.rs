@@ -475,6 +475,13 @@ impl Core {
         }
     }
 
+    /// The ground-station reports due at wall time `wall` (NAMED_VALUE_FLOAT at DH_NV_RATE).
+    /// The tick task calls this right after it handed a tick's commands to the writer, so
+    /// building the reports never delays a fin command; without ticks the timer sends them.
+    pub fn reports(&mut self, wall: f64, out: &mut Out) {
+        self.named_values(wall, out);
+    }
+
     /// Stopping (SIGINT/SIGTERM): neutral fins and propeller if anything we drive may be off
     /// neutral or the state is not IDLE. Returns whether commands were queued.
     pub fn shutdown(&mut self, wall: f64, out: &mut Out) -> bool {
@@ -816,7 +823,6 @@ impl Core {
         };
         self.last_row = Some(row);
         out.rows.push(row);
-        self.named_values(wall, out);
     }
 
     /// Turn a supervisor step into actions and reports.

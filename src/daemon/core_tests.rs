@@ -88,6 +88,10 @@ impl Rig {
 
     fn msg_from(&mut self, h: MavHeader, m: MavMessage) {
         self.core.on_message(self.wall, &h, &m, &mut self.out);
+        if self.out.tick.is_some() {
+            // What the tick task does after handing the tick's commands to the writer.
+            self.core.reports(self.wall, &mut self.out);
+        }
         self.collect();
     }
 

@@ -468,7 +468,12 @@ async fn tick_task(
                 let Some((at, h, msg)) = m else { break };
                 let w = wall(at);
                 core.on_message(w, &h, &msg, &mut out);
+                let ticked = out.tick.is_some();
                 ctx.dispatch(&core, &mut out, Some(at));
+                if ticked {
+                    core.reports(w, &mut out);
+                    ctx.dispatch(&core, &mut out, None);
+                }
                 // A message may bring a duty forward (a request sent, data that will age).
                 next_timer = next_timer.min(core.next_timer(w));
             }
