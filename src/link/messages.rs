@@ -570,8 +570,8 @@ mod tests {
         );
         assert!(named_value_float(0, "ELEVENCHARS", 0.0).is_err());
 
-        // With MAVLink 2 extensions COMMAND_ACK has target fields; the builder leaves them 0
-        // (broadcast).
+        // With the MAVLink 2 extension fields the ack has target fields; left at 0 they mean
+        // "everyone", which routes it as before.
         let ack = command_ack(MavCmd::MAV_CMD_DO_SET_SERVO, MavResult::MAV_RESULT_ACCEPTED);
         assert_eq!(
             target_of(&ack),
