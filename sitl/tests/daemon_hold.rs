@@ -122,14 +122,10 @@ fn step_run(speedup: f64) -> f64 {
     rms(errors)
 }
 
-/// At ×50 every wall-clock microsecond of the loop is 50 simulated ones: this compares the
-/// daemon, not the machine, only when both run optimised (an unoptimised SITL cannot even
-/// keep ×50 here). `tests/run` runs the suite with `--release`.
+/// At ×50 every wall-clock microsecond of the loop is 50 simulated ones: the comparison is
+/// about the daemon only if the machine keeps the SITL at ×50, which the run asserts (the
+/// SITL crate is optimised even in dev builds).
 #[test]
-#[cfg_attr(
-    debug_assertions,
-    ignore = "needs an optimised build to run the SITL at x50 (tests/run uses --release)"
-)]
 fn tracks_as_well_at_fifty_times_real_time_as_at_real_time() {
     let _one = serial();
     let slow = step_run(1.0);
