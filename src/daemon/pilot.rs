@@ -3,12 +3,24 @@
 //! pieces of `control` and `estimate` are wired, and both the daemon (`depthhold run`) and the
 //! offline simulator (`depthhold-sitl sim`) drive it, so the simulator measures exactly what the
 //! daemon would do. Pure: vehicle time is passed in; no I/O, no clock.
+//!
+//! Speed gate (DH_SPD_GATE): the fins' authority grows with u², and the laws are designed at
+//! u0. While a *measured* surge speed (DVL) is below DH_SPD_GATE·DH_U0 — accelerating from
+//! rest, or slowed down — the reference is held at the present depth with zero rate, so the
+//! vehicle gets up to speed level and only then follows the set-point. Without it a depth
+//! change started from rest saturates the fins at low speed and can leave REMUS in a
+//! self-sustained pitch limit cycle. Not applied in raw reference mode (the paper's runs) or
+//! when the speed is the nominal DH_U0 (no DVL).
+//!
+//! Besides the normal tick it computes the surfacing command of a latched failsafe
+//! ([`Pilot::surfacing`]): which state the daemon is in is the supervisor's business, not the
+//! pilot's, so the offline simulator keeps flying the laws alone.
 
 use crate::control::{
     DepthController, DepthOutput, Fault, HeadingController, HeadingOutput, Law, RefError,
     RefSample, ReferenceGenerator, SurgeController, SurgeOutput, Target,
 };
-use crate::estimate::{Estimator, EstimatorConfig, VehicleState};
+use crate::estimate::{Attitude, Estimator, EstimatorConfig, VehicleState};
 use crate::params::ParamStore;
 
 /// What the pilot asks of the actuators.
@@ -31,6 +43,52 @@ impl Commands {
     };
 }
 
+/// The surfacing command of a latched failsafe (DH_SURF_*): a PD on pitch toward a nose-up
+/// attitude with the stern plane, the propeller at a fixed thrust, the rudder neutral.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfacingConfig {
+    /// Pitch to hold (rad, nose up positive).
+    pub pitch: f64,
+    /// Stern plane per radian of pitch error.
+    pub kp: f64,
+    /// Stern plane per rad/s of pitch rate (s).
+    pub kd: f64,
+    /// Propeller thrust (N).
+    pub thrust: f64,
+    /// Fin limit (rad).
+    pub fin_max: f64,
+}
+
+impl SurfacingConfig {
+    pub fn from_params(p: &ParamStore) -> Self {
+        let g = |n: &str| f64::from(p.get(n));
+        Self {
+            pitch: g("DH_SURF_PITCH").to_radians(),
+            kp: g("DH_SURF_KP"),
+            kd: g("DH_SURF_KD"),
+            thrust: g("DH_SURF_THR").clamp(0.0, g("DH_THR_MAX")),
+            fin_max: g("DH_FIN_MAX").to_radians(),
+        }
+    }
+
+    /// `δs = kp (θ − θ_surf) + kd q`, clipped: below the surfacing pitch δs < 0, the nose-up
+    /// moment (δs > 0 pitches the nose down). Without an attitude (stale telemetry) the fins
+    /// stay neutral and only the propeller works: a blind deflection could loop the vehicle.
+    pub fn command(&self, attitude: Option<&Attitude>) -> Commands {
+        let stern = match attitude {
+            Some(a) if a.pitch.is_finite() && a.q.is_finite() => (self.kp * (a.pitch - self.pitch)
+                + self.kd * a.q)
+                .clamp(-self.fin_max, self.fin_max),
+            _ => 0.0,
+        };
+        Commands {
+            stern,
+            rudder: 0.0,
+            thrust: self.thrust,
+        }
+    }
+}
+
 /// Everything one tick computed (for the actuators, the log and the ground station).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tick {
@@ -38,6 +96,8 @@ pub struct Tick {
     /// The estimated state the laws saw (`None`: no depth or attitude yet).
     pub state: Option<VehicleState>,
     pub reference: RefSample,
+    /// The reference was held at the present depth: the measured speed is below the gate.
+    pub speed_gated: bool,
     pub depth: DepthOutput,
     pub surge: SurgeOutput,
     pub heading: HeadingOutput,
@@ -60,9 +120,16 @@ pub struct Pilot {
     depth: DepthController,
     surge: SurgeController,
     heading: HeadingController,
+    surfacing: SurfacingConfig,
+    /// DH_SPD_GATE · DH_U0 (m/s); 0 = off.
+    speed_gate: f64,
     /// The target as the parameters define it (DH_DEPTH, DH_TRAJ*), to notice a change.
     param_target: Target,
     engaged: bool,
+}
+
+fn speed_gate(p: &ParamStore) -> f64 {
+    f64::from(p.get("DH_SPD_GATE")) * f64::from(p.get("DH_U0"))
 }
 
 impl Pilot {
@@ -73,6 +140,8 @@ impl Pilot {
             depth: DepthController::new(p),
             surge: SurgeController::from_params(p),
             heading: HeadingController::from_params(p),
+            surfacing: SurfacingConfig::from_params(p),
+            speed_gate: speed_gate(p),
             param_target: Target::from_params(p),
             engaged: false,
         })
@@ -94,6 +163,8 @@ impl Pilot {
         self.depth.set_params(p);
         self.surge.set_params(p);
         self.heading.set_params(p);
+        self.surfacing = SurfacingConfig::from_params(p);
+        self.speed_gate = speed_gate(p);
         Ok(())
     }
 
@@ -181,10 +252,35 @@ impl Pilot {
         self.depth.law()
     }
 
+    /// The surfacing command at vehicle time `t` (a latched failsafe): from the attitude when
+    /// `fresh`, else fins neutral with the propeller on. The reference keeps moving, so a later
+    /// re-engage starts from a current state.
+    pub fn surfacing(&mut self, t: f64, fresh: bool) -> Commands {
+        self.reference.step(t);
+        let attitude = if fresh {
+            self.estimator.state(t).map(|s| s.attitude)
+        } else {
+            None
+        };
+        self.surfacing.command(attitude.as_ref())
+    }
+
+    pub fn surfacing_config(&self) -> &SurfacingConfig {
+        &self.surfacing
+    }
+
     /// One control tick at vehicle time `t`. Not engaged, or no state yet: neutral fins and
     /// no thrust, with the reason in `depth.fault`.
     pub fn tick(&mut self, t: f64) -> Tick {
         let state = self.estimator.state(t);
+        let speed_gated = match state {
+            Some(s) if self.engaged && !self.reference.is_raw() => {
+                let slow = s.speed_measured && s.u < self.speed_gate;
+                // Hold here, level: the reference restarts at the measured depth, rate 0.
+                slow && self.reference.engage(t, s.z, 0.0).is_ok()
+            }
+            _ => false,
+        };
         let reference = self.reference.step(t);
         let (Some(s), true) = (state, self.engaged) else {
             let fault = if state.is_none() {
@@ -196,6 +292,7 @@ impl Pilot {
                 t,
                 state,
                 reference,
+                speed_gated,
                 depth: DepthOutput::safe(fault),
                 surge: SurgeOutput {
                     thrust: 0.0,
@@ -220,6 +317,7 @@ impl Pilot {
             t,
             state,
             reference,
+            speed_gated,
             depth,
             surge,
             heading,
@@ -299,6 +397,69 @@ mod tests {
             .last()
             .unwrap();
         assert!(later.reference.z < 4.0 && later.reference.z_dot < 0.0);
+    }
+
+    #[test]
+    fn surfacing_pitches_the_nose_up_and_runs_the_propeller() {
+        let params = ParamStore::daemon();
+        let mut p = Pilot::new(&params).unwrap();
+        // Nose down 20°: full nose-up fin (negative δs), propeller at DH_SURF_THR.
+        feed(&mut p, 0.0, 30.0, -20f64.to_radians());
+        let c = p.surfacing(0.0, true);
+        assert!(c.stern < 0.0, "stern {}", c.stern);
+        assert!(
+            (c.stern + 15f64.to_radians()).abs() < 1e-9,
+            "clipped at the fin limit"
+        );
+        assert_eq!(c.thrust, 5.0);
+        assert_eq!(c.rudder, 0.0);
+        // At the surfacing pitch and still: neutral fin.
+        feed(&mut p, 0.1, 30.0, 15f64.to_radians());
+        assert!(p.surfacing(0.1, true).stern.abs() < 1e-9);
+        // Too nose-up: nose-down fin.
+        feed(&mut p, 0.2, 30.0, 40f64.to_radians());
+        assert!(p.surfacing(0.2, true).stern > 0.0);
+        // Blind: fins neutral, propeller on.
+        let c = p.surfacing(0.3, false);
+        assert_eq!((c.stern, c.thrust), (0.0, 5.0));
+    }
+
+    #[test]
+    fn the_reference_waits_at_the_present_depth_until_the_vehicle_is_up_to_speed() {
+        let mut params = ParamStore::daemon();
+        params.set("DH_DEPTH", 10.0).unwrap();
+        let mut p = Pilot::new(&params).unwrap();
+        let dvl = |p: &mut Pilot, t: f64, u: f64| {
+            p.estimator_mut().on_velocity_ned(t, [u, 0.0, 0.0]);
+        };
+        feed(&mut p, 0.0, 4.0, 0.0);
+        dvl(&mut p, 0.0, 0.0);
+        p.engage(0.0).unwrap();
+        // Slow (0.5 m/s < 0.8 · 1.54): the reference stays at the present depth, level.
+        for i in 1..250 {
+            let t = f64::from(i) * 0.02;
+            feed(&mut p, t, 4.0 + 0.0004 * f64::from(i), 0.0);
+            dvl(&mut p, t, 0.5);
+            let k = p.tick(t);
+            assert!(k.speed_gated);
+            assert!((k.reference.z - k.state.unwrap().z).abs() < 1e-9 && k.reference.z_dot == 0.0);
+        }
+        // Up to speed: it heads for 10 m.
+        let mut last = None;
+        for i in 250..500 {
+            let t = f64::from(i) * 0.02;
+            feed(&mut p, t, 4.1, 0.0);
+            dvl(&mut p, t, 1.5);
+            last = Some(p.tick(t));
+        }
+        let k = last.unwrap();
+        assert!(!k.speed_gated && k.reference.z > 4.2 && k.reference.z_dot > 0.0);
+        // Without a DVL the speed is the nominal u0: never gated.
+        let mut p = Pilot::new(&params).unwrap();
+        feed(&mut p, 0.0, 4.0, 0.0);
+        p.engage(0.0).unwrap();
+        feed(&mut p, 0.02, 4.0, 0.0);
+        assert!(!p.tick(0.02).speed_gated);
     }
 
     #[test]
