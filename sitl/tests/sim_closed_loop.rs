@@ -103,13 +103,46 @@ fn realistic_dive_reaches_and_holds_10_m() {
     assert!((last.z - 10.0).abs() < 0.02, "ends at {} m", last.z);
 }
 
-/// The +7 N case. The PID's depth integral removes the offset. The backstepping law cannot:
-/// its step 1 models the depth rate as `−u0 sin θ`, but holding depth against the buoyancy
-/// needs a nose-down trim (−2.5°) with an upward heave speed w, which that model reads as a
-/// dive; Θ̂ adapts pitch moments only, so a depth offset of a few cm remains, smaller than the
-/// non-adaptive check's 6.6 cm (auv-model.md 7.2) but not under 1 cm.
+/// The previous preset's failure mode: on the mismatch case (fins 30 % weaker, Munk moment 30 %
+/// stronger, pitch damping 30 % weaker than the law believes) the lowest-RMS gains fell into a
+/// fin-saturated limit cycle with some seeds. The tuned preset holds on every seed it was tuned
+/// with.
 #[test]
-fn the_buoyancy_offset_is_removed_by_the_pid_and_reduced_by_backstepping() {
+fn realistic_mismatch_never_limit_cycles_on_seeds_1_to_5() {
+    let mut s = load("realistic-mismatch");
+    for seed in 1..=5 {
+        s.set_seed(seed);
+        let m = fly(&s, Law::Backstepping).metrics;
+        assert!(
+            !m.diverged && m.fin_sat_pct < 2.0 && m.rms_m < 0.023 && m.max_pitch_deg < 30.0,
+            "seed {seed}: {m:?}"
+        );
+    }
+}
+
+/// Sensor noise (0.1° attitude, 0.005 rad/s gyro) reaches the stern plane through the gains.
+/// Holding 10 m in still water after the dive, the tuned preset's command wanders by under
+/// 1.5° (standard deviation; the previous preset: 2.8°) and its tick-to-tick rate is a fraction
+/// of the previous preset's 178°/s RMS, so a servo is not worn by noise.
+#[test]
+fn the_stern_plane_is_not_worked_by_sensor_noise() {
+    let s = load("realistic-dive");
+    let m = fly(&s, Law::Backstepping).metrics;
+    assert!(m.fin_std_deg < 1.5, "stern command std {}°", m.fin_std_deg);
+    assert!(
+        m.fin_rate_rms_dps < 80.0,
+        "stern command rate RMS {}°/s",
+        m.fin_rate_rms_dps
+    );
+}
+
+/// The +7 N case. The PID's depth integral removes the offset; so does the backstepping law's
+/// heave-bias estimate d̂ (step 1's `ż = −u0 sin θ + d`): holding depth against the buoyancy
+/// needs a nose-down trim (−2.5°) with an upward heave speed w ≈ −0.067 m/s, which d̂ learns.
+/// Without it (DH_GAMMA_Z = 0, the paper's step 1) the law reads that trim as a dive and settles
+/// several cm shallow, since Θ̂ adapts pitch moments only.
+#[test]
+fn the_buoyancy_offset_is_removed_by_the_pid_and_by_backstepping() {
     let s = load("realistic-buoyancy");
     let pid = fly(&s, Law::Pid);
     assert!(
@@ -119,8 +152,20 @@ fn the_buoyancy_offset_is_removed_by_the_pid_and_reduced_by_backstepping() {
     );
     let bs = fly(&s, Law::Backstepping);
     let e = bs.metrics.steady_err_m;
-    assert!(!bs.metrics.diverged);
-    assert!(e < 0.0 && e > -0.066, "backstepping steady error {e} m");
+    assert!(!bs.metrics.diverged && bs.metrics.fin_sat_pct < 10.0);
+    assert!(e.abs() < 0.01, "backstepping steady error {e} m");
+    let d_hat = bs.rows.last().unwrap().d_hat;
+    assert!(
+        (-0.09..-0.04).contains(&d_hat),
+        "d̂ = {d_hat} m/s, not the trim's upward heave"
+    );
+    let mut paper_step_1 = s.control.params.clone();
+    paper_step_1.set("DH_GAMMA_Z", 0.0).unwrap();
+    let e = sim::run_with(&s, &paper_step_1)
+        .unwrap()
+        .metrics
+        .steady_err_m;
+    assert!(e < -0.03, "without d̂ the offset is gone too: {e} m");
 }
 
 /// On the paper preset (±60° fins, the paper's gains, its raw trajectories) both laws track
@@ -191,6 +236,8 @@ fn the_json_line_parses_and_has_every_key() {
         "sim_s",
         "wall_s",
         "steady_err_m",
+        "fin_std_deg",
+        "fin_rate_rms_dps",
         "law",
         "seed",
     ] {
@@ -199,7 +246,8 @@ fn the_json_line_parses_and_has_every_key() {
     assert_eq!(v["seed"], 3);
     assert_eq!(v["law"], "backstepping");
     assert!(v["rms_m"].as_f64().unwrap() < 0.05);
-    assert!(out_dir.path().join("realistic-traj1.csv").is_file());
+    let csv = std::fs::read_to_string(out_dir.path().join("realistic-traj1.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().ends_with(",d_hat_mps"));
     let png = std::fs::read(out_dir.path().join("realistic-traj1.png")).unwrap();
     assert!(
         png.starts_with(b"\x89PNG") && png.len() > 50_000,

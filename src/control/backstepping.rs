@@ -1,25 +1,33 @@
 //! Li & Lee's adaptive backstepping depth law (the paper's law, DH_LAW = 0) and the linearised
 //! "existing method" (44)–(46) (DH_LAW = 1), which shares step 3. Owns step 3 — the stern
-//! command (29) with boundary layer and fin limit — and Θ̂ through [`Adaptation`]; steps 1–2
-//! are in `stabilising.rs`, Φ in `regressor.rs`. Pure: no I/O, no clock, no allocation.
+//! command (29) with boundary layer and fin limit — Θ̂ through [`Adaptation`] and the
+//! heave-bias estimate d̂ through [`HeaveBias`]; steps 1–2 are in `stabilising.rs`, Φ in
+//! `regressor.rs`. Pure: no I/O, no clock, no allocation.
 //!
 //! ```text
 //! x1 = z − z_d,  x2 = θ − α1,  x3 = q − α2                                         (10)
 //! δs = [m_q α̇2 − x2 − k3 x3 − ΦᵀΘ̂ − c_q sat(x3/ε)] / (F_s u0²)                     (29)
 //! dΘ̂/dt = Γ (x3 Φ − σ (Θ̂ − Θ0))                                                   (30)
+//! dd̂/dt = γ_z σ(x1)          (beyond the paper: step 1's heave bias, γ_z = 0 = the paper)
 //! ```
 //! `F_s` is signed (negative on REMUS, where δs > 0 noses down); ε = 0 gives the paper's
-//! sgn(x3). The command is clipped to ±fin_max afterwards. The law uses the nominal `u0`
-//! (the speed the surge loop holds) in (14), (24) and (29), as the paper does; the measured
-//! `u` feeds Φ (the `u q` term) and the speed floor of the safe output.
+//! sgn(x3). The command is clipped to ±fin_max afterwards and, with DH_FIN_TAU = τ > 0, passed
+//! through a first-order low-pass `δ⁺ = δ + h/(τ + h) (δ_clipped − δ)` (beyond the paper: it
+//! takes the tick-to-tick sensor noise out of the servo command; saturation and anti-wind-up are
+//! judged on the law's own command). The law uses the nominal `u0` (the speed the surge loop
+//! holds) in (14), (24) and (29), as the paper does; the measured `u` feeds Φ (the `u q` term)
+//! and the speed floor of the safe output.
 //!
 //! Order within a step: errors and Φ from the measurement; the unsaturated command with the
-//! current Θ̂ decides whether the fin is saturated; Θ̂ is integrated over the elapsed interval
-//! with that information (anti-wind-up); the command is recomputed with the new Θ̂.
+//! current Θ̂ and d̂ decides whether the fin is saturated; Θ̂ and d̂ are integrated over the
+//! elapsed interval with that information (anti-wind-up); steps 1–2 are re-evaluated with the
+//! new d̂ and the command is recomputed with the new Θ̂. With γ_z = 0, d̂ stays 0 and steps 1–2
+//! are evaluated once; with τ = 0 too, the command is the paper's law's, bit for bit.
 
 use super::adaptation::{Adaptation, AdaptationConfig};
+use super::heave_bias::{HeaveBias, HeaveBiasConfig};
 use super::regressor::{N_PHI, Regressor, dot};
-use super::stabilising::{StabilisingConfig, StabilisingInput};
+use super::stabilising::{Stabilising, StabilisingConfig, StabilisingInput};
 use super::{
     DepthOutput, Fault, MIN_AUTHORITY, Measurement, RefSample, StepClock, check_core,
     check_reference,
@@ -62,6 +70,10 @@ pub struct BacksteppingConfig {
     /// Bits of the regressor terms in use.
     pub phi_mask: u32,
     pub adaptation: AdaptationConfig,
+    /// γ_z and the bound of the heave-bias estimate d̂ (beyond the paper).
+    pub heave_bias: HeaveBiasConfig,
+    /// Time constant of the first-order low-pass on the stern command (s); 0 = off.
+    pub fin_tau: f64,
 }
 
 /// Θ0 parameter names in the order of (36).
@@ -114,6 +126,11 @@ impl BacksteppingConfig {
                 theta0,
                 radius: g("DH_TH_RADIUS"),
             },
+            heave_bias: HeaveBiasConfig {
+                gamma: g("DH_GAMMA_Z"),
+                max: g("DH_DBIAS_MAX"),
+            },
+            fin_tau: g("DH_FIN_TAU"),
         }
     }
 
@@ -129,24 +146,29 @@ impl BacksteppingConfig {
     }
 }
 
-/// The adaptive backstepping law (either variant) with its estimate Θ̂.
+/// The adaptive backstepping law (either variant) with its estimates Θ̂ and d̂.
 #[derive(Debug, Clone)]
 pub struct Backstepping {
     cfg: BacksteppingConfig,
     steps: StabilisingConfig,
     regressor: Regressor,
     adaptation: Adaptation,
+    heave_bias: HeaveBias,
     clock: StepClock,
+    /// State of the stern-command low-pass (`None`: passes the next command through).
+    fin_filter: Option<f64>,
 }
 
 impl Backstepping {
-    /// A law at rest with Θ̂ = Θ0.
+    /// A law at rest with Θ̂ = Θ0 and d̂ = 0.
     pub fn new(cfg: BacksteppingConfig) -> Self {
         Self {
             steps: cfg.stabilising(),
             regressor: Regressor::new(cfg.phi_mask),
             adaptation: Adaptation::new(cfg.adaptation),
+            heave_bias: HeaveBias::new(cfg.heave_bias),
             clock: StepClock::default(),
+            fin_filter: None,
             cfg,
         }
     }
@@ -155,13 +177,15 @@ impl Backstepping {
         Self::new(BacksteppingConfig::from_params(p))
     }
 
-    /// Change gains, limits, variant or Θ0 in flight; Θ̂ and the clock are kept, so the next
-    /// output differs from the old one only by what the new values imply.
+    /// Change gains, limits, variant or Θ0 in flight; Θ̂, d̂ and the clock are kept, so the
+    /// next output differs from the old one only by what the new values imply (a smaller
+    /// DH_DBIAS_MAX clamps d̂ at once).
     pub fn set_config(&mut self, cfg: BacksteppingConfig) {
         self.cfg = cfg;
         self.steps = cfg.stabilising();
         self.regressor = Regressor::new(cfg.phi_mask);
         self.adaptation.cfg = cfg.adaptation;
+        self.heave_bias.set_config(cfg.heave_bias);
     }
 
     pub fn set_params(&mut self, p: &ParamStore) {
@@ -182,23 +206,39 @@ impl Backstepping {
         self.adaptation.set_theta_hat(theta);
     }
 
-    /// Θ̂ back to Θ0.
-    pub fn reset_adaptation(&mut self) {
-        self.adaptation.reset_to_prior();
+    /// The heave-bias estimate d̂ of step 1 (m/s, positive down like ż): the depth rate the
+    /// pitch does not explain. 0 while γ_z = 0.
+    pub fn d_hat(&self) -> f64 {
+        self.heave_bias.d_hat()
     }
 
-    /// Stop (true) or resume (false) the adaptation; the law keeps running on the held Θ̂.
+    /// Overwrite d̂ (restoring a logged estimate); it is clamped to ±DH_DBIAS_MAX.
+    pub fn set_d_hat(&mut self, d_hat: f64) {
+        self.heave_bias.set_d_hat(d_hat);
+    }
+
+    /// Θ̂ back to Θ0 and d̂ back to 0.
+    pub fn reset_adaptation(&mut self) {
+        self.adaptation.reset_to_prior();
+        self.heave_bias.reset();
+    }
+
+    /// Stop (true) or resume (false) the adaptation of Θ̂ and d̂; the law keeps running on the
+    /// held estimates.
     pub fn freeze_adaptation(&mut self, frozen: bool) {
         self.adaptation.freeze(frozen);
+        self.heave_bias.freeze(frozen);
     }
 
     pub fn adaptation_frozen(&self) -> bool {
         self.adaptation.frozen()
     }
 
-    /// Forget the time base (an autopilot reboot); Θ̂ is kept.
+    /// Forget the time base (an autopilot reboot) and the command filter's memory; Θ̂ and d̂
+    /// are kept.
     pub fn reset(&mut self) {
         self.clock.reset();
+        self.fin_filter = None;
     }
 
     /// One control step at vehicle time `t`.
@@ -210,7 +250,13 @@ impl Backstepping {
         let h = self.clock.advance(t);
         match self.compute(h, meas, reference) {
             Ok(out) => out,
-            Err(fault) => DepthOutput::safe(fault),
+            Err(fault) => {
+                // The fin goes neutral; the command filter resumes from there.
+                if self.cfg.fin_tau > 0.0 {
+                    self.fin_filter = Some(0.0);
+                }
+                DepthOutput::safe(fault)
+            }
         }
     }
 
@@ -230,33 +276,32 @@ impl Backstepping {
         }
         let phi = self.regressor.evaluate(meas)?;
 
-        // Steps 1 and 2: (14), (24) and their derivatives.
+        // Steps 1 and 2: (14), (24) and their derivatives, with d̂ adapting (if it may).
         let x1 = meas.z - reference.z; // (10)
-        let s = self.steps.evaluate(&StabilisingInput {
+        let input = StabilisingInput {
             x1,
             z_d_dot: reference.z_dot,
             z_d_ddot: reference.z_ddot,
             z_d_dddot: reference.z_dddot,
             theta: meas.theta,
             q: meas.q,
-        });
-        let x2 = s.x2;
-        let x3 = meas.q - s.alpha2; // (10)
-
-        // Step 3: (29) without the ΦᵀΘ̂ term, which is added per Θ̂.
-        let layer = if c.eps > 0.0 {
-            (x3 / c.eps).clamp(-1.0, 1.0)
-        } else if x3 > 0.0 {
-            1.0
-        } else if x3 < 0.0 {
-            -1.0
-        } else {
-            0.0
+            d_hat: self.heave_bias.d_hat(),
+            d_hat_gain: 0.0,
         };
-        let base = c.mq * s.alpha2_dot - x2 - c.k3 * x3 - c.cq * layer;
-        let command = |theta_hat: &[f64; N_PHI]| (base - dot(&phi, theta_hat)) / authority; // (29)
+        let s0 = self.steps.evaluate(&input);
+        let free_gain = self
+            .heave_bias
+            .gain(s0.sigma_x1, s0.clipped, 0.0, authority);
+        let s = if free_gain == 0.0 {
+            s0
+        } else {
+            self.steps.evaluate(&StabilisingInput {
+                d_hat_gain: free_gain,
+                ..input
+            })
+        };
 
-        let before = command(self.adaptation.theta_hat());
+        let before = Self::command(c, &s, meas.q, &phi, self.adaptation.theta_hat(), authority);
         if !before.is_finite() {
             return Err(Fault::NonFiniteMeasurement("state (command overflowed)"));
         }
@@ -269,12 +314,36 @@ impl Backstepping {
         };
         // (30) with σ-modification, anti-wind-up and projection.
         self.adaptation
-            .update(h, x3, &phi, fin_direction, authority);
-        let raw = command(self.adaptation.theta_hat());
+            .update(h, s.x3_of(meas.q), &phi, fin_direction, authority);
+        // d̂ over the same interval, held if that would wind up the saturated fin. That hold
+        // acts on the integration only: the derivatives keep d̂̇ = γ_z σ, or the command would
+        // toggle by k3 γ_z σ/(u0 c1 F_s u0²) each time the saturation does (and chatter).
+        let gain = self
+            .heave_bias
+            .gain(s.sigma_x1, s.clipped, fin_direction, authority);
+        self.heave_bias.update(h, gain, s.sigma_x1);
+        let s = if self.heave_bias.d_hat() == input.d_hat {
+            s
+        } else {
+            // With the new d̂ (rule 3 of heave_bias.rs may now hold it at the bound).
+            self.steps.evaluate(&StabilisingInput {
+                d_hat: self.heave_bias.d_hat(),
+                d_hat_gain: self.heave_bias.gain(s.sigma_x1, s.clipped, 0.0, authority),
+                ..input
+            })
+        };
+        let x2 = s.x2;
+        let x3 = s.x3_of(meas.q); // (10)
+        let raw = Self::command(c, &s, meas.q, &phi, self.adaptation.theta_hat(), authority);
         if !raw.is_finite() {
             return Err(Fault::NonFiniteMeasurement("state (command overflowed)"));
         }
-        let stern = raw.clamp(-c.fin_max, c.fin_max);
+        let stern = low_pass(
+            &mut self.fin_filter,
+            raw.clamp(-c.fin_max, c.fin_max),
+            c.fin_tau,
+            h,
+        );
         Ok(DepthOutput {
             stern,
             theta_cmd: s.alpha1,
@@ -286,4 +355,43 @@ impl Backstepping {
             fault: None,
         })
     }
+
+    /// The unclipped stern command (29) for steps 1–2 `s` and the estimate `theta_hat`.
+    #[inline]
+    fn command(
+        c: &BacksteppingConfig,
+        s: &Stabilising,
+        q: f64,
+        phi: &[f64; N_PHI],
+        theta_hat: &[f64; N_PHI],
+        authority: f64,
+    ) -> f64 {
+        let x3 = s.x3_of(q);
+        let layer = if c.eps > 0.0 {
+            (x3 / c.eps).clamp(-1.0, 1.0)
+        } else if x3 > 0.0 {
+            1.0
+        } else if x3 < 0.0 {
+            -1.0
+        } else {
+            0.0
+        };
+        let base = c.mq * s.alpha2_dot - s.x2 - c.k3 * x3 - c.cq * layer;
+        (base - dot(phi, theta_hat)) / authority // (29)
+    }
+}
+
+/// First-order low-pass `y⁺ = y + h/(τ + h) (x − y)` (implicit Euler, stable for any h);
+/// the first sample passes through; τ ≤ 0 is no filter.
+fn low_pass(state: &mut Option<f64>, x: f64, tau: f64, h: f64) -> f64 {
+    if tau <= 0.0 {
+        *state = None;
+        return x;
+    }
+    let y = match *state {
+        Some(y) if y.is_finite() => y + h / (tau + h) * (x - y),
+        _ => x,
+    };
+    *state = Some(y);
+    y
 }

@@ -145,7 +145,13 @@ impl DepthController {
         self.backstepping.theta_hat()
     }
 
-    /// Freeze (true) or resume (false) the adaptation (the daemon freezes it on stale telemetry).
+    /// The backstepping law's heave-bias estimate d̂ (m/s), for logging.
+    pub fn d_hat(&self) -> f64 {
+        self.backstepping.d_hat()
+    }
+
+    /// Freeze (true) or resume (false) the adaptation of Θ̂ and d̂ (the daemon freezes it on
+    /// stale telemetry).
     pub fn freeze_adaptation(&mut self, frozen: bool) {
         self.backstepping.freeze_adaptation(frozen);
     }
@@ -155,7 +161,7 @@ impl DepthController {
     }
 
     /// Reset the non-adaptive state — time bases, PID integrators, limiters, blend — and keep
-    /// Θ̂ (an autopilot reboot, a re-engage).
+    /// Θ̂ and d̂ (an autopilot reboot, a re-engage).
     pub fn reset(&mut self) {
         self.backstepping.reset();
         self.pid.reset();
@@ -163,7 +169,7 @@ impl DepthController {
         self.last = None;
     }
 
-    /// Θ̂ back to Θ0.
+    /// Θ̂ back to Θ0, d̂ back to 0.
     pub fn reset_adaptation(&mut self) {
         self.backstepping.reset_adaptation();
     }

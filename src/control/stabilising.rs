@@ -1,23 +1,59 @@
 //! Steps 1 and 2 of the backstepping design: the stabilising functions α1 (pitch command)
 //! and α2 (pitch-rate command) with their analytic time derivatives (Remark 4), for the
 //! paper's law (sin θ model (6)) and the linearised "existing method" (44)–(46). Pure
-//! functions of the current errors and reference; no state, no adaptation (`backstepping.rs`
-//! owns step 3).
+//! functions of the current errors, the reference and the heave-bias estimate `d̂`; no state,
+//! no adaptation (`backstepping.rs` owns step 3, `heave_bias.rs` owns `d̂` and its update).
 //!
-//! Sin law, with `s = sin θ_max` and the bounded cross term `σ(x1) = L tanh(x1/L)`
-//! (control-law.md, "Checked numerically"; `L = 0` means `σ(x1) = x1`, the paper):
+//! Sin law, with `s = sin θ_max`, the bounded cross term `σ(x1) = L tanh(x1/L)`
+//! (control-law.md, "Checked numerically"; `L = 0` means `σ(x1) = x1`, the paper) and the
+//! heave-bias estimate `d̂` of the model `ż = −u0 sin θ + d` (beyond the paper, see below;
+//! `d̂ ≡ 0`, `γ_z = 0` is the paper's law exactly):
 //! ```text
-//! β   = (k1 x1 − ż_d)/u0                      α1 = arcsin(sat_s(β))                 (14)
-//! ẋ1  = −ż_d − u0 sin θ    ẍ1 = −z̈_d − u0 q cos θ        (model-based, Remark 4)
-//! β̇   = (k1 ẋ1 − z̈_d)/u0   β̈ = (k1 ẍ1 − z⃛_d)/u0
+//! β   = (k1 x1 − ż_d + d̂)/u0                  α1 = arcsin(sat_s(β))               (14), (14')
+//! ẋ1  = −ż_d − u0 sin θ + d̂                    (model-based, Remark 4)
+//! d̂̇   = g σ(x1)                 (g = γ_z; 0 while d̂ is frozen or held at its bound)
+//! ẍ1  = −z̈_d − u0 q cos θ + d̂̇
+//! σ̇   = ẋ1 / cosh²(x1/L)   (ẋ1 for L = 0)      d̂̈ = g σ̇
+//! β̇   = (k1 ẋ1 − z̈_d + d̂̇)/u0   β̈ = (k1 ẍ1 − z⃛_d + d̂̈)/u0
 //! α̇1  = β̇/√(1−β²)          α̈1 = β̈/√(1−β²) + β β̇²/(1−β²)^{3/2}   (0 at/beyond the clip, Remark 3)
 //! c1  = √(1 − sat_s(β)²)   ċ1 = −sat_s(β) α̇1
 //! α2  = α̇1 + u0 σ(x1) c1 − k2 x2                                                   (24)
-//! α̇2  = α̈1 + u0 (σ̇ c1 + σ ċ1) − k2 ẋ2,   ẋ2 = q − α̇1,   σ̇ = ẋ1 / cosh²(x1/L)
+//! α̇2  = α̈1 + u0 (σ̇ c1 + σ ċ1) − k2 ẋ2,   ẋ2 = q − α̇1
 //! ```
 //! Linearised law: `α1 = sat_θmax(β)` (45) in radians, `c1 = 1`, its own model
-//! `ẋ1 = −ż_d − u0 θ`, `ẍ1 = −z̈_d − u0 q`, `α̇1 = β̇`, `α̈1 = β̈`,
+//! `ż = −u0 θ + d`: `ẋ1 = −ż_d − u0 θ + d̂`, `ẍ1 = −z̈_d − u0 q + d̂̇`, `α̇1 = β̇`, `α̈1 = β̈`,
 //! `α2 = α̇1 + u0 σ(x1) − k2 x2` (46).
+//!
+//! **Heave-bias adaptation (beyond the paper).** Step 1's model `ż = −u0 sin θ` has no room for
+//! a depth rate that the pitch does not explain: `w cos θ cos φ` of a trim against a buoyancy
+//! offset, `(u − u0) sin θ`, a vertical current. Holding depth against +7 N needs θ ≈ −2.5°
+//! with w ≈ −0.067 m/s, which the model reads as a dive, so the paper's law settles a few cm
+//! shallow, and Θ̂ (pitch moments) cannot see it. With `ż = −u0 sin θ + d`, d unknown and
+//! slowly varying, and `d̃ = d − d̂`, inside the clip (14') gives
+//! `ẋ1 = −u0 sin θ + d − ż_d = −k1 x1 + d̃ − u0 (sin θ − sin α1)`. Take
+//! `V1' = V1 + d̃²/(2γ_z)` with `V1 = L² ln cosh(x1/L)` (so `V̇1 = σ(x1) ẋ1`); for constant d,
+//! `d̃̇ = −d̂̇`, and
+//! ```text
+//! V̇1' = σ (−k1 x1 + d̃ − u0 (sin θ − sin α1)) − d̃ d̂̇/γ_z
+//!      = −k1 σ x1 − u0 σ (sin θ − sin α1)          with d̂̇ = γ_z σ(x1)
+//! ```
+//! the cross term `σ d̃` cancels; the remainder is the paper's step 1 (`−k1 σ x1 ≤ 0`, and the
+//! `sin θ − sin α1` term is what step 2's `u0 σ c1` answers). The derivatives stay analytic
+//! and model-based (Remark 4), with d̂ in the model and `d̂̇ = γ_z σ(x1)` (hence the d̂̇, d̂̈
+//! terms above). That is certainty equivalence, and it has a price the algebra shows: the law's
+//! α̇1 uses d̂ where the plant has d, so it differs from the true one by `k1 d̃ / (u0 c1)` (and
+//! α̇2 by what follows from it). Steps 2 and 3 therefore see terms linear in d̃ that the update
+//! does not cancel, and the composite `V3 + d̃²/(2γ_z)` is **not** a Lyapunov function of the
+//! closed loop: on the design model with a constant d (the paper's numbers and gains), from
+//! rest on the reference with d̂ = 0, it rises (by 4 % of its start with γ_z = 0.1, 44 % with
+//! γ_z = 1) before it falls. Cancelling those terms would take Krstić's tuning functions
+//! (`d̂̇ = γ_z (σ − x2 ∂α1/∂x1 − m_q x3 ∂α2/∂x1)` and matching terms in α2 and (29)), which feed
+//! the gyro noise in x3 into d̂ with the weight `m_q ∂α2/∂x1 ≈ m_q (k1 k2/u0 + u0)` (tens on
+//! REMUS); not done. What holds: with d̂ = d the law is the paper's law on
+//! the biased model (V3 falls); the only equilibrium has `d̂̇ = 0`, so x1 = 0, and then the
+//! rest conditions give `k2 x2 = −k1 d̃ / (u0 c1)` with `x2 = arcsin(d/u0) − arcsin(d̂/u0)` of the
+//! sign of d̃, so d̃ = 0; x1 → 0 and d̂ → d on the design model. `tests/heave_bias.rs` checks
+//! each statement.
 //!
 //! Near `|β| → 1` with `s = 1` (no pitch limit) `1/√(1−β²)` is unbounded; inside
 //! [`CLIP_MARGIN`] of the clip the derivatives are taken as at the clip (Remark 3's convention),
@@ -55,6 +91,11 @@ pub struct StabilisingInput {
     pub theta: f64,
     /// Measured pitch rate q (rad/s).
     pub q: f64,
+    /// Heave-bias estimate d̂ of the model `ż = −u0 sin θ + d` (m/s); 0 = the paper's model.
+    pub d_hat: f64,
+    /// Gain g of `d̂̇ = g σ(x1)` the derivatives assume (1/s²): γ_z while d̂ adapts, 0 while it
+    /// is frozen or held at its bound (so the derivatives are those of the held d̂).
+    pub d_hat_gain: f64,
 }
 
 /// α1, α2 and their derivatives for one instant.
@@ -72,6 +113,16 @@ pub struct Stabilising {
     pub alpha2_dot: f64,
     /// σ(x1) of the bounded cross term (= x1 when L = 0).
     pub sigma_x1: f64,
+    /// d̂̇ = g σ(x1), the heave-bias rate these derivatives assume (m/s²).
+    pub d_hat_dot: f64,
+}
+
+impl Stabilising {
+    /// x3 = q − α2 of (10) for the measured pitch rate q.
+    #[inline]
+    pub fn x3_of(&self, q: f64) -> f64 {
+        q - self.alpha2
+    }
 }
 
 impl StabilisingConfig {
@@ -80,15 +131,30 @@ impl StabilisingConfig {
     pub fn evaluate(&self, i: &StabilisingInput) -> Stabilising {
         let u0 = self.u0;
         let x1 = i.x1;
-        let beta = (self.k1 * x1 - i.z_d_dot) / u0; // (14)
-        let (x1_dot, x1_ddot) = if self.linearised {
-            (-i.z_d_dot - u0 * i.theta, -i.z_d_ddot - u0 * i.q)
+        let beta = (self.k1 * x1 - i.z_d_dot + i.d_hat) / u0; // (14), (14')
+        let x1_dot = if self.linearised {
+            -i.z_d_dot - u0 * i.theta + i.d_hat
         } else {
-            let (sin, cos) = i.theta.sin_cos();
-            (-i.z_d_dot - u0 * sin, -i.z_d_ddot - u0 * i.q * cos)
+            -i.z_d_dot - u0 * i.theta.sin() + i.d_hat
         };
-        let beta_dot = (self.k1 * x1_dot - i.z_d_ddot) / u0;
-        let beta_ddot = (self.k1 * x1_ddot - i.z_d_dddot) / u0;
+        // The bounded cross term σ(x1) = L tanh(x1/L) and σ̇.
+        let (sig, sig_dot) = if self.x1_bound > 0.0 {
+            let l = self.x1_bound;
+            let th = (x1 / l).tanh();
+            // 1/cosh² = 1 − tanh²
+            (l * th, x1_dot * (1.0 - th * th))
+        } else {
+            (x1, x1_dot)
+        };
+        // The heave-bias estimate's own motion: d̂̇ = g σ(x1), d̂̈ = g σ̇.
+        let (d_hat_dot, d_hat_ddot) = (i.d_hat_gain * sig, i.d_hat_gain * sig_dot);
+        let x1_ddot = if self.linearised {
+            -i.z_d_ddot - u0 * i.q + d_hat_dot
+        } else {
+            -i.z_d_ddot - u0 * i.q * i.theta.cos() + d_hat_dot
+        };
+        let beta_dot = (self.k1 * x1_dot - i.z_d_ddot + d_hat_dot) / u0;
+        let beta_ddot = (self.k1 * x1_ddot - i.z_d_dddot + d_hat_ddot) / u0;
 
         let (alpha1, alpha1_dot, alpha1_ddot, c1, c1_dot, clipped);
         if self.linearised {
@@ -119,16 +185,6 @@ impl StabilisingConfig {
             }
         }
 
-        // The bounded cross term σ(x1) = L tanh(x1/L) and σ̇.
-        let (sig, sig_dot) = if self.x1_bound > 0.0 {
-            let l = self.x1_bound;
-            let th = (x1 / l).tanh();
-            // 1/cosh² = 1 − tanh²
-            (l * th, x1_dot * (1.0 - th * th))
-        } else {
-            (x1, x1_dot)
-        };
-
         let x2 = i.theta - alpha1;
         let x2_dot = i.q - alpha1_dot;
         let alpha2 = alpha1_dot + u0 * sig * c1 - self.k2 * x2; // (24) / (46)
@@ -143,6 +199,7 @@ impl StabilisingConfig {
             alpha2,
             alpha2_dot,
             sigma_x1: sig,
+            d_hat_dot,
         }
     }
 }

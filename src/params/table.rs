@@ -83,11 +83,11 @@ pub const PHI_MASK_DAEMON: i32 = 0b1_1111_1110_0100;
 #[rustfmt::skip]
 pub const DAEMON_DEFS: &[ParamDef] = &[
     // --- the depth law (control core) ---
-    f(0, "DH_K1", 1.5, 0.001, 20.0, "1/s", "backstepping gain k1 (depth error)"),
+    f(0, "DH_K1", 0.4, 0.001, 20.0, "1/s", "backstepping gain k1 (depth error)"),
     f(1, "DH_K2", 3.0, 0.001, 100.0, "1/s", "backstepping gain k2 (pitch error)"),
-    f(2, "DH_K3", 30.0, 0.001, 2000.0, "N m s/rad", "backstepping gain k3 (pitch-rate error)"),
+    f(2, "DH_K3", 15.0, 0.001, 2000.0, "N m s/rad", "backstepping gain k3 (pitch-rate error)"),
     f(3, "DH_CQ", 0.5, 0.0, 100.0, "N m", "robust gain c_q, bound of the unstructured uncertainty"),
-    f(4, "DH_BL_EPS", 0.05, 0.0, 10.0, "rad/s", "boundary layer of sat(x3/eps); 0 = the paper's sgn"),
+    f(4, "DH_BL_EPS", 0.1, 0.0, 10.0, "rad/s", "boundary layer of sat(x3/eps); 0 = the paper's sgn"),
     f(5, "DH_SIGMA", 0.1, 0.0, 100.0, "1/s", "sigma-modification of the adaptation (30)"),
     f(6, "DH_GAMMA", 1.0, 0.0, 1000.0, "", "adaptation gain Gamma (scalar); 0 = no adaptation"),
     f(7, "DH_MQ", 8.33, 0.001, 1.0e6, "kg m^2", "pitch inertia m_q incl. added mass (REMUS: Iyy - Mqdot)"),
@@ -169,6 +169,10 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(77, "DH_EST_ACC", 0.3, 0.001, 100.0, "m/s^2", "unmodelled vertical acceleration of the depth filter"),
     f(78, "DH_EST_GATE", 6.0, 1.0, 1000.0, "sigma", "depth samples beyond this innovation (and 0.25 m) are glitches"),
     f(79, "DH_EST_VNOISE", 0.02, 0.0, 10.0, "m/s", "noise of the measured vertical velocity fused into depth; 0 = not fused"),
+    // --- the heave-bias estimate of step 1 (beyond the paper) ---
+    f(80, "DH_GAMMA_Z", 0.4, 0.0, 100.0, "1/s^2", "heave-bias gain gamma_z of d_hat' = gamma_z sigma(x1) in step 1; 0 = the paper's step 1"),
+    f(81, "DH_DBIAS_MAX", 0.25, 0.0, 2.0, "m/s", "bound of |d_hat| (keep DH_DZ_MAX + this below DH_U0 sin DH_PITCH_MAX)"),
+    f(82, "DH_FIN_TAU", 0.02, 0.0, 1.0, "s", "backstepping: low-pass time constant of the stern-plane command; 0 = off"),
 ];
 
 /// Cross-parameter rules of the daemon table.

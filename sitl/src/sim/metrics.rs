@@ -9,6 +9,9 @@
 //! - `rms_m`, `max_abs_err_m`, `rms_track_m`, `rms_est_m` (estimate minus truth), `fin_sat_pct`
 //!   (share of ticks with the stern command at its limit): over the scoring window
 //!   `t ≥ score_from_s`.
+//! - `fin_std_deg`: the standard deviation of the stern-plane command over the scoring window
+//!   (°), and `fin_rate_rms_dps`: the RMS of its rate, tick to tick (°/s) — how hard the law
+//!   works the servo (sensor noise through the gains shows here first).
 //! - `final_err_m`: e at the last tick; `steady_err_m`: the mean of e over the last
 //!   [`STEADY_WINDOW_S`] seconds.
 //! - `max_pitch_deg`: largest |θ| over the whole run.
@@ -46,6 +49,8 @@ pub struct Metrics {
     pub settle_band_m: f64,
     pub max_pitch_deg: f64,
     pub fin_sat_pct: f64,
+    pub fin_std_deg: f64,
+    pub fin_rate_rms_dps: f64,
     pub rms_track_m: f64,
     pub rms_est_m: f64,
     pub diverged: bool,
@@ -65,6 +70,26 @@ fn rms<I: Iterator<Item = f64>>(values: I) -> f64 {
     } else {
         (sum / n as f64).sqrt()
     }
+}
+
+/// Standard deviation (°) and RMS rate (°/s) of the stern command over `window`.
+fn fin_activity(window: &[&Row]) -> (f64, f64) {
+    let cmds: Vec<f64> = window
+        .iter()
+        .map(|r| r.stern_cmd)
+        .filter(|v| v.is_finite())
+        .collect();
+    if cmds.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = cmds.len() as f64;
+    let mean = cmds.iter().sum::<f64>() / n;
+    let var = cmds.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n;
+    let rates = window.windows(2).filter_map(|w| {
+        let dt = w[1].t - w[0].t;
+        (dt > 0.0).then(|| (w[1].stern_cmd - w[0].stern_cmd) / dt)
+    });
+    (var.sqrt().to_degrees(), rms(rates).to_degrees())
 }
 
 impl Metrics {
@@ -90,6 +115,7 @@ impl Metrics {
         let steady_err_m = steady.iter().sum::<f64>() / steady.len().max(1) as f64;
         let fin_sat_pct = 100.0 * window.iter().filter(|r| r.saturated).count() as f64
             / window.len().max(1) as f64;
+        let (fin_std_deg, fin_rate_rms_dps) = fin_activity(&window);
         let max_pitch_deg = rows
             .iter()
             .map(|r| r.theta.abs().to_degrees())
@@ -140,6 +166,8 @@ impl Metrics {
             settle_band_m,
             max_pitch_deg,
             fin_sat_pct,
+            fin_std_deg,
+            fin_rate_rms_dps,
             rms_track_m: rms(window.iter().map(|r| r.z - r.z_d)),
             rms_est_m: rms(window.iter().map(|r| r.z_est - r.z)),
             diverged,

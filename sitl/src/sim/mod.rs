@@ -196,6 +196,7 @@ pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimE
             &truth,
             target.z,
             pilot.depth_controller().theta_hat(),
+            pilot.depth_controller().d_hat(),
             &regressor,
         );
         let finite = row.is_finite();

@@ -8,13 +8,14 @@ use depthhold::daemon::pilot::Tick;
 use std::io::{self, Write};
 
 /// Column names with units (angles in degrees, the rest SI). The Θ̂ columns follow (36):
-/// u̇, ẇ, uq, vp, vr, w, w|w|, wq, q, q|q|, rp, sin θ, cos θ cos φ.
+/// u̇, ẇ, uq, vp, vr, w, w|w|, wq, q, q|q|, rp, sin θ, cos θ cos φ; the last is the heave-bias
+/// estimate d̂ of step 1 (m/s, positive down).
 pub const CSV_HEADER: &str = "t_s,z_m,z_d_m,z_target_m,z_est_m,x1_m,x2_deg,x3_dps,theta_deg,theta_d_deg,\
 q_dps,stern_deg,stern_cmd_deg,rudder_deg,u_mps,w_mps,thrust_n,fin_saturated,\
 adaptive_moment_nm,\
 thhat_udot_kgm,thhat_wdot_kgm,thhat_uq_kgm,thhat_vp_kgm,thhat_vr_kgm,thhat_w_kgm_per_s,\
 thhat_wabsw_kg,thhat_wq_kgm,thhat_q_kgm2_per_s,thhat_qabsq_kgm2,thhat_rp_kgm2,\
-thhat_sint_nm,thhat_ctcp_nm";
+thhat_sint_nm,thhat_ctcp_nm,d_hat_mps";
 
 /// What one control tick did (SI, radians).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,6 +53,8 @@ pub struct Row {
     /// ΦᵀΘ̂ (N m): the moment the adaptation attributes to the modelled terms.
     pub adaptive_moment: f64,
     pub theta_hat: [f64; N_PHI],
+    /// The heave-bias estimate d̂ of step 1 (m/s).
+    pub d_hat: f64,
 }
 
 impl Row {
@@ -60,6 +63,7 @@ impl Row {
         truth: &PlantState,
         z_target: f64,
         theta_hat: &[f64; N_PHI],
+        d_hat: f64,
         regressor: &Regressor,
     ) -> Self {
         let e = truth.euler();
@@ -91,6 +95,7 @@ impl Row {
             saturated: tick.depth.saturated,
             adaptive_moment,
             theta_hat: *theta_hat,
+            d_hat,
         }
     }
 
@@ -138,7 +143,7 @@ pub fn write_csv(out: &mut impl Write, rows: &[Row]) -> io::Result<()> {
         for th in &r.theta_hat {
             write!(out, ",{th:.6}")?;
         }
-        writeln!(out)?;
+        writeln!(out, ",{:.6}", r.d_hat)?;
     }
     Ok(())
 }

@@ -1,7 +1,8 @@
 //! What a run tells a person and a tool: the human summary, the one-line JSON object, the
 //! side-by-side table of several laws and the sorted table of a sweep. Owns the wording and
 //! the JSON keys (a contract: `rms_m`, `max_abs_err_m`, `final_err_m`, `overshoot_pct`,
-//! `settle_s`, `max_pitch_deg`, `fin_sat_pct`, `diverged`, `sim_s`, `wall_s`, and more).
+//! `settle_s`, `max_pitch_deg`, `fin_sat_pct`, `fin_std_deg`, `fin_rate_rms_dps`, `diverged`,
+//! `sim_s`, `wall_s`, and more).
 
 use super::sweep::{SweepResult, sort_key};
 use super::{Metrics, SimRun, law_name};
@@ -41,6 +42,11 @@ pub fn summary(run: &SimRun) -> String {
         opt(m.settle_s, " s", 1),
         m.max_pitch_deg,
         m.fin_sat_pct
+    );
+    let _ = writeln!(
+        s,
+        "  stern-plane command: standard deviation {:.2}°, RMS rate {:.1}°/s",
+        m.fin_std_deg, m.fin_rate_rms_dps
     );
     let _ = writeln!(
         s,
@@ -91,6 +97,8 @@ fn table_rows() -> Vec<(&'static str, Cell)> {
         ("settle_s", |m| opt(m.settle_s, "", 1)),
         ("max_pitch_deg", |m| format!("{:.1}", m.max_pitch_deg)),
         ("fin_sat_pct", |m| format!("{:.1}", m.fin_sat_pct)),
+        ("fin_std_deg", |m| format!("{:.2}", m.fin_std_deg)),
+        ("fin_rate_rms_dps", |m| format!("{:.1}", m.fin_rate_rms_dps)),
         ("rms_track_m (cm)", |m| {
             format!("{:.2}", 100.0 * m.rms_track_m)
         }),
@@ -129,8 +137,16 @@ pub fn sweep_table(results: &[SweepResult], key: &str, top: usize) -> String {
     }
     let _ = writeln!(
         s,
-        " {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}  (sorted by {key})",
-        "rms_cm", "max_cm", "steady_cm", "over_%", "settle_s", "pitch°", "sat_%"
+        " {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}  (sorted by {key})",
+        "rms_cm",
+        "max_cm",
+        "steady_cm",
+        "over_%",
+        "settle_s",
+        "pitch°",
+        "sat_%",
+        "fin_std°",
+        "fin_°/s"
     );
     for r in results.iter().take(top) {
         for (_, v) in &r.values {
@@ -140,7 +156,7 @@ pub fn sweep_table(results: &[SweepResult], key: &str, top: usize) -> String {
             Ok(m) => {
                 let _ = writeln!(
                     s,
-                    " {:>9.2} {:>9.2} {:>+9.2} {:>9} {:>9} {:>9.1} {:>9.1}{}",
+                    " {:>9.2} {:>9.2} {:>+9.2} {:>9} {:>9} {:>9.1} {:>9.1} {:>9.2} {:>9.1}{}",
                     100.0 * m.rms_m,
                     100.0 * m.max_abs_err_m,
                     100.0 * m.steady_err_m,
@@ -148,6 +164,8 @@ pub fn sweep_table(results: &[SweepResult], key: &str, top: usize) -> String {
                     opt(m.settle_s, "", 1),
                     m.max_pitch_deg,
                     m.fin_sat_pct,
+                    m.fin_std_deg,
+                    m.fin_rate_rms_dps,
                     if m.diverged {
                         "  diverged".to_string()
                     } else if sort_key(m, key).is_infinite() {

@@ -61,6 +61,8 @@ pub fn sort_key(m: &Metrics, key: &str) -> f64 {
         "settle_s" => m.settle_s.unwrap_or(f64::INFINITY),
         "max_pitch_deg" => m.max_pitch_deg,
         "fin_sat_pct" => m.fin_sat_pct,
+        "fin_std_deg" => m.fin_std_deg,
+        "fin_rate_rms_dps" => m.fin_rate_rms_dps,
         _ => m.rms_m,
     };
     if v.is_nan() { f64::INFINITY } else { v }
@@ -76,6 +78,8 @@ pub const SORT_KEYS: &[&str] = &[
     "settle_s",
     "max_pitch_deg",
     "fin_sat_pct",
+    "fin_std_deg",
+    "fin_rate_rms_dps",
 ];
 
 /// Fly every combination of `axes` on `scenario` (with `base` parameters), sorted by `key`.

@@ -1,12 +1,14 @@
 //! Remark 4: the analytic α̇1, α̈1 and α̇2 agree with central finite differences of α1, α̇1
 //! and α2 along random trajectories of the design model, for both design models, with and
-//! without the bounded cross term, away from the clip.
+//! without the bounded cross term, with and without the heave-bias estimate (γ_z ≠ 0: d̂
+//! moving by d̂̇ = γ_z σ(x1)), away from the clip.
 
 use crate::control::stabilising::{Stabilising, StabilisingConfig, StabilisingInput};
 use proptest::prelude::*;
 
-/// A smooth pitch history θ(t) = θ0 + a sin(ω t + φ) and a sine reference; z(t) follows the
-/// design model's kinematics ż = −u0 sin θ (or −u0 θ), integrated by Simpson's rule.
+/// A smooth pitch history θ(t) = θ0 + a sin(ω t + φ) and a sine reference; z(t) and d̂(t)
+/// follow the law's own model `ż = −u0 sin θ + d̂` (or `−u0 θ + d̂`), `d̂̇ = γ_z σ(z − z_d)`,
+/// integrated by RK4 from t = 1 (fine enough to be exact over the few 1e-5 s used here).
 #[derive(Debug, Clone)]
 struct Trajectory {
     cfg: StabilisingConfig,
@@ -18,6 +20,8 @@ struct Trajectory {
     ref_mean: f64,
     ref_amp: f64,
     ref_omega: f64,
+    d_hat0: f64,
+    gamma_z: f64,
 }
 
 impl Trajectory {
@@ -29,40 +33,72 @@ impl Trajectory {
         )
     }
 
-    fn z_dot(&self, t: f64) -> f64 {
+    /// z_d and its three derivatives.
+    fn reference(&self, t: f64) -> [f64; 4] {
+        let (s, c) = (self.ref_omega * t).sin_cos();
+        let (a, w) = (self.ref_amp, self.ref_omega);
+        [
+            self.ref_mean + a * s,
+            a * w * c,
+            -a * w * w * s,
+            -a * w * w * w * c,
+        ]
+    }
+
+    fn sigma(&self, x1: f64) -> f64 {
+        let l = self.cfg.x1_bound;
+        if l > 0.0 { l * (x1 / l).tanh() } else { x1 }
+    }
+
+    /// (ż, d̂̇) of the law's model at time t and state (z, d̂).
+    fn deriv(&self, t: f64, z: f64, d_hat: f64) -> [f64; 2] {
         let th = self.theta(t).0;
-        if self.cfg.linearised {
+        let pitch_part = if self.cfg.linearised {
             -self.cfg.u0 * th
         } else {
             -self.cfg.u0 * th.sin()
-        }
+        };
+        [
+            pitch_part + d_hat,
+            self.gamma_z * self.sigma(z - self.reference(t)[0]),
+        ]
     }
 
-    /// z(t) for t near the evaluation point t0 = 1 (Simpson, fine enough to be exact here).
-    fn z(&self, t: f64) -> f64 {
-        let (a, b) = (1.0, t);
-        let n = 64;
-        let h = (b - a) / n as f64;
-        let mut sum = self.z_dot(a) + self.z_dot(b);
-        for k in 1..n {
-            let w = if k % 2 == 1 { 4.0 } else { 2.0 };
-            sum += w * self.z_dot(a + k as f64 * h);
+    /// (z, d̂) at t near the evaluation point t0 = 1.
+    fn state(&self, t: f64) -> (f64, f64) {
+        let n = 16;
+        let h = (t - 1.0) / n as f64;
+        let (mut tk, mut y) = (1.0, [self.z0, self.d_hat0]);
+        let add = |y: [f64; 2], k: [f64; 2], c: f64| [y[0] + c * k[0], y[1] + c * k[1]];
+        for _ in 0..n {
+            let k1 = self.deriv(tk, y[0], y[1]);
+            let a = add(y, k1, h / 2.0);
+            let k2 = self.deriv(tk + h / 2.0, a[0], a[1]);
+            let b = add(y, k2, h / 2.0);
+            let k3 = self.deriv(tk + h / 2.0, b[0], b[1]);
+            let c = add(y, k3, h);
+            let k4 = self.deriv(tk + h, c[0], c[1]);
+            for i in 0..2 {
+                y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+            tk += h;
         }
-        self.z0 + sum * h / 3.0
+        (y[0], y[1])
     }
 
     fn at(&self, t: f64) -> Stabilising {
         let (theta, q) = self.theta(t);
-        let (s, c) = (self.ref_omega * t).sin_cos();
-        let (a, w) = (self.ref_amp, self.ref_omega);
-        let zd = self.ref_mean + a * s;
+        let [zd, zd1, zd2, zd3] = self.reference(t);
+        let (z, d_hat) = self.state(t);
         self.cfg.evaluate(&StabilisingInput {
-            x1: self.z(t) - zd,
-            z_d_dot: a * w * c,
-            z_d_ddot: -a * w * w * s,
-            z_d_dddot: -a * w * w * w * c,
+            x1: z - zd,
+            z_d_dot: zd1,
+            z_d_ddot: zd2,
+            z_d_dddot: zd3,
             theta,
             q,
+            d_hat,
+            d_hat_gain: self.gamma_z,
         })
     }
 }
@@ -78,10 +114,20 @@ fn trajectories() -> impl Strategy<Value = Trajectory> {
             any::<bool>(),
         ),
         (-0.4f64..0.4, 0.0f64..0.3, 0.1f64..2.0, 0.0f64..6.0),
-        (-0.5f64..0.5, 0.0f64..3.0, 0.0f64..0.4),
+        (
+            -0.5f64..0.5,
+            0.0f64..3.0,
+            0.0f64..0.4,
+            -0.3f64..0.3,
+            prop_oneof![Just(0.0), 0.01f64..2.0],
+        ),
     )
         .prop_map(
-            |((k1, k2, u0, pmax, bound, linearised), (theta0, amp, omega, phase), (dz, ra, rw))| {
+            |(
+                (k1, k2, u0, pmax, bound, linearised),
+                (theta0, amp, omega, phase),
+                (dz, ra, rw, d_hat0, gamma_z),
+            )| {
                 Trajectory {
                     cfg: StabilisingConfig {
                         k1,
@@ -99,6 +145,8 @@ fn trajectories() -> impl Strategy<Value = Trajectory> {
                     ref_mean: 10.0,
                     ref_amp: ra,
                     ref_omega: rw,
+                    d_hat0,
+                    gamma_z,
                 }
             },
         )
@@ -146,6 +194,7 @@ fn beyond_the_clip_alpha1_is_the_pitch_limit_and_still() {
         z_d_dddot: 0.3,
         theta: 0.1,
         q: 0.2,
+        ..StabilisingInput::default()
     });
     assert!(s.clipped);
     assert!((s.alpha1 - 30f64.to_radians()).abs() < 1e-12);

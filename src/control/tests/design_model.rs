@@ -1,5 +1,6 @@
 //! The design model (6)/(9) as a small RK4 simulator for the tests:
-//! `ż = −u0 sin θ` (or `−u0 θ`), `θ̇ = q`, `m_q q̇ = ΦᵀΘ + F_s u0² δs + Δ`, with a known Θ.
+//! `ż = −u0 sin θ + d` (or `−u0 θ + d`), `θ̇ = q`, `m_q q̇ = ΦᵀΘ + F_s u0² δs + Δ`, with a known
+//! Θ and a constant depth-rate bias d (0 = the paper's model).
 
 use crate::control::regressor::{N_PHI, Regressor, dot};
 use crate::control::{Measurement, RefSample};
@@ -16,6 +17,8 @@ pub struct DesignModel {
     pub regressor: Regressor,
     /// Use the linearised kinematics `ż = −u0 θ`.
     pub linear: bool,
+    /// Constant depth-rate bias d of `ż = −u0 sin θ + d` (m/s).
+    pub bias: f64,
     pub z: f64,
     pub theta: f64,
     pub q: f64,
@@ -35,6 +38,7 @@ impl DesignModel {
             theta_true,
             regressor: Regressor::new(MASK_3),
             linear: false,
+            bias: 0.0,
             z: 0.0,
             theta: 0.0,
             q: 0.0,
@@ -60,11 +64,17 @@ impl DesignModel {
     }
 
     pub fn z_dot_of(&self, theta: f64) -> f64 {
-        if self.linear {
+        let pitch_part = if self.linear {
             -self.u0 * theta
         } else {
             -self.u0 * theta.sin()
-        }
+        };
+        pitch_part + self.bias
+    }
+
+    pub fn with_bias(mut self, bias: f64) -> Self {
+        self.bias = bias;
+        self
     }
 
     fn meas_of(&self, z: f64, theta: f64, q: f64) -> Measurement {
@@ -146,7 +156,7 @@ impl Noise {
 }
 
 use crate::control::backstepping::{Backstepping, BacksteppingConfig, Variant};
-use crate::control::{AdaptationConfig, DepthOutput};
+use crate::control::{AdaptationConfig, DepthOutput, HeaveBiasConfig};
 
 /// The paper's gains (k1, k2, k3) = (2, 8, 120) on `model`, no pitch limit, no fin limit,
 /// no bounded cross term, Θ̂ fixed at the true Θ.
@@ -171,6 +181,8 @@ pub fn paper_config(model: &DesignModel) -> BacksteppingConfig {
             theta0: model.theta_true,
             radius: 0.0,
         },
+        heave_bias: HeaveBiasConfig::OFF,
+        fin_tau: 0.0,
     }
 }
 
@@ -202,7 +214,17 @@ pub fn run(
     }
 }
 
-/// V3 of (32) with Γ: ½x1² + ½x2² + ½ m_q x3² + ½ Θ̃ᵀΘ̃ / Γ (Θ̃ term only when adapting).
+/// With the heave-bias estimate on (γ_z = `gamma_z`, bound `max`).
+pub fn heave_bias(mut cfg: BacksteppingConfig, gamma_z: f64, max: f64) -> BacksteppingConfig {
+    cfg.heave_bias = HeaveBiasConfig {
+        gamma: gamma_z,
+        max,
+    };
+    cfg
+}
+
+/// V3 of (32) with Γ: ½x1² + ½x2² + ½ m_q x3² + ½ Θ̃ᵀΘ̃ / Γ (Θ̃ term only when adapting),
+/// plus d̃²/(2γ_z) with d̃ = d − d̂ when the heave bias adapts.
 pub fn v3(out: &DepthOutput, model: &DesignModel, law: &Backstepping) -> f64 {
     let cfg = law.config();
     let mut v = 0.5 * out.x1 * out.x1 + 0.5 * out.x2 * out.x2 + 0.5 * model.mq * out.x3 * out.x3;
@@ -214,6 +236,10 @@ pub fn v3(out: &DepthOutput, model: &DesignModel, law: &Backstepping) -> f64 {
             .map(|(a, b)| (a - b) * (a - b))
             .sum();
         v += 0.5 * tilde / cfg.adaptation.gamma;
+    }
+    if cfg.heave_bias.gamma > 0.0 {
+        let d_tilde = model.bias - law.d_hat();
+        v += 0.5 * d_tilde * d_tilde / cfg.heave_bias.gamma;
     }
     v
 }

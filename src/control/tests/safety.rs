@@ -296,6 +296,8 @@ fn live_gain_change_has_no_jump_beyond_the_gain() {
     // Backstepping: after a k3 change, at the same instant and state, the command moves by
     // −Δk3 x3 / (F_s u0²) and nothing else.
     let mut p = ParamStore::daemon();
+    // The stern-command low-pass holds its output when no time passes; this test reads the law.
+    p.set("DH_FIN_TAU", 0.0).unwrap();
     let mut ctl = DepthController::new(&p);
     let m = Measurement {
         q: 0.002,
