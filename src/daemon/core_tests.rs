@@ -676,12 +676,9 @@ fn a_gain_change_is_applied_at_the_next_tick() {
     r.heartbeat(true);
     r.steps(100, 5.0, 0.02);
     let before = r.rows.last().unwrap().stern;
+    let k3 = r.core.params().get("DH_K3");
     r.set_param("DH_K3", 80.0);
-    assert_eq!(
-        r.core.params().get("DH_K3"),
-        40.0,
-        "queued, not yet applied"
-    );
+    assert_eq!(r.core.params().get("DH_K3"), k3, "queued, not yet applied");
     r.step(5.0, 0.02);
     assert_eq!(r.core.params().get("DH_K3"), 80.0);
     let after = r.rows.last().unwrap().stern;

@@ -361,7 +361,12 @@ mod tests {
         let smax = s.get("DH_PITCH_MAX").to_radians().sin();
         let e = s.set("DH_DZ_MAX", u0 * smax * 1.01).unwrap_err();
         assert!(e.to_string().contains("DH_DZ_MAX"), "{e}");
-        s.set("DH_DZ_MAX", u0 * smax * 0.9).unwrap();
+        // With the heave-bias estimate on, its bound counts against the same margin.
+        let bias = s.get("DH_DBIAS_MAX");
+        assert!(s.get("DH_GAMMA_Z") > 0.0);
+        let e = s.set("DH_DZ_MAX", (u0 * smax - bias) * 1.01).unwrap_err();
+        assert!(e.to_string().contains("DH_DBIAS_MAX"), "{e}");
+        s.set("DH_DZ_MAX", (u0 * smax - bias) * 0.9).unwrap();
         // Lowering the speed below what the dive rate needs is refused the same way.
         let e = s.set("DH_U0", 0.5).unwrap_err();
         assert!(e.to_string().contains("DH_U0"), "{e}");
