@@ -90,7 +90,8 @@ async fn list_read_set_refuse_persist_and_reload() {
         },
     ));
     let (value, index, _) = v.wait_msg("DH_K3 by name", m, value_of("DH_K3")).await;
-    assert_eq!((value, index), (40.0, 2));
+    let default_k3 = depthhold::params::ParamStore::daemon().get("DH_K3");
+    assert_eq!((value, index), (default_k3, 2));
     let m = v.mark();
     v.send_as_gcs(MavMessage::PARAM_REQUEST_READ(
         apm::PARAM_REQUEST_READ_DATA {
