@@ -90,8 +90,8 @@ async fn list_read_set_refuse_persist_and_reload() {
         },
     ));
     let (value, index, _) = v.wait_msg("DH_K3 by name", m, value_of("DH_K3")).await;
-    let default_k3 = depthhold::params::ParamStore::daemon().get("DH_K3");
-    assert_eq!((value, index), (default_k3, 2));
+    let defaults = ParamStore::daemon();
+    assert_eq!((value, index), (defaults.get("DH_K3"), 2));
     let m = v.mark();
     v.send_as_gcs(MavMessage::PARAM_REQUEST_READ(
         apm::PARAM_REQUEST_READ_DATA {
@@ -102,7 +102,7 @@ async fn list_read_set_refuse_persist_and_reload() {
         },
     ));
     let (value, _, _) = v.wait_msg("index 0", m, value_of("DH_K1")).await;
-    assert_eq!(value, 1.0);
+    assert_eq!(value, defaults.get("DH_K1"));
 
     // Set: echoed and written to the file.
     let m = v.mark();
