@@ -95,7 +95,7 @@ fn a_gcs_reaches_a_companions_parameters_through_the_sitl() {
         }
         _ => None,
     });
-    assert_eq!(value, 1.0);
+    assert_eq!(value, depthhold::params::ParamStore::daemon().get("DH_K1"));
 
     // Set it: the companion's echo comes back; the vehicle has no DH_K1 and says nothing.
     gcs.send(&MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
