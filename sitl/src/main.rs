@@ -38,6 +38,24 @@ enum Command {
     /// The main job: the SITL and the depthhold daemon over MAVLink on loopback UDP, armed
     /// by a ground station; dive to 10 m, hold, follow 10 + 2 sin(0.1 t); summary, CSV, PNG.
     Demo(DemoArgs),
+    /// Measure the daemon on loopback against the SITL: tick latency, CPU share, memory.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// The depthhold binary (default: the one beside this executable).
+    #[arg(long)]
+    daemon: Option<PathBuf>,
+    /// Wall seconds measured, after the hold has started.
+    #[arg(long, default_value_t = 30.0)]
+    seconds: f64,
+    /// DH_RATE_HZ of the daemon.
+    #[arg(long, default_value_t = 50)]
+    rate: u32,
+    /// One line of JSON instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 /// What both `sim` and `sweep` take.
@@ -422,6 +440,34 @@ fn main() -> Result<ExitCode> {
         Command::Sweep(a) => cmd_sweep(&a).map(|()| ExitCode::SUCCESS),
         Command::Serve(a) => cmd_serve(&a).map(|()| ExitCode::SUCCESS),
         Command::JsonPhysics(a) => cmd_json_physics(&a).map(|()| ExitCode::SUCCESS),
+        Command::Bench(a) => cmd_bench(&a).map(|()| ExitCode::SUCCESS),
         Command::Demo(a) => cmd_demo(&a),
     }
+}
+
+fn cmd_bench(a: &BenchArgs) -> Result<()> {
+    let daemon = match &a.daemon {
+        Some(p) => p.clone(),
+        None => std::env::current_exe()?
+            .parent()
+            .context("no directory of this executable")?
+            .join("depthhold"),
+    };
+    if !daemon.exists() {
+        bail!(
+            "{} not found: build it (cargo build --release -p depthhold) or pass --daemon",
+            daemon.display()
+        );
+    }
+    let report = depthhold_sitl::bench::run(&depthhold_sitl::bench::BenchConfig {
+        daemon,
+        seconds: a.seconds,
+        rate_hz: a.rate,
+    })?;
+    if a.json {
+        println!("{}", report.json());
+    } else {
+        println!("{}", report.text(a.rate));
+    }
+    Ok(())
 }

@@ -9,7 +9,7 @@ use crate::serve_support::{Client, LIMIT};
 use depthhold::daemon::run::{self, DaemonHandle, RunOptions};
 use depthhold::link::dialect::{self as apm, MavCmd, MavMessage, MavResult};
 use depthhold::link::frame::decode_datagram;
-use depthhold::link::messages::{DAEMON_COMPID, field_text};
+use depthhold::link::messages::{DAEMON_COMPID, command_long, field_text};
 use depthhold::link::transport::LinkOptions;
 use depthhold_sitl::serve::{Sitl, SitlConfig, SitlHandle, TrueState};
 use depthhold_sitl::vehicle::world::WorldConfig;
@@ -80,6 +80,8 @@ pub struct Rig {
     last_heartbeat: Instant,
     /// Every STATUSTEXT the daemon sent that the ground station received so far.
     pub texts: Vec<String>,
+    /// Every STATUSTEXT of the autopilot received so far.
+    pub autopilot_texts: Vec<String>,
 }
 
 impl Rig {
@@ -97,9 +99,31 @@ impl Rig {
             dir,
             last_heartbeat: Instant::now(),
             texts: Vec::new(),
+            autopilot_texts: Vec::new(),
         };
         rig.wait_daemon_heard();
         rig
+    }
+
+    /// A rig around a SITL and a daemon already started (with options of a test's own).
+    pub fn from_parts(sitl: SitlHandle, daemon: DaemonHandle, dir: tempfile::TempDir) -> Self {
+        let gcs = Client::gcs(sitl.local_addr());
+        let mut rig = Self {
+            sitl,
+            daemon: Some(daemon),
+            gcs,
+            dir,
+            last_heartbeat: Instant::now(),
+            texts: Vec::new(),
+            autopilot_texts: Vec::new(),
+        };
+        rig.wait_daemon_heard();
+        rig
+    }
+
+    /// Everything the daemon said, one string.
+    pub fn all_texts(&self) -> String {
+        self.texts.join(" ")
     }
 
     pub fn daemon(&self) -> &DaemonHandle {
@@ -130,11 +154,7 @@ impl Rig {
     }
 
     pub fn arm(&mut self, armed: bool) {
-        let r = self.gcs.command(
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [if armed { 1.0 } else { 0.0 }, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        );
-        assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+        arm(&mut self.gcs, armed);
     }
 
     /// Keep the ground station known to the SITL's router (it drops clients silent for 10 s)
@@ -153,10 +173,13 @@ impl Rig {
         self.gcs.socket.set_nonblocking(true).unwrap();
         while let Ok((n, _)) = self.gcs.socket.recv_from(&mut buf) {
             for d in decode_datagram(&buf[..n]) {
-                if let MavMessage::STATUSTEXT(t) = &d.msg
-                    && d.header.component_id == DAEMON_COMPID
-                {
-                    self.texts.push(field_text(&t.text).into_owned());
+                if let MavMessage::STATUSTEXT(t) = &d.msg {
+                    let text = field_text(&t.text).into_owned();
+                    if d.header.component_id == DAEMON_COMPID {
+                        self.texts.push(text);
+                    } else {
+                        self.autopilot_texts.push(text);
+                    }
                 }
             }
         }
@@ -318,4 +341,59 @@ pub fn rms(v: impl IntoIterator<Item = f64>) -> f64 {
         .into_iter()
         .fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
     (s / n.max(1) as f64).sqrt()
+}
+
+/// The `depthhold` binary of this build profile, built first if needed (the sitl package's
+/// tests do not build the other package's binary by themselves).
+pub fn depthhold_bin() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    // target/<profile>/deps/<test> → target/<profile>/depthhold
+    let profile_dir = exe.parent().and_then(|d| d.parent()).unwrap().to_path_buf();
+    let release = profile_dir.file_name().is_some_and(|n| n == "release");
+    let mut cmd = std::process::Command::new(env!("CARGO"));
+    cmd.args([
+        "build",
+        "-j1",
+        "-q",
+        "-p",
+        "depthhold",
+        "--bin",
+        "depthhold",
+    ]);
+    if release {
+        cmd.arg("--release");
+    }
+    let target_dir = profile_dir.parent().unwrap();
+    cmd.env("CARGO_TARGET_DIR", target_dir)
+        .current_dir(env!("CARGO_MANIFEST_DIR"));
+    let status = cmd.status().expect("run cargo build");
+    assert!(status.success(), "cargo build of depthhold failed");
+    let bin = profile_dir.join("depthhold");
+    assert!(bin.exists(), "{} missing", bin.display());
+    bin
+}
+
+/// Arm or disarm through `gcs`, retransmitting as the MAVLink command protocol does (a
+/// datagram may be lost, e.g. to a vehicle that has only just started).
+pub fn arm(gcs: &mut Client, armed: bool) {
+    let cmd = command_long(
+        1,
+        1,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [if armed { 1.0 } else { 0.0 }, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    for _ in 0..10 {
+        gcs.send(&cmd);
+        let end = Instant::now() + Duration::from_secs(1);
+        while Instant::now() < end {
+            if let Some(d) = gcs.next(Duration::from_millis(50))
+                && let MavMessage::COMMAND_ACK(a) = &d.msg
+                && a.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM
+            {
+                assert_eq!(a.result, MavResult::MAV_RESULT_ACCEPTED);
+                return;
+            }
+        }
+    }
+    panic!("no answer to COMPONENT_ARM_DISARM in 10 tries");
 }
