@@ -1,10 +1,21 @@
-"""Fixtures of the pymavlink suite: a `depthhold-sitl serve` process per test, started from
-the release binary that `tests/run` builds (override with DEPTHHOLD_SITL_BIN), on a free
-loopback UDP port, at --speedup 10, and always torn down — also when the test fails, and
-(through the kernel's parent-death signal) also when pytest itself is killed.
+"""Fixtures of the pymavlink suite.
 
-Times in tests come from the vehicle's time_boot_ms, never from sleeps: the helpers here
-wait for messages with wall-clock limits only.
+They build nothing: `tests/run` builds the release binaries once, and the fixtures check that
+`target/release/depthhold-sitl` and `target/release/depthhold` exist (override with
+DEPTHHOLD_SITL_BIN and DEPTHHOLD_BIN). Each test gets fresh processes on free loopback ports:
+
+- `sitl`, `gcs`: a bare `depthhold-sitl serve --speedup 10` and a pymavlink connection to it.
+- `rigs`: a factory of `Rig`s — a SITL, the daemon `depthhold run --connect udpout:<the SITL>`
+  with a temporary params file and `--log` directory, and a `helpers.Gcs` ground station
+  (sysid 255) connected to the SITL's port, so every message to the daemon is routed through
+  the vehicle as on a real ArduSub. A rig starts at the surface (the daemon zeroes its
+  pressure sensor there) or under water at cruise speed (the daemon is then told the surface
+  pressure, DH_SURF_PRESS, as an operator would after a dive start).
+
+Teardown always runs: every process is the leader of its own process group and is stopped with
+SIGTERM to the group (the daemon then puts the fins neutral), then SIGKILL; in `finally`
+blocks, from an atexit hook for anything left, and through the kernel's parent-death signal
+when pytest itself is killed.
 """
 
 import os
@@ -12,6 +23,7 @@ import os
 # MAVLink 2 framing before pymavlink is imported (the SITL speaks MAVLink 2).
 os.environ.setdefault("MAVLINK20", "1")
 
+import atexit
 import ctypes
 import selectors
 import signal
@@ -24,21 +36,32 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
-from helpers import LIMIT_S
+from helpers import LIMIT_S, SURFACE_HPA, Gcs
 
 REPO = Path(__file__).resolve().parents[2]
 SPEEDUP = 10
+SEED = 7
+
+_LIVE = set()
 
 
-def sitl_binary() -> Path:
-    override = os.environ.get("DEPTHHOLD_SITL_BIN")
-    path = Path(override) if override else REPO / "target" / "release" / "depthhold-sitl"
+def _binary(env, name) -> Path:
+    override = os.environ.get(env)
+    path = Path(override) if override else REPO / "target" / "release" / name
     if not path.is_file():
         pytest.fail(
             f"{path} does not exist: run tests/run (it builds the release binaries first)",
             pytrace=False,
         )
     return path
+
+
+def sitl_binary() -> Path:
+    return _binary("DEPTHHOLD_SITL_BIN", "depthhold-sitl")
+
+
+def daemon_binary() -> Path:
+    return _binary("DEPTHHOLD_BIN", "depthhold")
 
 
 def free_udp_port() -> int:
@@ -54,45 +77,77 @@ def _die_with_parent():
         pr_set_pdeathsig = 1
         libc.prctl(pr_set_pdeathsig, signal.SIGKILL)
     except (OSError, AttributeError):
-        pass  # not Linux: the fixture's teardown still stops it
+        pass  # not Linux: the fixtures' teardown still stops it
 
 
-@dataclass
-class Sitl:
-    process: subprocess.Popen
-    port: int
-    speedup: float
-    log: Path
-
-
-@pytest.fixture
-def sitl(tmp_path):
-    """A running `depthhold-sitl serve` on 127.0.0.1:<free port> at --speedup 10."""
-    port = free_udp_port()
-    log = tmp_path / "sitl.stderr"
+def spawn(argv, log: Path, stdout=subprocess.DEVNULL, cwd=None, stdin=subprocess.DEVNULL):
+    """Start `argv` as the leader of a new process group, stderr to `log`."""
     with open(log, "wb") as err:
         process = subprocess.Popen(
-            [
-                str(sitl_binary()),
-                "serve",
-                "--listen",
-                f"127.0.0.1:{port}",
-                "--speedup",
-                str(SPEEDUP),
-                "--status-every",
-                "0",
-            ],
-            stdout=subprocess.PIPE,
+            [str(a) for a in argv],
+            stdout=stdout,
             stderr=err,
-            stdin=subprocess.DEVNULL,
+            stdin=stdin,
+            cwd=cwd,
             start_new_session=True,
             preexec_fn=_die_with_parent,
         )
+    _LIVE.add(process)
+    return process
+
+
+def stop(process: subprocess.Popen, grace_s=5.0):
+    """SIGTERM to its group, SIGKILL after `grace_s`; returns its exit status."""
+    try:
+        if process.poll() is None:
+            try:
+                os.killpg(process.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+            try:
+                process.wait(timeout=grace_s)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait(timeout=5)
+        return process.returncode
+    finally:
+        _LIVE.discard(process)
+        for stream in (process.stdout, process.stdin):
+            if stream:
+                stream.close()
+
+
+@atexit.register
+def _stop_leftovers():
+    for process in list(_LIVE):
+        try:
+            os.killpg(process.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        _LIVE.discard(process)
+
+
+def start_sitl(directory: Path, speedup=SPEEDUP, depth=0.0, seed=SEED):
+    """A `depthhold-sitl serve` on a free port; returns (process, port). Under water (`depth`
+    > 0) it starts level at cruise speed."""
+    port = free_udp_port()
+    argv = [sitl_binary(), "serve", "--listen", f"127.0.0.1:{port}", "--speedup", speedup,
+            "--seed", seed, "--status-every", "0"]
+    if depth > 0:
+        scenario = directory / "start.toml"
+        scenario.write_text(
+            "duration_s = 3600.0\n[plant]\n"
+            f"initial = {{ depth_m = {depth}, u_mps = 1.54 }}\n"
+        )
+        argv += ["--scenario", scenario]
+    log = directory / "sitl.stderr"
+    process = spawn(argv, log, stdout=subprocess.PIPE)
     try:
         _wait_ready(process, port, log)
-        yield Sitl(process, port, SPEEDUP, log)
-    finally:
-        _stop(process)
+    except BaseException:
+        stop(process)
+        raise
+    return process, port
 
 
 def _wait_ready(process: subprocess.Popen, port: int, log: Path):
@@ -115,24 +170,110 @@ def _wait_ready(process: subprocess.Popen, port: int, log: Path):
     )
 
 
-def _stop(process: subprocess.Popen):
-    if process.poll() is None:
+class Rig:
+    """A SITL, the daemon beside it, and a ground station on the SITL's port."""
+
+    def __init__(self, directory: Path, depth=0.0, params=None, seed=SEED, speedup=SPEEDUP):
+        self.dir = directory
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.depth = depth
+        self.speedup = speedup
+        self.seed = seed
+        self.sitl = None
+        self.daemon = None
+        self.gcs = None
+        self.params_path = self.dir / "depthhold.parm"
+        self.log_dir = self.dir / "logs"
+        values = {"DH_DEPTH": 10.0}
+        if depth > 0:
+            values["DH_SURF_PRESS"] = SURFACE_HPA
+        values.update(params or {})
+        self.params_path.write_text("".join(f"{k} {v}\n" for k, v in values.items()))
+
+    def start(self):
+        self.sitl, self.port = start_sitl(self.dir, self.speedup, self.depth, self.seed)
+        self.gcs = Gcs(self.port, speedup=self.speedup)
+        self.start_daemon()
+        # The truth at 20 Hz of vehicle time (ArduSub's default POSITION rate is 3 Hz).
+        self.gcs.set_interval(mavutil.mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 20)
+        return self
+
+    def start_daemon(self):
+        self.daemon = spawn(
+            [daemon_binary(), "run", "--connect", f"udpout:127.0.0.1:{self.port}",
+             "--params", self.params_path, "--log", self.log_dir],
+            self.dir / "daemon.stderr",
+        )
+        self.gcs.wait_daemon()
+
+    def stop_daemon(self):
+        """SIGTERM; returns the exit status."""
+        status = stop(self.daemon)
+        self.daemon = None
+        return status
+
+    def engage(self):
+        """Arm the vehicle and set DH_ENABLE = 1 (as a ground station would); returns the
+        vehicle time it engaged at."""
+        since = self.gcs.t
+        self.gcs.arm(True)
+        assert self.gcs.set_param("DH_ENABLE", 1) == 1
+        t, _, _ = self.gcs.text("ENGAGED", since=since)
+        return t
+
+    def daemon_log(self):
+        return (self.dir / "daemon.stderr").read_text(errors="replace")
+
+    def close(self):
         try:
-            os.killpg(process.pid, signal.SIGTERM)
-        except ProcessLookupError:
-            pass
-        try:
-            process.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait(timeout=5)
-    if process.stdout:
-        process.stdout.close()
+            if self.daemon is not None:
+                self.stop_daemon()
+        finally:
+            try:
+                if self.sitl is not None:
+                    stop(self.sitl)
+            finally:
+                if self.gcs is not None:
+                    self.gcs.close()
+
+
+@pytest.fixture
+def rigs(tmp_path):
+    """Make rigs with `rigs(depth=..., params={...})`; all are torn down after the test."""
+    made = []
+
+    def make(**kwargs):
+        rig = Rig(tmp_path / f"rig{len(made)}", **kwargs)
+        made.append(rig)
+        return rig.start()
+
+    try:
+        yield make
+    finally:
+        for rig in reversed(made):
+            rig.close()
+
+
+@dataclass
+class Sitl:
+    process: subprocess.Popen
+    port: int
+    speedup: float
+
+
+@pytest.fixture
+def sitl(tmp_path):
+    """A bare `depthhold-sitl serve` on 127.0.0.1:<free port> at --speedup 10."""
+    process, port = start_sitl(tmp_path)
+    try:
+        yield Sitl(process, port, SPEEDUP)
+    finally:
+        stop(process)
 
 
 @pytest.fixture
 def gcs(sitl):
-    """A pymavlink ground station (sysid 255) connected to the SITL, vehicle heartbeat seen."""
+    """A pymavlink ground station (sysid 255) connected to the bare SITL."""
     conn = mavutil.mavlink_connection(
         f"udpout:127.0.0.1:{sitl.port}", source_system=255, source_component=190
     )
