@@ -6,6 +6,8 @@ GLOBAL_POSITION_INT (its true depth); every duration is vehicle time."""
 import math
 import time
 
+import pytest
+
 from helpers import DAEMON, LIMIT_S, M, rms
 
 
@@ -54,7 +56,7 @@ def test_tracks_the_sine_and_follows_a_new_set_point(rigs):
     t0 = rig.engage()
     g.run_until(t0 + 20)
     assert g.set_param("DH_TRAJ_AMP", 2) == 2
-    assert g.set_param("DH_TRAJ_OMG", 0.1) == 0.1
+    assert g.set_param("DH_TRAJ_OMG", 0.1) == pytest.approx(0.1)  # float32 on the wire
     t_sine = g.t
     assert g.set_param("DH_TRAJ", 1) == 1
     # 20 s to converge onto the sine, then a full period (63 s) scored.
