@@ -1,6 +1,6 @@
 //! The daemon's failsafes on the simulated vehicle, each with its parameter: a telemetry stall
-//! (SIM_TLM_STALL) puts fins and propeller neutral — noticed from vehicle time when the data
-//! returns, and by the wall-clock watchdog while it is still missing — and the hold resumes
+//! (SIM_TLM_STALL) puts fins and propeller neutral DH_FS_TIMEOUT into it (the watchdog counts
+//! wall time at the measured speed-up) — and the hold resumes
 //! after DH_FS_RECOVER of fresh data; a depth glitch (SIM_DEPTH_GLITCH) is rejected by the
 //! estimator's gate and the hold carries on; DH_DEPTH_MAX and DH_FS_PITCH latch FAILSAFE with
 //! the surfacing command until DH_ENABLE is toggled.
@@ -37,13 +37,18 @@ fn neutral(r: &Rig) -> bool {
 fn a_telemetry_stall_goes_neutral_and_the_hold_resumes() {
     let _one = serial();
     let mut rig = holding(&[]);
-    // 3 simulated seconds = 0.15 s of wall time: unseen by the wall-clock watchdog, caught
-    // from vehicle time by the first sample after it.
+    // 3 simulated seconds = 0.15 s of wall time: the watchdog counts wall time at the
+    // measured pace of vehicle time (×20), so it goes neutral DH_FS_TIMEOUT (0.5 s simulated,
+    // 25 ms wall) after the last message, while the stall still lasts.
     let t = rig.sim_time();
     rig.sitl.set_param("SIM_TLM_STALL", 3.0).unwrap();
-    rig.wait_until("FAILSAFE after the short stall", WAIT, |r| r.state() == 2);
-    assert!(rig.sim_time() >= t + 3.0, "not before the data came back");
     rig.wait_until("neutral outputs", WAIT, neutral);
+    let after = rig.sim_time() - t;
+    assert!(
+        (0.45..1.5).contains(&after),
+        "neutral {after:.2} s into the stall (DH_FS_TIMEOUT 0.5 s)"
+    );
+    rig.wait_until("FAILSAFE after the short stall", WAIT, |r| r.state() == 2);
     let t_back = rig.sim_time();
     rig.wait_until("ENGAGED again", WAIT, |r| r.state() == 1);
     let held = rig.sim_time() - t_back;

@@ -1,6 +1,6 @@
 //! Vehicle time: the autopilot's `time_boot_ms` turned into seconds, with reboot detection; the
-//! tick schedule in vehicle time; and the measured rate of a telemetry stream in vehicle time.
-//! Pure: every time is passed in. Owns no message decoding (`telemetry.rs`) and no wall clock.
+//! tick schedule in vehicle time; the measured rate of a telemetry stream in vehicle time; and
+//! the pace of vehicle time against wall time (a SITL's speed-up). Pure: every time is passed in. Owns no message decoding (`telemetry.rs`) and no wall clock.
 
 /// The telemetry streams whose times are tracked separately (each arrives in order).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -188,6 +188,62 @@ impl RateMeter {
     }
 }
 
+/// Wall seconds over which the pace of vehicle time is measured.
+pub const PACE_WINDOW: f64 = 1.0;
+/// A measured pace below this is taken as real time (1): link jitter on a real vehicle must
+/// never make the watchdog fire early.
+pub const PACE_MIN: f64 = 1.25;
+/// The fastest pace believed (a faster measurement is clipped to it).
+pub const PACE_MAX: f64 = 100.0;
+
+/// How many vehicle seconds pass per wall second: 1 on a real vehicle, the speed-up of a SITL.
+/// Measured from one stream's (wall, vehicle) times over windows of [`PACE_WINDOW`]; 1 until
+/// measured. A vehicle clock that stalls or restarts (a reboot) measures as 1 for that window,
+/// so an error only ever lengthens what the pace is used to shorten.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pace {
+    anchor: Option<(f64, f64)>,
+    pace: f64,
+}
+
+impl Default for Pace {
+    fn default() -> Self {
+        Self {
+            anchor: None,
+            pace: 1.0,
+        }
+    }
+}
+
+impl Pace {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// A sample received at wall time `wall`, stamped `t` in vehicle time.
+    pub fn sample(&mut self, wall: f64, t: f64) {
+        let Some((w0, t0)) = self.anchor else {
+            self.anchor = Some((wall, t));
+            return;
+        };
+        let span = wall - w0;
+        if span >= PACE_WINDOW {
+            let p = (t - t0) / span;
+            self.pace = if p.is_finite() && p >= PACE_MIN {
+                p.min(PACE_MAX)
+            } else {
+                1.0
+            };
+            self.anchor = Some((wall, t));
+        }
+    }
+
+    /// Vehicle seconds per wall second (≥ 1).
+    pub fn get(&self) -> f64 {
+        self.pace
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -268,5 +324,43 @@ mod tests {
         let mut m = RateMeter::new(5.0);
         let r = (0..=60).find_map(|k| m.sample(k as f64 * 0.1)).unwrap();
         assert!((r - 10.0).abs() < 0.5, "{r}");
+    }
+
+    fn pace_of(speedup: f64, jitter: f64) -> f64 {
+        let mut p = Pace::new();
+        for k in 0..=300 {
+            let wall = f64::from(k) * 0.01;
+            let noise = if k % 2 == 0 { jitter } else { -jitter };
+            p.sample(wall + noise, wall * speedup);
+        }
+        p.get()
+    }
+
+    #[test]
+    fn pace_is_the_speed_up_and_real_time_stays_one() {
+        assert_eq!(Pace::new().get(), 1.0, "unmeasured");
+        assert!((pace_of(10.0, 0.0) - 10.0).abs() < 1e-9);
+        assert!((pace_of(50.0, 0.002) - 50.0).abs() < 1.0);
+        // Real time with arrival jitter: exactly 1, never above.
+        assert_eq!(pace_of(1.0, 0.004), 1.0);
+        assert_eq!(pace_of(1.1, 0.0), 1.0);
+        assert_eq!(pace_of(1000.0, 0.0), PACE_MAX);
+    }
+
+    #[test]
+    fn a_stalled_or_restarted_vehicle_clock_measures_as_real_time() {
+        let mut p = Pace::new();
+        p.sample(0.0, 0.0);
+        p.sample(1.0, 10.0);
+        assert_eq!(p.get(), 10.0);
+        p.sample(2.0, 10.0); // the vehicle clock did not move
+        assert_eq!(p.get(), 1.0);
+        p.sample(3.0, 20.0);
+        assert_eq!(p.get(), 10.0);
+        p.sample(4.0, 0.5); // rebooted
+        assert_eq!(p.get(), 1.0);
+        p.sample(4.5, f64::NAN);
+        p.sample(5.0, f64::NAN);
+        assert_eq!(p.get(), 1.0);
     }
 }

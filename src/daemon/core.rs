@@ -8,17 +8,18 @@
 //! the next tick boundary closes a tick (`clock::TickClock`), the laws integrate with that time,
 //! and staleness is judged from the vehicle-time age of the newest accepted attitude and depth
 //! samples. When telemetry stops altogether no tick closes, so a wall-clock watchdog judges it:
-//! data not *received* for DH_FS_TIMEOUT seconds of wall time is stale. Vehicle time cannot
-//! be extrapolated without knowing the simulator's speed-up, and wall time never runs faster
-//! than vehicle time on a real vehicle or a sped-up SITL, so the wall-clock age is a lower
-//! bound of the vehicle-time age: the watchdog never fires early, and fires at most
-//! DH_FS_TIMEOUT (wall) after the last message — exact at real time, later in vehicle time
-//! at a speed-up (a SITL at ×50 goes neutral after 0.5 s wall = 25 s simulated).
+//! data not *received* for DH_FS_TIMEOUT of vehicle time is stale, the vehicle time that has
+//! passed being the wall-clock age times the measured pace of vehicle time (`clock::Pace`: 1
+//! on a real vehicle, the speed-up of a SITL). The pace is never taken below 1 and only errs
+//! low (a stalled or restarted vehicle clock measures as 1), so the watchdog never fires
+//! early; it fires DH_FS_TIMEOUT after the last message in vehicle time, but never sooner
+//! than [`WATCHDOG_MIN_WALL`] of wall time (a SITL at ×10 goes neutral 0.5 s simulated =
+//! 50 ms wall after the last message; at ×50 after 20 ms wall = 1 s simulated).
 //!
 //! Set-points. An accepted SET_POSITION_TARGET_* becomes DH_DEPTH through the parameter task,
 //! so it is echoed as PARAM_VALUE, persisted, and applied at the next tick like a PARAM_SET.
 
-use super::clock::{RateMeter, Source, Stamp, TickClock, VehicleClock};
+use super::clock::{Pace, RateMeter, Source, Stamp, TickClock, VehicleClock};
 use super::gcs_check::{GcsCheck, Verdict};
 use super::identity::{HeartbeatEvent, Identity};
 use super::outputs::{OutMode, OutputConfig, Outputs, Refusal, RefusedBy};
@@ -44,6 +45,9 @@ pub const NEUTRAL_REPEATS: u8 = 3;
 pub const NEUTRAL_SPACING: f64 = 0.1;
 /// Longest sleep between two timer calls (wall s): a floor under [`Core::next_timer`].
 pub const TIMER_MAX: f64 = 0.25;
+/// The watchdog's shortest wall-clock timeout: below it, scheduling jitter of a busy computer
+/// would be taken for silence.
+pub const WATCHDOG_MIN_WALL: f64 = 0.02;
 /// Wall seconds without any autopilot after which the log says so (and again as often).
 pub const ABSENCE_REPORT: f64 = 10.0;
 /// Prefix of every STATUSTEXT the daemon sends.
@@ -154,6 +158,8 @@ pub struct Core {
     /// Wall time each stream was last received.
     attitude_wall: Option<f64>,
     depth_wall: Option<f64>,
+    /// Vehicle seconds per wall second, from the attitude stream.
+    pace: Pace,
     /// Vehicle time of the last sample of each stream, and whether the gap before a sample
     /// exceeded DH_FS_TIMEOUT since the last tick (a stall seen only once data returns).
     attitude_t: Option<f64>,
@@ -196,6 +202,7 @@ impl Core {
             burst: None,
             attitude_wall: None,
             depth_wall: None,
+            pace: Pace::new(),
             attitude_t: None,
             depth_t: None,
             gap: None,
@@ -449,17 +456,22 @@ impl Core {
             Some(a) => at(a.last_heartbeat + super::identity::AUTOPILOT_TIMEOUT),
             None => at(self.report_absence_at),
         }
-        let timeout = self.settings.fs_timeout;
+        let timeout = self.wall_timeout();
         for w in [self.attitude_wall, self.depth_wall].into_iter().flatten() {
             at(w + timeout);
         }
         next
     }
 
-    /// Are control ticks running (ATTITUDE received within DH_FS_TIMEOUT of wall time)?
+    /// The wall-clock age at which received data has been DH_FS_TIMEOUT old in vehicle time.
+    fn wall_timeout(&self) -> f64 {
+        (self.settings.fs_timeout / self.pace.get()).max(WATCHDOG_MIN_WALL)
+    }
+
+    /// Are control ticks running (ATTITUDE received within the watchdog's timeout)?
     fn ticking(&self, wall: f64) -> bool {
-        self.attitude_wall
-            .is_some_and(|w| wall - w <= self.settings.fs_timeout)
+        let timeout = self.wall_timeout();
+        self.attitude_wall.is_some_and(|w| wall - w <= timeout)
     }
 
     /// NAMED_VALUE_FLOAT reports when due (DH_NV_RATE, wall time).
@@ -522,6 +534,7 @@ impl Core {
                     return;
                 };
                 self.attitude_wall = Some(wall);
+                self.pace.sample(wall, t);
                 self.note_gap(self.attitude_t, t);
                 self.attitude_t = Some(t);
                 self.pilot.estimator_mut().on_attitude(t, attitude);
@@ -900,13 +913,14 @@ impl Core {
         }
     }
 
-    /// Have attitude and depth been received within DH_FS_TIMEOUT of wall time?
+    /// Have attitude and depth been received within the watchdog's timeout?
     fn wall_fresh(&self, wall: f64) -> bool {
-        let fresh = |w: Option<f64>| w.is_some_and(|w| wall - w <= self.settings.fs_timeout);
+        let timeout = self.wall_timeout();
+        let fresh = |w: Option<f64>| w.is_some_and(|w| wall - w <= timeout);
         fresh(self.attitude_wall) && fresh(self.depth_wall)
     }
 
-    /// When no tick runs (attitude not received for DH_FS_TIMEOUT of wall time), or the
+    /// When no tick runs (attitude not received within the watchdog's timeout), or the
     /// vehicle is disarmed or disabled, the supervisor is evaluated here.
     fn watchdog(&mut self, wall: f64, out: &mut Out) {
         let ticking = self.ticking(wall);
