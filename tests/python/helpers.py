@@ -95,6 +95,15 @@ class Gcs:
                 return echo.param_value
         pytest.fail(f"no PARAM_VALUE {name} from component {component}", pytrace=False)
 
+    def read_param(self, name, component=DAEMON):
+        """PARAM_REQUEST_READ by name on (1, component); the value it answers."""
+        for _ in range(3):
+            self.conn.mav.param_request_read_send(VEHICLE, component, name.encode(), -1)
+            echo = self.param_echo(name, component, limit_s=1.0, fail=False)
+            if echo is not None:
+                return echo.param_value
+        pytest.fail(f"no PARAM_VALUE {name} from component {component}", pytrace=False)
+
     def param_echo(self, name, component=DAEMON, limit_s=LIMIT_S, fail=True):
         return self.recv(
             "PARAM_VALUE",
