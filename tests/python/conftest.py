@@ -64,6 +64,24 @@ def daemon_binary() -> Path:
     return _binary("DEPTHHOLD_BIN", "depthhold")
 
 
+def param_table():
+    """(index, name, default) of every row `depthhold params` prints."""
+    out = subprocess.run([daemon_binary(), "params"], check=True, capture_output=True,
+                         text=True).stdout
+    rows = []
+    for line in out.splitlines():
+        fields = line.split()
+        if fields and fields[0].isdigit():
+            rows.append((int(fields[0]), fields[1], float(fields[3])))
+    return rows
+
+
+def saved_params(path: Path):
+    """NAME -> value text of a .parm file (comments and blank lines skipped)."""
+    return dict(line.split()[:2] for line in path.read_text().splitlines()
+                if line.strip() and not line.lstrip().startswith("#"))
+
+
 def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))

@@ -88,6 +88,7 @@ class Gcs:
         """PARAM_SET on (1, component) until a PARAM_VALUE of `name` comes back from it;
         returns the value it echoes (the old one when refused)."""
         kind = M.MAV_PARAM_TYPE_REAL32
+        self.drain()
         for _ in range(tries):
             self.conn.mav.param_set_send(VEHICLE, component, name.encode(), value, kind)
             echo = self.param_echo(name, component, limit_s=1.0, fail=False)
@@ -95,8 +96,16 @@ class Gcs:
                 return echo.param_value
         pytest.fail(f"no PARAM_VALUE {name} from component {component}", pytrace=False)
 
+    def drain(self, most=10_000):
+        """Record everything already received (so that an answer awaited next is not an old
+        message of the same kind, e.g. from a list another ground station asked for)."""
+        for _ in range(most):
+            if self.pump(0.0005) is None:
+                return
+
     def read_param(self, name, component=DAEMON):
         """PARAM_REQUEST_READ by name on (1, component); the value it answers."""
+        self.drain()
         for _ in range(3):
             self.conn.mav.param_request_read_send(VEHICLE, component, name.encode(), -1)
             echo = self.param_echo(name, component, limit_s=1.0, fail=False)

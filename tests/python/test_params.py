@@ -5,26 +5,13 @@ ground station sees them: the whole list (`param_fetch_all`) with the count and 
 disk, and the value still there after the daemon restarts."""
 
 import math
-import subprocess
 import time
 
 import pytest
 from pymavlink import mavparm
 
-from conftest import daemon_binary
+from conftest import param_table, saved_params
 from helpers import DAEMON, LIMIT_S, M, VEHICLE
-
-
-def table():
-    """(index, name, default) of every row `depthhold params` prints."""
-    out = subprocess.run([daemon_binary(), "params"], check=True, capture_output=True,
-                         text=True).stdout
-    rows = []
-    for line in out.splitlines():
-        fields = line.split()
-        if fields and fields[0].isdigit():
-            rows.append((int(fields[0]), fields[1], float(fields[3])))
-    return rows
 
 
 def for_daemon(g):
@@ -63,7 +50,7 @@ def test_parameters_with_pymavlink_helpers_persist_across_a_restart(rigs):
     rig = rigs()
     g = rig.gcs
     for_daemon(g)
-    rows = table()
+    rows = param_table()
 
     # The whole list: every index once, the count of the table, names at their indices.
     g.conn.param_fetch_all()
@@ -122,8 +109,7 @@ def test_parameters_with_pymavlink_helpers_persist_across_a_restart(rigs):
     # On disk (the daemon writes its file from its own thread, at once).
     end = time.monotonic() + LIMIT_S
     while True:
-        lines = dict(line.split()[:2] for line in rig.params_path.read_text().splitlines()
-                     if line.strip() and not line.startswith("#"))
+        lines = saved_params(rig.params_path)
         if float(lines.get("DH_K1", "nan")) == pytest.approx(new):
             break
         assert time.monotonic() < end, f"DH_K1 not saved: {lines.get('DH_K1')}"
