@@ -56,7 +56,8 @@ fn a_short_demo_holds_depth_and_writes_its_files() {
     assert!(rows.iter().any(|r| r[phase] == "sine"), "the sine started");
     let late: Vec<f64> = rows
         .iter()
-        .filter(|r| r[phase] == "sine" && num(r, t) > 70.0)
+        // Until the ground station disarms at the end (the vehicle drifts after that).
+        .filter(|r| r[phase] == "sine" && (70.0..=90.0).contains(&num(r, t)))
         .map(|r| num(r, error))
         .collect();
     assert!(late.len() > 300);
