@@ -3,11 +3,10 @@
 //! handle. Owns the socket; the protocol and the physics are `json::JsonBackend`'s.
 
 use super::json::JsonBackend;
-use super::net::POLL;
+use super::net::{POLL, transient_recv_error};
 use super::setup::build_setup;
 use super::sitl::SitlError;
 use crate::vehicle::world::WorldConfig;
-use std::io::ErrorKind;
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -103,18 +102,7 @@ fn serve(socket: &UdpSocket, mut backend: JsonBackend, shared: &Shared) {
     while !shared.stop.load(Ordering::Relaxed) {
         let (n, from) = match socket.recv_from(&mut buf) {
             Ok(r) => r,
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    ErrorKind::WouldBlock
-                        | ErrorKind::TimedOut
-                        | ErrorKind::Interrupted
-                        | ErrorKind::ConnectionRefused
-                        | ErrorKind::ConnectionReset
-                ) =>
-            {
-                continue;
-            }
+            Err(e) if transient_recv_error(e.kind()) => continue,
             Err(e) => {
                 eprintln!("depthhold-sitl json-physics: UDP receive failed: {e}");
                 std::thread::sleep(POLL);

@@ -17,6 +17,7 @@
 mod json;
 mod json_server;
 mod net;
+pub use net::transient_recv_error;
 pub mod pacer;
 mod setup;
 mod sitl;

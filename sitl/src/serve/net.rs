@@ -35,7 +35,7 @@ pub fn lock(router: &SharedRouter) -> std::sync::MutexGuard<'_, Router<SocketAdd
 
 /// Errors a UDP receive reports that are not the socket failing: a timeout, a signal, or an
 /// ICMP port-unreachable from a client that went away.
-fn transient(kind: ErrorKind) -> bool {
+pub fn transient_recv_error(kind: ErrorKind) -> bool {
     matches!(
         kind,
         ErrorKind::WouldBlock
@@ -75,7 +75,7 @@ pub fn receive_loop(
                     }
                 }
             }
-            Err(e) if transient(e.kind()) => {}
+            Err(e) if transient_recv_error(e.kind()) => {}
             Err(e) => {
                 eprintln!("depthhold-sitl: UDP receive failed: {e}");
                 std::thread::sleep(POLL);
