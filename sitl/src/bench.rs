@@ -1,9 +1,12 @@
 //! `depthhold-sitl bench`: the daemon's cost on a loopback link to the SITL. Runs the real
 //! `depthhold` binary as a child process against an in-process SITL at real time, holding
 //! depth, and reports
-//! - latency per control tick: receipt of the ATTITUDE that closes the tick → its last servo
-//!   command handed to the socket (the daemon timestamps both with its monotonic clock and
-//!   writes one line per tick to its `*-latency.csv`), p50 / p99 / max;
+//! - latency per control tick, p50 / p99 / max, from the receipt of the ATTITUDE that closes the
+//!   tick to: its first servo command (the stern plane) handed to the socket; that send call
+//!   returned; its last servo command's send returned (the daemon timestamps each with its
+//!   monotonic clock and writes one line per tick to its `*-latency.csv`). On loopback the
+//!   kernel delivers the datagram and, often, runs the woken receiver inside the send call, so
+//!   the second and third include some of the SITL's time;
 //! - CPU share of the daemon process (utime + stime from `/proc/<pid>/stat`) at DH_RATE_HZ;
 //! - resident memory (VmRSS, and the peak VmHWM, from `/proc/<pid>/status`).
 //!
@@ -43,6 +46,10 @@ pub struct BenchReport {
     pub p50_us: f64,
     pub p99_us: f64,
     pub max_us: f64,
+    /// ATTITUDE received → the tick's first servo command (the stern plane) handed to the socket.
+    pub call_p50_us: f64,
+    pub call_p99_us: f64,
+    pub call_max_us: f64,
     /// ATTITUDE received → the tick's first servo command (the stern plane) sent.
     pub first_p50_us: f64,
     pub first_p99_us: f64,
@@ -58,18 +65,22 @@ impl BenchReport {
     pub fn text(&self, rate_hz: u32) -> String {
         format!(
             "depthhold at {rate_hz} Hz on loopback, {:.0} s, {} ticks\n\
-             latency ATTITUDE in -> last servo command out: p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
-             latency ATTITUDE in -> first (stern) command out: p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
+             latency ATTITUDE in -> stern command handed to the socket: p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
+             latency ATTITUDE in -> stern command sent (call returned): p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
+             latency ATTITUDE in -> last servo command sent: p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
              CPU: {:.2} % of one core\n\
              memory: VmRSS {:.1} MB (peak {:.1} MB)",
             self.wall_s,
             self.ticks,
-            self.p50_us,
-            self.p99_us,
-            self.max_us,
+            self.call_p50_us,
+            self.call_p99_us,
+            self.call_max_us,
             self.first_p50_us,
             self.first_p99_us,
             self.first_max_us,
+            self.p50_us,
+            self.p99_us,
+            self.max_us,
             self.cpu_pct,
             self.rss_kb as f64 / 1024.0,
             self.peak_rss_kb as f64 / 1024.0,
@@ -78,14 +89,17 @@ impl BenchReport {
 
     pub fn json(&self) -> String {
         format!(
-            "{{\"ticks\":{},\"p50_us\":{:.2},\"p99_us\":{:.2},\"max_us\":{:.2},\"first_p50_us\":{:.2},\"first_p99_us\":{:.2},\"first_max_us\":{:.2},\"cpu_pct\":{:.3},\"rss_kb\":{},\"peak_rss_kb\":{},\"wall_s\":{:.2}}}",
+            "{{\"ticks\":{},\"call_p50_us\":{:.2},\"call_p99_us\":{:.2},\"call_max_us\":{:.2},\"first_p50_us\":{:.2},\"first_p99_us\":{:.2},\"first_max_us\":{:.2},\"p50_us\":{:.2},\"p99_us\":{:.2},\"max_us\":{:.2},\"cpu_pct\":{:.3},\"rss_kb\":{},\"peak_rss_kb\":{},\"wall_s\":{:.2}}}",
             self.ticks,
-            self.p50_us,
-            self.p99_us,
-            self.max_us,
+            self.call_p50_us,
+            self.call_p99_us,
+            self.call_max_us,
             self.first_p50_us,
             self.first_p99_us,
             self.first_max_us,
+            self.p50_us,
+            self.p99_us,
+            self.max_us,
             self.cpu_pct,
             self.rss_kb,
             self.peak_rss_kb,
@@ -177,20 +191,28 @@ fn run_in(cfg: &BenchConfig, dir: &Path) -> Result<BenchReport, BenchError> {
     );
     let (rss_kb, peak_rss_kb) = memory_kb(pid)?;
     child.terminate()?;
-    let (mut first, mut last) = latencies_us(&logs, t_sim0, t_sim1)?;
+    let Latencies {
+        mut call,
+        mut first,
+        mut last,
+    } = latencies_us(&logs, t_sim0, t_sim1)?;
     if last.is_empty() {
         return Err(BenchError::Failed(
             "the daemon logged no tick latency in the window".into(),
         ));
     }
-    first.sort_by(f64::total_cmp);
-    last.sort_by(f64::total_cmp);
+    for v in [&mut call, &mut first, &mut last] {
+        v.sort_by(f64::total_cmp);
+    }
     let pct = |v: &[f64], p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
     Ok(BenchReport {
         ticks: last.len(),
         p50_us: pct(&last, 0.50),
         p99_us: pct(&last, 0.99),
         max_us: *last.last().unwrap_or(&f64::NAN),
+        call_p50_us: pct(&call, 0.50),
+        call_p99_us: pct(&call, 0.99),
+        call_max_us: *call.last().unwrap_or(&f64::NAN),
         first_p50_us: pct(&first, 0.50),
         first_p99_us: pct(&first, 0.99),
         first_max_us: *first.last().unwrap_or(&f64::NAN),
@@ -398,11 +420,20 @@ fn memory_kb(pid: u32) -> Result<(u64, u64), BenchError> {
     }
 }
 
-/// The per-tick latencies (µs) — to the tick's first servo command and to its last — of
-/// ticks whose vehicle time lies in [t0, t1].
-fn latencies_us(logs: &Path, t0: f64, t1: f64) -> Result<(Vec<f64>, Vec<f64>), BenchError> {
+/// The per-tick latencies (µs) of ticks whose vehicle time lies in [t0, t1].
+#[derive(Debug, Default, PartialEq)]
+struct Latencies {
+    /// To the first servo command handed to the socket.
+    call: Vec<f64>,
+    /// To that send returned.
+    first: Vec<f64>,
+    /// To the last command's send returned.
+    last: Vec<f64>,
+}
+
+fn latencies_us(logs: &Path, t0: f64, t1: f64) -> Result<Latencies, BenchError> {
     let entries = fs::read_dir(logs).map_err(io(format!("read {}", logs.display())))?;
-    let (mut first, mut last) = (Vec::new(), Vec::new());
+    let mut out = Latencies::default();
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
         if !name.ends_with("-latency.csv") {
@@ -414,17 +445,17 @@ fn latencies_us(logs: &Path, t0: f64, t1: f64) -> Result<(Vec<f64>, Vec<f64>), B
                 .split(',')
                 .map(|x| x.parse::<f64>().unwrap_or(f64::NAN))
                 .collect();
-            if let [_, t, a, b] = f[..]
+            if let [_, t, c, a, b] = f[..]
                 && (t0..=t1).contains(&t)
-                && a.is_finite()
-                && b.is_finite()
+                && [c, a, b].iter().all(|x| x.is_finite())
             {
-                first.push(a / 1000.0);
-                last.push(b / 1000.0);
+                out.call.push(c / 1000.0);
+                out.first.push(a / 1000.0);
+                out.last.push(b / 1000.0);
             }
         }
     }
-    Ok((first, last))
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -452,11 +483,19 @@ mod tests {
         fs::create_dir_all(&dir).unwrap();
         fs::write(
             dir.join("depthhold-x-latency.csv"),
-            "seq,t,first_ns,last_ns\n1,0.5,500,1000\n2,1.0,1000,2000\n3,1.5,1500,3000\n4,2.5,2000,4000\n",
+            "seq,t,first_call_ns,first_ns,last_ns\n1,0.5,400,500,1000\n2,1.0,800,1000,2000\n\
+             3,1.5,1200,1500,3000\n4,2.5,1600,2000,4000\n",
         )
         .unwrap();
-        let (first, last) = latencies_us(&dir, 1.0, 2.0).unwrap();
+        let got = latencies_us(&dir, 1.0, 2.0).unwrap();
         let _ = fs::remove_dir_all(&dir);
-        assert_eq!((first, last), (vec![1.0, 1.5], vec![2.0, 3.0]));
+        assert_eq!(
+            got,
+            Latencies {
+                call: vec![0.8, 1.2],
+                first: vec![1.0, 1.5],
+                last: vec![2.0, 3.0],
+            }
+        );
     }
 }

@@ -402,13 +402,19 @@ async fn writer_task(
     log: std_mpsc::Sender<LogMsg>,
     stats: Arc<Stats>,
 ) {
-    let mut first_ns = 0;
+    let (mut first_call_ns, mut first_ns) = (0, 0);
     while let Some(item) = rx.recv().await {
+        let since =
+            |s: &TickStamp| u64::try_from(s.received.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        // The moment the command is handed to the socket, and (below) the moment the call
+        // returns: on loopback the kernel runs the receiving process inside the call.
+        let call_ns = item.tick.as_ref().map(since);
         match link.send(&item.header, &item.msg).await {
             Ok(_) => {
                 if let Some(s) = item.tick {
-                    let ns = u64::try_from(s.received.elapsed().as_nanos()).unwrap_or(u64::MAX);
+                    let ns = since(&s);
                     if s.first {
+                        first_call_ns = call_ns.unwrap_or(ns);
                         first_ns = ns;
                     }
                     if s.last {
@@ -416,6 +422,7 @@ async fn writer_task(
                         let _ = log.send(LogMsg::Latency {
                             seq: s.seq,
                             t: s.t,
+                            first_call_ns,
                             first_ns,
                             last_ns: ns,
                         });
