@@ -386,7 +386,10 @@ async fn reader_task(
         let routed = match msg {
             MavMessage::PARAM_REQUEST_LIST(_)
             | MavMessage::PARAM_REQUEST_READ(_)
-            | MavMessage::PARAM_SET(_) => param_tx.send(ParamInput::Msg(h, Box::new(msg))).is_ok(),
+            | MavMessage::PARAM_SET(_)
+            | MavMessage::FILE_TRANSFER_PROTOCOL(_) => {
+                param_tx.send(ParamInput::Msg(h, Box::new(msg))).is_ok()
+            }
             m if Core::wants(&m) => tick_tx.send((stamp, h, m)).is_ok(),
             _ => true,
         };

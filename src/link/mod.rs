@@ -3,6 +3,7 @@
 //! Pure parts (no socket, no clock; every decision is a function of its inputs):
 //! - `messages`: builders for what we send, name/text helpers, a message's target.
 //! - `param_server`: the PARAM_* protocol over a `ParamStore`, ArduPilot style.
+//! - `ftp`: MAVLink FTP refused at once (we serve no files; ground stations then use PARAM_*).
 //! - `router`: ArduPilot's routing rules over an abstract client key.
 //! - `frame`: MAVLink frames ↔ bytes for a socket we own (the SITL's multi-client UDP server).
 //! - `tlog`: the `.tlog` format pymavlink reads.
@@ -15,6 +16,7 @@
 //! The control law, the estimator and the plant never import this module's sockets.
 
 pub mod frame;
+pub mod ftp;
 pub mod messages;
 pub mod param_server;
 pub mod router;

@@ -19,7 +19,11 @@
 //!   incoming `param_type` is ignored (as ArduPilot); the store refuses a fractional integer.
 //! - Every PARAM_VALUE carries the parameter's real index (ArduPilot puts 65535 in set echoes
 //!   and by-name reads; a real index is what the spec asks for and every client accepts).
+//! - FILE_TRANSFER_PROTOCOL for us (a ground station trying MAVLink FTP for the parameter file
+//!   first) is refused at once (`ftp::refusal`), so it falls back to PARAM_REQUEST_LIST without
+//!   waiting for its FTP timeout.
 
+use super::ftp;
 use super::messages::{
     NameError, PARAM_ID_LEN, field_text, param_id, param_value_with_id, statustext,
     statustext_continued,
@@ -163,8 +167,8 @@ impl ParamServer {
         Some(param_value_with_id(self.ids[index], def, value, self.count))
     }
 
-    /// React to one received message. Anything that is not a PARAM request for us gives an
-    /// empty reply.
+    /// React to one received message. Anything that is not a PARAM (or FTP) request for us
+    /// gives an empty reply.
     pub fn handle(&mut self, from: &MavHeader, msg: &MavMessage) -> Reply {
         match msg {
             MavMessage::PARAM_REQUEST_LIST(r)
@@ -186,6 +190,12 @@ impl ParamServer {
             {
                 self.set(s)
             }
+            MavMessage::FILE_TRANSFER_PROTOCOL(f) => Reply {
+                send: ftp::refusal(from, f, self.sysid, self.compid)
+                    .into_iter()
+                    .collect(),
+                changed: None,
+            },
             _ => Reply::default(),
         }
     }

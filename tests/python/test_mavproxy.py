@@ -1,6 +1,7 @@
 """MAVProxy, scripted as an operator would type it, against the daemon through the vehicle:
 `mavproxy.py --master udpout:<the SITL> --target-component 192`, then `param show DH_K*` and
-`param set DH_K1 …`. MAVProxy fetches the daemon's whole list itself; the value it sets is
+`param set DH_K1 …`. MAVProxy fetches the daemon's whole list itself (its MAVLink FTP attempt
+refused at once by the daemon, with no FTP timeout); the value it sets is
 echoed, in force (read back by the suite's own ground station) and saved to the daemon's file.
 Skips, saying why, only when MAVProxy could not be installed into the suite's venv."""
 
@@ -80,6 +81,10 @@ def test_mavproxy_shows_and_sets_the_daemons_parameters(rigs, tmp_path):
         count = int(console.expect(r"Received (\d+) parameters").group(1))
         fetched_s = time.monotonic() - began
         assert count == len(param_table()), "the whole list"
+        # MAVProxy asks for the parameter file by MAVLink FTP first; the daemon refuses at once,
+        # so MAVProxy falls back to the list without waiting for its FTP timeout.
+        timeouts = [line for line in console.seen if "FTP" in line and "timed out" in line]
+        assert not timeouts, timeouts
         console.type("param show DH_K*")
         shown = {}
         for name in ("DH_K1", "DH_K2", "DH_K3"):
@@ -105,8 +110,8 @@ def test_mavproxy_shows_and_sets_the_daemons_parameters(rigs, tmp_path):
         while float(saved_params(rig.params_path).get("DH_K1", "nan")) != pytest.approx(0.45):
             assert time.monotonic() < end, rig.params_path.read_text()
             g.pump(0.05)
-        print(f"\nMAVProxy: received {count} parameters in {fetched_s:.1f} s (its FTP attempt "
-              f"timing out first), showed {shown}, set DH_K1 = 0.45 "
+        print(f"\nMAVProxy: received {count} parameters in {fetched_s:.1f} s (FTP refused at "
+              f"once), showed {shown}, set DH_K1 = 0.45 "
               f"(echoed, read back, saved)")
         console.type("exit")
     finally:
