@@ -1,8 +1,9 @@
 """Fixtures of the pymavlink suite.
 
-They build nothing: `tests/run` builds the release binaries once, and the fixtures check that
-`target/release/depthhold-sitl` and `target/release/depthhold` exist (override with
-DEPTHHOLD_SITL_BIN and DEPTHHOLD_BIN). Each test gets fresh processes on free loopback ports:
+The session first builds the release binaries once (`cargo build --release --workspace
+--bins`, a no-op when `tests/run` has just built them), so `pytest tests/python` also works on
+its own; with DEPTHHOLD_SITL_BIN and DEPTHHOLD_BIN set it uses those binaries and builds
+nothing. Each test gets fresh processes on free loopback ports:
 
 - `sitl`, `gcs`: a bare `depthhold-sitl serve --speedup 10` and a pymavlink connection to it.
 - `rigs`: a factory of `Rig`s — a SITL, the daemon `depthhold run --connect udpout:<the SITL>`
@@ -45,12 +46,29 @@ SEED = 7
 _LIVE = set()
 
 
+@pytest.fixture(scope="session", autouse=True)
+def release_binaries():
+    """Build `target/release/depthhold` and `depthhold-sitl` once per session."""
+    if os.environ.get("DEPTHHOLD_BIN") and os.environ.get("DEPTHHOLD_SITL_BIN"):
+        return
+    jobs = os.environ.get("CARGO_BUILD_JOBS", "2")
+    try:
+        built = subprocess.run(
+            ["cargo", "build", "--release", "--workspace", "--bins", "-j", jobs],
+            cwd=REPO, capture_output=True, text=True,
+        )
+    except FileNotFoundError:
+        pytest.fail("cargo is not on PATH: it builds the binaries under test", pytrace=False)
+    if built.returncode != 0:
+        pytest.fail(f"cargo build failed:\n{built.stderr[-4000:]}", pytrace=False)
+
+
 def _binary(env, name) -> Path:
     override = os.environ.get(env)
     path = Path(override) if override else REPO / "target" / "release" / name
     if not path.is_file():
         pytest.fail(
-            f"{path} does not exist: run tests/run (it builds the release binaries first)",
+            f"{path} does not exist (set {env} to a built binary, or unset it to build)",
             pytrace=False,
         )
     return path
