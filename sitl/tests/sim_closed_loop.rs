@@ -105,8 +105,8 @@ fn realistic_dive_reaches_and_holds_10_m() {
 
 /// The previous preset's failure mode: on the mismatch case (fins 30 % weaker, Munk moment 30 %
 /// stronger, pitch damping 30 % weaker than the law believes) the lowest-RMS gains fell into a
-/// fin-saturated limit cycle with some seeds. The tuned preset holds on every seed it was tuned
-/// with.
+/// fin-saturated limit cycle with some seeds, and so did the PID peer with K_dtheta 3 s (84 and
+/// 87 cm RMS on seeds 2 and 3). The tuned preset and the retuned peer hold on every seed.
 #[test]
 fn realistic_mismatch_never_limit_cycles_on_seeds_1_to_5() {
     let mut s = load("realistic-mismatch");
@@ -116,6 +116,11 @@ fn realistic_mismatch_never_limit_cycles_on_seeds_1_to_5() {
         assert!(
             !m.diverged && m.fin_sat_pct < 2.0 && m.rms_m < 0.023 && m.max_pitch_deg < 30.0,
             "seed {seed}: {m:?}"
+        );
+        let m = fly(&s, Law::Pid).metrics;
+        assert!(
+            !m.diverged && m.fin_sat_pct < 2.0 && m.rms_m < 0.03 && m.max_pitch_deg < 30.0,
+            "PID, seed {seed}: {m:?}"
         );
     }
 }

@@ -120,7 +120,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(33, "DH_PID_KPZ", 1.2, 0.0, 10.0, "rad/m", "PID: depth error to pitch command gain"),
     f(34, "DH_PID_TIZ", 50.0, 0.0, 10000.0, "s", "PID: depth integral time; 0 = no integral"),
     f(35, "DH_PID_KPT", 10.0, 0.0, 100.0, "", "PID: pitch error to stern plane gain"),
-    f(36, "DH_PID_KDT", 3.0, 0.0, 100.0, "s", "PID: pitch-rate damping gain"),
+    f(36, "DH_PID_KDT", 5.0, 0.0, 100.0, "s", "PID: pitch-rate damping gain"),
     f(37, "DH_PID_KIT", 0.3, 0.0, 100.0, "1/s", "PID: pitch integral gain"),
     f(38, "DH_PID_KW", 5.0, 0.0, 100.0, "s/m", "PID: heave-velocity feedback gain"),
     // --- surge and heading loops (Sec. 4.1) ---
