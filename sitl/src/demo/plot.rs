@@ -4,7 +4,7 @@
 //! simulator's page and panel code (and its bundled font). Owns the choice of panels only.
 
 use super::summary::{Sample, Summary};
-use crate::sim::{BLUE_, GREEN_, GREY, Line, ORANGE, Panel, PlotError, RED_, draw_page};
+use crate::sim::{BLUE_, GREEN_, GREY, ORANGE, Panel, PlotError, RED_, draw_page, line};
 use std::path::Path;
 
 /// What the title and subtitle say besides the numbers.
@@ -22,22 +22,6 @@ fn series(samples: &[Sample], f: impl Fn(&Sample) -> f64) -> Vec<(f64, f64)> {
 
 fn constant(t1: f64, v: f64) -> Vec<(f64, f64)> {
     vec![(0.0, v), (t1, v)]
-}
-
-fn line<'a>(
-    label: &str,
-    color: plotters::style::RGBColor,
-    width: u32,
-    dashed: bool,
-    points: &'a [(f64, f64)],
-) -> Line<'a> {
-    Line {
-        label: label.to_string(),
-        color,
-        width,
-        dashed,
-        points,
-    }
 }
 
 /// Draw `samples` with `summary`'s numbers in the title to `path`.

@@ -21,7 +21,7 @@ pub mod report;
 mod sweep;
 
 pub use metrics::{Metrics, STEADY_WINDOW_S};
-pub(crate) use plot::{BLUE_, GREEN_, GREY, Line, ORANGE, Panel, RED_, draw_page};
+pub(crate) use plot::{BLUE_, GREEN_, GREY, ORANGE, Panel, RED_, draw_page, line};
 pub use plot::{PlotError, plot_compare, plot_run};
 pub use record::{CSV_HEADER, Row, write_csv};
 pub use sweep::{GridAxis, SORT_KEYS, SweepResult, parse_grid, sort_key, sweep};

@@ -50,6 +50,23 @@ pub(crate) struct Line<'a> {
     pub points: &'a [(f64, f64)],
 }
 
+/// A line of `width` pixels, solid or dashed, labelled in the legend unless `label` is empty.
+pub(crate) fn line<'a>(
+    label: &str,
+    color: RGBColor,
+    width: u32,
+    dashed: bool,
+    points: &'a [(f64, f64)],
+) -> Line<'a> {
+    Line {
+        label: label.to_string(),
+        color,
+        width,
+        dashed,
+        points,
+    }
+}
+
 /// A panel: its title, y-axis label, lines and whether depth points down the page.
 pub(crate) struct Panel<'a> {
     pub title: String,
@@ -283,13 +300,6 @@ pub fn plot_run(run: &SimRun, path: &Path) -> Result<(), PlotError> {
         .map(|&(i, _)| (i, series(run, |r| r.theta_hat[i] - first[i])))
         .collect();
 
-    let line = |label: &str, color: RGBColor, width: u32, dashed: bool, points| Line {
-        label: label.to_string(),
-        color,
-        width,
-        dashed,
-        points,
-    };
     let mut depth_lines = vec![line("true depth z", BLUE_, 2, false, &z)];
     let shaped = run.rows.iter().any(|r| (r.z_d - r.z_target).abs() > 1e-6);
     if shaped {
