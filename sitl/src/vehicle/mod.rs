@@ -321,16 +321,7 @@ impl Vehicle {
             0.0
         };
         let radio_in = self.rc.all(self.time_us, self.param(IDX.rc_override_time));
-        let at = Instant {
-            time_us: self.time_us,
-            world: &self.world,
-            autopilot: &self.autopilot,
-            servo_pwm: &self.servo_pwm,
-            radio_in: &radio_in,
-            params: self.params.store(),
-            unix_boot_us: self.unix_boot_us,
-            depth_glitch_m: glitch,
-        };
+        let at = self.instant(&radio_in, glitch);
         let msgs: Vec<MavMessage> = due
             .iter()
             .filter_map(|&s| telemetry::build(s, &at))
@@ -345,19 +336,24 @@ impl Vehicle {
         }
     }
 
-    /// One message of `stream` now (REQUEST_MESSAGE), as a reply.
-    fn send_once(&mut self, stream: Stream) {
-        let radio_in = self.rc.all(self.time_us, self.param(IDX.rc_override_time));
-        let at = Instant {
+    /// The vehicle as the telemetry builders see it now.
+    fn instant<'a>(&'a self, radio_in: &'a [u16; CHANNELS], depth_glitch_m: f64) -> Instant<'a> {
+        Instant {
             time_us: self.time_us,
             world: &self.world,
             autopilot: &self.autopilot,
             servo_pwm: &self.servo_pwm,
-            radio_in: &radio_in,
+            radio_in,
             params: self.params.store(),
             unix_boot_us: self.unix_boot_us,
-            depth_glitch_m: 0.0,
-        };
+            depth_glitch_m,
+        }
+    }
+
+    /// One message of `stream` now (REQUEST_MESSAGE), as a reply.
+    fn send_once(&mut self, stream: Stream) {
+        let radio_in = self.rc.all(self.time_us, self.param(IDX.rc_override_time));
+        let at = self.instant(&radio_in, 0.0);
         if let Some(m) = telemetry::build(stream, &at) {
             self.reply([m]);
         }

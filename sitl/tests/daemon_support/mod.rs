@@ -91,18 +91,7 @@ impl Rig {
         let dir = tempfile::tempdir().unwrap();
         let daemon = run::spawn(daemon_options(sitl.local_addr(), dir.path(), params))
             .expect("daemon starts");
-        let gcs = Client::gcs(sitl.local_addr());
-        let mut rig = Self {
-            sitl,
-            daemon: Some(daemon),
-            gcs,
-            dir,
-            last_heartbeat: Instant::now(),
-            texts: Vec::new(),
-            autopilot_texts: Vec::new(),
-        };
-        rig.wait_daemon_heard();
-        rig
+        Self::from_parts(sitl, daemon, dir)
     }
 
     /// A rig around a SITL and a daemon already started (with options of a test's own).
