@@ -8,20 +8,10 @@ mod serve_support;
 use depthhold::link::dialect::{MavCmd, MavMessage, MavResult};
 use depthhold::link::frame::FrameEncoder;
 use depthhold::link::messages::{command_long, header};
+use depthhold_sitl::rng::Rng;
 use serve_support::{Client, sitl_at};
 use std::net::UdpSocket;
 use std::time::Duration;
-
-/// A fixed-seed xorshift, so the garbage is the same on every run.
-struct XorShift(u64);
-impl XorShift {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-}
 
 #[test]
 fn garbage_and_truncated_frames_do_not_disturb_the_streams() {
@@ -35,7 +25,8 @@ fn garbage_and_truncated_frames_do_not_disturb_the_streams() {
     noise
         .set_read_timeout(Some(Duration::from_millis(50)))
         .unwrap();
-    let mut rng = XorShift(0x2545_F491_4F6C_DD1D);
+    // Fixed seed: the garbage is the same on every run.
+    let mut rng = Rng::new(0x2545_F491_4F6C_DD1D);
     let mut enc = FrameEncoder::default();
     let valid = enc
         .encode(
@@ -56,8 +47,8 @@ fn garbage_and_truncated_frames_do_not_disturb_the_streams() {
     while last < start + 5_000 {
         // Between every two telemetry messages, a burst of bad datagrams from both peers.
         for k in 0..4 {
-            let len = (rng.next() % 300) as usize;
-            let mut junk: Vec<u8> = (0..len).map(|_| rng.next() as u8).collect();
+            let len = (rng.next_u64() % 300) as usize;
+            let mut junk: Vec<u8> = (0..len).map(|_| rng.next_u64() as u8).collect();
             match k {
                 0 => {
                     // A frame cut short, then garbage.
@@ -66,8 +57,8 @@ fn garbage_and_truncated_frames_do_not_disturb_the_streams() {
                 1 => {
                     // A frame with one bit flipped (bad CRC).
                     let mut bad = valid.clone();
-                    let i = (rng.next() as usize) % bad.len();
-                    bad[i] ^= 1 << (rng.next() % 8);
+                    let i = (rng.next_u64() as usize) % bad.len();
+                    bad[i] ^= 1 << (rng.next_u64() % 8);
                     junk = bad;
                 }
                 2 => junk.clear(),
