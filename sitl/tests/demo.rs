@@ -1,7 +1,8 @@
 //! `depthhold-sitl demo` as a user runs it (the binary, its exit status, its files): a short
 //! demo holds depth and exits 0 with `demo.csv` and `demo.png` written and the fins neutral;
 //! one whose fins are limited to 1° (set by PARAM_SET like any other parameter) cannot make the
-//! dive and exits 1.
+//! dive and exits 1; `--law pid` is set on the daemon by the ground station and saved, and an
+//! unknown law is refused.
 
 use std::path::Path;
 use std::process::Command;
@@ -95,4 +96,20 @@ fn a_demo_that_cannot_hold_exits_with_failure() {
     assert!(dir.path().join("demo.csv").is_file());
     assert!(dir.path().join("demo.png").is_file());
     assert!(text.contains("fins neutral"), "{text}");
+}
+
+#[test]
+fn the_law_is_chosen_by_the_ground_station_and_kept_by_the_daemon() {
+    let dir = tempfile::tempdir().unwrap();
+    let (ok, text) = demo(dir.path(), &["--law", "pid"]);
+    assert!(ok, "the PID demo failed:\n{text}");
+    assert!(text.contains("DH_LAW = 2 (PARAM_SET"), "{text}");
+    let parm = std::fs::read_to_string(dir.path().join("demo-daemon/depthhold.parm")).unwrap();
+    assert!(
+        parm.lines()
+            .any(|l| l.split_whitespace().collect::<Vec<_>>() == ["DH_LAW", "2"]),
+        "{parm}"
+    );
+    let (ok, text) = demo(dir.path(), &["--law", "fuzzy"]);
+    assert!(!ok, "an unknown law was accepted:\n{text}");
 }
