@@ -9,7 +9,8 @@ mod daemon_support;
 mod serve_support;
 
 use daemon_support::{Rig, SURFACE_HPA, serial};
-use std::time::Duration;
+use depthhold::daemon::clock::PACE_WINDOW;
+use std::time::{Duration, Instant};
 
 const STERN: usize = 8;
 const PROP: usize = 10;
@@ -36,7 +37,15 @@ fn neutral(r: &Rig) -> bool {
 #[test]
 fn a_telemetry_stall_goes_neutral_and_the_hold_resumes() {
     let _one = serial();
+    let started = Instant::now();
     let mut rig = holding(&[]);
+    // The pace of vehicle time is measured over PACE_WINDOW of wall time from the first
+    // ATTITUDE and counts as real time (1) until then, so the watchdog would wait 0.5 s of wall
+    // time — longer than the whole stall below. Hold on until the pace is surely known.
+    while started.elapsed().as_secs_f64() < 2.0 * PACE_WINDOW + 0.5 {
+        let t = rig.sim_time();
+        rig.record_until(t + 1.0);
+    }
     // 3 simulated seconds = 0.15 s of wall time: the watchdog counts wall time at the
     // measured pace of vehicle time (×20), so it goes neutral DH_FS_TIMEOUT (0.5 s simulated,
     // 25 ms wall) after the last message, while the stall still lasts.
