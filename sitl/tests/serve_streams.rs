@@ -17,8 +17,10 @@ const SCALED_PRESSURE2: u32 = 137;
 const GLOBAL_POSITION_INT: u32 = 33;
 
 /// Count each message id over `window_ms` of vehicle time (from ATTITUDE's clock), starting
-/// at the next ATTITUDE.
+/// at the ATTITUDE after the next: the very first one goes out at the first physics step, off
+/// the streams' grid (a window from it would take in one grid point too many).
 fn count_over(c: &mut Client, window_ms: u32) -> BTreeMap<u32, usize> {
+    c.vehicle_ms();
     let start = c.vehicle_ms();
     let mut counts = BTreeMap::new();
     let mut now = start;
