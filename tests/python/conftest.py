@@ -1,9 +1,9 @@
 """Fixtures of the pymavlink suite.
 
 The session first builds the release binaries once (`cargo build --release --workspace
---bins`, a no-op when `tests/run` has just built them), so `pytest tests/python` also works on
-its own; with DEPTHHOLD_SITL_BIN and DEPTHHOLD_BIN set it uses those binaries and builds
-nothing. Each test gets fresh processes on free loopback ports:
+--bins`), so `pytest tests/python` also works on its own; with DEPTHHOLD_SITL_BIN and
+DEPTHHOLD_BIN set (as `tests/run` sets them, to the binaries its `cargo test` built) it uses
+those binaries and builds nothing. Each test gets fresh processes on free loopback ports:
 
 - `sitl`, `gcs`: a bare `depthhold-sitl serve --speedup 10` and a pymavlink connection to it.
 - `rigs`: a factory of `Rig`s — a SITL, the daemon `depthhold run --connect udpout:<the SITL>`
