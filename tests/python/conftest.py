@@ -48,7 +48,7 @@ _LIVE = set()
 
 @pytest.fixture(scope="session", autouse=True)
 def release_binaries():
-    """Build `target/release/depthhold` and `depthhold-sitl` once per session."""
+    """Build `depthhold` and `depthhold-sitl` (release) once per session."""
     if os.environ.get("DEPTHHOLD_BIN") and os.environ.get("DEPTHHOLD_SITL_BIN"):
         return
     jobs = os.environ.get("CARGO_BUILD_JOBS", "2")
@@ -65,7 +65,8 @@ def release_binaries():
 
 def _binary(env, name) -> Path:
     override = os.environ.get(env)
-    path = Path(override) if override else REPO / "target" / "release" / name
+    target = REPO / os.environ.get("CARGO_TARGET_DIR", "target")
+    path = Path(override) if override else target / "release" / name
     if not path.is_file():
         pytest.fail(
             f"{path} does not exist (set {env} to a built binary, or unset it to build)",
