@@ -1,0 +1,220 @@
+//! The core's telemetry input: samples stamped in vehicle time, gaps, rates, reboots, the
+//! autopilot's adoption and what is asked of it then (streams, the GCS check).
+
+use super::*;
+
+impl Core {
+    pub(super) fn on_sample(&mut self, wall: f64, sample: Sample, out: &mut Out) {
+        match sample {
+            Sample::Attitude { ms, attitude } => {
+                let Some(t) = self.stamp(wall, Source::Attitude, ms, out) else {
+                    return;
+                };
+                self.attitude_wall = Some(wall);
+                self.pace.sample(wall, t);
+                self.note_gap(self.attitude_t, t);
+                self.attitude_t = Some(t);
+                self.pilot.estimator_mut().on_attitude(t, attitude);
+                if let Some(rate) = self.attitude_rate.sample(t) {
+                    self.check_rate(wall, 0, "ATTITUDE", rate, out);
+                }
+                if self.ticks.closes(t) {
+                    self.tick(t, wall, out);
+                }
+            }
+            Sample::Pressure { ms, hpa } => {
+                let Some(t) = self.stamp(wall, Source::Depth, ms, out) else {
+                    return;
+                };
+                self.depth_wall = Some(wall);
+                self.count_depth(wall, t, out);
+                if self.pilot.estimator().surface_hpa().is_none() {
+                    // Calibrate only at the surface: while the autopilot says disarmed.
+                    if self.identity.autopilot().is_none() || self.identity.armed() {
+                        if self.identity.armed() && !self.calibration_blocked_said {
+                            self.calibration_blocked_said = true;
+                            self.note(
+                                Level::Warn,
+                                "surface pressure unknown and the vehicle is armed: set DH_SURF_PRESS or disarm at the surface",
+                                true,
+                                out,
+                            );
+                        }
+                        return;
+                    }
+                    self.pilot.estimator_mut().on_pressure(t, hpa);
+                    if let Some(p) = self.pilot.estimator().surface_hpa() {
+                        self.note(
+                            Level::Info,
+                            &format!("surface pressure calibrated: {p:.2} hPa"),
+                            true,
+                            out,
+                        );
+                    }
+                    return;
+                }
+                self.pilot.estimator_mut().on_pressure(t, hpa);
+            }
+            Sample::Depth { ms, z } => {
+                let t = match ms {
+                    Some(ms) => match self.stamp(wall, Source::Depth, ms, out) {
+                        Some(t) => t,
+                        None => return,
+                    },
+                    None => match self.clock.latest() {
+                        Some(t) => t,
+                        None => return,
+                    },
+                };
+                self.depth_wall = Some(wall);
+                self.count_depth(wall, t, out);
+                self.pilot.estimator_mut().on_depth(t, z);
+            }
+            Sample::VelocityNed { ms, v } => {
+                if let Some(t) = self.stamp(wall, Source::Velocity, ms, out) {
+                    self.pilot.estimator_mut().on_velocity_ned(t, v);
+                }
+            }
+        }
+    }
+
+    /// A stream's sample at `t` after one at `prev`: a gap longer than DH_FS_TIMEOUT means
+    /// the data was stale in between, even if nobody looked.
+    pub(super) fn note_gap(&mut self, prev: Option<f64>, t: f64) {
+        if let Some(p) = prev {
+            let gap = t - p;
+            if gap > self.settings.fs_timeout {
+                self.gap = Some(self.gap.map_or(gap, |g| g.max(gap)));
+            }
+        }
+    }
+
+    pub(super) fn count_depth(&mut self, wall: f64, t: f64, out: &mut Out) {
+        self.note_gap(self.depth_t, t);
+        self.depth_t = Some(t);
+        if let Some(rate) = self.depth_rate.sample(t) {
+            let name = self.settings.depth_src.name();
+            self.check_rate(wall, 1, name, rate, out);
+        }
+    }
+
+    /// Vehicle time of a sample; handles a reboot first.
+    pub(super) fn stamp(&mut self, wall: f64, source: Source, ms: u32, out: &mut Out) -> Option<f64> {
+        match self.clock.observe(source, ms) {
+            Stamp::Time(t) => Some(t),
+            Stamp::Reboot(t) => {
+                self.vehicle_restarted(wall, "autopilot rebooted (time_boot_ms went back)", out);
+                Some(t)
+            }
+        }
+    }
+
+    /// Vehicle time restarted (reboot, or another autopilot): estimator and reference start
+    /// again, Θ̂ is kept; an engaged hold becomes a telemetry failsafe until data is good.
+    pub(super) fn vehicle_restarted(&mut self, wall: f64, why: &str, out: &mut Out) {
+        self.pilot.reboot();
+        self.attitude_t = None;
+        self.depth_t = None;
+        self.gap = None;
+        self.ticks.reset();
+        self.supervisor.reset_clock();
+        self.attitude_rate.reset();
+        self.depth_rate.reset();
+        self.note(
+            Level::Warn,
+            &format!("{why}: estimator and reference restarted, adaptation kept"),
+            true,
+            out,
+        );
+        if self.state() == State::Engaged {
+            let inputs = Inputs {
+                armed: self.identity.armed(),
+                enabled: self.settings.enabled,
+                fresh: false,
+                finite: true,
+                depth: f64::NAN,
+                pitch: f64::NAN,
+            };
+            let step = self.supervisor.step(None, &inputs);
+            self.act_on_step(step, None, wall, out);
+        }
+        self.request_streams(wall, out);
+    }
+
+    pub(super) fn check_rate(&mut self, wall: f64, which: usize, name: &str, rate: f64, out: &mut Out) {
+        let want = self.settings.rate_hz;
+        let low = rate < RATE_WARN_FRACTION * want;
+        if low && !self.rate_low[which] {
+            self.rate_low[which] = true;
+            self.note(
+                Level::Warn,
+                &format!(
+                    "{name} arrives at {rate:.1} Hz (vehicle time), far below the {want} Hz asked for; asking again"
+                ),
+                false,
+                out,
+            );
+            if self.streams.is_done() {
+                self.request_streams(wall, out);
+            }
+        } else if !low && self.rate_low[which] {
+            self.rate_low[which] = false;
+            self.note(
+                Level::Info,
+                &format!("{name} now at {rate:.1} Hz"),
+                false,
+                out,
+            );
+        }
+    }
+
+    pub(super) fn adopted(&mut self, wall: f64, sysid: u8, compid: u8, out: &mut Out) {
+        self.note(
+            Level::Info,
+            &format!(
+                "autopilot {sysid}/{compid} adopted: depthhold is {sysid}/{}",
+                self.identity.compid()
+            ),
+            false,
+            out,
+        );
+        out.params.push(ParamCmd::Sysid(sysid));
+        self.clock.reset();
+        if self.had_autopilot {
+            self.vehicle_restarted(wall, "a new autopilot", out);
+        } else {
+            self.request_streams(wall, out);
+        }
+        self.had_autopilot = true;
+        self.start_gcs_check(wall, out);
+    }
+
+    pub(super) fn request_streams(&mut self, wall: f64, out: &mut Out) {
+        let Some(ap) = self.identity.autopilot().copied() else {
+            return;
+        };
+        let mut msgs = Vec::new();
+        self.streams.start(
+            wall,
+            (ap.sysid, ap.compid),
+            telemetry::wanted_messages(self.settings.depth_src),
+            self.settings.rate_hz,
+            &mut msgs,
+        );
+        self.send_all(msgs, out);
+    }
+
+    pub(super) fn start_gcs_check(&mut self, wall: f64, out: &mut Out) {
+        if self.outputs.config().mode != OutMode::RcOverride {
+            self.gcs_check = None;
+            return;
+        }
+        let Some(ap) = self.identity.autopilot().copied() else {
+            return;
+        };
+        let (check, reqs) = GcsCheck::start(wall, (ap.sysid, ap.compid));
+        self.gcs_check = Some(check);
+        self.send_all(reqs, out);
+    }
+
+}

@@ -1,0 +1,244 @@
+//! The control tick: the supervisor stepped on the estimate, the pilot run, the commands
+//! and the tick's log row; the supervisor's transitions turned into actions and texts; new
+//! parameters applied at a tick.
+
+use super::*;
+
+impl Core {
+    pub(super) fn tick(&mut self, t: f64, wall: f64, out: &mut Out) {
+        self.apply_params(t, wall, out);
+        self.seq += 1;
+        out.tick = Some(self.seq);
+        let est = self.pilot.estimator();
+        let state = est.state(t);
+        let ages = est.ages(t);
+        let timeout = self.settings.fs_timeout;
+        let wall_fresh = self.wall_fresh(wall);
+        let gap = self.gap.take();
+        let fresh =
+            ages.attitude <= timeout && ages.depth <= timeout && wall_fresh && gap.is_none();
+        let inputs = Inputs {
+            armed: self.identity.armed(),
+            enabled: self.settings.enabled,
+            fresh,
+            finite: state.is_some_and(|s| state_is_finite(&s)),
+            depth: state.map_or(f64::NAN, |s| s.z),
+            pitch: state.map_or(f64::NAN, |s| s.attitude.pitch),
+        };
+        self.last_state = state;
+        let step = self.supervisor.step(Some(t), &inputs);
+        self.act_on_step(step, Some(t), wall, out);
+        let mut output = step.output;
+        if output == Output::Control && !self.pilot.is_engaged() {
+            // The supervisor holds but the pilot lost its engagement (e.g. after a reboot):
+            // restart it from the measured state.
+            if self.pilot.engage(t).is_err() {
+                let step = self.supervisor.command_fault();
+                self.act_on_step(step, Some(t), wall, out);
+                output = step.output;
+            }
+        }
+        let tick = match output {
+            Output::Surface => None,
+            _ => Some(self.pilot.tick(t)),
+        };
+        let mut commands = match output {
+            Output::Off => None,
+            Output::Control => tick.map(|k| k.commands),
+            Output::Neutral => Some(Commands::NEUTRAL),
+            Output::Surface => Some(self.pilot.surfacing(t, fresh)),
+        };
+        if output == Output::Control && commands.is_some_and(|c| !commands_finite(&c)) {
+            let step = self.supervisor.command_fault();
+            self.act_on_step(step, Some(t), wall, out);
+            commands = Some(Commands::NEUTRAL);
+        }
+        let pwm = commands.map(|c| self.outputs.config().pwm(&c));
+        if let Some(p) = pwm {
+            self.drive(wall, p, false, true, out);
+        }
+        let (reference, depth) = match tick {
+            Some(k) => (k.reference, Some(k.depth)),
+            None => (self.pilot.reference_mut().step(t), None),
+        };
+        let c = commands.unwrap_or(Commands {
+            stern: f64::NAN,
+            rudder: f64::NAN,
+            thrust: f64::NAN,
+        });
+        let s = state;
+        let z_err = s.map_or(f64::NAN, |s| s.z - reference.z);
+        let row = TickRow {
+            seq: self.seq,
+            t,
+            wall,
+            state: self.state(),
+            z: s.map_or(f64::NAN, |s| s.z),
+            z_dot: s.map_or(f64::NAN, |s| s.z_dot),
+            pitch: s.map_or(f64::NAN, |s| s.attitude.pitch),
+            q: s.map_or(f64::NAN, |s| s.attitude.q),
+            u: s.map_or(f64::NAN, |s| s.u),
+            w: s.map_or(f64::NAN, |s| s.w),
+            z_d: reference.z,
+            z_d_dot: reference.z_dot,
+            // x1 of the law when it ran, else the same quantity from the estimate.
+            x1: match depth {
+                Some(d) if d.fault.is_none() => d.x1,
+                _ => z_err,
+            },
+            x2: depth.map_or(f64::NAN, |d| d.x2),
+            x3: depth.map_or(f64::NAN, |d| d.x3),
+            theta_cmd: depth.map_or(f64::NAN, |d| d.theta_cmd),
+            stern: c.stern,
+            rudder: c.rudder,
+            thrust: c.thrust,
+            pwm: pwm.unwrap_or([0; 3]),
+            fault: depth.and_then(|d| d.fault),
+            adaptation_frozen: self.pilot.depth_controller().adaptation_frozen(),
+            glitches: self.pilot.estimator().glitches(),
+        };
+        self.last_row = Some(row);
+        out.rows.push(row);
+    }
+
+    /// Turn a supervisor step into actions and reports.
+    pub(super) fn act_on_step(&mut self, step: Step, t: Option<f64>, wall: f64, out: &mut Out) {
+        if let Some(tr) = step.transition {
+            out.params.push(ParamCmd::State(tr.to.param_value()));
+            let (level, text) = self.describe(tr.to, tr.cause);
+            self.note(level, &text, true, out);
+            match tr.to {
+                State::Failsafe(_) | State::Idle => {
+                    self.pilot.disengage();
+                    self.pilot.freeze_adaptation(true);
+                }
+                State::Engaged => {}
+            }
+            if tr.neutralise() {
+                self.burst = Some(Burst {
+                    remaining: NEUTRAL_REPEATS - 1,
+                    next: wall + NEUTRAL_SPACING,
+                });
+                self.drive_neutral(wall, true, out);
+            } else if tr.to != State::Idle {
+                self.burst = None;
+            }
+        }
+        if step.engage
+            && let Some(t) = t
+        {
+            match self.pilot.engage(t) {
+                Ok(()) => self.pilot.freeze_adaptation(false),
+                Err(e) => {
+                    self.note(Level::Warn, &format!("cannot engage: {e}"), false, out);
+                    let step = self.supervisor.command_fault();
+                    self.act_on_step(step, None, wall, out);
+                }
+            }
+        }
+    }
+
+    pub(super) fn describe(&self, to: State, cause: Cause) -> (Level, String) {
+        let depth = self.params.get("DH_DEPTH");
+        match (to, cause) {
+            (State::Engaged, Cause::Recovered) => (
+                Level::Info,
+                format!(
+                    "ENGAGED again: telemetry good for {} s",
+                    self.supervisor.limits().recover
+                ),
+            ),
+            (State::Engaged, _) => (Level::Info, format!("ENGAGED: holding {depth} m")),
+            (State::Idle, Cause::Disabled) => (Level::Info, "IDLE: DH_ENABLE is 0".into()),
+            (State::Idle, _) => (Level::Info, "IDLE: disarmed".into()),
+            (State::Failsafe(f), _) => (Level::Critical, self.failsafe_text(f)),
+        }
+    }
+
+    pub(super) fn failsafe_text(&self, f: Failsafe) -> String {
+        let s = self.last_state;
+        match f {
+            Failsafe::Stale => format!(
+                "FAILSAFE: telemetry older than {} s: fins neutral",
+                self.settings.fs_timeout
+            ),
+            Failsafe::NonFinite => "FAILSAFE: estimate not finite: fins neutral".into(),
+            Failsafe::DepthLimit => format!(
+                "FAILSAFE latched: depth {:.1} m beyond DH_DEPTH_MAX {} m: surfacing until DH_ENABLE is toggled",
+                s.map_or(f64::NAN, |s| s.z),
+                self.supervisor.limits().depth_max
+            ),
+            Failsafe::PitchLimit => format!(
+                "FAILSAFE latched: pitch {:.0} deg beyond DH_FS_PITCH {:.0} deg: surfacing until DH_ENABLE is toggled",
+                s.map_or(f64::NAN, |s| s.attitude.pitch.to_degrees()),
+                self.supervisor.limits().pitch_max.to_degrees()
+            ),
+        }
+    }
+
+    /// Have attitude and depth been received within the watchdog's timeout?
+    pub(super) fn wall_fresh(&self, wall: f64) -> bool {
+        let timeout = self.wall_timeout();
+        let fresh = |w: Option<f64>| w.is_some_and(|w| wall - w <= timeout);
+        fresh(self.attitude_wall) && fresh(self.depth_wall)
+    }
+
+    /// When no tick runs (attitude not received within the watchdog's timeout), or the
+    /// vehicle is disarmed or disabled, the supervisor is evaluated here.
+
+    pub(super) fn apply_params(&mut self, t: f64, wall: f64, out: &mut Out) {
+        let Some(p) = self.pending_params.take() else {
+            return;
+        };
+        if let Err(e) = self.pilot.set_params(t, &p) {
+            self.note(
+                Level::Warn,
+                &format!("parameters not applied: {e}"),
+                true,
+                out,
+            );
+            return;
+        }
+        self.supervisor.set_limits(Limits::from_params(&p));
+        let target = self
+            .identity
+            .autopilot()
+            .map_or((0, 0), |a| (a.sysid, a.compid));
+        let mut msgs = Vec::new();
+        let old_mode = self.outputs.config().mode;
+        self.outputs
+            .set_config(OutputConfig::from_params(&p), wall, target, &mut msgs);
+        if self.identity.autopilot().is_some() {
+            self.send_all(msgs, out);
+        }
+        let old = self.settings;
+        self.settings = Settings::from_params(&p);
+        if old.rate_hz != self.settings.rate_hz {
+            self.ticks.set_rate(self.settings.rate_hz);
+        }
+        if old.rate_hz != self.settings.rate_hz || old.depth_src != self.settings.depth_src {
+            self.attitude_rate.reset();
+            self.depth_rate.reset();
+            self.request_streams(wall, out);
+        }
+        if old.nv_period != self.settings.nv_period {
+            self.next_nv = wall;
+        }
+        if old_mode != self.outputs.config().mode {
+            self.start_gcs_check(wall, out);
+        }
+        self.params = p;
+    }
+
+}
+
+pub(super) fn state_is_finite(s: &VehicleState) -> bool {
+    let a = s.attitude;
+    [s.z, s.z_dot, a.roll, a.pitch, a.yaw, a.q, s.u, s.w]
+        .iter()
+        .all(|v| v.is_finite())
+}
+
+fn commands_finite(c: &Commands) -> bool {
+    c.stern.is_finite() && c.rudder.is_finite() && c.thrust.is_finite()
+}
