@@ -282,6 +282,12 @@ struct JsonPhysicsArgs {
     /// Wall seconds between status lines on stderr (0: none).
     #[arg(long, default_value_t = 10.0)]
     status_every: f64,
+    /// CSV of the physics' true state, a row every 20 ms of physics time.
+    #[arg(long, value_name = "FILE")]
+    log: Option<PathBuf>,
+    /// UDP address of the control channel: `truth`, `get NAME`, `set NAME VALUE`.
+    #[arg(long, value_name = "ADDR")]
+    control: Option<SocketAddr>,
 }
 
 #[derive(Args)]
@@ -408,12 +414,17 @@ fn cmd_json_physics(a: &JsonPhysicsArgs) -> Result<()> {
         scenario: a.scenario.clone(),
         params: a.params.clone(),
         seed: a.seed,
+        log: a.log.clone(),
+        control: a.control,
         ..JsonConfig::default()
     })?;
     println!(
         "depthhold-sitl json-physics: REMUS physics on udp {}, waiting for ArduPilot servo packets",
         physics.local_addr()
     );
+    if let Some(c) = physics.control_addr() {
+        println!("depthhold-sitl json-physics: control channel on udp {c}");
+    }
     let period = Duration::from_secs_f64(if a.status_every > 0.0 {
         a.status_every
     } else {

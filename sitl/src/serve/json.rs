@@ -21,7 +21,7 @@
 use crate::plant::PlantState;
 use crate::vehicle::actuation::SurfaceMap;
 use crate::vehicle::world::{World, WorldConfig, WorldError};
-use depthhold::params::ParamStore;
+use depthhold::params::{ParamError, ParamStore};
 use std::fmt::Write;
 
 /// Magic of a 16-channel servo packet.
@@ -142,6 +142,8 @@ pub struct JsonBackend {
     params: ParamStore,
     last_frame: Option<u32>,
     resets: u64,
+    /// Pulses of the last packet on the stern, rudder and propeller outputs.
+    pulses: [u16; 3],
 }
 
 impl JsonBackend {
@@ -155,6 +157,7 @@ impl JsonBackend {
             params,
             last_frame: None,
             resets: 0,
+            pulses: [0; 3],
         })
     }
 
@@ -166,6 +169,26 @@ impl JsonBackend {
     /// Times a restarted SITL reset the world.
     pub fn resets(&self) -> u64 {
         self.resets
+    }
+
+    /// The SITL parameters in force (the SIM_ channel map, the world's SIM_ values).
+    pub fn params(&self) -> &ParamStore {
+        &self.params
+    }
+
+    /// Change one SITL parameter (validated; on `Err` nothing changes). SIM_FIN_STUCK
+    /// freezes or frees the stern plane at once.
+    pub fn set_param(&mut self, name: &str, value: f32) -> Result<(), ParamError> {
+        self.params.set(name, value)?;
+        if name == "SIM_FIN_STUCK" {
+            self.world.set_fin_stuck(value != 0.0);
+        }
+        Ok(())
+    }
+
+    /// Pulses (µs) of the last servo packet on the stern, rudder and propeller outputs.
+    pub fn surface_pulses(&self) -> [u16; 3] {
+        self.pulses
     }
 
     /// Handle one datagram: the reply to send back, or `None` (not a servo packet).
@@ -193,7 +216,9 @@ impl JsonBackend {
         if frames == 0 {
             return Ok(());
         }
-        let command = SurfaceMap::from_params(&self.params).command(&packet.pwm);
+        let map = SurfaceMap::from_params(&self.params);
+        self.pulses = map.pulses(&packet.pwm);
+        let command = map.command(&packet.pwm);
         let dt = f64::from(frames) / f64::from(packet.frame_rate);
         self.world.step(dt, command, &self.params)
     }

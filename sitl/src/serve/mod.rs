@@ -15,6 +15,7 @@
 //! ```
 
 mod json;
+pub mod json_control;
 mod json_server;
 mod net;
 pub use net::transient_recv_error;

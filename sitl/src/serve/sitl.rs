@@ -72,6 +72,11 @@ pub enum SitlError {
     },
     #[error("cannot start a SITL thread: {0}")]
     Thread(std::io::Error),
+    #[error("cannot write {}: {source}", .path.display())]
+    Log {
+        path: std::path::PathBuf,
+        source: std::io::Error,
+    },
     #[error("{0}")]
     Param(#[from] ParamError),
     #[error("the SITL has stopped{}", .0.as_deref().map(|r| format!(": {r}")).unwrap_or_default())]

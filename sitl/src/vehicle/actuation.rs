@@ -62,6 +62,11 @@ impl SurfaceMap {
             .unwrap_or(0)
     }
 
+    /// The pulses on the stern, rudder and propeller outputs of `pwm` (0 where absent).
+    pub fn pulses(&self, pwm: &[u16]) -> [u16; 3] {
+        [self.stern_channel, self.rudder_channel, self.prop_channel].map(|c| Self::pulse(pwm, c))
+    }
+
     /// Fin angle (rad) a pulse commands.
     pub fn fin_angle(&self, pwm: u16) -> f64 {
         normalised(pwm).map_or(0.0, |x| x * self.fin_max_rad)
