@@ -14,7 +14,10 @@
 //! follower **starts from the measured depth and rate**
 //! ([`ReferenceGenerator::engage`], and every [`ReferenceGenerator::set_target`]), so x1 of
 //! (10) starts near zero and β of (14) stays inside the pitch clip. Its acceleration starts at
-//! 0 on engage and carries over on a target change, so z̈_d does not jump.
+//! 0 on engage and carries over on a target change, so z̈_d does not jump. It never starts
+//! above the surface, nor climbing faster than it could stop before the surface under
+//! DH_DZ_ACC (a vehicle awash reads noisy depths around 0 and rates of either sign: a
+//! reference that climbs out of the water cannot be flown and only pitches the nose up).
 //!
 //! A sine is entered the same way: the limited follower starts at the measured state and
 //! converges onto `mean + A sin(ω (t − t_start))`; if the sine asks for more than the limits
@@ -375,14 +378,29 @@ impl ReferenceGenerator {
                 return Err(RefError::NonFinite { what });
             }
         }
-        self.state = Kinematic {
-            p: z,
-            v: z_dot,
-            a: 0.0,
-        };
+        let (p, v) = self.start(z, z_dot);
+        self.state = Kinematic { p, v, a: 0.0 };
         self.t_state = Some(t);
         self.jerk = self.jerk_for(t, &self.state, SUBSTEP);
         Ok(())
+    }
+
+    /// Where the follower starts from a measured depth and rate: at or below the surface,
+    /// and not climbing faster than a stop under DH_DZ_ACC and DH_DZ_JERK, from zero
+    /// acceleration, allows before reaching it.
+    fn start(&self, z: f64, z_dot: f64) -> (f64, f64) {
+        let p = z.max(0.0);
+        let (acc, jerk) = (self.limits.acc_max, self.limits.jerk_max);
+        // An S-curve stop from v: v (v/A + A/J) / 2 long when v ≥ A²/J (acceleration reaches
+        // A), else v √(v/J). The largest v whose stop fits in p:
+        let ramp = acc / jerk;
+        let trapezoid = 0.5 * acc * ((ramp * ramp + 8.0 * p / acc).sqrt() - ramp);
+        let climb_max = if trapezoid >= acc * ramp {
+            trapezoid
+        } else {
+            (p * p * jerk).cbrt()
+        };
+        (p, z_dot.max(-climb_max))
     }
 
     /// A new target from time `t`, restarting the follower at the measured depth and rate
@@ -414,7 +432,10 @@ impl ReferenceGenerator {
         };
         self.target = target;
         self.t_start = t;
-        self.state = Kinematic { p: z, v: z_dot, a };
+        let (p, v) = self.start(z, z_dot);
+        // A climb cut to what can still stop before the surface must not be accelerating.
+        let a = if v > z_dot { a.max(0.0) } else { a };
+        self.state = Kinematic { p, v, a };
         self.t_state = Some(t);
         self.jerk = self.jerk_for(t, &self.state, SUBSTEP);
         Ok(())

@@ -126,6 +126,30 @@ fn starts_at_the_measured_depth_and_rate() {
 }
 
 #[test]
+fn never_starts_above_the_surface_nor_climbing_out_of_the_water() {
+    let l = limits();
+    let mut g = ReferenceGenerator::new(l, Target::Hold { depth: 5.0 }).unwrap();
+    // Awash, a noisy depth of -0.25 m rising at 1.3 m/s: the reference starts at 0, at rest.
+    g.engage(0.0, -0.25, -1.3).unwrap();
+    let s = g.step(0.0);
+    assert_eq!((s.z, s.z_dot), (0.0, 0.0));
+    let samples = record(&mut g, 0.0, 0.02, 100.0);
+    assert!(samples.iter().all(|(_, s)| s.z >= 0.0));
+    assert!((samples.last().unwrap().1.z - 5.0).abs() < 1e-3);
+    // Half a metre down and climbing at 0.5 m/s: the climb is cut to what can still stop
+    // before the surface, and the reference never leaves the water.
+    g.set_target(100.0, Target::Hold { depth: 0.0 }, 0.5, -0.5)
+        .unwrap();
+    let s = g.step(100.0);
+    assert!(s.z_dot > -0.5 && s.z_dot < -0.1, "{}", s.z_dot);
+    let samples = record(&mut g, 100.0, 0.02, 100.0);
+    assert!(samples.iter().all(|(_, s)| s.z > -1e-9), "above the surface");
+    // Deeper, the measured rate is taken as it is (a bumpless start).
+    g.engage(300.0, 8.0, -0.3).unwrap();
+    assert_eq!(g.step(300.0).z_dot, -0.3);
+}
+
+#[test]
 fn a_fast_measured_rate_is_brought_within_the_limit() {
     let l = limits();
     let mut g = ReferenceGenerator::new(l, Target::Hold { depth: 10.0 }).unwrap();
