@@ -1,6 +1,14 @@
 //! A constant-velocity Kalman filter on depth samples: gives z and ż at any vehicle time from
 //! noisy, irregular depth measurements, and rejects one-off glitches with an innovation gate.
-//! Pure: no clock (times are passed in), no I/O.
+//!
+//! The sensor's noise is measured, not assumed: the variance of one sample is estimated from
+//! the innovations (E[ν²] = P_zz + R, so R ≈ mean(ν² − P_zz), an exponential mean over
+//! [`NOISE_SAMPLES`] samples; a rejected sample counts with its innovation clipped to the
+//! gate), and the filter and its gate use the larger of that estimate and the configured
+//! `noise_m`. A sensor far noisier than configured (ArduPilot SITL's default ±0.2 m on its
+//! water barometer against a 2 cm setting) then neither shakes ż nor floods the gate with
+//! "glitches"; a quiet one is filtered as configured. Pure: no clock (times are passed in),
+//! no I/O.
 
 /// Tuning of the depth filter.
 #[derive(Debug, Clone, Copy)]
@@ -48,10 +56,15 @@ pub struct DepthFilter {
     t_depth: f64,
     initialised: bool,
     rejects: u32,
+    /// Measured variance of one depth sample (m²); kept across restarts.
+    r_measured: f64,
 }
 
 /// The smallest innovation that may ever be rejected (m): normal noise never is.
 const MIN_GATE_M: f64 = 0.25;
+
+/// Samples over which the measured noise variance is averaged (exponentially).
+pub const NOISE_SAMPLES: f64 = 250.0;
 
 impl DepthFilter {
     pub fn new(cfg: DepthFilterConfig) -> Self {
@@ -64,6 +77,7 @@ impl DepthFilter {
             t_depth: 0.0,
             initialised: false,
             rejects: 0,
+            r_measured: 0.0,
         }
     }
 
@@ -73,6 +87,23 @@ impl DepthFilter {
 
     pub fn reset(&mut self) {
         *self = Self::new(self.cfg);
+    }
+
+    /// The standard deviation of one depth sample the filter uses (m): the measured one, or
+    /// the configured `noise_m` when that is larger.
+    pub fn noise(&self) -> f64 {
+        self.r().sqrt()
+    }
+
+    fn r(&self) -> f64 {
+        self.cfg.noise_m.powi(2).max(self.r_measured).max(1e-8)
+    }
+
+    /// Move the state by `dz` (m) without counting it as motion: the depth's zero changed.
+    pub fn shift(&mut self, dz: f64) {
+        if self.initialised && dz.is_finite() {
+            self.z += dz;
+        }
     }
 
     pub fn is_initialised(&self) -> bool {
@@ -94,7 +125,7 @@ impl DepthFilter {
     }
 
     fn start(&mut self, t: f64, z: f64) {
-        let r = self.cfg.noise_m.powi(2).max(1e-8);
+        let r = self.r();
         self.t = t;
         self.t_depth = t;
         self.z = z;
@@ -159,10 +190,13 @@ impl DepthFilter {
         // Predict to t.
         let (z_pred, [[pp00, pp01], [_, pp11]]) = self.predicted(t);
         // Gate.
-        let r = self.cfg.noise_m.powi(2).max(1e-8);
+        let r = self.r();
         let s = pp00 + r;
         let innovation = z - z_pred;
         let gate = (self.cfg.gate_sigma * s.sqrt()).max(MIN_GATE_M);
+        let seen = innovation.abs().min(gate);
+        let sample = (seen * seen - pp00).max(0.0);
+        self.r_measured += (sample - self.r_measured) / NOISE_SAMPLES;
         if innovation.abs() > gate {
             self.rejects += 1;
             if self.rejects >= self.cfg.max_rejects {
@@ -260,6 +294,41 @@ mod tests {
         let last = fused.last_time().unwrap();
         fused.update_rate(100.0, rate, 0.01);
         assert_eq!(fused.last_time(), Some(last));
+    }
+
+    #[test]
+    fn a_sensor_noisier_than_configured_is_measured_and_not_taken_for_glitches() {
+        // ArduPilot SITL's default water barometer: uniform ±0.2 m (std 0.115 m) against the
+        // configured 2 cm.
+        let cfg = DepthFilterConfig::default();
+        let mut f = DepthFilter::new(cfg);
+        let mut fixed = DepthFilter::new(cfg);
+        fixed.r_measured = f64::NAN; // NaN never wins the max: the configured noise only
+        let (mut rejected, mut rejected_fixed) = (0, 0);
+        let (mut rate2, mut rate2_fixed, mut n) = (0.0, 0.0, 0.0);
+        for i in 0..6000 {
+            let t = i as f64 * 0.02;
+            let z = 5.0 + 0.2 * noise(i);
+            rejected += u32::from(f.update(t, z) == SampleOutcome::Rejected);
+            rejected_fixed += u32::from(fixed.update(t, z) == SampleOutcome::Rejected);
+            if i >= 1000 {
+                rate2 += f.at(t).unwrap().1.powi(2);
+                rate2_fixed += fixed.at(t).unwrap().1.powi(2);
+                n += 1.0;
+            }
+        }
+        let std = 0.2 / 3f64.sqrt();
+        assert!((f.noise() - std).abs() < 0.15 * std, "noise {}", f.noise());
+        assert!(rejected < 20, "{rejected} rejected");
+        assert!(rejected_fixed > 50, "{rejected_fixed} rejected without the estimate");
+        let (rms, rms_fixed) = ((rate2 / n).sqrt(), (rate2_fixed / n).sqrt());
+        assert!(rms < 0.5 * rms_fixed, "rate noise {rms} vs {rms_fixed} m/s");
+        // A quiet sensor keeps the configured noise.
+        let mut quiet = DepthFilter::new(cfg);
+        for i in 0..3000 {
+            quiet.update(i as f64 * 0.02, 5.0 + 0.002 * noise(i));
+        }
+        assert_eq!(quiet.noise(), cfg.noise_m);
     }
 
     #[test]
