@@ -21,6 +21,10 @@ fn a_set_is_echoed_and_a_refused_value_echoes_the_old_one() {
     // Outside its range (−1000 .. 1000 N): the old value comes back, with the reason.
     assert_eq!(gcs.param_set("SIM_BUOYANCY", 5000.0), 4.0);
     // Read-only: the same, with a STATUSTEXT naming it.
+    let ground = sitl
+        .param("BARO2_GND_PRESS")
+        .unwrap()
+        .expect("the water sensor's zero");
     gcs.send(&MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
         param_value: 1.0,
         target_system: 1,
@@ -43,7 +47,12 @@ fn a_set_is_echoed_and_a_refused_value_echoes_the_old_one() {
             _ => {}
         }
     }
-    assert_eq!(echoed, Some(101_325.0));
+    assert_eq!(echoed, Some(ground));
+    // Zeroed where the hull floats (~0.1 m under the surface), as ArduSub zeroes at boot.
+    assert!(
+        ground > 101_325.0 && ground < 101_325.0 + 3000.0,
+        "{ground} Pa"
+    );
     // A read by name gives the current value.
     gcs.send(&MavMessage::PARAM_REQUEST_READ(
         apm::PARAM_REQUEST_READ_DATA {

@@ -191,7 +191,11 @@ fn depth_comes_before_attitude_in_one_instant_and_matches_the_truth() {
                 assert!((depth - 6.0).abs() < 0.05, "{depth}");
             }
             MavMessage::GLOBAL_POSITION_INT(g) => {
-                assert!((g.relative_alt + 6000).abs() < 50, "{}", g.relative_alt);
+                // Depth below the water sensor's zero, where the hull floats (as ArduSub).
+                let zero_pa = sitl.param("BARO2_GND_PRESS").unwrap().unwrap();
+                let zero = (f64::from(zero_pa) - 101_325.0) / (1030.0 * 9.80665);
+                let expect = (-(6.0 - zero) * 1000.0).round() as i32;
+                assert!((g.relative_alt - expect).abs() < 50, "{}", g.relative_alt);
                 assert_eq!(g.relative_alt, g.alt);
             }
             MavMessage::ATTITUDE(a) => {

@@ -8,9 +8,11 @@ pub enum Source {
     Attitude,
     Depth,
     Velocity,
+    /// The autopilot's own depth (GLOBAL_POSITION_INT) when it is not the depth source.
+    Position,
 }
 
-const SOURCES: usize = 3;
+const SOURCES: usize = 4;
 
 impl Source {
     fn index(self) -> usize {
@@ -18,6 +20,7 @@ impl Source {
             Self::Attitude => 0,
             Self::Depth => 1,
             Self::Velocity => 2,
+            Self::Position => 3,
         }
     }
 }

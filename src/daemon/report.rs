@@ -46,17 +46,19 @@ pub struct TickRow {
     pub adaptation_frozen: bool,
     /// Depth samples rejected as glitches so far.
     pub glitches: u64,
+    /// Standard deviation of one depth sample, as the depth filter measures it (m).
+    pub z_noise: f64,
 }
 
 /// The CSV header matching [`csv_row`].
-pub const CSV_HEADER: &str = "seq,t,wall,state,z,z_dot,pitch_deg,q_dps,u,w,z_d,z_d_dot,x1,x2_deg,x3_dps,theta_cmd_deg,stern_deg,rudder_deg,thrust_n,pwm_s,pwm_r,pwm_t,fault,frozen,glitches";
+pub const CSV_HEADER: &str = "seq,t,wall,state,z,z_dot,pitch_deg,q_dps,u,w,z_d,z_d_dot,x1,x2_deg,x3_dps,theta_cmd_deg,stern_deg,rudder_deg,thrust_n,pwm_s,pwm_r,pwm_t,fault,frozen,glitches,z_noise";
 
 /// One CSV line (with newline) for a tick, appended to `out`.
 pub fn csv_row(r: &TickRow, out: &mut String) {
     let d = f64::to_degrees;
     let _ = writeln!(
         out,
-        "{},{:.3},{:.4},{},{:.4},{:.4},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{},{},{},{},{},{}",
+        "{},{:.3},{:.4},{},{:.4},{:.4},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{},{},{},{},{},{},{:.4}",
         r.seq,
         r.t,
         r.wall,
@@ -82,6 +84,7 @@ pub fn csv_row(r: &TickRow, out: &mut String) {
         r.fault.map_or("", fault_code),
         u8::from(r.adaptation_frozen),
         r.glitches,
+        r.z_noise,
     );
 }
 
@@ -147,6 +150,7 @@ mod tests {
             fault: Some(Fault::TooSlow { u: 0.05 }),
             adaptation_frozen: false,
             glitches: 2,
+            z_noise: 0.02,
         }
     }
 

@@ -49,7 +49,17 @@ impl DepthSource {
 
     /// A pressure (needs the surface calibration) rather than a depth.
     pub fn is_pressure(self) -> bool {
-        matches!(self, Self::Pressure1 | Self::Pressure2 | Self::Pressure3)
+        self.baro_instance().is_some()
+    }
+
+    /// The autopilot's barometer (1-based, as in BAROn_GND_PRESS) a pressure source reads.
+    pub fn baro_instance(self) -> Option<u8> {
+        match self {
+            Self::Pressure1 => Some(1),
+            Self::Pressure2 => Some(2),
+            Self::Pressure3 => Some(3),
+            Self::RelativeAlt | Self::VfrHud => None,
+        }
     }
 
     pub fn name(self) -> &'static str {
@@ -85,6 +95,12 @@ pub enum Sample {
         ms: u32,
         v: [f64; 3],
     },
+    /// The autopilot's own depth (GLOBAL_POSITION_INT.relative_alt, m down) when it is not
+    /// the depth source: what the ground station shows, to align the zero to.
+    AutopilotDepth {
+        ms: u32,
+        z: f64,
+    },
 }
 
 /// The sample in `msg`, if it is one the daemon uses with this depth source.
@@ -117,6 +133,10 @@ pub fn decode(msg: &MavMessage, depth: DepthSource) -> Option<Sample> {
             ms: Some(g.time_boot_ms),
             z: -f64::from(g.relative_alt) / 1000.0,
         }),
+        (MavMessage::GLOBAL_POSITION_INT(g), _) => Some(Sample::AutopilotDepth {
+            ms: g.time_boot_ms,
+            z: -f64::from(g.relative_alt) / 1000.0,
+        }),
         (MavMessage::VFR_HUD(v), DepthSource::VfrHud) => Some(Sample::Depth {
             ms: None,
             z: -f64::from(v.alt),
@@ -130,7 +150,10 @@ pub fn decode(msg: &MavMessage, depth: DepthSource) -> Option<Sample> {
 }
 
 /// The messages asked for at the control rate: ATTITUDE, the depth source, LOCAL_POSITION_NED
-/// (deduplicated: GLOBAL_POSITION_INT and LOCAL_POSITION_NED are different ids).
+/// (deduplicated: GLOBAL_POSITION_INT and LOCAL_POSITION_NED are different ids). The
+/// autopilot's own depth (GLOBAL_POSITION_INT), which the zero is aligned to, is not asked
+/// for: its default rate is plenty, and the rate of a link shared with a ground station is
+/// the ground station's to choose.
 pub fn wanted_messages(depth: DepthSource) -> Vec<u32> {
     let mut ids = vec![
         apm::ATTITUDE_DATA::ID,
@@ -188,8 +211,11 @@ mod tests {
                 z: 10.25
             })
         );
-        // Not the selected source: ignored.
-        assert_eq!(decode(&g, DepthSource::Pressure2), None);
+        // Not the selected source: the autopilot's own depth, to align the zero to.
+        assert_eq!(
+            decode(&g, DepthSource::Pressure2),
+            Some(Sample::AutopilotDepth { ms: 1500, z: 10.25 })
+        );
         let v = MavMessage::VFR_HUD(apm::VFR_HUD_DATA {
             alt: -3.5,
             ..apm::VFR_HUD_DATA::DEFAULT

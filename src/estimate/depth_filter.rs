@@ -320,7 +320,10 @@ mod tests {
         let std = 0.2 / 3f64.sqrt();
         assert!((f.noise() - std).abs() < 0.15 * std, "noise {}", f.noise());
         assert!(rejected < 20, "{rejected} rejected");
-        assert!(rejected_fixed > 50, "{rejected_fixed} rejected without the estimate");
+        assert!(
+            rejected_fixed > 50,
+            "{rejected_fixed} rejected without the estimate"
+        );
         let (rms, rms_fixed) = ((rate2 / n).sqrt(), (rate2_fixed / n).sqrt());
         assert!(rms < 0.5 * rms_fixed, "rate noise {rms} vs {rms_fixed} m/s");
         // A quiet sensor keeps the configured noise.

@@ -1,5 +1,7 @@
 //! Telemetry → vehicle state. Owns the conversion of pressure to depth (ArduPilot's
-//! BARO_SPEC_GRAV convention), the surface-pressure calibration, the depth filter (z, ż), the
+//! BARO_SPEC_GRAV convention) and its zero — DH_SURF_PRESS when set, else the autopilot's own
+//! (given by the caller, [`Estimator::set_autopilot_zero`]), else a calibration from the
+//! first samples — the depth filter (z, ż), the
 //! body speeds (a fresh DVL velocity when there is one; else u = DH_U0, v = 0 and w from the
 //! depth rate by the kinematics), and the age of every input. Times are vehicle seconds passed in by the caller; no clock, no I/O.
 
@@ -17,6 +19,13 @@ pub const MIN_COS_FOR_W: f64 = 0.2;
 
 /// Samples averaged for the surface-pressure calibration.
 pub const SURFACE_SAMPLES: usize = 25;
+
+/// Vehicle seconds over which the zero is aligned to the autopilot's own depth (an
+/// exponential mean; a plain mean over the first samples).
+pub const ALIGN_TAU: f64 = 10.0;
+/// The alignment takes samples only while the depth changes slower than this (m/s): the
+/// autopilot's estimate lags in motion.
+pub const ALIGN_MAX_RATE: f64 = 0.05;
 
 #[derive(Debug, Clone, Copy)]
 pub struct EstimatorConfig {
@@ -51,6 +60,17 @@ impl EstimatorConfig {
             },
         }
     }
+}
+
+/// Where the depth zero in use comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ZeroSource {
+    /// DH_SURF_PRESS.
+    Parameter,
+    /// The autopilot's own barometer calibration.
+    Autopilot,
+    /// The daemon's own calibration from its first samples.
+    Calibrated,
 }
 
 /// One ATTITUDE sample: Euler angles (rad) and body rates (rad/s).
@@ -124,9 +144,26 @@ pub struct Estimator {
     depth: DepthFilter,
     attitude: Option<(f64, Attitude)>,
     velocity_ned: Option<(f64, [f64; 3])>,
-    surface_hpa: Option<f64>,
+    /// The zero the autopilot uses (hPa), and its specific gravity.
+    autopilot_hpa: Option<f64>,
+    autopilot_spec_grav: Option<f64>,
+    /// The daemon's own calibration (hPa).
+    calibrated_hpa: Option<f64>,
     calibration: Vec<f64>,
+    /// The last water-pressure sample (hPa), to move the filter when the zero moves.
+    last_hpa: Option<f64>,
+    /// With the autopilot's zero: metres added so that the depth agrees with the one the
+    /// autopilot reports (its estimator's own offset from its barometer), samples so far,
+    /// vehicle time of the last.
+    align: Alignment,
     glitches: u64,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Alignment {
+    offset: f64,
+    samples: u32,
+    t: Option<f64>,
 }
 
 impl Estimator {
@@ -136,20 +173,113 @@ impl Estimator {
             depth: DepthFilter::new(cfg.depth),
             attitude: None,
             velocity_ned: None,
-            surface_hpa: cfg.surface_hpa,
+            autopilot_hpa: None,
+            autopilot_spec_grav: None,
+            calibrated_hpa: None,
             calibration: Vec::with_capacity(SURFACE_SAMPLES),
+            last_hpa: None,
+            align: Alignment::default(),
             glitches: 0,
         }
     }
 
-    /// New tuning; keeps the state. A surface pressure given by parameter replaces the
-    /// calibrated one; setting it back to "calibrate" keeps the last calibration.
+    /// New tuning; keeps the state. A surface pressure given by parameter wins over every
+    /// other zero; setting it back to 0 falls back to the autopilot's or the calibrated one.
     pub fn set_config(&mut self, cfg: EstimatorConfig) {
-        if cfg.surface_hpa.is_some() {
-            self.surface_hpa = cfg.surface_hpa;
-        }
+        self.rezero(|e| e.cfg = cfg);
         self.depth.set_config(cfg.depth);
-        self.cfg = cfg;
+    }
+
+    /// The autopilot's depth zero (hPa) and specific gravity, or `None` to forget them. The
+    /// depth filter is moved by the change, so a moved zero is not taken for motion.
+    pub fn set_autopilot_zero(&mut self, surface_hpa: Option<f64>, spec_grav: Option<f64>) {
+        self.rezero(|e| {
+            e.autopilot_hpa = surface_hpa.filter(|p| p.is_finite() && *p > 0.0);
+            e.autopilot_spec_grav = spec_grav.filter(|g| g.is_finite() && *g > 0.0);
+            if e.autopilot_hpa.is_none() {
+                e.align = Alignment::default();
+            }
+        });
+    }
+
+    /// The autopilot's own depth (m) at vehicle time `t` (GLOBAL_POSITION_INT): with the
+    /// autopilot's zero in use, the depth is aligned to it (its estimator can sit a few
+    /// centimetres off its own barometer's zero). Taken only while the vertical rate is
+    /// below [`ALIGN_MAX_RATE`].
+    pub fn on_autopilot_depth(&mut self, t: f64, z: f64) -> SampleOutcome {
+        if self.zero_source() != Some(ZeroSource::Autopilot) || !t.is_finite() || !z.is_finite() {
+            return SampleOutcome::Ignored;
+        }
+        let Some((ours, rate)) = self.depth.at(t) else {
+            return SampleOutcome::Ignored;
+        };
+        if rate.abs() > ALIGN_MAX_RATE {
+            return SampleOutcome::Ignored;
+        }
+        let a = self.align;
+        let dt = a.t.map_or(0.0, |t0| (t - t0).max(0.0));
+        let samples = a.samples.saturating_add(1);
+        let weight = (1.0 / f64::from(samples)).max((dt / ALIGN_TAU).min(1.0));
+        let offset = a.offset + weight * (z - ours);
+        self.rezero(|e| {
+            e.align = Alignment {
+                offset,
+                samples,
+                t: Some(t),
+            };
+        });
+        SampleOutcome::Accepted
+    }
+
+    /// Metres the depth is moved to agree with the autopilot's own (0 without its zero),
+    /// and the samples that measured it.
+    pub fn alignment(&self) -> (f64, u32) {
+        if self.zero_source() == Some(ZeroSource::Autopilot) {
+            (self.align.offset, self.align.samples)
+        } else {
+            (0.0, 0)
+        }
+    }
+
+    /// Apply `change` to the zero, moving the filter's depth by what it moved the last
+    /// sample's.
+    fn rezero(&mut self, change: impl FnOnce(&mut Self)) {
+        let before = self.last_hpa.and_then(|p| self.depth_of(p));
+        change(self);
+        let after = self.last_hpa.and_then(|p| self.depth_of(p));
+        if let (Some(a), Some(b)) = (before, after) {
+            self.depth.shift(b - a);
+        }
+    }
+
+    /// The specific gravity in use: the autopilot's, else DH_SPEC_GRAV.
+    pub fn spec_grav(&self) -> f64 {
+        self.autopilot_spec_grav.unwrap_or(self.cfg.spec_grav)
+    }
+
+    /// Depth (m) of a pressure (hPa), once the zero is known.
+    fn depth_of(&self, press_hpa: f64) -> Option<f64> {
+        let surface = self.surface_hpa()?;
+        let z = (press_hpa - surface) * 100.0 / (PA_PER_M_FRESH * self.spec_grav());
+        Some(z + self.alignment().0)
+    }
+
+    /// Where the zero comes from.
+    pub fn zero_source(&self) -> Option<ZeroSource> {
+        if self.cfg.surface_hpa.is_some() {
+            Some(ZeroSource::Parameter)
+        } else if self.autopilot_hpa.is_some() {
+            Some(ZeroSource::Autopilot)
+        } else if self.calibrated_hpa.is_some() {
+            Some(ZeroSource::Calibrated)
+        } else {
+            None
+        }
+    }
+
+    /// Standard deviation of one depth sample as the filter measures it (m).
+    pub fn depth_noise(&self) -> f64 {
+        self.depth.noise()
     }
 
     /// Forget every sample (an autopilot reboot); the surface calibration is kept.
@@ -161,13 +291,18 @@ impl Estimator {
 
     /// Start a new surface calibration (only meaningful at the surface, disarmed).
     pub fn recalibrate_surface(&mut self) {
-        self.surface_hpa = self.cfg.surface_hpa;
+        self.calibrated_hpa = None;
         self.calibration.clear();
         self.depth.reset();
     }
 
+    /// The surface pressure in use (hPa): DH_SURF_PRESS, else the autopilot's, else the
+    /// calibrated one.
     pub fn surface_hpa(&self) -> Option<f64> {
-        self.surface_hpa
+        self.cfg
+            .surface_hpa
+            .or(self.autopilot_hpa)
+            .or(self.calibrated_hpa)
     }
 
     /// Number of depth samples rejected as glitches so far.
@@ -180,16 +315,16 @@ impl Estimator {
         if !press_hpa.is_finite() || press_hpa <= 0.0 {
             return SampleOutcome::Ignored;
         }
-        let Some(surface) = self.surface_hpa else {
+        self.last_hpa = Some(press_hpa);
+        let Some(z) = self.depth_of(press_hpa) else {
             self.calibration.push(press_hpa);
             if self.calibration.len() >= SURFACE_SAMPLES {
                 let mean = self.calibration.iter().sum::<f64>() / self.calibration.len() as f64;
-                self.surface_hpa = Some(mean);
+                self.calibrated_hpa = Some(mean);
                 self.calibration.clear();
             }
             return SampleOutcome::Ignored;
         };
-        let z = (press_hpa - surface) * 100.0 / (PA_PER_M_FRESH * self.cfg.spec_grav);
         self.on_depth(t, z)
     }
 
@@ -308,6 +443,83 @@ mod tests {
         e.on_attitude(1.0, Attitude::default());
         let s = e.state(1.0).unwrap();
         assert!((s.z - 10.0).abs() < 1e-6, "z = {}", s.z);
+    }
+
+    #[test]
+    fn the_autopilots_zero_wins_over_the_own_and_a_parameter_over_both() {
+        let mut e = est();
+        for i in 0..SURFACE_SAMPLES {
+            e.on_pressure(i as f64 * 0.02, 1013.25);
+        }
+        assert_eq!(e.zero_source(), Some(ZeroSource::Calibrated));
+        let g = 1.024;
+        let p = 1013.25 + 5.0 * PA_PER_M_FRESH * g / 100.0;
+        e.on_attitude(1.0, Attitude::default());
+        for i in 0..50 {
+            e.on_pressure(1.0 + i as f64 * 0.02, p);
+        }
+        // The autopilot zeroed 10 cm lower: the depth moves 10 cm at once, not as motion.
+        let lower = 1013.25 + 0.1 * PA_PER_M_FRESH * g / 100.0;
+        e.set_autopilot_zero(Some(lower), Some(g));
+        assert_eq!(e.zero_source(), Some(ZeroSource::Autopilot));
+        assert!((e.spec_grav() - g).abs() < 1e-12);
+        let s = e.state(2.0).unwrap();
+        assert!((s.z - 4.9).abs() < 1e-6 && s.z_dot.abs() < 1e-6, "{s:?}");
+        e.on_pressure(2.0, p);
+        assert_eq!(e.glitches(), 0);
+        // DH_SURF_PRESS wins; set back to 0, the autopilot's again.
+        let mut cfg = EstimatorConfig::from_params(&ParamStore::daemon());
+        cfg.surface_hpa = Some(1013.25);
+        e.set_config(cfg);
+        assert_eq!(e.zero_source(), Some(ZeroSource::Parameter));
+        assert!((e.state(2.0).unwrap().z - 5.0).abs() < 1e-6);
+        cfg.surface_hpa = None;
+        e.set_config(cfg);
+        assert!((e.state(2.0).unwrap().z - 4.9).abs() < 1e-6);
+        // Forgotten (another autopilot), the own calibration again, with DH_SPEC_GRAV.
+        e.set_autopilot_zero(None, None);
+        assert_eq!(e.zero_source(), Some(ZeroSource::Calibrated));
+        assert_eq!(e.spec_grav(), cfg.spec_grav);
+    }
+
+    #[test]
+    fn the_depth_is_aligned_to_the_autopilots_own_while_level() {
+        let mut e = est();
+        e.set_autopilot_zero(Some(1013.25), None);
+        let p = |z: f64| 1013.25 + z * PA_PER_M_FRESH * 1.0307 / 100.0;
+        e.on_attitude(0.0, Attitude::default());
+        // The autopilot's estimate reads 6 cm shallower than its barometer.
+        for i in 0..3000 {
+            let t = i as f64 * 0.02;
+            e.on_pressure(t, p(5.0));
+            if i % 10 == 0 {
+                e.on_autopilot_depth(t, 4.94);
+            }
+        }
+        let (offset, n) = e.alignment();
+        assert!(
+            (offset + 0.06).abs() < 1e-3 && n == 300,
+            "{offset} after {n}"
+        );
+        assert!((e.state(60.0).unwrap().z - 4.94).abs() < 1e-3);
+        assert_eq!(e.glitches(), 0);
+        // Not while diving (its estimate lags), and not with another zero.
+        let before = e.alignment();
+        let mut d = est();
+        d.set_autopilot_zero(Some(1013.25), None);
+        for i in 0..200 {
+            let t = i as f64 * 0.02;
+            d.on_pressure(t, p(5.0 + 0.3 * t));
+        }
+        assert_eq!(d.on_autopilot_depth(3.98, 6.0), SampleOutcome::Ignored);
+        let mut cfg = EstimatorConfig::from_params(&ParamStore::daemon());
+        cfg.surface_hpa = Some(1013.25);
+        e.set_config(cfg);
+        assert_eq!(e.alignment(), (0.0, 0));
+        assert_eq!(e.on_autopilot_depth(60.0, 3.0), SampleOutcome::Ignored);
+        cfg.surface_hpa = None;
+        e.set_config(cfg);
+        assert_eq!(e.alignment(), before);
     }
 
     #[test]

@@ -145,7 +145,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(55, "DH_DEPTH_MAX", 50.0, 0.5, 6000.0, "m", "deeper than this latches FAILSAFE and surfaces"),
     f(56, "DH_FS_PITCH", 60.0, 5.0, 90.0, "deg", "|pitch| beyond this latches FAILSAFE and surfaces"),
     i(57, "DH_DEPTH_SRC", 0, 0, 4, "", "0 SCALED_PRESSURE2, 1 SCALED_PRESSURE, 2 SCALED_PRESSURE3, 3 GLOBAL_POSITION_INT, 4 VFR_HUD"),
-    f(58, "DH_SURF_PRESS", 0.0, 0.0, 2000.0, "hPa", "surface pressure; 0 = calibrate on start while disarmed"),
+    f(58, "DH_SURF_PRESS", 0.0, 0.0, 2000.0, "hPa", "surface pressure; 0 = the autopilot's (DH_BARO_AP), else calibrate while disarmed"),
     f(59, "DH_SPEC_GRAV", 1.0307, 0.9, 1.1, "", "water specific gravity, BARO_SPEC_GRAV convention (dp / 9800 Pa/m)"),
     i(60, "DH_OUT_MODE", 0, 0, 1, "", "0 MAV_CMD_DO_SET_SERVO, 1 RC_CHANNELS_OVERRIDE (GCS sysid only)"),
     i(61, "DH_SRV_S_CH", 9, 0, 16, "", "stern-plane output channel (SERVOn); 0 = not driven"),
@@ -183,6 +183,8 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(88, "DH_GAMMA_Z", 0.4, 0.0, 100.0, "1/s^2", "heave-bias gain gamma_z of d_hat' = gamma_z sigma(x1) in step 1; 0 = the paper's step 1"),
     f(89, "DH_DBIAS_MAX", 0.25, 0.0, 2.0, "m/s", "bound of |d_hat|; DH_DZ_MAX + this must stay below DH_U0 sin DH_PITCH_MAX"),
     f(90, "DH_FIN_TAU", 0.02, 0.0, 1.0, "s", "backstepping: low-pass time constant of the stern-plane command; 0 = off"),
+    // --- the depth zero ---
+    i(91, "DH_BARO_AP", 1, 0, 1, "", "1 = depth zero and water density from the autopilot's BAROn_GND_PRESS and BARO_SPEC_GRAV"),
 ];
 
 /// Cross-parameter rules of the daemon table.

@@ -9,9 +9,9 @@ those binaries and builds nothing. Each test gets fresh processes on free loopba
 - `rigs`: a factory of `Rig`s — a SITL, the daemon `depthhold run --connect udpout:<the SITL>`
   with a temporary params file and `--log` directory, and a `helpers.Gcs` ground station
   (sysid 255) connected to the SITL's port, so every message to the daemon is routed through
-  the vehicle as on a real ArduSub. A rig starts at the surface (the daemon zeroes its
-  pressure sensor there) or under water at cruise speed (the daemon is then told the surface
-  pressure, DH_SURF_PRESS, as an operator would after a dive start).
+  the vehicle as on a real ArduSub. A rig starts at the surface or under water at cruise
+  speed; either way the daemon takes its depth zero from the vehicle (BARO2_GND_PRESS, which
+  the SITL zeroes where the hull floats, as ArduSub does at boot).
 
 Teardown always runs: every process is the leader of its own process group and is stopped with
 SIGTERM to the group (the daemon then puts the fins neutral), then SIGKILL; in `finally`
@@ -37,7 +37,7 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
-from helpers import LIMIT_S, SURFACE_HPA, Gcs
+from helpers import LIMIT_S, Gcs
 
 REPO = Path(__file__).resolve().parents[2]
 SPEEDUP = 10
@@ -222,8 +222,6 @@ class Rig:
         self.params_path = self.dir / "depthhold.parm"
         self.log_dir = self.dir / "logs"
         values = {"DH_DEPTH": 10.0}
-        if depth > 0:
-            values["DH_SURF_PRESS"] = SURFACE_HPA
         values.update(params or {})
         self.params_path.write_text("".join(f"{k} {v}\n" for k, v in values.items()))
 

@@ -9,7 +9,9 @@ goes through `Gcs.pump`, which keeps the record the tests read:
   never sleep in place of the vehicle; the only wall-clock values are limits on how long a
   wait may take.
 - `truth`: (t, depth) from GLOBAL_POSITION_INT, the SITL's ground truth (relative_alt is minus
-  the true depth); `zero` is the true depth where the daemon's depth is zero.
+  the true depth below the vehicle's depth zero, where it zeroed its water sensor, as ArduSub
+  reports it); `zero` is the truth's depth where the daemon's depth is zero (0 when the daemon
+  takes the vehicle's zero).
 - `texts`: every STATUSTEXT as (t, component, text); `named`: the daemon's NAMED_VALUE_FLOATs
   by name as (time_boot_ms / 1000, value); `daemon_params`: the daemon's PARAM_VALUEs.
 """
@@ -25,8 +27,6 @@ from pymavlink import mavutil
 LIMIT_S = 20.0
 DAEMON = 192
 VEHICLE = 1
-# The SITL's air pressure at the surface (hPa): a daemon started under water is given it.
-SURFACE_HPA = 1013.25
 
 M = mavutil.mavlink
 _TIMED = {"ATTITUDE", "SYSTEM_TIME", "GLOBAL_POSITION_INT", "SCALED_PRESSURE2", "RC_CHANNELS"}

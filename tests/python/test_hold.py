@@ -15,20 +15,21 @@ def test_dives_to_ten_metres_and_holds_it(rigs):
     rig = rigs()
     g = rig.gcs
     assert g.set_param("DH_DEPTH", 10) == 10
-    # Disarmed at the surface the daemon zeroes its pressure sensor; the hull floats a little
-    # under the surface, and depth is measured from there (ArduSub zeroes its own the same way).
-    t_cal, _, text = g.text("surface pressure calibrated")
+    # The daemon takes its depth zero from the vehicle, which zeroed its water sensor where
+    # the hull floats, as ArduSub does at boot: depth is measured from there by both.
+    t_cal, _, _ = g.text("surface pressure calibrated")
+    g.text("by the autopilot (BARO2_GND_PRESS)", since=t_cal)  # its continuation line
     g.run_until(t_cal + 0.5)
-    g.zero = g.truth[-1][1]
-    assert 0.0 <= g.zero < 0.3, f"floating {g.zero} m deep"
+    afloat = g.truth[-1][1]
+    assert abs(afloat) < 0.02, f"afloat at {afloat} m below the zero"
     t0 = rig.engage()
     g.run_until(t0 + 120)
 
     held = g.depths(t0 + 60, t0 + 120)
     assert len(held) > 1000, f"{len(held)} GLOBAL_POSITION_INT in 60 s"
     worst = max(abs(d - 10) for _, d in held)
-    print(f"\nhold: floating {100 * g.zero:.1f} cm deep; |depth - 10 m| from 60 s to 120 s "
-          f"after engaging <= {100 * worst:.2f} cm over {len(held)} samples")
+    print(f"\nhold: |depth - 10 m| from 60 s to 120 s after engaging <= {100 * worst:.2f} cm "
+          f"over {len(held)} samples")
     assert worst < 0.10
     assert min(d for _, d in g.depths(t0, t0 + 5)) < 1.0, "it started at the surface"
 

@@ -158,7 +158,10 @@ mod tests {
         let mut b = backend();
         let reply = handle_request(&mut b, "truth");
         let json: serde_json::Value = serde_json::from_str(&reply).unwrap();
-        assert!((json["depth"].as_f64().unwrap() - 3.0).abs() < 1e-9, "{reply}");
+        assert!(
+            (json["depth"].as_f64().unwrap() - 3.0).abs() < 1e-9,
+            "{reply}"
+        );
         assert_eq!(json["pwm"], serde_json::json!([0, 0, 0]));
         let mut row = String::new();
         Truth::of(&b).csv_row(&mut row);

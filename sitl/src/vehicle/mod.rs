@@ -18,6 +18,7 @@ pub mod streams;
 pub mod telemetry;
 pub mod world;
 
+use crate::plant::InitialState;
 use actuation::SurfaceMap;
 use depthhold::link::MavHeader;
 use depthhold::link::dialect::{MavMessage, MavSeverity};
@@ -71,18 +72,23 @@ pub struct Vehicle {
 impl Vehicle {
     /// A vehicle in `world`, with parameter values `store` (defaults, scenario and file
     /// already applied), whose SYSTEM_TIME counts from `unix_boot_us`. Boots disarmed in
-    /// MANUAL; the water sensor is calibrated to the surface pressure.
+    /// MANUAL. Its water sensor is zeroed where the hull floats (BARO2_GND_PRESS), as ArduSub
+    /// zeroes its own at boot at the surface; a run that starts under water is one whose
+    /// autopilot was booted at the surface before the dive. The hull's air barometer is
+    /// zeroed to the air pressure.
     pub fn new(
         world: &WorldConfig,
         mut store: ParamStore,
         unix_boot_us: u64,
     ) -> Result<Self, VehicleError> {
-        let surface_pa = world.sensors.pressure.surface_hpa * 100.0;
-        for name in ["BARO1_GND_PRESS", "BARO2_GND_PRESS"] {
-            // A finite, positive surface pressure always fits; keep the default otherwise.
-            let _ = store.set_internal(name, surface_pa as f32);
-        }
         let mut world_now = World::new(world)?;
+        let air_pa = world.sensors.pressure.surface_hpa * 100.0;
+        let afloat = InitialState::at_surface(&world.model, world.environment.buoyancy_offset_n);
+        let depth = afloat.position_ned.z.max(0.0);
+        let water_pa = air_pa + world_now.hpa_per_metre() * depth * 100.0;
+        // Finite, positive pressures always fit; the defaults stay otherwise.
+        let _ = store.set_internal("BARO1_GND_PRESS", air_pa as f32);
+        let _ = store.set_internal("BARO2_GND_PRESS", water_pa as f32);
         world_now.set_baro_noise(f64::from(store.values()[IDX.baro_rnd]))?;
         if store.values()[IDX.fin_stuck] != 0.0 {
             world_now.set_fin_stuck(true);

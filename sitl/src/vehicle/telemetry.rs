@@ -1,8 +1,9 @@
 //! The telemetry messages of the simulated ArduSub, built from one instant of the world. Units
 //! and meanings follow ardusub-mavlink.md §1.3: SCALED_PRESSURE is the hull's air barometer,
 //! SCALED_PRESSURE2 the water-pressure sensor (noise, delay, dropout as configured, plus the
-//! depth-glitch fault), GLOBAL_POSITION_INT the true position (`relative_alt` = −depth mm, the
-//! ground truth tests use), LOCAL_POSITION_NED the DVL dead-reckoned position and DVL velocity,
+//! depth-glitch fault), GLOBAL_POSITION_INT the true position (`relative_alt` = −depth mm
+//! below the water sensor's zero, BARO2_GND_PRESS, as ArduSub reports depth from where it
+//! zeroed: the ground truth tests use), LOCAL_POSITION_NED the DVL dead-reckoned position and DVL velocity,
 //! VFR_HUD the baro altitude ArduSub computes (9800 Pa/m × BARO_SPEC_GRAV). Every timestamp is
 //! simulated time. Pure functions.
 
@@ -230,7 +231,10 @@ fn global_position_int(at: &Instant) -> MavMessage {
     let lat = HOME_LAT_DEG + (p.x / EARTH_RADIUS_M).to_degrees();
     let lon =
         HOME_LON_DEG + (p.y / (EARTH_RADIUS_M * HOME_LAT_DEG.to_radians().cos())).to_degrees();
-    let alt_mm = (-p.z * 1000.0).round() as i32;
+    // Depth below the water sensor's zero (BARO2_GND_PRESS), noise-free.
+    let zero_hpa = f64::from(at.params.values()[IDX.baro2_ground]) / 100.0;
+    let zero = (zero_hpa - at.world.surface_hpa()) / at.world.hpa_per_metre();
+    let alt_mm = (-(p.z - zero) * 1000.0).round() as i32;
     let hdg = (heading_deg(s.euler().yaw) * 100.0).round() as u32 % 36_000;
     MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
         time_boot_ms: at.time_boot_ms(),

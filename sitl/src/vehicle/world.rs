@@ -90,12 +90,16 @@ impl WorldConfig {
         self
     }
 
-    /// The SIM_ parameter values this world implies (fin and thrust scale from the plant's
-    /// limits, buoyancy and current from the environment, baro noise from the sensor), as
+    /// The parameter values this world implies (fin and thrust scale from the plant's
+    /// limits, buoyancy and current from the environment, baro noise from the sensor, and
+    /// BARO_SPEC_GRAV for the water the sensor is in, as a configured ArduSub has it), as
     /// (index, value) pairs for `ParamStore::set_all`.
     pub fn param_values(&self) -> Vec<(usize, f32)> {
         let e = &self.environment;
+        let p = &self.sensors.pressure;
+        let spec_grav = p.rho * p.g / depthhold::estimate::PA_PER_M_FRESH;
         vec![
+            (IDX.spec_grav, spec_grav as f32),
             (IDX.fin_max, self.plant.stern.max.to_degrees() as f32),
             (IDX.prop_max, self.plant.thrust.max as f32),
             (IDX.buoyancy, e.buoyancy_offset_n as f32),

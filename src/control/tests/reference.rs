@@ -143,7 +143,10 @@ fn never_starts_above_the_surface_nor_climbing_out_of_the_water() {
     let s = g.step(100.0);
     assert!(s.z_dot > -0.5 && s.z_dot < -0.1, "{}", s.z_dot);
     let samples = record(&mut g, 100.0, 0.02, 100.0);
-    assert!(samples.iter().all(|(_, s)| s.z > -1e-9), "above the surface");
+    assert!(
+        samples.iter().all(|(_, s)| s.z > -1e-9),
+        "above the surface"
+    );
     // Deeper, the measured rate is taken as it is (a bumpless start).
     g.engage(300.0, 8.0, -0.3).unwrap();
     assert_eq!(g.step(300.0).z_dot, -0.3);

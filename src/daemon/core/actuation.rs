@@ -5,6 +5,8 @@ use super::tick::state_is_finite;
 use super::*;
 
 impl Core {
+    /// When no tick runs (attitude not received within the watchdog's timeout), or the
+    /// vehicle is disarmed or disabled, the supervisor is evaluated here.
     pub(super) fn watchdog(&mut self, wall: f64, out: &mut Out) {
         let ticking = self.ticking(wall);
         if !ticking && self.pending_params.is_some() {
@@ -71,7 +73,14 @@ impl Core {
         self.drive(wall, pwm, force, false, out);
     }
 
-    pub(super) fn drive(&mut self, wall: f64, pwm: [u16; 3], force: bool, from_tick: bool, out: &mut Out) {
+    pub(super) fn drive(
+        &mut self,
+        wall: f64,
+        pwm: [u16; 3],
+        force: bool,
+        from_tick: bool,
+        out: &mut Out,
+    ) {
         if self.stopping && !force {
             return;
         }
@@ -89,7 +98,6 @@ impl Core {
         }));
     }
 
-
     pub(super) fn report_refusal(&mut self, r: Refusal, out: &mut Out) {
         let text = match r.by {
             RefusedBy::Ack(result) => format!(
@@ -106,5 +114,4 @@ impl Core {
         };
         self.note(Level::Warn, &text, true, out);
     }
-
 }

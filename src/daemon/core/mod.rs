@@ -19,6 +19,7 @@
 //! Set-points. An accepted SET_POSITION_TARGET_* becomes DH_DEPTH through the parameter task,
 //! so it is echoed as PARAM_VALUE, persisted, and applied at the next tick like a PARAM_SET.
 
+use super::autopilot_zero::{AutopilotZero, ZeroEvent};
 use super::clock::{Pace, RateMeter, Source, Stamp, TickClock, VehicleClock};
 use super::gcs_check::{GcsCheck, Verdict};
 use super::identity::{HeartbeatEvent, Identity};
@@ -29,7 +30,7 @@ use super::setpoint::{self, SetPoint};
 use super::streams::StreamRequester;
 use super::supervisor::{Cause, Failsafe, Inputs, Limits, Output, State, Step, Supervisor};
 use super::telemetry::{self, DepthSource, Sample};
-use crate::estimate::VehicleState;
+use crate::estimate::{PA_PER_M_FRESH, VehicleState, ZeroSource};
 use crate::link::messages::{companion_heartbeat, field_text, header, statustext_continued};
 use crate::params::ParamStore;
 use mavlink::MavHeader;
@@ -50,6 +51,11 @@ pub const TIMER_MAX: f64 = 0.25;
 pub const WATCHDOG_MIN_WALL: f64 = 0.02;
 /// Wall seconds without any autopilot after which the log says so (and again as often).
 pub const ABSENCE_REPORT: f64 = 10.0;
+/// The autopilot's specific gravity is reported when it differs from DH_SPEC_GRAV by more
+/// than this fraction.
+pub const SPEC_GRAV_WARN: f64 = 0.002;
+/// The alignment of the depth to the autopilot's own is logged after this many samples.
+pub const ALIGN_REPORT_AFTER: u32 = 25;
 /// Prefix of every STATUSTEXT the daemon sends.
 pub const TEXT_PREFIX: &str = "DH: ";
 
@@ -125,6 +131,8 @@ struct Settings {
     fs_timeout: f64,
     depth_src: DepthSource,
     nv_period: Option<f64>,
+    /// DH_BARO_AP: the depth zero comes from the autopilot.
+    baro_ap: bool,
 }
 
 impl Settings {
@@ -136,6 +144,7 @@ impl Settings {
             fs_timeout: f64::from(p.get("DH_FS_TIMEOUT")),
             depth_src: DepthSource::from_param(p.get_int("DH_DEPTH_SRC")),
             nv_period: (nv > 0.0).then(|| 1.0 / nv),
+            baro_ap: p.get_int("DH_BARO_AP") == 1,
         }
     }
 }
@@ -154,6 +163,8 @@ pub struct Core {
     outputs: Outputs,
     streams: StreamRequester,
     gcs_check: Option<GcsCheck>,
+    /// The autopilot's depth zero (DH_BARO_AP with a pressure source and an autopilot).
+    zero: Option<AutopilotZero>,
     burst: Option<Burst>,
     /// Wall time each stream was last received.
     attitude_wall: Option<f64>,
@@ -199,6 +210,7 @@ impl Core {
             outputs,
             streams: StreamRequester::new(),
             gcs_check: None,
+            zero: None,
             burst: None,
             attitude_wall: None,
             depth_wall: None,
@@ -355,6 +367,9 @@ impl Core {
             MavMessage::PARAM_VALUE(p) => {
                 if let Some(c) = self.gcs_check.as_mut() {
                     c.on_param_value(p);
+                }
+                if let Some(e) = self.zero.as_mut().and_then(|z| z.on_param_value(p)) {
+                    self.on_zero_event(e, out);
                 }
             }
             _ => {

@@ -1,5 +1,6 @@
 //! The core's telemetry input: samples stamped in vehicle time, gaps, rates, reboots, the
-//! autopilot's adoption and what is asked of it then (streams, the GCS check).
+//! autopilot's adoption and what is asked of it then (streams, the GCS check, its depth
+//! zero).
 
 use super::*;
 
@@ -29,6 +30,11 @@ impl Core {
                 self.depth_wall = Some(wall);
                 self.count_depth(wall, t, out);
                 if self.pilot.estimator().surface_hpa().is_none() {
+                    if self.zero.as_ref().is_some_and(AutopilotZero::is_pending) {
+                        // The autopilot's zero is on its way: an own calibration would only
+                        // be replaced by it.
+                        return;
+                    }
                     // Calibrate only at the surface: while the autopilot says disarmed.
                     if self.identity.autopilot().is_none() || self.identity.armed() {
                         if self.identity.armed() && !self.calibration_blocked_said {
@@ -75,6 +81,23 @@ impl Core {
                     self.pilot.estimator_mut().on_velocity_ned(t, v);
                 }
             }
+            Sample::AutopilotDepth { ms, z } => {
+                if let Some(t) = self.stamp(wall, Source::Position, ms, out) {
+                    self.pilot.estimator_mut().on_autopilot_depth(t, z);
+                    let (offset, samples) = self.pilot.estimator().alignment();
+                    if samples == ALIGN_REPORT_AFTER {
+                        self.note(
+                            Level::Info,
+                            &format!(
+                                "depth aligned to the autopilot's own (GLOBAL_POSITION_INT): {:+.1} cm from its barometer's zero",
+                                100.0 * offset
+                            ),
+                            false,
+                            out,
+                        );
+                    }
+                }
+            }
         }
     }
 
@@ -99,7 +122,13 @@ impl Core {
     }
 
     /// Vehicle time of a sample; handles a reboot first.
-    pub(super) fn stamp(&mut self, wall: f64, source: Source, ms: u32, out: &mut Out) -> Option<f64> {
+    pub(super) fn stamp(
+        &mut self,
+        wall: f64,
+        source: Source,
+        ms: u32,
+        out: &mut Out,
+    ) -> Option<f64> {
         match self.clock.observe(source, ms) {
             Stamp::Time(t) => Some(t),
             Stamp::Reboot(t) => {
@@ -141,7 +170,14 @@ impl Core {
         self.request_streams(wall, out);
     }
 
-    pub(super) fn check_rate(&mut self, wall: f64, which: usize, name: &str, rate: f64, out: &mut Out) {
+    pub(super) fn check_rate(
+        &mut self,
+        wall: f64,
+        which: usize,
+        name: &str,
+        rate: f64,
+        out: &mut Out,
+    ) {
         let want = self.settings.rate_hz;
         let low = rate < RATE_WARN_FRACTION * want;
         if low && !self.rate_low[which] {
@@ -187,6 +223,105 @@ impl Core {
         }
         self.had_autopilot = true;
         self.start_gcs_check(wall, out);
+        self.start_zero(out);
+    }
+
+    /// Ask the autopilot for its depth zero when DH_BARO_AP and a pressure source say so;
+    /// forget any zero of an earlier autopilot or setting.
+    pub(super) fn start_zero(&mut self, out: &mut Out) {
+        self.pilot.estimator_mut().set_autopilot_zero(None, None);
+        let instance = self.settings.depth_src.baro_instance();
+        self.zero = match (self.settings.baro_ap, instance, self.identity.autopilot()) {
+            (true, Some(n), Some(ap)) => Some(AutopilotZero::new(n, (ap.sysid, ap.compid))),
+            _ => None,
+        };
+        self.poll_zero(None, out);
+    }
+
+    /// The zero's requests due at vehicle time `t` (`None`: before any tick).
+    pub(super) fn poll_zero(&mut self, t: Option<f64>, out: &mut Out) {
+        let Some(z) = self.zero.as_mut() else {
+            return;
+        };
+        let mut msgs = Vec::new();
+        let event = z.poll(t, &mut msgs);
+        self.send_all(msgs, out);
+        if let Some(e) = event {
+            self.on_zero_event(e, out);
+        }
+    }
+
+    pub(super) fn on_zero_event(&mut self, event: ZeroEvent, out: &mut Out) {
+        let Some(name) = self.zero.as_ref().map(|z| z.ground_name().to_string()) else {
+            return;
+        };
+        match event {
+            ZeroEvent::Ground { zero, first } => {
+                let before = self.pilot.estimator().surface_hpa();
+                self.pilot
+                    .estimator_mut()
+                    .set_autopilot_zero(Some(zero.surface_hpa), zero.spec_grav);
+                let est = self.pilot.estimator();
+                let grav = est.spec_grav();
+                if first {
+                    let used = match est.zero_source() {
+                        Some(ZeroSource::Parameter) => format!(
+                            " (DH_SURF_PRESS {} hPa is used instead)",
+                            self.params.get("DH_SURF_PRESS")
+                        ),
+                        _ => String::new(),
+                    };
+                    self.note(
+                        Level::Info,
+                        &format!(
+                            "surface pressure calibrated: {:.2} hPa by the autopilot ({name}), specific gravity {}{used}",
+                            zero.surface_hpa,
+                            short(grav)
+                        ),
+                        true,
+                        out,
+                    );
+                } else if let Some(b) = before {
+                    let moved = (b - zero.surface_hpa) * 100.0 / (PA_PER_M_FRESH * grav);
+                    self.note(
+                        Level::Info,
+                        &format!(
+                            "the autopilot re-zeroed: {name} {:.2} hPa (depth {:+.1} cm)",
+                            zero.surface_hpa,
+                            100.0 * moved
+                        ),
+                        false,
+                        out,
+                    );
+                }
+            }
+            ZeroEvent::SpecGrav { zero, spec_grav } => {
+                self.pilot
+                    .estimator_mut()
+                    .set_autopilot_zero(zero.map(|z| z.surface_hpa), Some(spec_grav));
+                let own = self.params.get("DH_SPEC_GRAV");
+                if (spec_grav / f64::from(own) - 1.0).abs() > SPEC_GRAV_WARN {
+                    self.note(
+                        Level::Warn,
+                        &format!(
+                            "the autopilot's BARO_SPEC_GRAV {} is used, not DH_SPEC_GRAV {own}: depths differ by {:.1} %; set BARO_SPEC_GRAV to the water's",
+                            short(spec_grav),
+                            100.0 * (f64::from(own) / spec_grav - 1.0)
+                        ),
+                        true,
+                        out,
+                    );
+                }
+            }
+            ZeroEvent::Absent => self.note(
+                Level::Warn,
+                &format!(
+                    "the autopilot did not tell its {name}: depth zero from our own calibration while disarmed (or DH_SURF_PRESS)"
+                ),
+                true,
+                out,
+            ),
+        }
     }
 
     pub(super) fn request_streams(&mut self, wall: f64, out: &mut Out) {
@@ -216,5 +351,10 @@ impl Core {
         self.gcs_check = Some(check);
         self.send_all(reqs, out);
     }
+}
 
+/// A specific gravity as a person writes it: 1.024, not 1.0240000486 (an f32 widened).
+fn short(v: f64) -> String {
+    let s = format!("{v:.4}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
 }

@@ -29,6 +29,10 @@ struct Rig {
     armed: Option<bool>,
     next_heartbeat_ms: u32,
     last_pitch: Option<f64>,
+    /// The autopilot's BARO2_GND_PRESS (Pa) and BARO_SPEC_GRAV, answered when asked for as
+    /// ArduSub does; `None`: an autopilot without them.
+    baro: Option<(f32, f32)>,
+    replies: Vec<MavMessage>,
 }
 
 fn ap() -> MavHeader {
@@ -44,6 +48,7 @@ impl Rig {
             store.set(n, *v).unwrap();
         }
         let (core, _) = Core::new(store.clone(), DAEMON_COMPID).unwrap();
+        let grav = store.get("DH_SPEC_GRAV");
         Self {
             core,
             store,
@@ -60,11 +65,31 @@ impl Rig {
             armed: None,
             next_heartbeat_ms: 0,
             last_pitch: None,
+            baro: Some(((SURFACE_HPA * 100.0) as f32, grav)),
+            replies: Vec::new(),
         }
     }
 
+    /// What the scripted autopilot answers to a message the daemon sent.
+    fn answer(&mut self, m: &MavMessage) {
+        let (MavMessage::PARAM_REQUEST_READ(r), Some((ground, grav))) = (m, self.baro) else {
+            return;
+        };
+        let name = messages::field_text(&r.param_id).into_owned();
+        let value = match name.as_str() {
+            "BARO2_GND_PRESS" => ground,
+            "BARO_SPEC_GRAV" => grav,
+            _ => return,
+        };
+        self.replies.push(param_value(&name, value));
+    }
+
     fn collect(&mut self) {
-        self.sent.append(&mut self.out.send);
+        let sent = std::mem::take(&mut self.out.send);
+        for o in &sent {
+            self.answer(&o.msg);
+        }
+        self.sent.extend(sent);
         self.notices.append(&mut self.out.notices);
         self.rows.append(&mut self.out.rows);
         for c in self.out.params.drain(..) {
@@ -93,6 +118,9 @@ impl Rig {
             self.core.reports(self.wall, &mut self.out);
         }
         self.collect();
+        for reply in std::mem::take(&mut self.replies) {
+            self.msg(reply);
+        }
     }
 
     fn msg(&mut self, m: MavMessage) {
@@ -191,6 +219,16 @@ impl Rig {
     }
 }
 
+fn param_value(name: &str, value: f32) -> MavMessage {
+    MavMessage::PARAM_VALUE(apm::PARAM_VALUE_DATA {
+        param_value: value,
+        param_count: 1391,
+        param_index: u16::MAX,
+        param_id: messages::param_id(name).unwrap(),
+        param_type: apm::MavParamType::MAV_PARAM_TYPE_REAL32,
+    })
+}
+
 fn servos(sent: &[Outgoing]) -> Vec<(u8, u16)> {
     sent.iter()
         .filter_map(|o| match &o.msg {
@@ -250,17 +288,20 @@ fn adopts_the_autopilot_and_asks_for_telemetry_one_message_at_a_time() {
         for o in &sent {
             if let MavMessage::COMMAND_LONG(c) = &o.msg {
                 assert_eq!(c.command, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL);
-                assert_eq!(c.param2, 20_000.0, "50 Hz");
-                asked.push(c.param1 as u32);
+                asked.push((c.param1 as u32, c.param2));
             }
         }
-        assert!(sent.len() <= 1, "one request outstanding at a time");
+        let commands = sent
+            .iter()
+            .filter(|o| matches!(o.msg, MavMessage::COMMAND_LONG(_)))
+            .count();
+        assert!(commands <= 1, "one request outstanding at a time");
         r.msg(messages::command_ack(
             MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
             MavResult::MAV_RESULT_ACCEPTED,
         ));
     }
-    assert_eq!(asked, vec![30, 137, 32]);
+    assert_eq!(asked, vec![(30, 20_000.0), (137, 20_000.0), (32, 20_000.0)]);
 }
 
 #[test]
@@ -634,10 +675,18 @@ fn a_slow_stream_is_reported() {
 
 #[test]
 fn calibration_waits_for_a_disarmed_vehicle() {
+    // An autopilot without BAROn_GND_PRESS: the daemon calibrates on its own, at the
+    // surface only.
     let mut r = Rig::new(&[]);
+    r.baro = None;
     r.heartbeat(true);
-    r.steps(40, 3.0, 0.0);
+    r.steps(250, 3.0, 0.0);
     assert!(r.core.pilot().estimator().surface_hpa().is_none());
+    assert!(
+        r.texts()
+            .iter()
+            .any(|t| t.contains("did not tell its BARO2_GND_PRESS"))
+    );
     assert!(r.texts().iter().any(|t| t.contains("DH_SURF_PRESS")));
     assert_eq!(
         r.core.state(),
@@ -654,6 +703,51 @@ fn calibration_waits_for_a_disarmed_vehicle() {
     assert_eq!(r.core.state(), State::Engaged);
     let z = r.rows.last().unwrap().z;
     assert!((z - 3.0).abs() < 0.01, "z = {z}");
+}
+
+#[test]
+fn the_autopilots_zero_holds_a_vehicle_armed_before_any_calibration() {
+    // ArduSub calibrated at boot, 10 cm lower than the surface pressure the script starts
+    // from, in water of specific gravity 1.024 (not DH_SPEC_GRAV's 1.0307); it is armed
+    // before the daemon has seen one pressure sample.
+    let mut r = Rig::new(&[]);
+    let lower_pa = SURFACE_HPA * 100.0 + 0.1 * PA_PER_M_FRESH * 1.024;
+    r.baro = Some((lower_pa as f32, 1.024));
+    r.heartbeat(true);
+    r.steps(100, 3.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    let texts = r.texts();
+    assert!(
+        texts
+            .iter()
+            .any(|t| t.contains("calibrated: 1023.29 hPa by the autopilot (BARO2_GND_PRESS)")),
+        "{texts:?}"
+    );
+    assert!(
+        texts
+            .iter()
+            .any(|t| t.contains("BARO_SPEC_GRAV 1.024 is used")),
+        "{texts:?}"
+    );
+    assert_eq!(
+        texts.iter().filter(|t| t.contains("calibrated")).count(),
+        1,
+        "{texts:?}"
+    );
+    // The script's pressure is for 3 m at DH_SPEC_GRAV from 1013.25 hPa: in the autopilot's
+    // terms that is 3 * 1.0307 / 1.024 - 0.1 m.
+    let expect = 3.0 * 1.0307 / 1.024 - 0.1;
+    let z = r.rows.last().unwrap().z;
+    assert!((z - expect).abs() < 0.005, "z = {z}, expected {expect}");
+    // The autopilot re-zeroes 5 cm higher: the depth follows within a second of vehicle time,
+    // without a glitch.
+    let higher_pa = lower_pa - 0.05 * PA_PER_M_FRESH * 1.024;
+    r.baro = Some((higher_pa as f32, 1.024));
+    r.steps(60, 3.0, 0.0);
+    let z = r.rows.last().unwrap().z;
+    assert!((z - (expect + 0.05)).abs() < 0.005, "z = {z}");
+    assert_eq!(r.rows.last().unwrap().glitches, 0);
+    assert!(r.texts().iter().any(|t| t.contains("re-zeroed")));
 }
 
 #[test]

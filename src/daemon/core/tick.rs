@@ -7,6 +7,7 @@ use super::*;
 impl Core {
     pub(super) fn tick(&mut self, t: f64, wall: f64, out: &mut Out) {
         self.apply_params(t, wall, out);
+        self.poll_zero(Some(t), out);
         self.seq += 1;
         out.tick = Some(self.seq);
         let est = self.pilot.estimator();
@@ -96,6 +97,7 @@ impl Core {
             fault: depth.and_then(|d| d.fault),
             adaptation_frozen: self.pilot.depth_controller().adaptation_frozen(),
             glitches: self.pilot.estimator().glitches(),
+            z_noise: self.pilot.estimator().depth_noise(),
         };
         self.last_row = Some(row);
         out.rows.push(row);
@@ -183,9 +185,7 @@ impl Core {
         fresh(self.attitude_wall) && fresh(self.depth_wall)
     }
 
-    /// When no tick runs (attitude not received within the watchdog's timeout), or the
-    /// vehicle is disarmed or disabled, the supervisor is evaluated here.
-
+    /// Apply parameters the parameter task queued (at a tick, or by the watchdog).
     pub(super) fn apply_params(&mut self, t: f64, wall: f64, out: &mut Out) {
         let Some(p) = self.pending_params.take() else {
             return;
@@ -221,6 +221,9 @@ impl Core {
             self.depth_rate.reset();
             self.request_streams(wall, out);
         }
+        if old.baro_ap != self.settings.baro_ap || old.depth_src != self.settings.depth_src {
+            self.start_zero(out);
+        }
         if old.nv_period != self.settings.nv_period {
             self.next_nv = wall;
         }
@@ -229,7 +232,6 @@ impl Core {
         }
         self.params = p;
     }
-
 }
 
 pub(super) fn state_is_finite(s: &VehicleState) -> bool {
