@@ -1,7 +1,9 @@
 //! The actuators as the autopilot sees them: stern plane, rudder and propeller commands turned
 //! into PWM (per-channel trim, µs/rad scale and reverse for the fins; DH_PROP_PWM0 +
-//! DH_PROP_US_N·T for the propeller), sent as MAV_CMD_DO_SET_SERVO (DH_OUT_MODE 0) or one
-//! RC_CHANNELS_OVERRIDE (DH_OUT_MODE 1), only when a PWM changed or at the keep-alive rate.
+//! DH_PROP_US_N·T for the propeller), sent as MAV_CMD_DO_SET_SERVO (DH_OUT_MODE 0, only when
+//! a PWM changed or at the keep-alive rate), one RC_CHANNELS_OVERRIDE (DH_OUT_MODE 1) or one
+//! SET_ACTUATOR_CONTROL_TARGET for the autopilot's depthhold-watchdog.lua (DH_OUT_MODE 2) per
+//! call.
 //!
 //! COMMAND_ACK tracking (DO_SET_SERVO): an ACK names the command but not the channel, so
 //! ACKs are matched in order against the commands in flight, and commands older than a few
@@ -9,6 +11,12 @@
 //! A channel is declared refused — reported, and never commanded again — after
 //! [`REFUSALS_TO_STOP`] refusals in a row matched to it, or at once when the autopilot says so
 //! in its own words ("ServoRelayEvent: Channel N is already in use", ardusub-mavlink.md §2.1).
+//!
+//! SET_ACTUATOR_CONTROL_TARGET in depthhold's convention, which the script reads: group_mlx
+//! [`SCRIPT_GROUP`] (outside the spec's 0–3, so no autopilot takes it for normalised controls),
+//! controls[0..3] the stern, rudder and propeller PWM (µs), controls[3..6] their output numbers
+//! (1-based; 0 = not driven), the rest NaN. One message per tick and no ACK; the script applies
+//! each PWM as an override that lapses after its DHW_TIMEOUT.
 //!
 //! RC_CHANNELS_OVERRIDE is sent at every call (every control tick): the autopilot drops an
 //! override RC_OVERRIDE_TIME after its last refresh *in its own time*, so a wall-clock
@@ -34,6 +42,8 @@ pub const REFUSALS_TO_STOP: u8 = 3;
 const RC_OVERRIDE_CHANNELS: u8 = 16;
 /// Commands in flight kept for ACK matching at most.
 const MAX_PENDING: usize = 64;
+/// SET_ACTUATOR_CONTROL_TARGET.group_mlx of depthhold's PWM convention (DH_OUT_MODE 2).
+pub const SCRIPT_GROUP: u8 = 200;
 
 /// Which actuator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -70,6 +80,15 @@ pub enum OutMode {
     Servo,
     /// 1: RC_CHANNELS_OVERRIDE (accepted only from a GCS system id).
     RcOverride,
+    /// 2: SET_ACTUATOR_CONTROL_TARGET for the autopilot's depthhold-watchdog.lua.
+    Script,
+}
+
+impl OutMode {
+    /// One message per call rather than per changed channel.
+    fn per_tick(self) -> bool {
+        matches!(self, Self::RcOverride | Self::Script)
+    }
 }
 
 /// One fin's PWM mapping.
@@ -109,10 +128,10 @@ impl OutputConfig {
         let g = |n: &str| f64::from(p.get(n));
         let ch = |n: &str| u8::try_from(p.get_int(n)).unwrap_or(0);
         Self {
-            mode: if p.get_int("DH_OUT_MODE") == 1 {
-                OutMode::RcOverride
-            } else {
-                OutMode::Servo
+            mode: match p.get_int("DH_OUT_MODE") {
+                1 => OutMode::RcOverride,
+                2 => OutMode::Script,
+                _ => OutMode::Servo,
             },
             channels: [ch("DH_SRV_S_CH"), ch("DH_SRV_R_CH"), ch("DH_SRV_T_CH")],
             stern: FinMap {
@@ -190,8 +209,10 @@ pub struct Outputs {
     pending: VecDeque<Pending>,
     /// Smoothed ACK round trip (wall s).
     srtt: Option<f64>,
-    /// RC override: when the last message went out.
-    rc_last: Option<(f64, [u16; 3])>,
+    /// A per-tick mode: when the last message went out, and what it said.
+    tick_last: Option<(f64, [u16; 3])>,
+    /// Vehicle seconds per wall second (the keep-alive counts vehicle time).
+    pace: f64,
 }
 
 impl Outputs {
@@ -203,7 +224,8 @@ impl Outputs {
             streak: [0; 3],
             pending: VecDeque::new(),
             srtt: None,
-            rc_last: None,
+            tick_last: None,
+            pace: 1.0,
         }
     }
 
@@ -220,15 +242,24 @@ impl Outputs {
         self.pending.len()
     }
 
+    /// The measured pace of vehicle time (≥ 1): an unchanged DO_SET_SERVO is resent every
+    /// DH_SRV_KEEP_HZ period of *vehicle* time, so an autopilot-side watchdog timing in its
+    /// own clock sees the same gaps on a sped-up SITL as on a vehicle.
+    pub fn set_pace(&mut self, pace: f64) {
+        if pace.is_finite() && pace >= 1.0 {
+            self.pace = pace;
+        }
+    }
+
     /// Is anything we drive possibly away from neutral (so an exit must neutralise)?
     pub fn needs_neutral(&self) -> bool {
         let n = self.cfg.neutral();
-        match self.cfg.mode {
-            OutMode::Servo => ROLES
-                .iter()
-                .any(|r| self.last[r.index()].is_some_and(|s| s.pwm != n[r.index()])),
-            OutMode::RcOverride => self.rc_last.is_some_and(|(_, p)| p != n),
+        if self.cfg.mode.per_tick() {
+            return self.tick_last.is_some_and(|(_, p)| p != n);
         }
+        ROLES
+            .iter()
+            .any(|r| self.last[r.index()].is_some_and(|s| s.pwm != n[r.index()]))
     }
 
     /// A new configuration. A channel that moved is neutralised on its old number first
@@ -264,10 +295,18 @@ impl Outputs {
             self.streak[i] = 0;
         }
         if cfg.mode != old.mode {
-            if old.mode == OutMode::RcOverride && self.rc_last.is_some() {
-                out.push(rc_override(target, &old, old_neutral, &self.refused));
+            if self.tick_last.is_some() {
+                match old.mode {
+                    OutMode::RcOverride => {
+                        out.push(rc_override(target, &old, old_neutral, &self.refused));
+                    }
+                    OutMode::Script => {
+                        out.push(actuator_target(target, &old, old_neutral, &self.refused));
+                    }
+                    OutMode::Servo => {}
+                }
             }
-            self.rc_last = None;
+            self.tick_last = None;
         }
         self.cfg = cfg;
     }
@@ -292,9 +331,10 @@ impl Outputs {
                     if ch == 0 || self.refused[i] {
                         continue;
                     }
+                    let keepalive = self.cfg.keepalive / self.pace;
                     let due = match self.last[i] {
                         None => true,
-                        Some(s) => force || s.pwm != pwm[i] || wall - s.wall >= self.cfg.keepalive,
+                        Some(s) => force || s.pwm != pwm[i] || wall - s.wall >= keepalive,
                     };
                     if due {
                         out.push(set_servo(target, ch, pwm[i]));
@@ -305,7 +345,7 @@ impl Outputs {
                 }
                 n
             }
-            OutMode::RcOverride => {
+            mode => {
                 if self
                     .cfg
                     .channels
@@ -315,8 +355,12 @@ impl Outputs {
                 {
                     return 0;
                 }
-                out.push(rc_override(target, &self.cfg, pwm, &self.refused));
-                self.rc_last = Some((wall, pwm));
+                out.push(if mode == OutMode::Script {
+                    actuator_target(target, &self.cfg, pwm, &self.refused)
+                } else {
+                    rc_override(target, &self.cfg, pwm, &self.refused)
+                });
+                self.tick_last = Some((wall, pwm));
                 1
             }
         }
@@ -440,6 +484,29 @@ fn rc_override(
     })
 }
 
+/// One SET_ACTUATOR_CONTROL_TARGET in depthhold's convention (module comment).
+fn actuator_target(
+    target: (u8, u8),
+    cfg: &OutputConfig,
+    pwm: [u16; 3],
+    refused: &[bool; 3],
+) -> MavMessage {
+    let mut controls = [f32::NAN; 8];
+    for r in ROLES {
+        let i = r.index();
+        let ch = if refused[i] { 0 } else { cfg.channels[i] };
+        controls[i] = f32::from(pwm[i]);
+        controls[3 + i] = f32::from(ch);
+    }
+    MavMessage::SET_ACTUATOR_CONTROL_TARGET(apm::SET_ACTUATOR_CONTROL_TARGET_DATA {
+        time_usec: 0,
+        controls,
+        group_mlx: SCRIPT_GROUP,
+        target_system: target.0,
+        target_component: target.1,
+    })
+}
+
 /// The channel number in ArduPilot's "ServoRelayEvent: Channel N is already in use".
 pub fn channel_in_use(text: &str) -> Option<u8> {
     let lower = text.to_ascii_lowercase();
@@ -541,6 +608,17 @@ mod tests {
         out.clear();
         o.drive(1.05, (1, 1), o.config().neutral(), false, &mut out);
         assert!(!o.needs_neutral());
+        // On a SITL at x10 the keep-alive is 1 s of its time: 0.1 s of wall time.
+        o.set_pace(10.0);
+        out.clear();
+        assert_eq!(
+            o.drive(1.1, (1, 1), o.config().neutral(), false, &mut out),
+            0
+        );
+        assert_eq!(
+            o.drive(1.16, (1, 1), o.config().neutral(), false, &mut out),
+            3
+        );
     }
 
     #[test]
@@ -639,6 +717,41 @@ mod tests {
             o.drive(0.02, (1, 1), [1601, 1400, 1700], false, &mut out),
             1
         );
+    }
+
+    #[test]
+    fn the_script_gets_one_message_per_tick_with_pwm_and_outputs() {
+        let mut p = ParamStore::daemon();
+        p.set("DH_OUT_MODE", 2.0).unwrap();
+        p.set("DH_SRV_R_CH", 0.0).unwrap();
+        let mut o = Outputs::new(OutputConfig::from_params(&p));
+        let mut out = Vec::new();
+        for (i, wall) in [0.0, 0.02, 0.04].into_iter().enumerate() {
+            assert_eq!(
+                o.drive(wall, (1, 1), [1650, 1500, 1600], false, &mut out),
+                1
+            );
+            assert_eq!(out.len(), i + 1, "every call, changed or not");
+        }
+        let MavMessage::SET_ACTUATOR_CONTROL_TARGET(a) = &out[0] else {
+            panic!("{:?}", out[0])
+        };
+        assert_eq!(
+            (a.group_mlx, a.target_system, a.target_component),
+            (SCRIPT_GROUP, 1, 1)
+        );
+        assert_eq!(a.controls[..6], [1650.0, 1500.0, 1600.0, 9.0, 0.0, 11.0]);
+        assert!(a.controls[6].is_nan() && a.controls[7].is_nan());
+        assert_eq!(o.in_flight(), 0, "no ACK is awaited");
+        assert!(o.needs_neutral());
+        // Back to DO_SET_SERVO: the script is told neutral first.
+        out.clear();
+        let servo = OutputConfig::from_params(&ParamStore::daemon());
+        o.set_config(servo, 0.06, (1, 1), &mut out);
+        let MavMessage::SET_ACTUATOR_CONTROL_TARGET(a) = &out[0] else {
+            panic!("{:?}", out[0])
+        };
+        assert_eq!(a.controls[..3], [1500.0, 1500.0, 1500.0]);
     }
 
     #[test]

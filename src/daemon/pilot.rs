@@ -275,7 +275,8 @@ impl Pilot {
         let state = self.estimator.state(t);
         let speed_gated = match state {
             Some(s) if self.engaged && !self.reference.is_raw() => {
-                let slow = s.speed_measured && s.u < self.speed_gate;
+                // Measured, or from the surge model (u0 without one, never below the gate).
+                let slow = s.u < self.speed_gate;
                 // Hold here, level: the reference restarts at the measured depth, rate 0.
                 slow && self.reference.engage(t, s.z, 0.0).is_ok()
             }

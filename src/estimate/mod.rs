@@ -14,6 +14,9 @@ use depth_filter::{DepthFilter, DepthFilterConfig, SampleOutcome};
 /// ArduPilot's water barometers: depth = Δp / (9800 Pa/m · BARO_SPEC_GRAV) (ardusub-mavlink §1.4).
 pub const PA_PER_M_FRESH: f64 = 9800.0;
 
+/// Longest step of the surge model's integration (s).
+pub const SPEED_MODEL_STEP: f64 = 0.05;
+
 /// Below this |cos θ cos φ| the heave velocity is not observable from the depth rate.
 pub const MIN_COS_FOR_W: f64 = 0.2;
 
@@ -40,6 +43,9 @@ pub struct EstimatorConfig {
     /// Standard deviation of a measured vertical velocity (m/s) fused into the depth filter;
     /// 0 = do not fuse.
     pub velocity_noise: f64,
+    /// Surge model: m_u = m − X_u̇ (kg) and X_u|u| (kg/m, negative), DH_MU and DH_XUU.
+    pub surge_mass: f64,
+    pub surge_drag: f64,
     pub depth: DepthFilterConfig,
 }
 
@@ -52,6 +58,8 @@ impl EstimatorConfig {
             u0: f64::from(p.get("DH_U0")),
             speed_timeout: f64::from(p.get("DH_FS_TIMEOUT")),
             velocity_noise: f64::from(p.get("DH_EST_VNOISE")),
+            surge_mass: f64::from(p.get("DH_MU")),
+            surge_drag: f64::from(p.get("DH_XUU")),
             depth: DepthFilterConfig {
                 noise_m: f64::from(p.get("DH_EST_ZNOISE")),
                 accel_noise: f64::from(p.get("DH_EST_ACC")),
@@ -102,8 +110,8 @@ pub struct VehicleState {
     pub u: f64,
     pub v: f64,
     pub w: f64,
-    /// `u`, `v`, `w` come from a fresh velocity measurement (else u = u0, v = 0 and w from
-    /// the depth rate).
+    /// `u`, `v`, `w` come from a fresh velocity measurement (else u from the surge model or
+    /// u0, v = 0 and w from the depth rate).
     pub speed_measured: bool,
     /// `w` is observable (|cos θ cos φ| large enough); else w = 0.
     pub w_valid: bool,
@@ -156,7 +164,17 @@ pub struct Estimator {
     /// autopilot reports (its estimator's own offset from its barometer), samples so far,
     /// vehicle time of the last.
     align: Alignment,
+    /// The surge model's speed (m/s) at vehicle time `t` under thrust `thrust` (N); `None`
+    /// until the daemon commands the propeller.
+    speed_model: Option<SpeedModel>,
     glitches: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SpeedModel {
+    t: f64,
+    u: f64,
+    thrust: f64,
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -179,6 +197,7 @@ impl Estimator {
             calibration: Vec::with_capacity(SURFACE_SAMPLES),
             last_hpa: None,
             align: Alignment::default(),
+            speed_model: None,
             glitches: 0,
         }
     }
@@ -282,7 +301,8 @@ impl Estimator {
         self.depth.noise()
     }
 
-    /// Forget every sample (an autopilot reboot); the surface calibration is kept.
+    /// Forget every sample (an autopilot reboot); the surface calibration and the surge
+    /// model are kept.
     pub fn reset(&mut self) {
         self.depth.reset();
         self.attitude = None;
@@ -348,6 +368,37 @@ impl Estimator {
         SampleOutcome::Accepted
     }
 
+    /// The propeller thrust (N) the daemon commands from vehicle time `t` on (0 when it
+    /// commands nothing). Drives the surge model; the first call starts it at rest.
+    pub fn on_thrust(&mut self, t: f64, thrust: f64) {
+        if !t.is_finite() {
+            return;
+        }
+        let thrust = if thrust.is_finite() { thrust } else { 0.0 };
+        let m = match self.speed_model {
+            Some(m) => self.advance(m, t),
+            None => SpeedModel { t, u: 0.0, thrust },
+        };
+        self.speed_model = Some(SpeedModel { thrust, ..m });
+    }
+
+    /// The surge model moved on to `t` (never backwards) under its thrust.
+    fn advance(&self, m: SpeedModel, t: f64) -> SpeedModel {
+        let span = (t - m.t).clamp(0.0, 60.0);
+        let n = (span / SPEED_MODEL_STEP).ceil().max(1.0);
+        let h = span / n;
+        let (mass, drag) = (self.cfg.surge_mass, self.cfg.surge_drag);
+        let mut u = m.u;
+        for _ in 0..n as usize {
+            u += h * (m.thrust + drag * u * u.abs()) / mass;
+        }
+        SpeedModel {
+            t: m.t.max(t),
+            u: if u.is_finite() { u } else { 0.0 },
+            ..m
+        }
+    }
+
     /// A velocity over ground in NED (m/s), e.g. LOCAL_POSITION_NED from a DVL-aided EKF. Its
     /// down component also feeds the depth filter as a depth-rate measurement.
     pub fn on_velocity_ned(&mut self, t: f64, v: [f64; 3]) -> SampleOutcome {
@@ -355,6 +406,14 @@ impl Estimator {
             return SampleOutcome::Ignored;
         }
         self.velocity_ned = Some((t, v));
+        if let (Some(m), Some((_, a))) = (self.speed_model, self.attitude) {
+            // The model goes on from the measured speed should the measurement stop.
+            let [u, _, _] = ned_to_body(v, a);
+            self.speed_model = Some(SpeedModel {
+                u,
+                ..self.advance(m, t)
+            });
+        }
         if self.cfg.velocity_noise > 0.0 {
             self.depth.update_rate(t, v[2], self.cfg.velocity_noise);
         }
@@ -395,8 +454,10 @@ impl Estimator {
             return Some(state(u, v, w, true, true));
         }
         // ż = −u sθ + v cθ sφ + w cθ cφ (control-law.md, last section), solved for w, with
-        // u = u0 and v = 0.
-        let u = self.cfg.u0;
+        // u from the surge model (u0 without one) and v = 0.
+        let u = self
+            .speed_model
+            .map_or(self.cfg.u0, |m| self.advance(m, now).u);
         let c = ct * cp;
         let w_valid = c.abs() >= MIN_COS_FOR_W;
         let w = if w_valid { (z_dot + u * st) / c } else { 0.0 };
@@ -564,6 +625,33 @@ mod tests {
         // A stale DVL falls back to u0.
         let s = e.state(7.98 + 1.0).unwrap();
         assert!(!s.speed_measured);
+    }
+
+    #[test]
+    fn without_a_dvl_the_speed_follows_the_commanded_thrust_from_rest() {
+        let mut e = est();
+        e.on_depth(0.0, 0.1);
+        e.on_attitude(0.0, Attitude::default());
+        // Nothing commanded yet: the nominal speed, as before.
+        let s0 = e.state(0.0).unwrap();
+        assert!((s0.u - 1.54).abs() < 1e-6, "{s0:?}");
+        e.on_thrust(0.0, 0.0);
+        assert_eq!(e.state(0.0).unwrap().u, 0.0, "at rest");
+        // REMUS's cruise thrust: 1.62 * 1.54^2 = 3.84 N; the speed climbs to 1.54 m/s.
+        e.on_thrust(0.0, 3.84);
+        let s = e.state(5.0).unwrap();
+        assert!(s.u > 0.2 && s.u < 1.2 && !s.speed_measured, "u = {}", s.u);
+        let s = e.state(120.0).unwrap();
+        assert!((s.u - 1.54).abs() < 0.01, "u = {}", s.u);
+        // A DVL wins; the model goes on from its reading once it stops.
+        e.on_attitude(120.0, Attitude::default());
+        e.on_velocity_ned(120.0, [1.2, 0.0, 0.0]);
+        assert!(e.state(120.0).unwrap().speed_measured);
+        let s = e.state(121.5).unwrap();
+        assert!(!s.speed_measured && s.u > 1.2 && s.u < 1.3, "u = {}", s.u);
+        // Thrust off: it slows down.
+        e.on_thrust(121.5, 0.0);
+        assert!(e.state(180.0).unwrap().u < 0.6);
     }
 
     #[test]

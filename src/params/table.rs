@@ -147,7 +147,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     i(57, "DH_DEPTH_SRC", 0, 0, 4, "", "0 SCALED_PRESSURE2, 1 SCALED_PRESSURE, 2 SCALED_PRESSURE3, 3 GLOBAL_POSITION_INT, 4 VFR_HUD"),
     f(58, "DH_SURF_PRESS", 0.0, 0.0, 2000.0, "hPa", "surface pressure; 0 = the autopilot's (DH_BARO_AP), else calibrate while disarmed"),
     f(59, "DH_SPEC_GRAV", 1.0307, 0.9, 1.1, "", "water specific gravity, BARO_SPEC_GRAV convention (dp / 9800 Pa/m)"),
-    i(60, "DH_OUT_MODE", 0, 0, 1, "", "0 MAV_CMD_DO_SET_SERVO, 1 RC_CHANNELS_OVERRIDE (GCS sysid only)"),
+    i(60, "DH_OUT_MODE", 0, 0, 2, "", "0 MAV_CMD_DO_SET_SERVO, 1 RC_CHANNELS_OVERRIDE (GCS sysid only), 2 one message per tick to depthhold-watchdog.lua"),
     i(61, "DH_SRV_S_CH", 9, 0, 16, "", "stern-plane output channel (SERVOn); 0 = not driven"),
     i(62, "DH_SRV_R_CH", 10, 0, 16, "", "rudder output channel; 0 = not driven"),
     i(63, "DH_SRV_T_CH", 11, 0, 16, "", "propeller output channel; 0 = not driven"),

@@ -289,6 +289,27 @@ def rigs(tmp_path):
             rig.close()
 
 
+@pytest.fixture
+def ardusub_rigs(tmp_path):
+    """Make real-ArduSub rigs with `ardusub_rigs(params={...}, ardusub={...}, ...)`
+    (`ardusub.ArduSubRig`); skipped, with the reason, when there is no ArduSub SITL."""
+    from ardusub import ArduSubRig, launcher
+
+    launcher()
+    made = []
+
+    def make(**kwargs):
+        rig = ArduSubRig(tmp_path / f"ardusub{len(made)}", **kwargs)
+        made.append(rig)
+        return rig.start()
+
+    try:
+        yield make
+    finally:
+        for rig in reversed(made):
+            rig.close()
+
+
 @dataclass
 class Sitl:
     process: subprocess.Popen

@@ -18,6 +18,7 @@ goes through `Gcs.pump`, which keeps the record the tests read:
 
 import bisect
 import math
+import threading
 import time
 
 import pytest
@@ -33,12 +34,18 @@ _TIMED = {"ATTITUDE", "SYSTEM_TIME", "GLOBAL_POSITION_INT", "SCALED_PRESSURE2", 
 
 
 class Gcs:
-    def __init__(self, port, sysid=255, compid=190, speedup=10.0):
+    """On `udpout:127.0.0.1:port` (the bundled SITL serves there), or on `url` (a real
+    ArduSub sends to a ground station listening on `udpin:127.0.0.1:PORT`)."""
+
+    def __init__(self, port=None, sysid=255, compid=190, speedup=10.0, url=None):
         self.port = port
         self.speedup = speedup
         self.conn = mavutil.mavlink_connection(
-            f"udpout:127.0.0.1:{port}", source_system=sysid, source_component=compid
+            url or f"udpout:127.0.0.1:{port}", source_system=sysid, source_component=compid
         )
+        # A HEARTBEAT every 0.5 s of vehicle time at most (ArduSub disarms 5 s of its time
+        # after the last one from its ground station), every wall second at least.
+        self.beat_every = min(1.0, 0.5 / max(speedup, 1.0))
         self.t = 0.0
         self.truth = []
         self.zero = 0.0
@@ -51,7 +58,23 @@ class Gcs:
         self.beat()
 
     def close(self):
+        if getattr(self, "_beating", None) is not None:
+            self._beating.set()
+            self._beater.join(timeout=2)
         self.conn.close()
+
+    def beat_in_background(self):
+        """HEARTBEATs from a thread of their own, every `beat_every` of wall time, also
+        while the test computes (a real ArduSub disarms 5 s of its time after its ground
+        station's last one)."""
+        self._beating = threading.Event()
+
+        def run():
+            while not self._beating.wait(self.beat_every):
+                self.beat()
+
+        self._beater = threading.Thread(target=run, daemon=True)
+        self._beater.start()
 
     # ----- sending -----
 
@@ -125,7 +148,7 @@ class Gcs:
 
     def pump(self, timeout=0.05):
         """Receive and record one message (None when nothing came within `timeout`)."""
-        if time.monotonic() - self._last_beat > 1.0:
+        if time.monotonic() - self._last_beat > self.beat_every:
             self.beat()
         m = self.conn.recv_match(blocking=True, timeout=timeout)
         if m is None or m.get_type() == "BAD_DATA":

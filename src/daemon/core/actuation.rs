@@ -88,6 +88,7 @@ impl Core {
             return;
         };
         let mut msgs = Vec::with_capacity(3);
+        self.outputs.set_pace(self.pace.get());
         self.outputs
             .drive(wall, (ap.sysid, ap.compid), pwm, force, &mut msgs);
         let h = self.header();
@@ -96,6 +97,11 @@ impl Core {
             msg,
             from_tick,
         }));
+    }
+
+    /// Does the daemon command this actuator (a channel, not refused)?
+    pub(super) fn drives(&self, role: Role) -> bool {
+        self.outputs.config().channels[role.index()] != 0 && !self.outputs.is_refused(role)
     }
 
     pub(super) fn report_refusal(&mut self, r: Refusal, out: &mut Out) {

@@ -23,7 +23,7 @@ use super::autopilot_zero::{AutopilotZero, ZeroEvent};
 use super::clock::{Pace, RateMeter, Source, Stamp, TickClock, VehicleClock};
 use super::gcs_check::{GcsCheck, Verdict};
 use super::identity::{HeartbeatEvent, Identity};
-use super::outputs::{OutMode, OutputConfig, Outputs, Refusal, RefusedBy};
+use super::outputs::{OutMode, OutputConfig, Outputs, Refusal, RefusedBy, Role};
 use super::pilot::{Commands, Pilot, PilotError};
 use super::report::{TickRow, named_values};
 use super::setpoint::{self, SetPoint};
@@ -56,6 +56,8 @@ pub const ABSENCE_REPORT: f64 = 10.0;
 pub const SPEC_GRAV_WARN: f64 = 0.002;
 /// The alignment of the depth to the autopilot's own is logged after this many samples.
 pub const ALIGN_REPORT_AFTER: u32 = 25;
+/// Shortest wall time between two HEARTBEATs (they are 1 Hz of vehicle time).
+pub const HEARTBEAT_MIN_WALL: f64 = 0.1;
 /// Prefix of every STATUSTEXT the daemon sends.
 pub const TEXT_PREFIX: &str = "DH: ";
 
@@ -408,7 +410,9 @@ impl Core {
             );
         }
         if wall >= self.next_heartbeat {
-            self.next_heartbeat = wall + 1.0;
+            // 1 Hz of vehicle time (an autopilot-side watchdog counts in its own clock), at
+            // most 10 per wall second.
+            self.next_heartbeat = wall + (1.0 / self.pace.get()).max(HEARTBEAT_MIN_WALL);
             let status = match self.state() {
                 State::Idle => MavState::MAV_STATE_STANDBY,
                 State::Engaged => MavState::MAV_STATE_ACTIVE,

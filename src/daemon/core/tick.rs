@@ -54,6 +54,12 @@ impl Core {
             self.act_on_step(step, Some(t), wall, out);
             commands = Some(Commands::NEUTRAL);
         }
+        if self.drives(Role::Prop) {
+            // What the propeller is told from now on (nothing sent: the neutral it was last
+            // told), for the surge model of the speed.
+            let thrust = commands.map_or(0.0, |c| c.thrust);
+            self.pilot.estimator_mut().on_thrust(t, thrust);
+        }
         let pwm = commands.map(|c| self.outputs.config().pwm(&c));
         if let Some(p) = pwm {
             self.drive(wall, p, false, true, out);

@@ -1,0 +1,359 @@
+"""The real ArduSub SITL beside the daemon, as a user runs them (`test_ardusub*.py`).
+
+A rig is four processes and a ground station, each rig on its own SITL instance number `I`:
+
+- `depthhold-sitl json-physics` on 127.0.0.1:(9002 + 10 I): the REMUS 100 physics ArduSub flies
+  in lockstep, with its truth logged (`--log`, every 20 ms of physics time) and its control
+  channel (`--control`) for SIM_ changes such as a buoyancy step;
+- ArduSub itself, through the launcher `DEPTHHOLD_ARDUSUB` names (default
+  `../shared/ardusub/run_ardusub.sh` beside the repository), with `sitl/ardusub-json.parm` and
+  the rig's own defaults file; SERIAL0 sends to the ground station, SERIAL1 to the daemon
+  (through an optional relay that can silence the autopilot's side, a link stall);
+- `depthhold run --connect udpin:127.0.0.1:PORT`, a companion computer on SERIAL1;
+- a pymavlink ground station (`helpers.Gcs`, sysid 255) listening where SERIAL0 sends: every
+  message to the daemon goes through ArduSub's routing.
+
+ArduSub's clock is the physics' timestamp (lockstep), so vehicle time is physics time. Its
+GLOBAL_POSITION_INT is ArduSub's own depth estimate (not the truth): `Gcs.truth` holds it here.
+The truth is the physics log.
+
+Settings the rig gives ArduSub (`ARDUSUB_DEFAULTS`), and why:
+- SIM_BAR2_RND 0.02: the water barometer the daemon reads (baro 2, SCALED_PRESSURE2) gets the
+  noise ArduPilot's sub defaults give baro 1 (SIM_BARO_RND 0.02, a uniform ±2 cm, 1.2 cm std).
+  SITL's default for baro 2 is ±0.2 m, ten times what a Bar30-class sensor shows; a test that
+  keeps it says so.
+- SIM_RATE_HZ 400: one physics frame per ArduSub loop (400 Hz) instead of three; lockstep
+  holds either way, and the SITL runs three times faster on two cores.
+Every process is its own process group and is stopped in `close()` (SIGTERM, then SIGKILL).
+"""
+
+import os
+import bisect
+import csv
+import json
+import math
+import select
+import signal
+import socket
+import statistics
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO, daemon_binary, free_udp_port, sitl_binary, spawn, stop
+from helpers import DAEMON, LIMIT_S, VEHICLE, Gcs, M
+
+ARDUSUB_ENV = "DEPTHHOLD_ARDUSUB"
+DEFAULT_LAUNCHER = REPO.parent / "shared" / "ardusub" / "run_ardusub.sh"
+ARDUSUB_PARM = REPO / "sitl" / "ardusub-json.parm"
+SCRIPTS = REPO / "scripts"
+ARDUSUB_DEFAULTS = {"SIM_BAR2_RND": 0.02, "SIM_RATE_HZ": 400}
+SPEEDUP = 8
+
+
+def launcher():
+    """The run_ardusub.sh to use, or skip the test saying why there is none."""
+    path = Path(os.environ.get(ARDUSUB_ENV, DEFAULT_LAUNCHER))
+    if not (path.is_file() and os.access(path, os.X_OK)):
+        pytest.skip(f"no ArduSub SITL: {ARDUSUB_ENV} (default {DEFAULT_LAUNCHER}) names "
+                    f"{path}, which is not an executable file")
+    return path
+
+
+def _udp_free(port):
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind(("127.0.0.1", port))
+            return True
+        except OSError:
+            return False
+
+
+_next_instance = [10 + os.getpid() % 40]
+
+
+def free_instance():
+    """A SITL instance number whose fixed ports (JSON 9002+10I, RC 5501+10I) are free."""
+    for _ in range(90):
+        i = _next_instance[0]
+        _next_instance[0] = 1 + i % 90
+        if _udp_free(9002 + 10 * i) and _udp_free(5501 + 10 * i) and _udp_free(9005 + 10 * i):
+            return i
+    raise RuntimeError("no free ArduSub SITL instance number")
+
+
+class Physics:
+    """The json-physics process: its control channel and its truth log."""
+
+    def __init__(self, control_port, log_path):
+        self.addr = ("127.0.0.1", control_port)
+        self.log_path = log_path
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.5)
+        self._rows = []
+        self._read_at = 0
+
+    def request(self, text):
+        for _ in range(10):
+            self.sock.sendto(text.encode(), self.addr)
+            try:
+                reply, _ = self.sock.recvfrom(4096)
+                return reply.decode()
+            except socket.timeout:
+                continue
+        pytest.fail(f"json-physics did not answer {text!r}", pytrace=False)
+
+    def set(self, name, value):
+        reply = self.request(f"set {name} {value}")
+        assert reply.startswith("ok "), reply
+        return float(reply.split()[2])
+
+    def truth(self):
+        return json.loads(self.request("truth"))
+
+    def rows(self):
+        """Every truth row logged so far: dicts of floats (t, depth, pitch_deg, stern_deg,
+        pwm_s, ...), physics (= vehicle) time."""
+        with open(self.log_path, newline="") as f:
+            f.seek(self._read_at)
+            if self._read_at == 0:
+                header = f.readline()
+                self._fields = header.strip().split(",")
+            while True:
+                line = f.readline()
+                if not line.endswith("\n"):
+                    break
+                self._read_at = f.tell()
+                values = line.strip().split(",")
+                if len(values) == len(self._fields):
+                    self._rows.append({k: float(v) for k, v in zip(self._fields, values)})
+        return self._rows
+
+    def depth_at(self, t):
+        """True depth (m below the surface) at vehicle time `t`, interpolated."""
+        rows = self.rows()
+        times = [r["t"] for r in rows]
+        i = bisect.bisect_left(times, t)
+        if i == 0 or i == len(rows):
+            return math.nan
+        a, b = rows[i - 1], rows[i]
+        return a["depth"] + (b["depth"] - a["depth"]) * (t - a["t"]) / (b["t"] - a["t"])
+
+    def close(self):
+        self.sock.close()
+
+
+class Relay:
+    """A UDP relay on SERIAL1's link: ArduSub sends to `port`, the relay forwards to the
+    daemon's port and back. `stall(True)` drops what the autopilot sends (a telemetry stall:
+    the daemon's commands still reach the autopilot)."""
+
+    def __init__(self, daemon_port):
+        self.outer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.outer.bind(("127.0.0.1", 0))
+        self.port = self.outer.getsockname()[1]
+        self.inner = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.inner.bind(("127.0.0.1", 0))
+        self.daemon = ("127.0.0.1", daemon_port)
+        self.autopilot = None
+        self.stalled = False
+        self.dropped = 0
+        self._stop = False
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def stall(self, on):
+        self.stalled = on
+
+    def _run(self):
+        while not self._stop:
+            ready, _, _ = select.select([self.outer, self.inner], [], [], 0.1)
+            for s in ready:
+                try:
+                    data, src = s.recvfrom(65536)
+                except OSError:
+                    continue
+                if s is self.outer:
+                    self.autopilot = src
+                    if self.stalled:
+                        self.dropped += 1
+                    else:
+                        self.inner.sendto(data, self.daemon)
+                elif self.autopilot is not None:
+                    self.outer.sendto(data, self.autopilot)
+
+    def close(self):
+        self._stop = True
+        self.thread.join(timeout=2)
+        self.outer.close()
+        self.inner.close()
+
+
+class ArduSubRig:
+    def __init__(self, directory: Path, speedup=SPEEDUP, params=None, ardusub=None,
+                 scripts=False, relay=False, daemon=True):
+        self.dir = directory
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.speedup = speedup
+        self.instance = free_instance()
+        self.scripts = scripts
+        self.with_relay = relay
+        self.with_daemon = daemon
+        self.params_path = self.dir / "depthhold.parm"
+        self.log_dir = self.dir / "logs"
+        values = {"DH_DEPTH": 5.0}
+        values.update(params or {})
+        self.params_path.write_text("".join(f"{k} {v}\n" for k, v in values.items()))
+        ap = dict(ARDUSUB_DEFAULTS)
+        if scripts:
+            ap["SCR_ENABLE"] = 1
+        ap.update(ardusub or {})
+        self.ardusub_parm = self.dir / "rig.parm"
+        self.ardusub_parm.write_text("".join(f"{k} {v}\n" for k, v in ap.items()))
+        self.procs = {}
+        self.physics = None
+        self.relay = None
+        self.gcs = None
+
+    # ----- starting and stopping -----
+
+    def start(self):
+        run = launcher()
+        try:
+            self._start(run)
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _start(self, run):
+        control = free_udp_port()
+        truth = self.dir / "truth.csv"
+        self.procs["physics"] = spawn(
+            [sitl_binary(), "json-physics", "--listen", f"127.0.0.1:{9002 + 10 * self.instance}",
+             "--status-every", "0", "--log", truth, "--control", f"127.0.0.1:{control}"],
+            self.dir / "physics.stderr",
+        )
+        self.physics = Physics(control, truth)
+        self.physics.truth()  # answering: the physics is up before ArduSub looks for it
+        gcs_port, self.daemon_port = free_udp_port(), free_udp_port()
+        serial1 = self.daemon_port
+        if self.with_relay:
+            self.relay = Relay(self.daemon_port)
+            serial1 = self.relay.port
+        argv = [run, "-I", self.instance, "-s", self.speedup, "-u", gcs_port, "-p", serial1,
+                "-d", ARDUSUB_PARM, "-d", self.ardusub_parm]
+        if self.scripts:
+            argv += ["-S", SCRIPTS]
+        self.procs["ardusub"] = spawn(argv, self.dir / "ardusub.log",
+                                      stdout=open(self.dir / "ardusub.stdout", "wb"))
+        self.gcs = Gcs(url=f"udpin:127.0.0.1:{gcs_port}", speedup=self.speedup)
+        self.gcs.beat_in_background()
+        self.gcs.wait("ArduSub's HEARTBEAT", lambda: self.gcs.t > 0, limit_s=60)
+        if self.with_daemon:
+            self.start_daemon()
+
+    def start_daemon(self):
+        self.procs["daemon"] = spawn(
+            [daemon_binary(), "run", "--connect", f"udpin:127.0.0.1:{self.daemon_port}",
+             "--params", self.params_path, "--log", self.log_dir],
+            self.dir / "daemon.stderr",
+        )
+        self.gcs.wait_daemon()
+
+    def kill_daemon(self, sig=signal.SIGKILL):
+        process = self.procs.pop("daemon")
+        os.killpg(process.pid, sig)
+        process.wait(timeout=10)
+        stop(process)
+
+    def close(self):
+        # ArduSub before its physics (it exits when its parent dies; a SIGTERM before its
+        # first physics frame is fine too).
+        try:
+            for name in ("daemon", "ardusub", "physics"):
+                process = self.procs.pop(name, None)
+                if process is not None:
+                    stop(process)
+        finally:
+            for part in (self.relay, self.physics, self.gcs):
+                if part is not None:
+                    part.close()
+
+    # ----- flying -----
+
+    def arm(self, limit_s=60.0):
+        """Arm ArduSub as soon as its pre-arm checks pass (a fresh SITL refuses for the first
+        seconds after boot)."""
+        g = self.gcs
+        end = time.monotonic() + limit_s
+        while True:
+            result = g.command_acked(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+            if result == M.MAV_RESULT_ACCEPTED:
+                return
+            assert time.monotonic() < end, f"ArduSub refused to arm: {result}"
+            g.run_until(g.t + 0.5)
+
+    def engage(self):
+        """Arm ArduSub and set DH_ENABLE = 1 through it; the vehicle time the daemon said
+        ENGAGED."""
+        g = self.gcs
+        since = g.t
+        self.arm()
+        assert g.set_param("DH_ENABLE", 1) == 1
+        t, _, _ = g.text("ENGAGED", since=since)
+        return t
+
+    def ticks(self, until=None):
+        """The daemon's tick log (its CSV, flushed every wall second): dicts per control
+        tick, vehicle time `t`; with `until`, once it reaches that vehicle time."""
+        end = time.monotonic() + LIMIT_S
+        while True:
+            files = sorted(p for p in self.log_dir.glob("*.csv") if "latency" not in p.name)
+            rows = []
+            if files:
+                with open(files[-1], newline="") as f:
+                    rows = [r for r in csv.DictReader(f) if r.get("t")]
+            if until is None or (rows and float(rows[-1]["t"]) >= until):
+                return rows
+            assert time.monotonic() < end, f"the tick log did not reach {until} s"
+            self.gcs.pump(0.05)
+
+    def zero(self, t0, t1):
+        """The true depth of ArduSub's depth zero, as its GLOBAL_POSITION_INT reports depth
+        (median of truth − ArduSub's depth over [t0, t1])."""
+        gaps = [self.physics.depth_at(t) - d for t, d in self.gcs.truth if t0 <= t <= t1]
+        gaps = [x for x in gaps if not math.isnan(x)]
+        assert len(gaps) > 10, f"{len(gaps)} GLOBAL_POSITION_INT in [{t0}, {t1}]"
+        return statistics.median(gaps)
+
+    def hold_errors(self, t0, t1, zero):
+        """True depth − the daemon's z_d at every engaged tick in [t0, t1] (m)."""
+        out = []
+        for r in self.ticks(until=t1):
+            t = float(r["t"])
+            if t0 <= t <= t1 and r["state"] == "ENGAGED":
+                d = self.physics.depth_at(t)
+                if not math.isnan(d):
+                    out.append(d - zero - float(r["z_d"]))
+        return out
+
+
+def request_servo_outputs(g, hz=50):
+    """SERVO_OUTPUT_RAW on the ground station's link; the list its hook fills with
+    (vehicle time, servo9, servo10, servo11)."""
+    rows = []
+
+    def hook(m):
+        if m.get_type() == "SERVO_OUTPUT_RAW" and m.get_srcComponent() == VEHICLE:
+            rows.append((m.time_usec / 1e6, m.servo9_raw, m.servo10_raw, m.servo11_raw))
+
+    g.hooks.append(hook)
+    g.set_interval(M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, hz)
+    return rows
+
+
