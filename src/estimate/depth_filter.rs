@@ -63,6 +63,9 @@ pub struct DepthFilter {
 /// The smallest innovation that may ever be rejected (m): normal noise never is.
 const MIN_GATE_M: f64 = 0.25;
 
+/// A rate sample this far from the filter's time (s) is not fused.
+pub const RATE_WINDOW: f64 = 0.25;
+
 /// Samples over which the measured noise variance is averaged (exponentially).
 pub const NOISE_SAMPLES: f64 = 250.0;
 
@@ -136,13 +139,17 @@ impl DepthFilter {
     }
 
     /// Feed one measurement of the depth rate (m/s, e.g. a DVL's vertical velocity over ground)
-    /// with standard deviation `noise` (m/s), taken at vehicle time `t`. Before the first depth
-    /// sample, or older than the state, it is ignored.
+    /// with standard deviation `noise` (m/s), taken at vehicle time `t`. It is fused at the
+    /// filter's own time, which it does not move (the rate changes slowly; depth samples
+    /// filed at their own, earlier times must still find the filter behind them); one more
+    /// than [`RATE_WINDOW`] away from it, or before the first depth sample, is ignored.
     pub fn update_rate(&mut self, t: f64, zdot: f64, noise: f64) -> SampleOutcome {
-        if !self.initialised || !t.is_finite() || !zdot.is_finite() || t < self.t {
+        if !self.initialised || !t.is_finite() || !zdot.is_finite() {
             return SampleOutcome::Ignored;
         }
-        self.predict(t);
+        if (t - self.t).abs() > RATE_WINDOW {
+            return SampleOutcome::Ignored;
+        }
         let r = noise.powi(2).max(1e-10);
         let [[p00, p01], [_, p11]] = self.p;
         let s = p11 + r;
@@ -155,14 +162,6 @@ impl DepthFilter {
             [(1.0 - k1) * p01, (1.0 - k1) * p11],
         ];
         SampleOutcome::Accepted
-    }
-
-    /// Move the state and its covariance forward to `t` (constant velocity).
-    fn predict(&mut self, t: f64) {
-        let (z, p) = self.predicted(t);
-        self.z = z;
-        self.p = p;
-        self.t = t;
     }
 
     fn predicted(&self, t: f64) -> (f64, [[f64; 2]; 2]) {
@@ -290,10 +289,13 @@ mod tests {
         );
         let (_, zdot) = fused.at(60.0).unwrap();
         assert!((zdot - rate).abs() < 0.005, "zdot = {zdot}");
-        // Rate samples alone keep the filter moving but not the depth fresh.
+        // Rate samples do not make the depth fresh, nor move the filter's time: a depth
+        // sample filed a little earlier than the last rate sample still counts.
         let last = fused.last_time().unwrap();
-        fused.update_rate(100.0, rate, 0.01);
+        assert_eq!(fused.update_rate(last + 0.1, rate, 0.01), SampleOutcome::Accepted);
         assert_eq!(fused.last_time(), Some(last));
+        assert_eq!(fused.update(last + 0.05, 2.0 + rate * (last + 0.05)), SampleOutcome::Accepted);
+        assert_eq!(fused.update_rate(last + 10.0, rate, 0.01), SampleOutcome::Ignored);
     }
 
     #[test]

@@ -46,6 +46,9 @@ pub struct EstimatorConfig {
     /// Surge model: m_u = m − X_u̇ (kg) and X_u|u| (kg/m, negative), DH_MU and DH_XUU.
     pub surge_mass: f64,
     pub surge_drag: f64,
+    /// How old a depth sample already is when it is stamped (s, DH_EST_DELAY): it is filed
+    /// at its stamp minus this, and the filter predicts over the gap to the present.
+    pub depth_delay: f64,
     pub depth: DepthFilterConfig,
 }
 
@@ -60,6 +63,7 @@ impl EstimatorConfig {
             velocity_noise: f64::from(p.get("DH_EST_VNOISE")),
             surge_mass: f64::from(p.get("DH_MU")),
             surge_drag: f64::from(p.get("DH_XUU")),
+            depth_delay: f64::from(p.get("DH_EST_DELAY")),
             depth: DepthFilterConfig {
                 noise_m: f64::from(p.get("DH_EST_ZNOISE")),
                 accel_noise: f64::from(p.get("DH_EST_ACC")),
@@ -348,9 +352,10 @@ impl Estimator {
         self.on_depth(t, z)
     }
 
-    /// A depth sample (m, positive down) at vehicle time `t`.
+    /// A depth sample (m, positive down) stamped at vehicle time `t` (it was taken
+    /// DH_EST_DELAY earlier).
     pub fn on_depth(&mut self, t: f64, z: f64) -> SampleOutcome {
-        let outcome = self.depth.update(t, z);
+        let outcome = self.depth.update(t - self.cfg.depth_delay, z);
         if outcome == SampleOutcome::Rejected {
             self.glitches += 1;
         }
@@ -593,7 +598,24 @@ mod tests {
         e.on_attitude(1.5, Attitude::default());
         assert!(e.state(1.5).is_some());
         let a = e.ages(2.0);
-        assert!((a.depth - 1.0).abs() < 1e-12 && (a.attitude - 0.5).abs() < 1e-12);
+        // A depth sample is DH_EST_DELAY older than its stamp.
+        let delay = e.cfg.depth_delay;
+        assert!((a.depth - 1.0 - delay).abs() < 1e-12 && (a.attitude - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_delayed_depth_is_predicted_to_the_present() {
+        // Diving at 0.2 m/s; each sample is 60 ms old when stamped (ArduSub's barometer).
+        let mut p = ParamStore::daemon();
+        p.set("DH_EST_DELAY", 0.06).unwrap();
+        let mut e = Estimator::new(EstimatorConfig::from_params(&p));
+        e.on_attitude(0.0, Attitude::default());
+        for i in 0..1000 {
+            let t = i as f64 * 0.02;
+            e.on_depth(t, 2.0 + 0.2 * (t - 0.06));
+        }
+        let z = e.state(19.98).unwrap().z;
+        assert!((z - (2.0 + 0.2 * 19.98)).abs() < 1e-3, "z = {z}");
     }
 
     #[test]

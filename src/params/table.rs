@@ -185,6 +185,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(90, "DH_FIN_TAU", 0.02, 0.0, 1.0, "s", "backstepping: low-pass time constant of the stern-plane command; 0 = off"),
     // --- the depth zero ---
     i(91, "DH_BARO_AP", 1, 0, 1, "", "1 = depth zero and water density from the autopilot's BAROn_GND_PRESS and BARO_SPEC_GRAV"),
+    f(92, "DH_EST_DELAY", 0.06, 0.0, 1.0, "s", "age of a depth sample when it is stamped; the estimate is predicted over it"),
 ];
 
 /// Cross-parameter rules of the daemon table.

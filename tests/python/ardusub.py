@@ -272,6 +272,9 @@ class ArduSubRig:
         stop(process)
 
     def close(self):
+        if self.gcs is not None:
+            # For a look after the fact: ArduSub's own depth as the ground station heard it.
+            (self.dir / "ardusub_depth.json").write_text(json.dumps(self.gcs.truth))
         # ArduSub before its physics (it exits when its parent dies; a SIGTERM before its
         # first physics frame is fine too).
         try:

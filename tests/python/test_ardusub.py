@@ -117,3 +117,150 @@ def test_ardusub_disarm_goes_idle_with_the_fins_at_trim(ardusub_rigs):
     print(f"\ndisarmed: IDLE; SERVO_OUTPUT_RAW 9/10/11 at {after[-1][1:]} "
           f"{went - t_off:.2f} s after the disarm command and for the {after[-1][0] - went:.1f} s "
           f"after")
+
+
+def sine(t, t_start):
+    return 10.0 + 2.0 * math.sin(0.1 * (t - t_start))
+
+
+def test_ardusub_tracks_the_sine(ardusub_rigs):
+    """10 + 2 sin(0.1 t) from the surface: the reference converges onto the sine within
+    its limits, then one full period (63 s) is scored against the truth and ArduSub's depth."""
+    rig = ardusub_rigs(params={"DH_DEPTH": 10, "DH_TRAJ": 1, "DH_TRAJ_AMP": 2,
+                               "DH_TRAJ_OMG": 0.1})
+    g = rig.gcs
+    t0 = rig.engage()
+    start, end = t0 + 60, t0 + 123
+    g.run_until(end)
+    ticks = [r for r in rig.ticks(until=end) if start <= float(r["t"]) <= end]
+    zd = [float(r["z_d"]) for r in ticks]
+    assert max(zd) - min(zd) == pytest.approx(4.0, abs=0.05), "the reference is the sine"
+    zero = rig.zero(start, end)
+    truth = rig.hold_errors(start, end, zero)
+    by_t = {round(float(r["t"]), 2): float(r["z_d"]) for r in ticks}
+    ardusub = []
+    for t, d in g.truth:
+        if start <= t <= end:
+            ref = by_t.get(round(t, 2))
+            if ref is not None:
+                ardusub.append(d - ref)
+    gap, mean_gap, n = story_gap(rig, start, end)
+    print(f"\nsine 10 + 2 sin(0.1 t), one period from 60 s: truth RMS {100 * rms(truth):.2f} cm "
+          f"(max {100 * max(map(abs, truth)):.2f}), ArduSub's depth RMS "
+          f"{100 * rms(ardusub):.2f} cm ({len(ardusub)} samples); DH_ZERR vs ArduSub's depth: "
+          f"RMS gap {100 * gap:.2f} cm, mean {100 * mean_gap:+.2f} cm")
+    assert len(truth) > 2000 and len(ardusub) > 20
+    assert rms(truth) <= 0.015
+    assert rms(ardusub) <= 0.015
+    # In motion the two differ by their timing (ArduSub's estimate leads the physics by
+    # about 50 ms, ±1 cm here), not by their zero.
+    assert abs(mean_gap) <= 0.01
+
+
+def test_ardusub_rides_out_a_buoyancy_step(ardusub_rigs):
+    """+5 N of buoyancy at the 5 m hold (json-physics' control channel): the adaptive law is
+    back within 2 cm of the truth within 60 s."""
+    rig = ardusub_rigs()
+    g = rig.gcs
+    t0 = rig.engage()
+    g.run_until(t0 + 70)
+    zero = rig.zero(t0 + 50, t0 + 70)
+    step = g.t
+    assert rig.physics.set("SIM_BUOYANCY", 5) == 5
+    g.run_until(step + 80)
+    errors = []
+    for r in rig.ticks(until=step + 80):
+        t = float(r["t"])
+        if step <= t <= step + 80:
+            errors.append((t, rig.physics.depth_at(t) - zero - float(r["z_d"])))
+    peak = max(abs(e) for _, e in errors)
+    outside = [t for t, e in errors if abs(e) >= 0.02]
+    back = (outside[-1] - step) if outside else 0.0
+    late = max(abs(e) for t, e in errors if t >= step + 60)
+    print(f"\n+5 N buoyancy at 5 m: peak {100 * peak:.1f} cm, within 2 cm for good {back:.1f} s "
+          f"later; |error| 60-80 s after <= {100 * late:.2f} cm")
+    assert back <= 60.0
+    assert late < 0.02
+
+
+def test_ardusub_telemetry_stall_goes_neutral_and_the_hold_resumes(ardusub_rigs):
+    """The link from ArduSub to the daemon goes silent for 3 s (a relay on SERIAL1 drops
+    it; the daemon's commands still get through): the fins and propeller are at trim within
+    DH_FS_TIMEOUT and a tick of the last message, a STATUSTEXT says why, and the hold resumes
+    once telemetry is back."""
+    rig = ardusub_rigs(relay=True)
+    g = rig.gcs
+    servos = request_servo_outputs(g)
+    timeout = g.read_param("DH_FS_TIMEOUT")
+    tick = 1.0 / g.read_param("DH_RATE_HZ")
+    t0 = rig.engage()
+    g.run_until(t0 + 60)
+    assert any(r[1] != TRIM for r in servos if r[0] > t0 + 10), "the stern plane works"
+    texts_before = len(g.texts)
+    last = g.t
+    rig.relay.stall(True)
+    g.run_until(last + 3.0)
+    rig.relay.stall(False)
+    back = g.t
+    during = [r for r in servos if last < r[0] < back]
+    went = next((r[0] for r in during if r[1:] == (TRIM, TRIM, TRIM)), None)
+    assert went is not None, f"not at trim during the stall: {during[-3:]}"
+    resolution = max(b[0] - a[0] for a, b in zip(during, during[1:]))
+    late = went - last
+    print(f"\nstall of {back - last:.2f} s ({rig.relay.dropped} datagrams dropped): fins and "
+          f"propeller at trim {1000 * late:.0f} ms after the last message (DH_FS_TIMEOUT "
+          f"{1000 * timeout:.0f} ms, a tick {1000 * tick:.0f} ms, SERVO_OUTPUT_RAW every "
+          f"{1000 * resolution:.0f} ms at most)")
+    # Wall-clock slack: 5 ms of scheduling on a busy machine, in vehicle time.
+    assert late <= timeout + tick + resolution + 0.005 * rig.speedup
+    assert all(r[1:] == (TRIM, TRIM, TRIM) for r in during if r[0] >= went + tick)
+    why = next((text for _, comp, text in g.texts[texts_before:]
+                if comp == DAEMON and "FAILSAFE: telemetry older" in text), None)
+    assert why is not None, f"no STATUSTEXT said why: {g.texts[texts_before:]}"
+    t_again, _, _ = g.text("ENGAGED again", since=back)
+    g.run_until(t_again + 40)
+    zero = rig.zero(t_again + 20, t_again + 40)
+    worst = max(map(abs, rig.hold_errors(t_again + 20, t_again + 40, zero)))
+    print(f"ENGAGED again {t_again - back:.1f} s after telemetry returned; |error| 20-40 s "
+          f"after <= {100 * worst:.2f} cm")
+    assert worst < 0.05
+
+
+@pytest.mark.parametrize("mode", [0, 2], ids=["do_set_servo", "script"])
+def test_ardusub_watchdog_puts_the_fins_at_trim_when_the_daemon_is_killed(ardusub_rigs, mode):
+    """depthhold-watchdog.lua on ArduSub: the daemon is killed (SIGKILL: no neutral from it)
+    diving from 3 m to 20 m with the stern plane past +10 degrees; SERVO_OUTPUT_RAW is at trim
+    within DHW_TIMEOUT + 100 ms, a STATUSTEXT says so; a new daemon gets the fins back."""
+    # A brisk start of the dive (DH_DZ_ACC, DH_DZ_JERK) deflects the stern plane well past 10
+    # degrees.
+    rig = ardusub_rigs(params={"DH_DEPTH": 3, "DH_OUT_MODE": mode, "DH_DZ_ACC": 0.5,
+                               "DH_DZ_JERK": 1.0}, scripts=True)
+    g = rig.gcs
+    servos = request_servo_outputs(g)
+    g.text("DHW: depthhold watchdog running", component=1, limit_s=30)
+    timeout = g.read_param("DHW_TIMEOUT", component=1) / 1000.0
+    t0 = rig.engage()
+    g.run_until(t0 + 40)
+    assert g.set_param("DH_DEPTH", 20) == 20
+    ten_degrees = TRIM + round(10 * 1527.9 * math.pi / 180)
+    g.wait("the stern plane past +10 degrees",
+           lambda: servos and servos[-1][1] >= ten_degrees and servos[-1][0] > t0 + 40)
+    # The vehicle's clock at the kill: the physics' (ArduSub's clock is its timestamp); the
+    # ground station's latest message can be a few wall milliseconds old.
+    stern = servos[-1][1]
+    rig.kill_daemon()
+    killed = rig.physics.truth()["t"]
+    g.run_until(killed + timeout + 2)
+    went = next((r[0] for r in servos if r[0] > killed and r[1:] == (TRIM, TRIM, TRIM)), None)
+    assert went is not None, f"not at trim: {servos[-3:]}"
+    t_text, _, text = g.text("DHW: depthhold silent", component=1, since=killed)
+    print(f"\nDH_OUT_MODE {mode}: killed with the stern at {stern} us; trim "
+          f"{1000 * (went - killed):.0f} ms later (DHW_TIMEOUT {1000 * timeout:.0f} ms): {text!r}")
+    assert went - killed <= timeout + 0.1
+    assert all(r[1:] == (TRIM, TRIM, TRIM) for r in servos if r[0] >= went)
+    # Back: a new daemon (still DH_ENABLE 1, armed) steers again.
+    restart = g.t
+    rig.start_daemon()
+    g.text("DHW: depthhold is back", component=1, since=restart)
+    g.run_until(g.t + 10)
+    assert any(r[1] != TRIM for r in servos if r[0] > restart), "steering again"
