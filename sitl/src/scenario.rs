@@ -51,7 +51,8 @@
 //! gyro_noise_dps = 0.286         # default 0.005 rad/s
 //! dvl_noise_mps = 0.01           # default 0.01
 //! dvl = true                     # a DVL feeds the estimator its speed; default true
-//! pressure_delay_s = 0.0         # also attitude_delay_s (attitude and gyro), dvl_delay_s
+//! pressure_delay_s = 0.06        # age of a reading; default 0.06 (ArduSub's barometer), also
+//!                                # attitude_delay_s (attitude and gyro), dvl_delay_s (default 0)
 //! pressure_dropout = 0.0         # probability a sample is lost; also attitude_, dvl_dropout
 //! outages_s = [[20.0, 21.0]]     # every sensor silent in these windows (not with *_dropout)
 //! pressure_rate_hz = 10.0        # sample rates; default: every control tick (also attitude_,
@@ -819,8 +820,8 @@ impl<'a> Ctx<'a> {
             }
             None => None,
         };
-        let timing = |name: &str, delay: Option<f64>, p: Option<f64>| {
-            let delay_s = non_negative(&format!("{name}_delay_s"), delay)?.unwrap_or(0.0);
+        let timing = |name: &str, delay: Option<f64>, p: Option<f64>, default: f64| {
+            let delay_s = non_negative(&format!("{name}_delay_s"), delay)?.unwrap_or(default);
             let dropout = match (p, &outages) {
                 (Some(_), Some(_)) => {
                     return Err(fail(
@@ -840,10 +841,25 @@ impl<'a> Ctx<'a> {
             };
             Ok::<_, ScenarioError>(Timing { delay_s, dropout })
         };
-        c.pressure.timing = timing("pressure", r.pressure_delay_s, r.pressure_dropout)?;
-        c.attitude.timing = timing("attitude", r.attitude_delay_s, r.attitude_dropout)?;
+        let defaults = (
+            c.pressure.timing.delay_s,
+            c.attitude.timing.delay_s,
+            c.dvl.timing.delay_s,
+        );
+        c.pressure.timing = timing(
+            "pressure",
+            r.pressure_delay_s,
+            r.pressure_dropout,
+            defaults.0,
+        )?;
+        c.attitude.timing = timing(
+            "attitude",
+            r.attitude_delay_s,
+            r.attitude_dropout,
+            defaults.1,
+        )?;
         c.gyro.timing = c.attitude.timing.clone();
-        c.dvl.timing = timing("dvl", r.dvl_delay_s, r.dvl_dropout)?;
+        c.dvl.timing = timing("dvl", r.dvl_delay_s, r.dvl_dropout, defaults.2)?;
         c.accel.timing = Timing {
             delay_s: 0.0,
             dropout: outages.clone().map_or(Dropout::Never, Dropout::Intervals),

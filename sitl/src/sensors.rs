@@ -34,6 +34,11 @@ pub struct Timing {
     pub dropout: Dropout,
 }
 
+/// Age of a water-pressure reading by default (s): ArduSub's SCALED_PRESSURE2 lags its
+/// physics by this much (measured on its SITL, README "Beside a real ArduSub"); the daemon's
+/// DH_EST_DELAY default is the same.
+pub const PRESSURE_DELAY_S: f64 = 0.06;
+
 /// Water-pressure sensor at the body origin.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PressureConfig {
@@ -87,9 +92,10 @@ pub struct SensorConfig {
 }
 
 impl Default for SensorConfig {
-    /// Pressure: 1013.25 hPa at the surface, ρ = 1030, 2 cm noise, 2 mm resolution; attitude
-    /// 0.1° noise; gyro 0.005 rad/s; DVL 0.01 m/s in body axes; accelerometer 0.02 m/s²;
-    /// no delays, no dropouts; seed 0.
+    /// Pressure: 1013.25 hPa at the surface, ρ = 1030, 2 cm noise, 2 mm resolution, 60 ms
+    /// old (what ArduSub's barometer pipeline adds, measured on its SITL); attitude 0.1°
+    /// noise; gyro 0.005 rad/s; DVL 0.01 m/s in body axes; accelerometer 0.02 m/s²; no other
+    /// delays, no dropouts; seed 0.
     fn default() -> Self {
         let vector = |noise_std: f64| VectorSensorConfig {
             noise_std,
@@ -103,7 +109,10 @@ impl Default for SensorConfig {
                 g: STANDARD_GRAVITY,
                 noise_std_m: 0.02,
                 resolution_m: 0.002,
-                timing: Timing::default(),
+                timing: Timing {
+                    delay_s: PRESSURE_DELAY_S,
+                    ..Timing::default()
+                },
             },
             attitude: vector(0.1f64.to_radians()),
             gyro: vector(0.005),
@@ -127,6 +136,7 @@ impl SensorConfig {
         let mut config = Self::for_model(model);
         config.pressure.noise_std_m = 0.0;
         config.pressure.resolution_m = 0.0;
+        config.pressure.timing = Timing::default();
         for sensor in [
             &mut config.attitude,
             &mut config.gyro,

@@ -49,12 +49,22 @@ fn pressure_noise_is_two_centimetres_and_quantised_to_two_millimetres() {
     let plant = plant_at(20.0, 0.0);
     let n = 20_000;
     let (mut sum, mut sum2) = (0.0, 0.0);
+    let mut counted = 0;
     for i in 0..n {
-        let hpa = sensors
-            .sample(f64::from(i) * 0.01, plant.state())
+        let t = f64::from(i) * 0.01;
+        let Some(hpa) = sensors
+            .sample(t, plant.state())
             .expect("sample")
             .pressure_hpa
-            .expect("no dropout");
+        else {
+            // Nothing old enough yet: the reading shows a sample 60 ms old.
+            assert!(
+                t < depthhold_sitl::sensors::PRESSURE_DELAY_S,
+                "a dropout at {t} s"
+            );
+            continue;
+        };
+        counted += 1;
         let depth = depth_of(hpa);
         let steps = depth / 0.002;
         assert!(
@@ -64,8 +74,8 @@ fn pressure_noise_is_two_centimetres_and_quantised_to_two_millimetres() {
         sum += depth - 20.0;
         sum2 += (depth - 20.0) * (depth - 20.0);
     }
-    let mean = sum / f64::from(n);
-    let std = (sum2 / f64::from(n) - mean * mean).sqrt();
+    let mean = sum / f64::from(counted);
+    let std = (sum2 / f64::from(counted) - mean * mean).sqrt();
     assert!(mean.abs() < 0.001, "bias {mean}");
     assert!((std - 0.02).abs() < 0.001, "std {std}");
 }

@@ -292,10 +292,19 @@ mod tests {
         // Rate samples do not make the depth fresh, nor move the filter's time: a depth
         // sample filed a little earlier than the last rate sample still counts.
         let last = fused.last_time().unwrap();
-        assert_eq!(fused.update_rate(last + 0.1, rate, 0.01), SampleOutcome::Accepted);
+        assert_eq!(
+            fused.update_rate(last + 0.1, rate, 0.01),
+            SampleOutcome::Accepted
+        );
         assert_eq!(fused.last_time(), Some(last));
-        assert_eq!(fused.update(last + 0.05, 2.0 + rate * (last + 0.05)), SampleOutcome::Accepted);
-        assert_eq!(fused.update_rate(last + 10.0, rate, 0.01), SampleOutcome::Ignored);
+        assert_eq!(
+            fused.update(last + 0.05, 2.0 + rate * (last + 0.05)),
+            SampleOutcome::Accepted
+        );
+        assert_eq!(
+            fused.update_rate(last + 10.0, rate, 0.01),
+            SampleOutcome::Ignored
+        );
     }
 
     #[test]
