@@ -2,8 +2,9 @@
 //! `depthhold` binary as a child process against an in-process SITL at real time, holding
 //! depth, and reports
 //! - latency per control tick, p50 / p99 / max, from the receipt of the ATTITUDE that closes the
-//!   tick to: its first servo command (the stern plane) handed to the socket; that send call
-//!   returned; its last servo command's send returned (the daemon timestamps each with its
+//!   tick to: its first servo command (the stern plane; with `--mode 2` the tick's one
+//!   message) handed to the socket; that send call returned; its last servo command's send
+//!   returned (the daemon timestamps each with its
 //!   monotonic clock and writes one line per tick to its `*-latency.csv`). On loopback the
 //!   kernel delivers the datagram and, often, runs the woken receiver inside the send call, so
 //!   the second and third include some of the SITL's time;
@@ -36,6 +37,9 @@ pub struct BenchConfig {
     pub seconds: f64,
     /// DH_RATE_HZ of the daemon.
     pub rate_hz: u32,
+    /// DH_OUT_MODE of the daemon (2: one message per tick, which the SITL takes as
+    /// depthhold-watchdog.lua does).
+    pub out_mode: u8,
 }
 
 /// The numbers.
@@ -148,8 +152,8 @@ fn run_in(cfg: &BenchConfig, dir: &Path) -> Result<BenchReport, BenchError> {
     fs::write(
         &params,
         format!(
-            "DH_ENABLE 1\nDH_DEPTH 10\nDH_SURF_PRESS {surface}\nDH_RATE_HZ {}\n",
-            cfg.rate_hz
+            "DH_ENABLE 1\nDH_DEPTH 10\nDH_SURF_PRESS {surface}\nDH_RATE_HZ {}\nDH_OUT_MODE {}\n",
+            cfg.rate_hz, cfg.out_mode
         ),
     )
     .map_err(io("write the parameter file"))?;

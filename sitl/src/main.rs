@@ -53,6 +53,10 @@ struct BenchArgs {
     /// DH_RATE_HZ of the daemon.
     #[arg(long, default_value_t = 50)]
     rate: u32,
+    /// DH_OUT_MODE of the daemon: 0 three DO_SET_SERVOs per tick, 2 one message per tick
+    /// (the SITL takes it as depthhold-watchdog.lua does).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=2))]
+    mode: u8,
     /// One line of JSON instead of text.
     #[arg(long)]
     json: bool,
@@ -474,6 +478,7 @@ fn cmd_bench(a: &BenchArgs) -> Result<()> {
         daemon,
         seconds: a.seconds,
         rate_hz: a.rate,
+        out_mode: a.mode,
     })?;
     if a.json {
         println!("{}", report.json());

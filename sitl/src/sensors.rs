@@ -50,6 +50,10 @@ pub struct PressureConfig {
     pub g: f64,
     /// Standard deviation of the noise, as metres of water.
     pub noise_std_m: f64,
+    /// Correlation time of the noise (s): a first-order Gauss–Markov process, each sample
+    /// keeping exp(−Δt/τ) of the last one's noise (ArduPilot's barometer averages its
+    /// readings, so its noise is not white); 0 for white noise.
+    pub noise_tau_s: f64,
     /// Resolution (quantisation step), as metres of water; 0 for none.
     pub resolution_m: f64,
     pub timing: Timing,
@@ -108,6 +112,7 @@ impl Default for SensorConfig {
                 rho: 1030.0,
                 g: STANDARD_GRAVITY,
                 noise_std_m: 0.02,
+                noise_tau_s: 0.0,
                 resolution_m: 0.002,
                 timing: Timing {
                     delay_s: PRESSURE_DELAY_S,
@@ -128,6 +133,24 @@ impl SensorConfig {
     pub fn for_model(model: &Model) -> Self {
         let mut config = Self::default();
         config.pressure.rho = model.coefficients().rho;
+        config
+    }
+
+    /// What a real ArduSub SITL shows its companion (measured at rest by
+    /// `tests/python/test_ardusub_telemetry.py`, README "Beside a real ArduSub"): the water
+    /// pressure with 1.15 cm of noise (ArduPilot's ±2 cm uniform, SIM_BAR2_RND 0.02), 80 % of
+    /// it still in the next sample 20 ms later (a correlation time of 0.09 s) and no
+    /// quantisation to speak of, 60 ms old; the attitude of its EKF with 0.01° of noise and
+    /// its rates with 0.004°/s; the velocity of LOCAL_POSITION_NED with 0.23 cm/s (its EKF
+    /// on SITL's GPS). The rest as [`Self::for_model`]. `serve` starts with these.
+    pub fn ardusub(model: &Model) -> Self {
+        let mut config = Self::for_model(model);
+        config.pressure.noise_std_m = 0.0115;
+        config.pressure.noise_tau_s = 0.09;
+        config.pressure.resolution_m = 0.0;
+        config.attitude.noise_std = 0.01f64.to_radians();
+        config.gyro.noise_std = 0.004f64.to_radians();
+        config.dvl.noise_std = 0.0023;
         config
     }
 
@@ -290,6 +313,8 @@ const STREAM_ACCEL: u64 = 105;
 pub struct Sensors {
     config: SensorConfig,
     pressure: Channel<f64>,
+    /// The pressure noise of the last sample (m) and its time, for correlated noise.
+    pressure_noise: Option<(f64, f64)>,
     attitude: Channel<Euler>,
     gyro: Channel<Vector3<f64>>,
     dvl: Channel<Vector3<f64>>,
@@ -326,10 +351,13 @@ impl Sensors {
                 rule: "rho and g must be positive and the surface pressure 0 or more",
             });
         }
-        if !(non_negative(p.noise_std_m) && non_negative(p.resolution_m)) {
+        if !(non_negative(p.noise_std_m)
+            && non_negative(p.noise_tau_s)
+            && non_negative(p.resolution_m))
+        {
             return Err(SensorError::Config {
                 sensor: "pressure",
-                rule: "noise and resolution must be 0 or positive",
+                rule: "noise, its correlation time and resolution must be 0 or positive",
             });
         }
         check_timing("pressure", &p.timing)?;
@@ -340,6 +368,7 @@ impl Sensors {
         let seed = config.seed;
         Ok(Self {
             pressure: Channel::new(seed, STREAM_PRESSURE, &p.timing),
+            pressure_noise: None,
             attitude: Channel::new(seed, STREAM_ATTITUDE, &config.attitude.timing),
             gyro: Channel::new(seed, STREAM_GYRO, &config.gyro.timing),
             dvl: Channel::new(seed, STREAM_DVL, &config.dvl.timing),
@@ -365,8 +394,18 @@ impl Sensors {
         }
         let config = &self.config;
         let pressure_config = &config.pressure;
+        let last_noise = &mut self.pressure_noise;
         let pressure_hpa = self.pressure.sample(t, |rng| {
-            let column = state.depth().max(0.0) + rng.normal(pressure_config.noise_std_m);
+            let fresh = rng.normal(pressure_config.noise_std_m);
+            let noise = match *last_noise {
+                Some((n, t0)) if pressure_config.noise_tau_s > 0.0 => {
+                    let keep = (-(t - t0).max(0.0) / pressure_config.noise_tau_s).exp();
+                    keep * n + (1.0 - keep * keep).sqrt() * fresh
+                }
+                _ => fresh,
+            };
+            *last_noise = Some((noise, t));
+            let column = state.depth().max(0.0) + noise;
             let column = if pressure_config.resolution_m > 0.0 {
                 (column / pressure_config.resolution_m).round() * pressure_config.resolution_m
             } else {

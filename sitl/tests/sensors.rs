@@ -81,6 +81,36 @@ fn pressure_noise_is_two_centimetres_and_quantised_to_two_millimetres() {
 }
 
 #[test]
+fn ardusubs_pressure_noise_is_as_large_and_as_slow_as_measured_on_it() {
+    // SensorConfig::ardusub: 1.15 cm, correlation time 0.09 s (80 % kept after 20 ms).
+    let model = Model::remus100();
+    let mut config = SensorConfig::ardusub(&model);
+    config.pressure.timing.delay_s = 0.0;
+    let mut sensors = Sensors::new(config).expect("sensors");
+    let plant = plant_at(5.0, 0.0);
+    let depths: Vec<f64> = (0..50_000)
+        .map(|i| {
+            let hpa = sensors.sample(f64::from(i) * 0.02, plant.state()).unwrap();
+            depth_of(hpa.pressure_hpa.unwrap()) - 5.0
+        })
+        .collect();
+    let n = depths.len() as f64;
+    let mean = depths.iter().sum::<f64>() / n;
+    let var = depths.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / n;
+    let lag1 = depths
+        .windows(2)
+        .map(|w| (w[0] - mean) * (w[1] - mean))
+        .sum::<f64>()
+        / (n - 1.0)
+        / var;
+    assert!((var.sqrt() - 0.0115).abs() < 0.001, "std {}", var.sqrt());
+    assert!(
+        (lag1 - (-0.02f64 / 0.09).exp()).abs() < 0.02,
+        "lag-1 correlation {lag1}"
+    );
+}
+
+#[test]
 fn a_delayed_sensor_shows_the_state_of_delay_seconds_ago() {
     let model = Model::remus100();
     let mut config = SensorConfig::ideal(&model);

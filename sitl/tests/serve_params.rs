@@ -1,6 +1,8 @@
 //! The vehicle's parameters over the PARAM protocol: a set is echoed with the new value, a
 //! refused one with the old, a list carries every parameter once with ArduPilot's banner, and
 //! SIM_BUOYANCY set over MAVLink changes how the vehicle trims with fins and propeller held.
+//! A read is answered to the one that asked only, a change announced to everyone, as ArduPilot
+//! answers on the requesting channel.
 
 mod serve_support;
 
@@ -63,6 +65,54 @@ fn a_set_is_echoed_and_a_refused_value_echoes_the_old_one() {
         },
     ));
     assert_eq!(gcs.param_value("SIM_FIN_MAX"), 15.0);
+}
+
+fn read(client: &mut Client, name: &str) {
+    client.send(&MavMessage::PARAM_REQUEST_READ(
+        apm::PARAM_REQUEST_READ_DATA {
+            param_index: -1,
+            target_system: 1,
+            target_component: 1,
+            param_id: mavlink::types::CharArray::from(name),
+        },
+    ));
+}
+
+/// Every PARAM_VALUE of `name` that reaches `client` within a second of wall time.
+fn values_seen(client: &mut Client, name: &str) -> usize {
+    let end = std::time::Instant::now() + std::time::Duration::from_secs(1);
+    let mut n = 0;
+    while let Some(d) = client.next(end.saturating_duration_since(std::time::Instant::now())) {
+        if matches!(&d.msg, MavMessage::PARAM_VALUE(v) if field_text(&v.param_id) == name) {
+            n += 1;
+        }
+    }
+    n
+}
+
+#[test]
+fn a_read_is_answered_to_the_asker_and_a_change_to_everyone() {
+    let sitl = sitl_at(3.0, 20.0);
+    let mut gcs = Client::gcs(sitl.local_addr());
+    let mut companion = Client::new(sitl.local_addr(), 1, 192);
+    gcs.heartbeat();
+    companion.heartbeat();
+    companion.wait_vehicle_ms(200);
+    gcs.drain();
+    companion.drain();
+    // The companion polls a parameter five times: only it hears the answers.
+    for _ in 0..5 {
+        read(&mut companion, "BARO2_GND_PRESS");
+    }
+    assert_eq!(values_seen(&mut companion, "BARO2_GND_PRESS"), 5);
+    assert_eq!(
+        values_seen(&mut gcs, "BARO2_GND_PRESS"),
+        0,
+        "not the ground station"
+    );
+    // A change made by the ground station reaches the companion too.
+    gcs.param_set_send("SIM_BUOYANCY", 2.0);
+    assert_eq!(values_seen(&mut companion, "SIM_BUOYANCY"), 1);
 }
 
 #[test]

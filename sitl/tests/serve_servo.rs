@@ -1,7 +1,9 @@
 //! Driving the fins the two ways a companion can on ArduSub: MAV_CMD_DO_SET_SERVO on a free
 //! output (accepted, shown in SERVO_OUTPUT_RAW's servo9..16, the fin moves, it holds armed or
 //! not; refused on a thruster output with ArduPilot's STATUSTEXT), and RC_CHANNELS_OVERRIDE
-//! through an RCINn output (heard only from the GCS sysid, lapsing after RC_OVERRIDE_TIME).
+//! through an RCINn output (heard only from the GCS sysid, lapsing after RC_OVERRIDE_TIME);
+//! and the one message per tick of DH_OUT_MODE 2, taken as depthhold-watchdog.lua takes it on
+//! ArduSub (overrides that lapse to SERVOn_TRIM).
 
 mod serve_support;
 
@@ -10,6 +12,43 @@ use depthhold::link::messages::field_text;
 use serve_support::{Client, servo_outputs, sitl_at};
 
 const SERVO_OUTPUT_RAW: u32 = 36;
+
+#[test]
+fn the_scripts_message_drives_the_outputs_until_it_lapses_to_trim() {
+    use depthhold::daemon::outputs::SCRIPT_GROUP;
+    use depthhold::link::dialect::SET_ACTUATOR_CONTROL_TARGET_DATA;
+    let sitl = sitl_at(5.0, 20.0);
+    let mut companion = Client::new(sitl.local_addr(), 1, 192);
+    companion.heartbeat();
+    let mut gcs = Client::gcs(sitl.local_addr());
+    assert_eq!(
+        gcs.set_interval(SERVO_OUTPUT_RAW, 20_000.0),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let target = |group_mlx| {
+        MavMessage::SET_ACTUATOR_CONTROL_TARGET(SET_ACTUATOR_CONTROL_TARGET_DATA {
+            time_usec: 0,
+            controls: [1700.0, 1450.0, 1600.0, 9.0, 10.0, 11.0, f32::NAN, f32::NAN],
+            group_mlx,
+            target_system: 1,
+            target_component: 1,
+        })
+    };
+    // Another group is somebody else's normalised controls: ignored.
+    companion.send(&target(0));
+    gcs.drain();
+    assert_eq!(&outputs(&mut gcs)[8..11], &[0, 0, 0]);
+    companion.send(&target(SCRIPT_GROUP));
+    gcs.drain();
+    assert_eq!(&outputs(&mut gcs)[8..11], &[1700, 1450, 1600]);
+    // Silence: 1.5 s of vehicle time later the outputs are at SERVOn_TRIM.
+    let t = gcs.vehicle_ms();
+    gcs.wait_vehicle_ms(t + 1_200);
+    assert_eq!(outputs(&mut gcs)[8], 1700, "still held");
+    gcs.wait_vehicle_ms(t + 1_700);
+    gcs.drain();
+    assert_eq!(&outputs(&mut gcs)[8..11], &[1500, 1500, 1500]);
+}
 
 fn set_servo(c: &mut Client, channel: u16, pwm: u16) -> MavResult {
     c.command(

@@ -163,6 +163,16 @@ impl<K: Copy + Eq> Router<K> {
             .collect()
     }
 
+    /// The clients through which `(system, component)` has been seen: where an answer to its
+    /// request goes when the answer itself names no target (PARAM_VALUE).
+    pub fn clients_of(&self, system: u8, component: u8) -> Vec<K> {
+        self.clients
+            .iter()
+            .filter(|c| c.ids.contains(&(system, component)))
+            .map(|c| c.key)
+            .collect()
+    }
+
     /// Drop the clients silent for longer than the timeout at `now`; returns them.
     pub fn expire(&mut self, now: Duration) -> Vec<K> {
         let timeout = self.timeout;
@@ -283,6 +293,14 @@ mod tests {
         r.route(DAEMON, &h(1, 192), &hb(), t(0));
         r.route(TOOL, &h(254, 0), &hb(), t(0));
         r
+    }
+
+    #[test]
+    fn an_answer_without_a_target_goes_only_to_the_asker() {
+        let r = table();
+        assert_eq!(r.clients_of(1, 192), [DAEMON]);
+        assert_eq!(r.clients_of(255, 190), [GCS]);
+        assert!(r.clients_of(255, 191).is_empty(), "a component never seen");
     }
 
     #[test]

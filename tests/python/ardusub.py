@@ -17,13 +17,11 @@ ArduSub's clock is the physics' timestamp (lockstep), so vehicle time is physics
 GLOBAL_POSITION_INT is ArduSub's own depth estimate (not the truth): `Gcs.truth` holds it here.
 The truth is the physics log.
 
-Settings the rig gives ArduSub (`ARDUSUB_DEFAULTS`), and why:
-- SIM_BAR2_RND 0.02: the water barometer the daemon reads (baro 2, SCALED_PRESSURE2) gets the
-  noise ArduPilot's sub defaults give baro 1 (SIM_BARO_RND 0.02, a uniform ±2 cm, 1.2 cm std).
-  SITL's default for baro 2 is ±0.2 m, ten times what a Bar30-class sensor shows; a test that
-  keeps it says so.
-- SIM_RATE_HZ 400: one physics frame per ArduSub loop (400 Hz) instead of three; lockstep
-  holds either way, and the SITL runs three times faster on two cores.
+`sitl/ardusub-json.parm` gives ArduSub the settings every test uses, with why: the fin outputs
+at function 0, sea water, SIM_BAR2_RND 0.02 (the depth sensor's noise: ArduSub's default for it
+is ten times a Bar30's, and a test that keeps the default says so by setting SIM_BAR2_RND 0.2
+itself) and SIM_RATE_HZ 400 (one physics frame per ArduSub loop). A test's own settings go in a
+second defaults file after it.
 Every process is its own process group and is stopped in `close()` (SIGTERM, then SIGKILL).
 """
 
@@ -50,7 +48,6 @@ ARDUSUB_ENV = "DEPTHHOLD_ARDUSUB"
 DEFAULT_LAUNCHER = REPO.parent / "shared" / "ardusub" / "run_ardusub.sh"
 ARDUSUB_PARM = REPO / "sitl" / "ardusub-json.parm"
 SCRIPTS = REPO / "scripts"
-ARDUSUB_DEFAULTS = {"SIM_BAR2_RND": 0.02, "SIM_RATE_HZ": 400}
 SPEEDUP = 8
 
 
@@ -208,7 +205,7 @@ class ArduSubRig:
         values = {"DH_DEPTH": 5.0}
         values.update(params or {})
         self.params_path.write_text("".join(f"{k} {v}\n" for k, v in values.items()))
-        ap = dict(ARDUSUB_DEFAULTS)
+        ap = {}
         if scripts:
             ap["SCR_ENABLE"] = 1
         ap.update(ardusub or {})
@@ -254,6 +251,8 @@ class ArduSubRig:
         self.gcs = Gcs(url=f"udpin:127.0.0.1:{gcs_port}", speedup=self.speedup)
         self.gcs.beat_in_background()
         self.gcs.wait("ArduSub's HEARTBEAT", lambda: self.gcs.t > 0, limit_s=60)
+        # ArduSub's own depth at 10 Hz on the ground station's link (its default is 3 Hz).
+        self.gcs.set_interval(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10)
         if self.with_daemon:
             self.start_daemon()
 
@@ -312,19 +311,8 @@ class ArduSubRig:
         return t
 
     def ticks(self, until=None):
-        """The daemon's tick log (its CSV, flushed every wall second): dicts per control
-        tick, vehicle time `t`; with `until`, once it reaches that vehicle time."""
-        end = time.monotonic() + LIMIT_S
-        while True:
-            files = sorted(p for p in self.log_dir.glob("*.csv") if "latency" not in p.name)
-            rows = []
-            if files:
-                with open(files[-1], newline="") as f:
-                    rows = [r for r in csv.DictReader(f) if r.get("t")]
-            if until is None or (rows and float(rows[-1]["t"]) >= until):
-                return rows
-            assert time.monotonic() < end, f"the tick log did not reach {until} s"
-            self.gcs.pump(0.05)
+        """The daemon's tick log; with `until`, once it reaches that vehicle time."""
+        return tick_log(self.log_dir, self.gcs, until)
 
     def zero(self, t0, t1):
         """The true depth of ArduSub's depth zero, as its GLOBAL_POSITION_INT reports depth
@@ -344,6 +332,23 @@ class ArduSubRig:
                 if not math.isnan(d):
                     out.append(d - zero - float(r["z_d"]))
         return out
+
+
+def tick_log(log_dir, gcs, until=None):
+    """A daemon's tick log (its CSV under `log_dir`, flushed every wall second): dicts per
+    control tick, vehicle time `t`; with `until`, once it reaches that vehicle time (`gcs`
+    is pumped meanwhile)."""
+    end = time.monotonic() + LIMIT_S
+    while True:
+        files = sorted(p for p in log_dir.glob("*.csv") if "latency" not in p.name)
+        rows = []
+        if files:
+            with open(files[-1], newline="") as f:
+                rows = [r for r in csv.DictReader(f) if r.get("t")]
+        if until is None or (rows and float(rows[-1]["t"]) >= until):
+            return rows
+        assert time.monotonic() < end, f"the tick log did not reach {until} s"
+        gcs.pump(0.05)
 
 
 def request_servo_outputs(g, hz=50):

@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from ardusub import request_servo_outputs
+from ardusub import request_servo_outputs, tick_log
 from conftest import param_table
 from helpers import DAEMON, M, rms
 
@@ -76,15 +76,16 @@ def test_ardusub_holds_5_then_10_metres_and_agrees_with_ardusub(ardusub_rigs, mo
         if start is None:
             start = g.t
             assert g.set_param("DH_DEPTH", depth) == depth
-        g.run_until(start + 90)
-        zero = rig.zero(start + 60, start + 90)
-        truth = rig.hold_errors(start + 60, start + 90, zero)
-        ardusub = [d - depth for t, d in g.truth if start + 60 <= t <= start + 90]
-        gap, mean_gap, n = story_gap(rig, start + 60, start + 90)
-        ticks = [r for r in rig.ticks(until=start + 90) if start + 60 <= float(r["t"]) <= start + 90]
+        g.run_until(start + 120)
+        zero = rig.zero(start + 60, start + 120)
+        truth = rig.hold_errors(start + 60, start + 120, zero)
+        ardusub = [d - depth for t, d in g.truth if start + 60 <= t <= start + 120]
+        gap, mean_gap, n = story_gap(rig, start + 60, start + 120)
+        ticks = [r for r in rig.ticks(until=start + 120)
+                 if start + 60 <= float(r["t"]) <= start + 120]
         stern = std([float(r["stern_deg"]) for r in ticks])
         figures.append((depth, rms(truth), rms(ardusub), gap, stern))
-        print(f"\nDH_OUT_MODE {mode}, hold {depth:.0f} m, 60-90 s: truth RMS "
+        print(f"\nDH_OUT_MODE {mode}, hold {depth:.0f} m, 60-120 s: truth RMS "
               f"{100 * rms(truth):.2f} cm (max {100 * max(map(abs, truth)):.2f}), ArduSub's "
               f"depth RMS {100 * rms(ardusub):.2f} cm; DH_ZERR vs ArduSub's depth: RMS gap "
               f"{100 * gap:.2f} cm, mean {100 * mean_gap:+.2f} cm ({n} reports); stern std "
@@ -197,8 +198,10 @@ def test_ardusub_telemetry_stall_goes_neutral_and_the_hold_resumes(ardusub_rigs)
     g.run_until(t0 + 60)
     assert any(r[1] != TRIM for r in servos if r[0] > t0 + 10), "the stern plane works"
     texts_before = len(g.texts)
-    last = g.t
     rig.relay.stall(True)
+    # The vehicle's clock at the stall: the physics' (the ground station's newest message
+    # can be a few wall milliseconds old).
+    last = rig.physics.truth()["t"]
     g.run_until(last + 3.0)
     rig.relay.stall(False)
     back = g.t
@@ -252,7 +255,8 @@ def test_ardusub_watchdog_puts_the_fins_at_trim_when_the_daemon_is_killed(ardusu
     killed = rig.physics.truth()["t"]
     g.run_until(killed + timeout + 2)
     went = next((r[0] for r in servos if r[0] > killed and r[1:] == (TRIM, TRIM, TRIM)), None)
-    assert went is not None, f"not at trim: {servos[-3:]}"
+    autopilot_texts = [x for x in g.texts if x[1] == 1 and ("DHW" in x[2] or "Lua" in x[2])]
+    assert went is not None, f"not at trim: {servos[-3:]}; {autopilot_texts}"
     t_text, _, text = g.text("DHW: depthhold silent", component=1, since=killed)
     print(f"\nDH_OUT_MODE {mode}: killed with the stern at {stern} us; trim "
           f"{1000 * (went - killed):.0f} ms later (DHW_TIMEOUT {1000 * timeout:.0f} ms): {text!r}")
@@ -264,3 +268,98 @@ def test_ardusub_watchdog_puts_the_fins_at_trim_when_the_daemon_is_killed(ardusu
     g.text("DHW: depthhold is back", component=1, since=restart)
     g.run_until(g.t + 10)
     assert any(r[1] != TRIM for r in servos if r[0] > restart), "steering again"
+
+
+def test_ardusub_default_barometer_noise_degrades_gracefully(ardusub_rigs):
+    """ArduPilot SITL's own default for baro 2, ±0.2 m of uniform noise (11.5 cm std, ten
+    times a Bar30's): the depth filter measures the noise and neither takes it for glitches
+    nor shakes the fins with it; the hold is worse, and its figure is printed."""
+    rig = ardusub_rigs(ardusub={"SIM_BAR2_RND": 0.2})
+    g = rig.gcs
+    t0 = rig.engage()
+    g.run_until(t0 + 90)
+    zero = rig.zero(t0 + 60, t0 + 90)
+    truth = rig.hold_errors(t0 + 60, t0 + 90, zero)
+    ticks = [r for r in rig.ticks(until=t0 + 90) if t0 + 60 <= float(r["t"]) <= t0 + 90]
+    glitches = int(ticks[-1]["glitches"])
+    noise = float(ticks[-1]["z_noise"])
+    stern = std([float(r["stern_deg"]) for r in ticks])
+    ardusub = [d - 5.0 for t, d in g.truth if t0 + 60 <= t <= t0 + 90]
+    print(f"\nSIM_BAR2_RND 0.2, hold 5 m, 60-90 s: truth RMS {100 * rms(truth):.2f} cm, "
+          f"ArduSub's depth RMS {100 * rms(ardusub):.2f} cm; measured noise "
+          f"{100 * noise:.1f} cm; {glitches} samples rejected in all; stern std {stern:.2f} deg")
+    assert 0.09 < noise < 0.14, "the filter measured the sensor's noise"
+    assert glitches < 20, "no glitch storm"
+    assert stern < 2.0, "no fin chatter"
+    assert rms(truth) < 0.05
+
+
+def test_ardusub_holds_at_real_time(ardusub_rigs):
+    """The 5 m hold at speed-up 1 (ArduSub's real time; 85 s of wall time)."""
+    rig = ardusub_rigs(speedup=1)
+    g = rig.gcs
+    t0 = rig.engage()
+    g.run_until(t0 + 80)
+    zero = rig.zero(t0 + 40, t0 + 80)
+    truth = rig.hold_errors(t0 + 40, t0 + 80, zero)
+    ardusub = [d - 5.0 for t, d in g.truth if t0 + 40 <= t <= t0 + 80]
+    gap, mean_gap, _ = story_gap(rig, t0 + 40, t0 + 80)
+    print(f"\nspeed-up 1, hold 5 m, 40-80 s: truth RMS {100 * rms(truth):.2f} cm, ArduSub's "
+          f"depth RMS {100 * rms(ardusub):.2f} cm; DH_ZERR vs ArduSub's depth: RMS gap "
+          f"{100 * gap:.2f} cm, mean {100 * mean_gap:+.2f} cm")
+    assert rms(truth) <= 0.01
+    assert rms(ardusub) <= 0.01
+    assert gap <= 0.01
+
+
+def hold_then_sine(g, t0, truth_at, ticks):
+    """Hold 10 m from the surface, scored 60-180 s after engaging; then the sine
+    10 + 2 sin(0.1 t), scored over one period from 20 s after it starts. The truth RMS of
+    each against the daemon's own reference, and the stern-plane standard deviation."""
+    g.run_until(t0 + 180)
+    t_sine = g.t
+    assert g.set_param("DH_TRAJ", 1) == 1
+    g.run_until(t_sine + 83)
+    figures, errors_all, stern_all = {}, [], []
+    for name, (a, b) in {"hold": (t0 + 60, t0 + 180), "sine": (t_sine + 20, t_sine + 83)}.items():
+        rows = [r for r in ticks(b) if a <= float(r["t"]) <= b and r["state"] == "ENGAGED"]
+        errors = [truth_at(float(r["t"])) - float(r["z_d"]) for r in rows]
+        errors = [e for e in errors if not math.isnan(e)]
+        assert len(errors) > 1000, f"{name}: {len(errors)} ticks scored"
+        stern = [float(r["stern_deg"]) for r in rows]
+        figures[name] = (rms(errors), std(stern))
+        errors_all += errors
+        stern_all += stern
+    figures["both"] = (rms(errors_all), std(stern_all))
+    return figures
+
+
+def test_ardusub_and_the_bundled_sitl_give_the_same_figures(ardusub_rigs, rigs):
+    """The same daemon test on both vehicles (hold 10 m, then the sine): the figures of the
+    bundled SITL are within 30 % of the real ArduSub's."""
+    params = {"DH_DEPTH": 10, "DH_TRAJ_AMP": 2, "DH_TRAJ_OMG": 0.1}
+    real = ardusub_rigs(params=params)
+    t0 = real.engage()
+    zero = {}
+
+    def real_truth(t):
+        if "z" not in zero:
+            zero["z"] = real.zero(t0 + 60, t0 + 180)
+        return real.physics.depth_at(t) - zero["z"]
+
+    ardusub = hold_then_sine(real.gcs, t0, real_truth, lambda t: real.ticks(until=t))
+    ours_rig = rigs(params=params)
+    t1 = ours_rig.engage()
+    ours_rig.gcs.set_interval(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 50)
+    ours = hold_then_sine(ours_rig.gcs, t1, ours_rig.gcs.depth_at,
+                          lambda t: tick_log(ours_rig.log_dir, ours_rig.gcs, t))
+    print()
+    for name in ("hold", "sine", "both"):
+        (a, sa), (b, sb) = ardusub[name], ours[name]
+        print(f"{name}: truth RMS ArduSub {100 * a:.2f} cm, bundled SITL {100 * b:.2f} cm "
+              f"(ratio {b / a:.2f}); stern std {sa:.2f} vs {sb:.2f} deg")
+    # Over the whole scored flight (one run of each: ArduSub's own randomness moves a
+    # single phase's figure by ±25 % from run to run).
+    (a, sa), (b, sb) = ardusub["both"], ours["both"]
+    assert 0.7 <= b / a <= 1.3, f"truth RMS {b:.4f} against ArduSub's {a:.4f}"
+    assert 0.7 <= sb / sa <= 1.3, f"stern std {sb:.2f} against ArduSub's {sa:.2f}"

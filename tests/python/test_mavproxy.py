@@ -20,6 +20,10 @@ from helpers import DAEMON
 
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
 LIMIT_S = 60.0
+# MAVProxy is a Python console: at the suite's usual ×10 the vehicle's 50 Hz streams reach it
+# at 1500 messages a wall second, more than it reads, and the parameter list drowns in the
+# loss. At ×2 it reads everything, as at ×1 on a vehicle.
+SPEEDUP = 2.0
 
 
 class Console:
@@ -68,7 +72,7 @@ def mavproxy_or_skip():
 
 def test_mavproxy_shows_and_sets_the_daemons_parameters(rigs, tmp_path):
     exe = mavproxy_or_skip()
-    rig = rigs()
+    rig = rigs(speedup=SPEEDUP)
     g = rig.gcs
     console = Console(
         [sys.executable, exe, "--master", f"udpout:127.0.0.1:{rig.port}",

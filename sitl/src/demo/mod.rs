@@ -224,7 +224,8 @@ pub fn run<W: Write>(config: &DemoConfig, status: StatusLine<W>) -> Result<Outco
             source,
         })?;
     }
-    let world = WorldConfig::remus100().with_seed(config.seed);
+    // The SITL's own world: REMUS 100 with the sensors a real ArduSub SITL shows.
+    let world = SitlConfig::default().world.with_seed(config.seed);
     let sitl = Sitl::spawn(SitlConfig {
         speedup: config.speedup,
         seed: Some(config.seed),

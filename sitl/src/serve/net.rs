@@ -6,6 +6,7 @@
 //! the vehicle.
 
 use crate::rng::Rng;
+use crate::vehicle::output::{Outgoing, To};
 use depthhold::link::frame::{FrameEncoder, decode_datagram};
 use depthhold::link::messages::{AUTOPILOT_COMPID, header};
 use depthhold::link::router::Router;
@@ -117,10 +118,14 @@ impl Outbox {
         }
     }
 
-    /// Send `msg` as the vehicle (sysid 1, compid 1) to every client it is for; each datagram
+    /// Send `out` as the vehicle (sysid 1, compid 1) to every client it is for; each datagram
     /// is lost with probability `loss`.
-    pub fn send(&mut self, msg: &MavMessage, loss: f64) {
-        let destinations = lock(&self.router).outgoing(msg);
+    pub fn send(&mut self, out: &Outgoing, loss: f64) {
+        let msg = &out.msg;
+        let destinations = match out.to {
+            To::Routed => lock(&self.router).outgoing(msg),
+            To::Asker(system, component) => lock(&self.router).clients_of(system, component),
+        };
         let from = header(crate::vehicle::SYSID, AUTOPILOT_COMPID);
         for to in destinations {
             let encoder = self.encoders.entry(to).or_default();

@@ -9,6 +9,7 @@ use super::net::{self, Inbound, Outbox, SharedRouter};
 use super::pacer::{Pace, Pacer};
 use super::setup::{SetupError, build_setup};
 use crate::plant::PlantState;
+use crate::sensors::SensorConfig;
 use crate::vehicle::modes::Mode;
 use crate::vehicle::params::CHANNELS;
 use crate::vehicle::world::WorldConfig;
@@ -43,15 +44,18 @@ pub struct SitlConfig {
 }
 
 impl Default for SitlConfig {
-    /// `127.0.0.1:0`, real time, REMUS 100 floating at the surface, no parameter file.
+    /// `127.0.0.1:0`, real time, REMUS 100 floating at the surface with the sensors a real
+    /// ArduSub SITL shows (`SensorConfig::ardusub`), no parameter file.
     fn default() -> Self {
+        let mut world = WorldConfig::remus100();
+        world.sensors = SensorConfig::ardusub(&world.model);
         Self {
             listen: SocketAddr::from(([127, 0, 0, 1], 0)),
             speedup: 1.0,
             scenario: None,
             params: None,
             seed: None,
-            world: WorldConfig::remus100(),
+            world,
         }
     }
 }

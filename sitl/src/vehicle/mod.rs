@@ -20,13 +20,14 @@ pub mod world;
 
 use crate::plant::InitialState;
 use actuation::SurfaceMap;
+use depthhold::daemon::outputs::SCRIPT_GROUP;
 use depthhold::link::MavHeader;
 use depthhold::link::dialect::{MavMessage, MavSeverity};
 use depthhold::link::messages::{AUTOPILOT_COMPID, sender_system, statustext};
 use depthhold::link::param_server::{ParamServer, ParamServerError};
 use depthhold::params::{ParamError, ParamStore};
 use modes::Autopilot;
-use output::{Kind, OutputStage};
+use output::{Kind, Outgoing, OutputStage, To};
 use params::{CHANNELS, IDX};
 use rc::RcInput;
 use servos::ServoOutputs;
@@ -37,6 +38,9 @@ use world::{World, WorldConfig, WorldError};
 /// The vehicle's control period (µs): outputs, streams and the physics advance in steps of
 /// 5 ms (200 Hz; ArduSub's main loop runs at 400 Hz). The plant sub-steps at its own rate.
 pub const STEP_US: u64 = 5_000;
+/// How long a DH_OUT_MODE 2 command holds its output (µs): depthhold-watchdog.lua's
+/// DHW_TIMEOUT default.
+pub const SCRIPT_TIMEOUT_US: u64 = 1_500_000;
 
 /// PARAM_VALUEs of a list request sent per step (1000 per second of simulated time).
 const PARAMS_PER_STEP: usize = 5;
@@ -154,11 +158,15 @@ impl Vehicle {
         (f64::from(self.param(IDX.latency_ms)) * 1000.0) as u64
     }
 
-    /// Queue messages for every client.
+    /// Queue messages for the clients the router names (every one, for a broadcast).
     fn reply(&mut self, msgs: impl IntoIterator<Item = MavMessage>) {
+        self.reply_to(To::Routed, msgs);
+    }
+
+    fn reply_to(&mut self, to: To, msgs: impl IntoIterator<Item = MavMessage>) {
         let (now, latency) = (self.time_us, self.latency_us());
         for m in msgs {
-            self.output.push(now, latency, Kind::Reply, m);
+            self.output.push(now, latency, Kind::Reply, m, to);
         }
     }
 
@@ -264,6 +272,12 @@ impl Vehicle {
                 let gcs = self.param(IDX.gcs_sysid) as u8;
                 self.rc.apply(sender_system(from), gcs, o, self.time_us);
             }
+            MavMessage::SET_ACTUATOR_CONTROL_TARGET(a)
+                if a.group_mlx == SCRIPT_GROUP
+                    && (a.target_system == SYSID || a.target_system == 0) =>
+            {
+                self.script_outputs(&a.controls);
+            }
             MavMessage::TIMESYNC(t) if t.tc1 == 0 => {
                 let reply = MavMessage::TIMESYNC(depthhold::link::dialect::TIMESYNC_DATA {
                     tc1: (self.time_us * 1000) as i64,
@@ -277,12 +291,46 @@ impl Vehicle {
         }
     }
 
+    /// DH_OUT_MODE 2, as `scripts/depthhold-watchdog.lua` applies it: PWM `controls[i]` on
+    /// output `controls[3 + i]` (i = stern, rudder, propeller) as an override that lapses
+    /// [`SCRIPT_TIMEOUT_US`] later (the script's DHW_TIMEOUT), to SERVOn_TRIM.
+    fn script_outputs(&mut self, controls: &[f32; 8]) {
+        let until = self.time_us + SCRIPT_TIMEOUT_US;
+        for i in 0..3 {
+            let (pwm, output) = (controls[i], controls[3 + i]);
+            if !(pwm.is_finite() && output.is_finite() && (800.0..=2200.0).contains(&pwm)) {
+                continue;
+            }
+            let channel = output.round().clamp(0.0, 255.0) as usize;
+            let Some(n) = channel.checked_sub(1).filter(|&n| n < CHANNELS) else {
+                continue;
+            };
+            let (function, trim) = (
+                self.param(IDX.servo_function[n]) as i32,
+                self.param(IDX.servo_trim[n]) as u16,
+            );
+            let _ = self
+                .servos
+                .set_override(channel, pwm.round() as u16, until, function, trim);
+        }
+        self.update_outputs();
+    }
+
+    /// A read is answered to the one that asked, as ArduPilot answers on the requesting
+    /// channel (a companion polling a parameter does not flood the ground station's PARAM_VALUE
+    /// traffic); a change is announced to everyone.
     fn handle_params(&mut self, from: &MavHeader, msg: &MavMessage) {
         let reply = self.params.handle(from, msg);
         if let Some(index) = reply.changed {
             self.param_changed(index);
         }
-        self.reply(reply.send);
+        let to = match (msg, sender_system(from)) {
+            (MavMessage::PARAM_REQUEST_READ(_), Some(system)) => {
+                To::Asker(system, from.component_id)
+            }
+            _ => To::Routed,
+        };
+        self.reply_to(to, reply.send);
     }
 
     /// Recompute the servo outputs from functions, RC inputs and trims.
@@ -295,12 +343,14 @@ impl Vehicle {
             trims[n] = v[IDX.servo_trim[n]] as u16;
         }
         let radio_in = self.rc.all(self.time_us, v[IDX.rc_override_time]);
-        self.servo_pwm = self.servos.update(&functions, &trims, &radio_in);
+        self.servo_pwm = self
+            .servos
+            .update(self.time_us, &functions, &trims, &radio_in);
     }
 
     /// Advance one control period: outputs → surfaces → physics → sensors, then the streams
     /// due at the new instant and the list stream; append what is due to go out to `out`.
-    pub fn step(&mut self, out: &mut Vec<MavMessage>) -> Result<(), WorldError> {
+    pub fn step(&mut self, out: &mut Vec<Outgoing>) -> Result<(), WorldError> {
         self.update_outputs();
         let command = SurfaceMap::from_params(self.params.store()).command(&self.servo_pwm);
         self.world
@@ -334,7 +384,7 @@ impl Vehicle {
             .collect();
         let (now, latency) = (self.time_us, self.latency_us());
         for m in msgs {
-            self.output.push(now, latency, Kind::Stream, m);
+            self.output.push(now, latency, Kind::Stream, m, To::Routed);
         }
         if glitch != 0.0 {
             self.pending_glitch_m = 0.0;

@@ -1,7 +1,9 @@
 //! The vehicle's outgoing side in simulated time: the telemetry-stall fault (SIM_TLM_STALL:
 //! every stream silent until it ends; replies to requests still go) and the latency fault
 //! (SIM_LATENCY_MS: every message released that much later, in order). Packet loss is the
-//! transport's (it drops datagrams per client). Owns no I/O and no clock.
+//! transport's (it drops datagrams per client). Each message carries who it is for: every
+//! client the router names for it, or only the one that asked (ArduPilot answers a
+//! PARAM_REQUEST_READ on the channel it came in on). Owns no I/O and no clock.
 
 use depthhold::link::MavMessage;
 use std::collections::VecDeque;
@@ -15,10 +17,26 @@ pub enum Kind {
     Reply,
 }
 
+/// Who a message goes to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum To {
+    /// Every client the router names for it (by its target, or all for a broadcast).
+    Routed,
+    /// Only the clients of this (system, component): the answer to its request.
+    Asker(u8, u8),
+}
+
+/// A message leaving the vehicle, and who it is for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outgoing {
+    pub msg: MavMessage,
+    pub to: To,
+}
+
 /// Messages waiting for their release time.
 #[derive(Debug, Clone, Default)]
 pub struct OutputStage {
-    queue: VecDeque<(u64, MavMessage)>,
+    queue: VecDeque<(u64, Outgoing)>,
     last_release_us: u64,
     stall_until_us: Option<u64>,
 }
@@ -48,17 +66,17 @@ impl OutputStage {
 
     /// Queue `msg` created at `now_us`, to go out `latency_us` later (never before a message
     /// queued earlier). A stream message during a stall is dropped.
-    pub fn push(&mut self, now_us: u64, latency_us: u64, kind: Kind, msg: MavMessage) {
+    pub fn push(&mut self, now_us: u64, latency_us: u64, kind: Kind, msg: MavMessage, to: To) {
         if kind == Kind::Stream && self.stalled(now_us) {
             return;
         }
         let release = (now_us + latency_us).max(self.last_release_us);
         self.last_release_us = release;
-        self.queue.push_back((release, msg));
+        self.queue.push_back((release, Outgoing { msg, to }));
     }
 
     /// Move every message due at `now_us` to `out`, in order.
-    pub fn release(&mut self, now_us: u64, out: &mut Vec<MavMessage>) {
+    pub fn release(&mut self, now_us: u64, out: &mut Vec<Outgoing>) {
         while self.queue.front().is_some_and(|(t, _)| *t <= now_us) {
             if let Some((_, m)) = self.queue.pop_front() {
                 out.push(m);
@@ -89,7 +107,7 @@ mod tests {
         let mut out = Vec::new();
         stage.release(now, &mut out);
         out.iter()
-            .map(|m| match m {
+            .map(|o| match &o.msg {
                 MavMessage::SYSTEM_TIME(s) => s.time_boot_ms,
                 _ => u32::MAX,
             })
@@ -99,8 +117,8 @@ mod tests {
     #[test]
     fn no_latency_goes_out_at_once() {
         let mut s = OutputStage::default();
-        s.push(10, 0, Kind::Stream, tagged(1));
-        s.push(10, 0, Kind::Reply, tagged(2));
+        s.push(10, 0, Kind::Stream, tagged(1), To::Routed);
+        s.push(10, 0, Kind::Reply, tagged(2), To::Routed);
         assert_eq!(released(&mut s, 10), [1, 2]);
         assert_eq!(s.pending(), 0);
     }
@@ -108,8 +126,8 @@ mod tests {
     #[test]
     fn latency_delays_in_order_even_when_it_shrinks() {
         let mut s = OutputStage::default();
-        s.push(0, 100_000, Kind::Stream, tagged(1));
-        s.push(5_000, 0, Kind::Stream, tagged(2));
+        s.push(0, 100_000, Kind::Stream, tagged(1), To::Routed);
+        s.push(5_000, 0, Kind::Stream, tagged(2), To::Routed);
         assert!(released(&mut s, 99_999).is_empty());
         assert_eq!(released(&mut s, 100_000), [1, 2]);
     }
@@ -119,8 +137,8 @@ mod tests {
         let mut s = OutputStage::default();
         s.stall(1_000_000, 2.0);
         assert!(s.stalled(1_000_000));
-        s.push(1_500_000, 0, Kind::Stream, tagged(1));
-        s.push(1_500_000, 0, Kind::Reply, tagged(2));
+        s.push(1_500_000, 0, Kind::Stream, tagged(1), To::Routed);
+        s.push(1_500_000, 0, Kind::Reply, tagged(2), To::Routed);
         assert_eq!(released(&mut s, 1_500_000), [2]);
         assert!(!s.stall_ended(2_999_999));
         assert!(s.stall_ended(3_000_000));
@@ -130,6 +148,7 @@ mod tests {
             0,
             Kind::Stream,
             companion_heartbeat(MavState::MAV_STATE_ACTIVE),
+            To::Routed,
         );
         assert_eq!(s.pending(), 1);
         s.stall(4_000_000, 5.0);

@@ -10,7 +10,12 @@
 //! - anything else: the channel's SERVOn_TRIM (the SITL does not simulate that function).
 //!
 //! DO_SET_SERVO is accepted only on outputs whose function is 0, 1 or 51..66; the value is
-//! written raw (not clamped to SERVOn_MIN/MAX). Owns no I/O.
+//! written raw (not clamped to SERVOn_MIN/MAX).
+//!
+//! An override (`SRV_Channels:set_output_pwm_chan_timeout` of a Lua script: the vehicle
+//! takes depthhold's DH_OUT_MODE 2 messages as `scripts/depthhold-watchdog.lua` does) shows
+//! its value until it lapses, then the output shows what it would without it; an output of
+//! function 0 first overridden starts from SERVOn_TRIM, as the script sets it. Owns no I/O.
 
 use super::params::CHANNELS;
 
@@ -61,6 +66,8 @@ struct Output {
     holding: bool,
     /// RC input when the passthrough last followed it.
     previous_radio_in: u16,
+    /// An override: its value and when it lapses (µs of vehicle time).
+    overridden: Option<(u16, u64)>,
 }
 
 /// The servo outputs.
@@ -89,16 +96,42 @@ impl ServoOutputs {
         Ok(())
     }
 
-    /// Recompute every output from its function (`functions[i]` of output i+1), the RC
-    /// inputs and the trims; returns the PWM of each output.
+    /// Override output `channel` (1-based) with `pwm` until vehicle time `until_us`; an
+    /// output of function 0 overridden for the first time is set to `trim` beneath it.
+    pub fn set_override(
+        &mut self,
+        channel: usize,
+        pwm: u16,
+        until_us: u64,
+        function: i32,
+        trim: u16,
+    ) -> Result<(), ServoRefusal> {
+        let out = channel
+            .checked_sub(1)
+            .and_then(|i| self.outputs.get_mut(i))
+            .ok_or(ServoRefusal::NoChannel)?;
+        if function == function::DISABLED && out.overridden.is_none() && out.pwm == 0 {
+            out.pwm = trim;
+        }
+        out.overridden = Some((pwm, until_us));
+        Ok(())
+    }
+
+    /// Recompute every output at vehicle time `now_us` from its function (`functions[i]`
+    /// of output i+1), the RC inputs, the trims and the overrides in force; returns the PWM
+    /// of each output.
     pub fn update(
         &mut self,
+        now_us: u64,
         functions: &[i32; CHANNELS],
         trims: &[u16; CHANNELS],
         radio_in: &[u16; CHANNELS],
     ) -> [u16; CHANNELS] {
         let mut pwm = [0; CHANNELS];
         for (i, out) in self.outputs.iter_mut().enumerate() {
+            if out.overridden.is_some_and(|(_, until)| now_us >= until) {
+                out.overridden = None;
+            }
             let f = functions[i];
             if let Some(source) = passthrough_source(i + 1, f) {
                 let input = radio_in[source - 1];
@@ -117,7 +150,7 @@ impl ServoOutputs {
                 out.pwm = trims[i];
                 out.holding = false;
             }
-            pwm[i] = out.pwm;
+            pwm[i] = out.overridden.map_or(out.pwm, |(p, _)| p);
         }
         pwm
     }
@@ -126,7 +159,7 @@ impl ServoOutputs {
     pub fn pwm(&self) -> [u16; CHANNELS] {
         let mut out = [0; CHANNELS];
         for (o, s) in out.iter_mut().zip(&self.outputs) {
-            *o = s.pwm;
+            *o = s.overridden.map_or(s.pwm, |(p, _)| p);
         }
         out
     }
@@ -166,12 +199,12 @@ mod tests {
     fn disabled_output_holds_the_commanded_value() {
         let mut s = ServoOutputs::default();
         let f = functions();
-        let pwm = s.update(&f, &TRIMS, &[0; CHANNELS]);
+        let pwm = s.update(0, &f, &TRIMS, &[0; CHANNELS]);
         assert_eq!(&pwm[..8], &[1500; 8]);
         assert_eq!(pwm[8], 0, "no pulse until commanded");
         s.set_servo(9, 1900, f[8]).unwrap();
         for _ in 0..10 {
-            assert_eq!(s.update(&f, &TRIMS, &[1234; CHANNELS])[8], 1900);
+            assert_eq!(s.update(0, &f, &TRIMS, &[1234; CHANNELS])[8], 1900);
         }
     }
 
@@ -182,25 +215,29 @@ mod tests {
         f[8] = 62; // output 9 follows RC input 12
         let mut rc = [0u16; CHANNELS];
         rc[11] = 1600;
-        assert_eq!(s.update(&f, &TRIMS, &rc)[8], 1600);
+        assert_eq!(s.update(0, &f, &TRIMS, &rc)[8], 1600);
         s.set_servo(9, 1300, f[8]).unwrap();
         assert_eq!(
-            s.update(&f, &TRIMS, &rc)[8],
+            s.update(0, &f, &TRIMS, &rc)[8],
             1300,
             "RC unchanged: the command holds"
         );
         rc[11] = 1601;
         assert_eq!(
-            s.update(&f, &TRIMS, &rc)[8],
+            s.update(0, &f, &TRIMS, &rc)[8],
             1601,
             "RC moved: it follows again"
         );
         rc[11] = 0;
-        assert_eq!(s.update(&f, &TRIMS, &rc)[8], 0, "override lapsed: no pulse");
+        assert_eq!(
+            s.update(0, &f, &TRIMS, &rc)[8],
+            0,
+            "override lapsed: no pulse"
+        );
         // RCPassThru follows its own channel number.
         f[9] = 1;
         rc[9] = 1450;
-        assert_eq!(s.update(&f, &TRIMS, &rc)[9], 1450);
+        assert_eq!(s.update(0, &f, &TRIMS, &rc)[9], 1450);
     }
 
     #[test]
@@ -210,7 +247,7 @@ mod tests {
         f[12] = 181;
         let mut trims = TRIMS;
         trims[12] = 1100;
-        let pwm = s.update(&f, &trims, &[0; CHANNELS]);
+        let pwm = s.update(0, &f, &trims, &[0; CHANNELS]);
         assert_eq!(pwm[12], 1100);
         assert_eq!(pwm[0], MOTOR_NEUTRAL_PWM);
         assert_eq!(s.pwm(), pwm);
