@@ -30,11 +30,11 @@ import bisect
 import csv
 import json
 import math
-import select
 import signal
 import socket
 import statistics
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -92,6 +92,7 @@ class Physics:
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.5)
         self._rows = []
+        self._times = []
         self._read_at = 0
 
     def request(self, text):
@@ -128,12 +129,12 @@ class Physics:
                 values = line.strip().split(",")
                 if len(values) == len(self._fields):
                     self._rows.append({k: float(v) for k, v in zip(self._fields, values)})
+                    self._times.append(self._rows[-1]["t"])
         return self._rows
 
     def depth_at(self, t):
         """True depth (m below the surface) at vehicle time `t`, interpolated."""
-        rows = self.rows()
-        times = [r["t"] for r in rows]
+        rows, times = self.rows(), self._times
         i = bisect.bisect_left(times, t)
         if i == 0 or i == len(rows):
             return math.nan
@@ -145,49 +146,34 @@ class Physics:
 
 
 class Relay:
-    """A UDP relay on SERIAL1's link: ArduSub sends to `port`, the relay forwards to the
-    daemon's port and back. `stall(True)` drops what the autopilot sends (a telemetry stall:
-    the daemon's commands still reach the autopilot)."""
+    """The relay on SERIAL1's link (`relay.py`, a process of its own): ArduSub sends to
+    `port`, the relay forwards to the daemon's port and back. `stall(True)` drops what the
+    autopilot sends (a telemetry stall: the daemon's commands still reach the autopilot)."""
 
-    def __init__(self, daemon_port):
-        self.outer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.outer.bind(("127.0.0.1", 0))
-        self.port = self.outer.getsockname()[1]
-        self.inner = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.inner.bind(("127.0.0.1", 0))
-        self.daemon = ("127.0.0.1", daemon_port)
-        self.autopilot = None
-        self.stalled = False
+    def __init__(self, daemon_port, log):
+        self.process = spawn([sys.executable, Path(__file__).parent / "relay.py", daemon_port],
+                             log, stdout=subprocess.PIPE)
+        self.port, control = map(int, self.process.stdout.readline().split())
+        self.control = ("127.0.0.1", control)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.5)
         self.dropped = 0
-        self._stop = False
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
 
     def stall(self, on):
-        self.stalled = on
-
-    def _run(self):
-        while not self._stop:
-            ready, _, _ = select.select([self.outer, self.inner], [], [], 0.1)
-            for s in ready:
-                try:
-                    data, src = s.recvfrom(65536)
-                except OSError:
-                    continue
-                if s is self.outer:
-                    self.autopilot = src
-                    if self.stalled:
-                        self.dropped += 1
-                    else:
-                        self.inner.sendto(data, self.daemon)
-                elif self.autopilot is not None:
-                    self.outer.sendto(data, self.autopilot)
+        for _ in range(10):
+            self.sock.sendto(f"stall {int(on)}".encode(), self.control)
+            try:
+                reply, _ = self.sock.recvfrom(100)
+            except socket.timeout:
+                continue
+            self.dropped = int(reply.split()[1])
+            return
+        pytest.fail("the relay did not answer", pytrace=False)
 
     def close(self):
-        self._stop = True
-        self.thread.join(timeout=2)
-        self.outer.close()
-        self.inner.close()
+        stop(self.process)
+        self.sock.close()
 
 
 class ArduSubRig:
@@ -240,7 +226,7 @@ class ArduSubRig:
         gcs_port, self.daemon_port = free_udp_port(), free_udp_port()
         serial1 = self.daemon_port
         if self.with_relay:
-            self.relay = Relay(self.daemon_port)
+            self.relay = Relay(self.daemon_port, self.dir / "relay.stderr")
             serial1 = self.relay.port
         argv = [run, "-I", self.instance, "-s", self.speedup, "-u", gcs_port, "-p", serial1,
                 "-d", ARDUSUB_PARM, "-d", self.ardusub_parm]

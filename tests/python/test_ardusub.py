@@ -74,8 +74,10 @@ def test_ardusub_holds_5_then_10_metres_and_agrees_with_ardusub(ardusub_rigs, mo
     figures = []
     for depth, start in ((5.0, t0), (10.0, None)):
         if start is None:
-            start = g.t
+            # The set-point's time once the echo is in: the ground station's clock was not
+            # pumped while the last phase was scored, and is current only after this.
             assert g.set_param("DH_DEPTH", depth) == depth
+            start = g.t
         g.run_until(start + 120)
         zero = rig.zero(start + 60, start + 120)
         truth = rig.hold_errors(start + 60, start + 120, zero)
@@ -188,8 +190,11 @@ def test_ardusub_telemetry_stall_goes_neutral_and_the_hold_resumes(ardusub_rigs)
     """The link from ArduSub to the daemon goes silent for 3 s (a relay on SERIAL1 drops
     it; the daemon's commands still get through): the fins and propeller are at trim within
     DH_FS_TIMEOUT and a tick of the last message, a STATUSTEXT says why, and the hold resumes
-    once telemetry is back."""
-    rig = ardusub_rigs(relay=True)
+    once telemetry is back. At ×4: without telemetry the daemon ages its data at the
+    speed-up it measured, and at ×8 ArduSub's lockstep wanders between ×4 and ×14 from one
+    half second to the next on two cores (trim 0.6–0.9 s of vehicle time after the last
+    message, 75–110 ms of wall time); at ×4 it keeps its pace."""
+    rig = ardusub_rigs(relay=True, speedup=4)
     g = rig.gcs
     servos = request_servo_outputs(g)
     timeout = g.read_param("DH_FS_TIMEOUT")
@@ -199,23 +204,29 @@ def test_ardusub_telemetry_stall_goes_neutral_and_the_hold_resumes(ardusub_rigs)
     assert any(r[1] != TRIM for r in servos if r[0] > t0 + 10), "the stern plane works"
     texts_before = len(g.texts)
     rig.relay.stall(True)
-    # The vehicle's clock at the stall: the physics' (the ground station's newest message
-    # can be a few wall milliseconds old).
-    last = rig.physics.truth()["t"]
-    g.run_until(last + 3.0)
+    began = rig.physics.truth()["t"]
+    g.run_until(began + 3.0)
     rig.relay.stall(False)
-    back = g.t
+    # The silence as the daemon had it, in ArduSub's time: its last tick before and its first
+    # after (the relay's switch, the physics and this ground station's clock are wall
+    # milliseconds apart, each behind its own queue).
+    times = [float(r["t"]) for r in rig.ticks(until=rig.physics.truth()["t"] + 1.0)]
+    last, back = next((a, b) for a, b in zip(times, times[1:]) if b > began + 1.0)
+    assert back - last > 2.0, f"no silence around {began:.2f} s: {last:.3f} .. {back:.3f}"
+    g.run_until(back)
     during = [r for r in servos if last < r[0] < back]
     went = next((r[0] for r in during if r[1:] == (TRIM, TRIM, TRIM)), None)
-    assert went is not None, f"not at trim during the stall: {during[-3:]}"
+    assert went is not None, (f"not at trim during the stall ({last:.3f} .. {back:.3f} s): "
+                              f"{during[-3:]}; outputs seen last {servos[-3:]}")
     resolution = max(b[0] - a[0] for a, b in zip(during, during[1:]))
     late = went - last
     print(f"\nstall of {back - last:.2f} s ({rig.relay.dropped} datagrams dropped): fins and "
           f"propeller at trim {1000 * late:.0f} ms after the last message (DH_FS_TIMEOUT "
           f"{1000 * timeout:.0f} ms, a tick {1000 * tick:.0f} ms, SERVO_OUTPUT_RAW every "
           f"{1000 * resolution:.0f} ms at most)")
-    # Wall-clock slack: 5 ms of scheduling on a busy machine, in vehicle time.
-    assert late <= timeout + tick + resolution + 0.005 * rig.speedup
+    # Wall-clock slack, in vehicle time: 25 ms of scheduling for the relay, the daemon and
+    # ArduSub on two cores.
+    assert late <= timeout + tick + resolution + 0.025 * rig.speedup
     assert all(r[1:] == (TRIM, TRIM, TRIM) for r in during if r[0] >= went + tick)
     why = next((text for _, comp, text in g.texts[texts_before:]
                 if comp == DAEMON and "FAILSAFE: telemetry older" in text), None)
