@@ -32,8 +32,8 @@ pub const PAUSE_BEFORE_RENAME_ENV: &str = "DEPTHHOLD_TEST_PAUSE_BEFORE_RENAME";
 const FLUSH_EVERY: Duration = Duration::from_secs(1);
 /// The logger looks for work this often instead of blocking on its channel: a sender then
 /// never has to wake a sleeping thread (a system call on the control tick's path), and the
-/// thread wakes 20 times a second instead of 100+.
-const POLL: Duration = Duration::from_millis(50);
+/// thread wakes 5 times a second instead of 100+.
+const POLL: Duration = Duration::from_millis(200);
 
 /// What the logger is asked to do.
 #[derive(Debug)]

@@ -250,6 +250,23 @@ class ArduSubRig:
         )
         self.gcs.wait_daemon()
 
+    def daemon_cpu_s(self):
+        """CPU seconds the daemon has used (user + system, from /proc)."""
+        fields = Path(f"/proc/{self.procs['daemon'].pid}/stat").read_text().rsplit(")", 1)[1]
+        utime, stime = fields.split()[11:13]
+        return (int(utime) + int(stime)) / os.sysconf("SC_CLK_TCK")
+
+    def latencies_us(self, t0, t1):
+        """The daemon's own latency log over ticks in [t0, t1] (vehicle time): per tick,
+        the closing ATTITUDE's receipt → its first fin command handed to the socket, and →
+        the last fin command's send returned (µs)."""
+        files = sorted(self.log_dir.glob("*-latency.csv"))
+        with open(files[-1], newline="") as f:
+            rows = [r for r in csv.DictReader(f) if r.get("last_ns")]
+        rows = [r for r in rows if t0 <= float(r["t"]) <= t1]
+        return ([int(r["first_call_ns"]) / 1000 for r in rows],
+                [int(r["last_ns"]) / 1000 for r in rows])
+
     def kill_daemon(self, sig=signal.SIGKILL):
         process = self.procs.pop("daemon")
         os.killpg(process.pid, sig)

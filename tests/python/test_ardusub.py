@@ -305,19 +305,36 @@ def test_ardusub_default_barometer_noise_degrades_gracefully(ardusub_rigs):
     assert rms(truth) < 0.05
 
 
-def test_ardusub_holds_at_real_time(ardusub_rigs):
-    """The 5 m hold at speed-up 1 (ArduSub's real time; 85 s of wall time)."""
-    rig = ardusub_rigs(speedup=1)
+def percentile(values, q):
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
+
+
+@pytest.mark.parametrize("mode", [0, 2], ids=["do_set_servo", "script"])
+def test_ardusub_holds_at_real_time(ardusub_rigs, mode):
+    """The 5 m hold at speed-up 1 (ArduSub's real time; 75 s of wall time), in both output
+    modes, with what the daemon costs there: its CPU share and its tick latency (printed;
+    `depthhold-sitl bench` is where those are measured against targets)."""
+    rig = ardusub_rigs(speedup=1, params={"DH_OUT_MODE": mode}, scripts=mode == 2)
     g = rig.gcs
     t0 = rig.engage()
-    g.run_until(t0 + 80)
-    zero = rig.zero(t0 + 40, t0 + 80)
-    truth = rig.hold_errors(t0 + 40, t0 + 80, zero)
-    ardusub = [d - 5.0 for t, d in g.truth if t0 + 40 <= t <= t0 + 80]
-    gap, mean_gap, _ = story_gap(rig, t0 + 40, t0 + 80)
-    print(f"\nspeed-up 1, hold 5 m, 40-80 s: truth RMS {100 * rms(truth):.2f} cm, ArduSub's "
-          f"depth RMS {100 * rms(ardusub):.2f} cm; DH_ZERR vs ArduSub's depth: RMS gap "
-          f"{100 * gap:.2f} cm, mean {100 * mean_gap:+.2f} cm")
+    g.run_until(t0 + 40)
+    wall, cpu = time.monotonic(), rig.daemon_cpu_s()
+    g.run_until(t0 + 70)
+    share = 100 * (rig.daemon_cpu_s() - cpu) / (time.monotonic() - wall)
+    zero = rig.zero(t0 + 40, t0 + 70)
+    truth = rig.hold_errors(t0 + 40, t0 + 70, zero)
+    ardusub = [d - 5.0 for t, d in g.truth if t0 + 40 <= t <= t0 + 70]
+    gap, mean_gap, _ = story_gap(rig, t0 + 40, t0 + 70)
+    first, last = rig.latencies_us(t0 + 40, t0 + 70)
+    print(f"\nspeed-up 1, DH_OUT_MODE {mode}, hold 5 m, 40-70 s: truth RMS "
+          f"{100 * rms(truth):.2f} cm, ArduSub's depth RMS {100 * rms(ardusub):.2f} cm; "
+          f"DH_ZERR vs ArduSub's depth: RMS gap {100 * gap:.2f} cm, mean {100 * mean_gap:+.2f} "
+          f"cm; daemon CPU {share:.2f} % of a core; ATTITUDE in -> first fin command handed "
+          f"to the socket p50/p99 {percentile(first, 0.5):.0f}/{percentile(first, 0.99):.0f} "
+          f"us, -> last sent {percentile(last, 0.5):.0f}/{percentile(last, 0.99):.0f} us "
+          f"({len(last)} ticks)")
+    assert len(last) > 1000, "the daemon logged its ticks' latency"
     assert rms(truth) <= 0.01
     assert rms(ardusub) <= 0.01
     assert gap <= 0.01
@@ -325,14 +342,14 @@ def test_ardusub_holds_at_real_time(ardusub_rigs):
 
 def hold_then_sine(g, t0, truth_at, ticks):
     """Hold 10 m from the surface, scored 60-180 s after engaging; then the sine
-    10 + 2 sin(0.1 t), scored over one period from 20 s after it starts. The truth RMS of
+    10 + 2 sin(0.1 t), scored over two periods from 20 s after it starts. The truth RMS of
     each against the daemon's own reference, and the stern-plane standard deviation."""
     g.run_until(t0 + 180)
     t_sine = g.t
     assert g.set_param("DH_TRAJ", 1) == 1
-    g.run_until(t_sine + 83)
+    g.run_until(t_sine + 146)
     figures, errors_all, stern_all = {}, [], []
-    for name, (a, b) in {"hold": (t0 + 60, t0 + 180), "sine": (t_sine + 20, t_sine + 83)}.items():
+    for name, (a, b) in {"hold": (t0 + 60, t0 + 180), "sine": (t_sine + 20, t_sine + 146)}.items():
         rows = [r for r in ticks(b) if a <= float(r["t"]) <= b and r["state"] == "ENGAGED"]
         errors = [truth_at(float(r["t"])) - float(r["z_d"]) for r in rows]
         errors = [e for e in errors if not math.isnan(e)]
@@ -346,8 +363,8 @@ def hold_then_sine(g, t0, truth_at, ticks):
 
 
 def test_ardusub_and_the_bundled_sitl_give_the_same_figures(ardusub_rigs, rigs):
-    """The same daemon test on both vehicles (hold 10 m, then the sine): the figures of the
-    bundled SITL are within 30 % of the real ArduSub's."""
+    """The same daemon test on both vehicles at the same speed-up (hold 10 m, then the
+    sine): the figures of the bundled SITL are within 30 % of the real ArduSub's."""
     params = {"DH_DEPTH": 10, "DH_TRAJ_AMP": 2, "DH_TRAJ_OMG": 0.1}
     real = ardusub_rigs(params=params)
     t0 = real.engage()
@@ -359,7 +376,7 @@ def test_ardusub_and_the_bundled_sitl_give_the_same_figures(ardusub_rigs, rigs):
         return real.physics.depth_at(t) - zero["z"]
 
     ardusub = hold_then_sine(real.gcs, t0, real_truth, lambda t: real.ticks(until=t))
-    ours_rig = rigs(params=params)
+    ours_rig = rigs(params=params, speedup=real.speedup)
     t1 = ours_rig.engage()
     ours_rig.gcs.set_interval(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 50)
     ours = hold_then_sine(ours_rig.gcs, t1, ours_rig.gcs.depth_at,
