@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from ardusub import request_servo_outputs, tick_log
+from ardusub import SPEEDUP, request_servo_outputs, tick_log
 from conftest import param_table
 from helpers import DAEMON, M, rms
 
@@ -126,11 +126,13 @@ def sine(t, t_start):
     return 10.0 + 2.0 * math.sin(0.1 * (t - t_start))
 
 
-def test_ardusub_tracks_the_sine(ardusub_rigs):
+@pytest.mark.parametrize("speedup", [SPEEDUP, 1], ids=["fast", "real_time"])
+def test_ardusub_tracks_the_sine(ardusub_rigs, speedup):
     """10 + 2 sin(0.1 t) from the surface: the reference converges onto the sine within
-    its limits, then one full period (63 s) is scored against the truth and ArduSub's depth."""
+    its limits, then one full period (63 s) is scored against the truth and ArduSub's depth;
+    at the rig's speed-up and at ArduSub's real time (125 s of wall time)."""
     rig = ardusub_rigs(params={"DH_DEPTH": 10, "DH_TRAJ": 1, "DH_TRAJ_AMP": 2,
-                               "DH_TRAJ_OMG": 0.1})
+                               "DH_TRAJ_OMG": 0.1}, speedup=speedup)
     g = rig.gcs
     t0 = rig.engage()
     start, end = t0 + 60, t0 + 123
@@ -148,8 +150,8 @@ def test_ardusub_tracks_the_sine(ardusub_rigs):
             if ref is not None:
                 ardusub.append(d - ref)
     gap, mean_gap, n = story_gap(rig, start, end)
-    print(f"\nsine 10 + 2 sin(0.1 t), one period from 60 s: truth RMS {100 * rms(truth):.2f} cm "
-          f"(max {100 * max(map(abs, truth)):.2f}), ArduSub's depth RMS "
+    print(f"\nspeed-up {speedup}, sine 10 + 2 sin(0.1 t), one period from 60 s: truth RMS "
+          f"{100 * rms(truth):.2f} cm (max {100 * max(map(abs, truth)):.2f}), ArduSub's depth RMS "
           f"{100 * rms(ardusub):.2f} cm ({len(ardusub)} samples); DH_ZERR vs ArduSub's depth: "
           f"RMS gap {100 * gap:.2f} cm, mean {100 * mean_gap:+.2f} cm")
     assert len(truth) > 2000 and len(ardusub) > 20
