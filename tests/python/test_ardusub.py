@@ -314,22 +314,22 @@ def percentile(values, q):
 
 @pytest.mark.parametrize("mode", [0, 2], ids=["do_set_servo", "script"])
 def test_ardusub_holds_at_real_time(ardusub_rigs, mode):
-    """The 5 m hold at speed-up 1 (ArduSub's real time; 75 s of wall time), in both output
+    """The 5 m hold at speed-up 1 (ArduSub's real time; 85 s of wall time), in both output
     modes, with what the daemon costs there: its CPU share and its tick latency (printed;
     `depthhold-sitl bench` is where those are measured against targets)."""
     rig = ardusub_rigs(speedup=1, params={"DH_OUT_MODE": mode}, scripts=mode == 2)
     g = rig.gcs
     t0 = rig.engage()
-    g.run_until(t0 + 40)
+    g.run_until(t0 + 50)
     wall, cpu = time.monotonic(), rig.daemon_cpu_s()
-    g.run_until(t0 + 70)
+    g.run_until(t0 + 80)
     share = 100 * (rig.daemon_cpu_s() - cpu) / (time.monotonic() - wall)
-    zero = rig.zero(t0 + 40, t0 + 70)
-    truth = rig.hold_errors(t0 + 40, t0 + 70, zero)
-    ardusub = [d - 5.0 for t, d in g.truth if t0 + 40 <= t <= t0 + 70]
-    gap, mean_gap, _ = story_gap(rig, t0 + 40, t0 + 70)
-    first, last = rig.latencies_us(t0 + 40, t0 + 70)
-    print(f"\nspeed-up 1, DH_OUT_MODE {mode}, hold 5 m, 40-70 s: truth RMS "
+    zero = rig.zero(t0 + 50, t0 + 80)
+    truth = rig.hold_errors(t0 + 50, t0 + 80, zero)
+    ardusub = [d - 5.0 for t, d in g.truth if t0 + 50 <= t <= t0 + 80]
+    gap, mean_gap, _ = story_gap(rig, t0 + 50, t0 + 80)
+    first, last = rig.latencies_us(t0 + 50, t0 + 80)
+    print(f"\nspeed-up 1, DH_OUT_MODE {mode}, hold 5 m, 50-80 s: truth RMS "
           f"{100 * rms(truth):.2f} cm, ArduSub's depth RMS {100 * rms(ardusub):.2f} cm; "
           f"DH_ZERR vs ArduSub's depth: RMS gap {100 * gap:.2f} cm, mean {100 * mean_gap:+.2f} "
           f"cm; daemon CPU {share:.2f} % of a core; ATTITUDE in -> first fin command handed "
