@@ -157,11 +157,17 @@ fn the_pitch_limit_latches() {
     let mut rig = holding(&[("DH_FS_PITCH", 10.0)]);
     // A 10 m step dives at DH_DZ_MAX 0.5 m/s: about 19° nose down at 1.54 m/s.
     assert_eq!(rig.set_daemon_param("DH_DEPTH", 20.0), 20.0);
+    // The steepest true pitch until the latch is seen: the vehicle has begun to pitch back up
+    // by the time DH_STATE reaches this test.
+    let mut steepest = 0.0f64;
     rig.wait_until("the pitch limit", Duration::from_secs(30), |r| {
+        steepest = steepest.min(r.truth().plant.euler().pitch.to_degrees());
         r.state() == 2
     });
-    let pitch = rig.truth().plant.euler().pitch.to_degrees();
-    assert!(pitch < -9.0, "latched at {pitch:.1} deg");
+    assert!(
+        steepest < -9.0,
+        "latched with the pitch at {steepest:.1} deg at most"
+    );
     rig.wait_text("DH_FS_PITCH");
     let t = rig.sim_time();
     let trace = rig.record_until(t + 30.0);
