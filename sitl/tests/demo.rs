@@ -7,7 +7,9 @@
 use std::path::Path;
 use std::process::Command;
 
-/// One demo at a time: each runs a SITL and a daemon flat out at x30.
+/// One demo at a time: each runs a SITL and a daemon flat out at x20. (At x30 the daemon's
+/// 0.5 s telemetry timeout is 17 ms of wall time, which a busy two-core machine sometimes
+/// misses: a failsafe that is right in vehicle time and spoils the demo's score.)
 fn serial() -> std::sync::MutexGuard<'static, ()> {
     static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
     LOCK.lock()
@@ -17,7 +19,7 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 fn demo(out: &Path, extra: &[&str]) -> (bool, String) {
     let _one = serial();
     let output = Command::new(env!("CARGO_BIN_EXE_depthhold-sitl"))
-        .args(["demo", "--duration", "90", "--speedup", "30", "--out"])
+        .args(["demo", "--duration", "90", "--speedup", "20", "--out"])
         .arg(out)
         .args(extra)
         .output()

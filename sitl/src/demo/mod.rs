@@ -665,6 +665,8 @@ impl<W: Write> Demo<'_, W> {
     /// its own errors are secondary).
     fn finish(&mut self) -> Result<(Vec<Sample>, f64, bool), DemoError> {
         let mut neutral = true;
+        // What follows is recorded but not scored: the flight ends with the disarm.
+        self.phase = Phase::End;
         let disarmed = self.command(
             "disarming",
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,

@@ -11,7 +11,8 @@
 //! - the phases of the table: the dive (engaging → settled), the hold (settled → the sine's
 //!   start), joining the sine (→ the earliest instant after which |e| stays within the band to
 //!   the end: the reference starts from the measured depth and catches the sine under its rate
-//!   limits), the sine (→ the end);
+//!   limits), the sine (→ the disarm: samples taken after it, phase `End`, are recorded but
+//!   never scored);
 //! - "after the dive": the hold from settling and the sine once joined — the two transitions
 //!   (the dive and joining the sine) have rows of their own and are left out. The run held
 //!   depth when the dive settled, the sine (if it started) was joined, and the RMS error after
@@ -35,6 +36,8 @@ pub enum Phase {
     Hold,
     /// Following the sine.
     Sine,
+    /// After the flight: disarming, the daemon's shutdown. Recorded, never scored.
+    End,
 }
 
 impl Phase {
@@ -43,6 +46,7 @@ impl Phase {
             Self::Start => "start",
             Self::Hold => "hold",
             Self::Sine => "sine",
+            Self::End => "end",
         }
     }
 }
@@ -158,10 +162,14 @@ impl Summary {
     /// The summary of `samples` (in time order), taken with the stern-plane limit `fin_max_deg`;
     /// the dive started from `start_depth` m.
     pub fn of(samples: &[Sample], start_depth: f64, fin_max_deg: f64) -> Self {
-        let end_at = samples.last().map_or(0.0, |s| s.t);
+        let end_at = samples
+            .iter()
+            .rev()
+            .find(|s| s.phase != Phase::End)
+            .map_or(0.0, |s| s.t);
         let engaged_at = samples
             .iter()
-            .find(|s| s.phase != Phase::Start)
+            .find(|s| !matches!(s.phase, Phase::Start | Phase::End))
             .map(|s| s.t);
         let sine_at = samples.iter().find(|s| s.phase == Phase::Sine).map(|s| s.t);
         let of_phase =
@@ -204,7 +212,7 @@ impl Summary {
             },
             failsafe_samples: samples
                 .iter()
-                .filter(|s| s.phase != Phase::Start && s.state == 2)
+                .filter(|s| matches!(s.phase, Phase::Hold | Phase::Sine) && s.state == 2)
                 .count(),
         }
     }
@@ -409,6 +417,23 @@ mod tests {
         }
         let s = Summary::of(&v, 0.0, 15.0);
         assert!(s.sine_joined_at.is_none() && s.after_dive.is_none() && !s.held());
+    }
+
+    #[test]
+    fn what_follows_the_disarm_is_not_scored() {
+        let mut v = run();
+        let end = v.last().unwrap().t;
+        let held = Summary::of(&v, 0.0, 15.0);
+        // Disarmed: the vehicle drifts 80 cm off the sine while the daemon shuts down.
+        for k in 1..=100 {
+            let t = end + 0.1 * f64::from(k);
+            v.push(sample(t, Phase::End, 9.2, 10.0, 0.0));
+        }
+        let s = Summary::of(&v, 0.0, 15.0);
+        assert_eq!(s.end_at, end);
+        assert_eq!(s.sine_joined_at, held.sine_joined_at);
+        assert_eq!(s.after_dive, held.after_dive);
+        assert!(s.held());
     }
 
     #[test]
