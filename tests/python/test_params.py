@@ -20,15 +20,23 @@ def for_daemon(g):
     g.conn.target_component = DAEMON
 
 
-def fetch_one(g, key):
-    """`param_fetch_one(key)` (a name, or an index); the daemon's PARAM_VALUE answering it."""
+def fetch_one(g, key, tries=5):
+    """`param_fetch_one(key)` (a name, or an index) until the daemon's PARAM_VALUE answers it,
+    retried every 2 s as a ground station does (at ×10 the vehicle's 50 Hz streams reach this
+    Python ground station at 1500 messages a second, and a busy machine drops some)."""
     by_index = isinstance(key, int)
-    g.conn.param_fetch_one(key)
-    return g.recv(
-        "PARAM_VALUE",
-        lambda m: m.get_srcComponent() == DAEMON
-        and (m.param_index == key if by_index else m.param_id == key),
-    )
+    for _ in range(tries):
+        g.conn.param_fetch_one(key)
+        m = g.recv(
+            "PARAM_VALUE",
+            lambda m: m.get_srcComponent() == DAEMON
+            and (m.param_index == key if by_index else m.param_id == key),
+            limit_s=2.0,
+            fail=False,
+        )
+        if m is not None:
+            return m
+    pytest.fail(f"no PARAM_VALUE {key} from the daemon after {tries} requests", pytrace=False)
 
 
 def refusal(g, send, name):
