@@ -52,7 +52,9 @@ fn a_refused_output_is_reported_and_no_longer_commanded() {
 
 /// DH_OUT_MODE 1 on outputs 12..14 following RC inputs 12..14.
 fn override_rig(gcs_sysid: f32) -> Rig {
-    let sitl = sitl(10.0, 20.0, None);
+    // At x10: the daemon's 0.5 s telemetry timeout is 50 ms of wall time (25 ms at x20, which a
+    // busy two-core machine sometimes misses, putting the propeller at neutral mid-test).
+    let sitl = sitl(10.0, 10.0, None);
     for (out, rcin) in [(12, 62.0), (13, 63.0), (14, 64.0)] {
         sitl.set_param(&format!("SERVO{out}_FUNCTION"), rcin)
             .unwrap();
