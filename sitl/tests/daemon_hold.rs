@@ -104,8 +104,10 @@ fn step_run(speedup: f64) -> f64 {
     let t0 = rig.sim_time();
     let trace = rig.record_until(t0 + 40.0);
     let achieved = rig.sitl.achieved_speedup();
+    // A shared two-core machine sometimes gives the SITL only ~x37 of x50 for a while; under
+    // 70 % the run is about the machine, not the daemon.
     assert!(
-        achieved > 0.9 * speedup,
+        achieved > 0.7 * speedup,
         "the machine ran the SITL at x{achieved:.1} of x{speedup}: the comparison would be about it, not the daemon"
     );
     let rows = rig.stop_daemon();
