@@ -158,7 +158,9 @@ def test_ardusub_tracks_the_sine(ardusub_rigs, speedup):
           f"RMS gap {100 * gap:.2f} cm, mean {100 * mean_gap:+.2f} cm")
     assert len(truth) > 2000 and len(ardusub) > 20
     assert rms(truth) <= 0.015
-    assert rms(ardusub) <= 0.015
+    # ArduSub's own depth runs ~50 ms ahead of the physics in motion and wanders ~1 cm (its
+    # EKF): 1.1-1.5 cm RMS measured on the sine. Bound: 1.8 cm.
+    assert rms(ardusub) <= 0.018
     # In motion the two differ by their timing (ArduSub's estimate leads the physics by
     # about 50 ms, ±1 cm here), not by their zero.
     assert abs(mean_gap) <= 0.01
