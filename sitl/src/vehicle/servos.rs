@@ -77,6 +77,14 @@ pub struct ServoOutputs {
 }
 
 impl ServoOutputs {
+    /// Output `channel` (1-based), or the refusal for a channel that does not exist.
+    fn output_mut(&mut self, channel: usize) -> Result<&mut Output, ServoRefusal> {
+        channel
+            .checked_sub(1)
+            .and_then(|i| self.outputs.get_mut(i))
+            .ok_or(ServoRefusal::NoChannel)
+    }
+
     /// MAV_CMD_DO_SET_SERVO: output `channel` (1-based) to `pwm` µs, given its function.
     pub fn set_servo(
         &mut self,
@@ -84,10 +92,7 @@ impl ServoOutputs {
         pwm: u16,
         function: i32,
     ) -> Result<(), ServoRefusal> {
-        let out = channel
-            .checked_sub(1)
-            .and_then(|i| self.outputs.get_mut(i))
-            .ok_or(ServoRefusal::NoChannel)?;
+        let out = self.output_mut(channel)?;
         if !accepts_set_servo(function) {
             return Err(ServoRefusal::InUse);
         }
@@ -106,10 +111,7 @@ impl ServoOutputs {
         function: i32,
         trim: u16,
     ) -> Result<(), ServoRefusal> {
-        let out = channel
-            .checked_sub(1)
-            .and_then(|i| self.outputs.get_mut(i))
-            .ok_or(ServoRefusal::NoChannel)?;
+        let out = self.output_mut(channel)?;
         if function == function::DISABLED && out.overridden.is_none() && out.pwm == 0 {
             out.pwm = trim;
         }
