@@ -41,6 +41,18 @@ fn the_scripts_message_drives_the_outputs_until_it_lapses_to_trim() {
     companion.send(&target(SCRIPT_GROUP));
     gcs.drain();
     assert_eq!(&outputs(&mut gcs)[8..11], &[1700, 1450, 1600]);
+    // A NaN or an impossible pulse moves nothing: the last good command stands.
+    companion.send(&MavMessage::SET_ACTUATOR_CONTROL_TARGET(
+        SET_ACTUATOR_CONTROL_TARGET_DATA {
+            time_usec: 0,
+            controls: [f32::NAN, 5000.0, -1.0, 9.0, 10.0, 11.0, 0.0, 0.0],
+            group_mlx: SCRIPT_GROUP,
+            target_system: 1,
+            target_component: 1,
+        },
+    ));
+    gcs.drain();
+    assert_eq!(&outputs(&mut gcs)[8..11], &[1700, 1450, 1600]);
     // Silence: 1.5 s of vehicle time later the outputs are at SERVOn_TRIM.
     let t = gcs.vehicle_ms();
     gcs.wait_vehicle_ms(t + 1_200);
