@@ -2,12 +2,12 @@
 //! `depthhold` binary as a child process against an in-process SITL at real time, holding
 //! depth, and reports
 //! - latency per control tick, p50 / p99 / max, from the receipt of the ATTITUDE that closes the
-//!   tick to: its first servo command (the stern plane; with `--mode 2` the tick's one
-//!   message) handed to the socket; that send call returned; its last servo command's send
-//!   returned (the daemon timestamps each with its
-//!   monotonic clock and writes one line per tick to its `*-latency.csv`). On loopback the
+//!   tick to: its servo commands (the stern plane first; with `--mode 2` the tick's one
+//!   message) handed to the socket; that send call returned (the daemon sends a tick's commands
+//!   and reports as one datagram, so "first" and "last sent" are one call; it timestamps with
+//!   its monotonic clock and writes one line per tick to its `*-latency.csv`). On loopback the
 //!   kernel delivers the datagram and, often, runs the woken receiver inside the send call, so
-//!   the second and third include some of the SITL's time;
+//!   "sent" includes some of the SITL's time;
 //! - CPU share of the daemon process (utime + stime from `/proc/<pid>/stat`) at DH_RATE_HZ;
 //! - resident memory (VmRSS, and the peak VmHWM, from `/proc/<pid>/status`).
 //!

@@ -9,7 +9,7 @@
 //! - `clock`, `telemetry`, `identity`, `streams`, `outputs`, `setpoint`, `gcs_check`,
 //!   `autopilot_zero`, `report`: its parts, one job each.
 //!
-//! Impure parts: `run` (the tokio tasks: reader, tick, writer, parameters; signals) and `logger`
+//! Impure parts: `run` (the tokio tasks: control, writer, parameters; signals) and `logger`
 //! (the thread that writes the CSV, the .tlog, the latency log and the parameter file).
 
 pub mod autopilot_zero;

@@ -1,20 +1,20 @@
 //! `depthhold run`: the tokio tasks around the pure [`Core`] and [`ParamServer`].
 //!
 //! ```text
-//!            ┌────────── reader ──────────┐   PARAM_*           ┌── params ──┐
-//!  Link ───► │ recv, stamp (Instant),     │ ──────────────────► │ ParamServer│──► writer
-//!            │ copy to .tlog, route       │                     └─────┬──────┘   (replies)
-//!            └───────────┬────────────────┘                  new store│  ▲ DH_STATE,
-//!                        │ everything else                            ▼  │ DH_DEPTH, sysid
-//!                        ▼                                   ┌───────────┴──┐
-//!                  ┌──── tick ────┐ ◄──────────────────────── │  (channels)  │
-//!                  │ Core: ticks, │ ─► writer: commands, HEARTBEAT, reports, STATUSTEXT
-//!                  │ timer 10 ms  │ ─► logger: CSV rows        writer ─► Link::send
-//!                  └──────────────┘                            └─► logger: latency
+//!            ┌────────── control ─────────────┐  PARAM_*, FTP     ┌── params ──┐
+//!  Link ───► │ recv, stamp (Instant), .tlog,  │ ────────────────► │ ParamServer│──► writer
+//!            │ Core: ticks, timer;            │ ◄──────────────── └────────────┘   (replies)
+//!            │ its commands + reports sent    │  new store; DH_STATE, DH_DEPTH, sysid
+//!  Link ◄─── │ at once (UDP), else by writer  │ ─► logger: CSV rows, latency
+//!            └────────────────────────────────┘
 //! ```
-//! All tasks run on one current-thread runtime; every channel is unbounded and only ever
-//! sent to without waiting, so the tick never waits on I/O. Files are written by the logger's
-//! own thread (`logger.rs`), parameter saves included.
+//! All tasks run on one current-thread runtime. A control tick's commands and its reports
+//! leave as one batch (one datagram on UDP) from the control task itself, without waiting
+//! (`Link::try_send_now`); what cannot go at once (a stream link, a full socket buffer) and
+//! the parameter task's replies go through the writer task, which packs what is queued into
+//! one batch. Every channel is unbounded and only ever sent to without waiting, so the tick
+//! never waits on I/O. Files are written by the logger's own thread (`logger.rs`), parameter
+//! saves included.
 //!
 //! Stopping (SIGINT/SIGTERM, or [`DaemonHandle::stop`]): the tick task sends neutral fins and
 //! propeller, waits up to 3 × 150 ms for the autopilot to acknowledge them (resending), lets the
@@ -253,23 +253,23 @@ fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
     })
 }
 
-/// What the writer sends; `tick` marks the actuator commands of a control tick.
+/// What the writer sends: messages in order, one batch (one datagram on UDP) per item; `tick`
+/// when they are a control tick's, for the latency log.
 struct WriteItem {
-    header: MavHeader,
-    msg: MavMessage,
+    msgs: Vec<(MavHeader, MavMessage)>,
     tick: Option<TickStamp>,
 }
 
-/// A command of a control tick: which tick, when its closing ATTITUDE was received, and
-/// whether it is the tick's first and/or last command.
+/// A control tick's batch: which tick, and when its closing ATTITUDE was received.
 #[derive(Debug, Clone, Copy)]
 struct TickStamp {
     seq: u64,
     t: f64,
     received: Instant,
-    first: bool,
-    last: bool,
 }
+
+/// Messages the writer packs into one batch at most (a list burst, a tick and its reports).
+const WRITE_BATCH: usize = 16;
 
 enum ParamInput {
     Msg(MavHeader, Box<MavMessage>),
@@ -304,20 +304,12 @@ async fn run_prepared(
     let tlog_on = Arc::new(AtomicBool::new(
         opts.tlog || p.store.get_int("DH_LOG_TLOG") == 1,
     ));
-    let (tick_tx, tick_rx) = mpsc::unbounded_channel();
     let (param_tx, param_rx) = mpsc::unbounded_channel();
     let (store_tx, store_rx) = mpsc::unbounded_channel();
     let (write_tx, write_rx) = mpsc::unbounded_channel();
     let (stop_tx, stop_rx) = watch::channel(false);
     let log = logger.sender();
 
-    let reader = tokio::spawn(reader_task(
-        link.clone(),
-        tick_tx,
-        param_tx.clone(),
-        log.clone(),
-        tlog_on.clone(),
-    ));
     let writer = tokio::spawn(writer_task(
         link.clone(),
         write_rx,
@@ -333,27 +325,30 @@ async fn run_prepared(
         ParamTaskConfig {
             save: opts.save,
             tlog_forced: opts.tlog,
-            tlog_on,
+            tlog_on: tlog_on.clone(),
         },
         stop_rx.clone(),
     ));
-    let tick = tokio::spawn(tick_task(
+    let control = tokio::spawn(control_task(
         p.core,
-        tick_rx,
+        Wiring {
+            link: link.clone(),
+            write: write_tx,
+            params: param_tx,
+            log,
+            stats: stats.clone(),
+            tlog_on,
+        },
         store_rx,
-        write_tx,
-        param_tx,
-        log,
-        stats.clone(),
         stop_rx,
     ));
 
     shutdown.await;
     info!("stopping");
     stop_tx.send_replace(true);
-    let _ = tick.await;
+    let _ = control.await;
     let _ = params.await;
-    // The writer ends when every sender is gone (tick and params hold them): it drains first.
+    // The writer ends when every sender is gone (control and params hold them): it drains first.
     if tokio::time::timeout(Duration::from_secs(2), writer)
         .await
         .is_err()
@@ -361,42 +356,9 @@ async fn run_prepared(
         warn!("the writer did not drain in 2 s");
     }
     link.shutdown();
-    let _ = reader.await;
     logger.close();
     info!("stopped");
     Ok(())
-}
-
-async fn reader_task(
-    link: Arc<Link>,
-    tick_tx: mpsc::UnboundedSender<(Instant, MavHeader, MavMessage)>,
-    param_tx: mpsc::UnboundedSender<ParamInput>,
-    log: std_mpsc::Sender<LogMsg>,
-    tlog_on: Arc<AtomicBool>,
-) {
-    while let Ok((h, msg)) = link.recv().await {
-        let stamp = Instant::now();
-        if tlog_on.load(Ordering::Relaxed) {
-            let _ = log.send(LogMsg::Tlog {
-                unix_us: unix_micros(SystemTime::now()),
-                header: h,
-                msg: Box::new(msg.clone()),
-            });
-        }
-        let routed = match msg {
-            MavMessage::PARAM_REQUEST_LIST(_)
-            | MavMessage::PARAM_REQUEST_READ(_)
-            | MavMessage::PARAM_SET(_)
-            | MavMessage::FILE_TRANSFER_PROTOCOL(_) => {
-                param_tx.send(ParamInput::Msg(h, Box::new(msg))).is_ok()
-            }
-            m if Core::wants(&m) => tick_tx.send((stamp, h, m)).is_ok(),
-            _ => true,
-        };
-        if !routed {
-            break;
-        }
-    }
 }
 
 async fn writer_task(
@@ -405,56 +367,87 @@ async fn writer_task(
     log: std_mpsc::Sender<LogMsg>,
     stats: Arc<Stats>,
 ) {
-    let (mut first_call_ns, mut first_ns) = (0, 0);
-    while let Some(item) = rx.recv().await {
-        let since =
-            |s: &TickStamp| u64::try_from(s.received.elapsed().as_nanos()).unwrap_or(u64::MAX);
-        // The moment the command is handed to the socket, and (below) the moment the call
-        // returns: on loopback the kernel runs the receiving process inside the call.
-        let call_ns = item.tick.as_ref().map(since);
-        match link.send(&item.header, &item.msg).await {
+    while let Some(mut item) = rx.recv().await {
+        // What else is already queued goes in the same batch (a tick's batch stays its own).
+        let mut ticks: Vec<TickStamp> = item.tick.into_iter().collect();
+        while item.msgs.len() < WRITE_BATCH
+            && let Ok(more) = rx.try_recv()
+        {
+            item.msgs.extend(more.msgs);
+            ticks.extend(more.tick);
+        }
+        let handed = Instant::now();
+        match link.send_batch(&item.msgs).await {
             Ok(_) => {
-                if let Some(s) = item.tick {
-                    let ns = since(&s);
-                    if s.first {
-                        first_call_ns = call_ns.unwrap_or(ns);
-                        first_ns = ns;
-                    }
-                    if s.last {
-                        stats.record_latency(ns);
-                        let _ = log.send(LogMsg::Latency {
-                            seq: s.seq,
-                            t: s.t,
-                            first_call_ns,
-                            first_ns,
-                            last_ns: ns,
-                        });
-                    }
+                let sent = Instant::now();
+                for s in &ticks {
+                    record_latency(&stats, &log, s, handed, sent);
                 }
             }
             Err(e) => {
-                stats.send_failures.fetch_add(1, Ordering::Relaxed);
-                match e {
-                    SendError::NotConnected { .. } | SendError::NoPeer { .. } => {
-                        debug!(error = %e, "not sent");
-                    }
-                    SendError::Closed { .. } => break,
-                    SendError::Write { .. } => warn!(error = %e, "send failed"),
+                if note_send_failure(&stats, &e) {
+                    break;
                 }
             }
         }
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-async fn tick_task(
-    mut core: Core,
-    mut rx: mpsc::UnboundedReceiver<(Instant, MavHeader, MavMessage)>,
-    mut store_rx: mpsc::UnboundedReceiver<ParamStore>,
+/// A tick's batch went out: receipt of its ATTITUDE → handed to the socket, → the call returned.
+fn record_latency(
+    stats: &Stats,
+    log: &std_mpsc::Sender<LogMsg>,
+    s: &TickStamp,
+    handed: Instant,
+    sent: Instant,
+) {
+    let ns = |at: Instant| {
+        u64::try_from(at.saturating_duration_since(s.received).as_nanos()).unwrap_or(u64::MAX)
+    };
+    let (call_ns, sent_ns) = (ns(handed), ns(sent));
+    stats.record_latency(sent_ns);
+    let _ = log.send(LogMsg::Latency {
+        seq: s.seq,
+        t: s.t,
+        first_call_ns: call_ns,
+        first_ns: sent_ns,
+        last_ns: sent_ns,
+    });
+}
+
+/// Count and log a failed send; true when the link is shut down (the writer stops).
+fn note_send_failure(stats: &Stats, e: &SendError) -> bool {
+    stats.send_failures.fetch_add(1, Ordering::Relaxed);
+    match e {
+        SendError::NotConnected { .. } | SendError::NoPeer { .. } => {
+            debug!(error = %e, "not sent");
+        }
+        SendError::Closed { .. } => return true,
+        SendError::Write { .. } | SendError::Encode { .. } | SendError::Io { .. } => {
+            warn!(error = %e, "send failed");
+        }
+    }
+    false
+}
+
+/// Where the control task's results go.
+struct Wiring {
+    link: Arc<Link>,
     write: mpsc::UnboundedSender<WriteItem>,
     params: mpsc::UnboundedSender<ParamInput>,
     log: std_mpsc::Sender<LogMsg>,
     stats: Arc<Stats>,
+    tlog_on: Arc<AtomicBool>,
+}
+
+/// The one task on the hot path: receives from the link, stamps each message (Instant), copies
+/// it to the .tlog, hands PARAM_* and FTP to the parameter task and the rest to the core, and
+/// sends the core's commands itself, at once, where the link can do that without waiting
+/// (UDP): ATTITUDE in → fins out without a hop between tasks.
+async fn control_task(
+    mut core: Core,
+    w: Wiring,
+    mut store_rx: mpsc::UnboundedReceiver<ParamStore>,
     mut stop: watch::Receiver<bool>,
 ) {
     let start = Instant::now();
@@ -464,28 +457,20 @@ async fn tick_task(
     let mut out = Out::default();
     // The timer sleeps until the core's next duty (Core::next_timer), not at a fixed rate.
     let mut next_timer = 0.0f64;
-    let ctx = Dispatch {
-        write: &write,
-        params: &params,
-        log: &log,
-        stats: &stats,
-    };
+    let timer = tokio::time::sleep_until(at_wall(next_timer));
+    tokio::pin!(timer);
     loop {
         tokio::select! {
             biased;
             _ = stop.wait_for(|&s| s) => break,
-            m = rx.recv() => {
-                let Some((at, h, msg)) = m else { break };
-                let w = wall(at);
-                core.on_message(w, &h, &msg, &mut out);
-                let ticked = out.tick.is_some();
-                ctx.dispatch(&core, &mut out, Some(at));
-                if ticked {
-                    core.reports(w, &mut out);
-                    ctx.dispatch(&core, &mut out, None);
+            r = w.link.recv() => {
+                let Ok((h, msg)) = r else { break };
+                let at = Instant::now();
+                if !w.take(&mut core, at, wall(at), &h, msg, &mut out) {
+                    break;
                 }
                 // A message may bring a duty forward (a request sent, data that will age).
-                next_timer = next_timer.min(core.next_timer(w));
+                next_timer = next_timer.min(core.next_timer(wall(at)));
             }
             s = store_rx.recv() => {
                 if let Some(s) = s {
@@ -494,66 +479,115 @@ async fn tick_task(
                     next_timer = next_timer.min(wall(Instant::now()) + 0.02);
                 }
             }
-            () = tokio::time::sleep_until(at_wall(next_timer)) => {
-                let w = wall(Instant::now());
-                core.on_timer(w, &mut out);
-                ctx.dispatch(&core, &mut out, None);
-                next_timer = core.next_timer(w);
+            () = &mut timer => {
+                let now = wall(Instant::now());
+                core.on_timer(now, &mut out);
+                w.dispatch(&core, &mut out, None);
+                next_timer = core.next_timer(now);
             }
+        }
+        if timer.deadline() != at_wall(next_timer) {
+            timer.as_mut().reset(at_wall(next_timer));
         }
     }
     // Stopping: neutral, and wait a little for the autopilot to acknowledge it.
     if core.shutdown(wall(Instant::now()), &mut out) {
-        ctx.dispatch(&core, &mut out, None);
+        w.dispatch(&core, &mut out, None);
         for round in 0..3 {
             let deadline = tokio::time::Instant::now() + Duration::from_millis(150);
             while core.outputs_in_flight() > 0 {
-                match tokio::time::timeout_at(deadline, rx.recv()).await {
-                    Ok(Some((at, h, msg))) => {
-                        core.on_message(wall(at), &h, &msg, &mut out);
-                        ctx.dispatch(&core, &mut out, None);
+                match tokio::time::timeout_at(deadline, w.link.recv()).await {
+                    Ok(Ok((h, msg))) => {
+                        if Core::wants(&msg) {
+                            core.on_message(wall(Instant::now()), &h, &msg, &mut out);
+                            w.dispatch(&core, &mut out, None);
+                        }
                     }
-                    Ok(None) | Err(_) => break,
+                    Ok(Err(_)) | Err(_) => break,
                 }
             }
             if core.outputs_in_flight() == 0 && round > 0 {
                 break;
             }
             core.resend_neutral(wall(Instant::now()), &mut out);
-            ctx.dispatch(&core, &mut out, None);
+            w.dispatch(&core, &mut out, None);
         }
     }
-    stats
+    w.stats
         .state
         .store(State::Idle.param_value() as u8, Ordering::Relaxed);
 }
 
-struct Dispatch<'a> {
-    write: &'a mpsc::UnboundedSender<WriteItem>,
-    params: &'a mpsc::UnboundedSender<ParamInput>,
-    log: &'a std_mpsc::Sender<LogMsg>,
-    stats: &'a Stats,
-}
+impl Wiring {
+    /// One received message, to the tlog and to its handler; false when the parameter task
+    /// is gone (the daemon is stopping).
+    fn take(
+        &self,
+        core: &mut Core,
+        at: Instant,
+        now: f64,
+        h: &MavHeader,
+        msg: MavMessage,
+        out: &mut Out,
+    ) -> bool {
+        if self.tlog_on.load(Ordering::Relaxed) {
+            let _ = self.log.send(LogMsg::Tlog {
+                unix_us: unix_micros(SystemTime::now()),
+                header: *h,
+                msg: Box::new(msg.clone()),
+            });
+        }
+        match msg {
+            MavMessage::PARAM_REQUEST_LIST(_)
+            | MavMessage::PARAM_REQUEST_READ(_)
+            | MavMessage::PARAM_SET(_)
+            | MavMessage::FILE_TRANSFER_PROTOCOL(_) => {
+                return self.params.send(ParamInput::Msg(*h, Box::new(msg))).is_ok();
+            }
+            m if Core::wants(&m) => {
+                core.on_message(now, h, &m, out);
+                if out.tick.is_some() {
+                    // The tick's reports share its batch.
+                    core.reports(now, out);
+                }
+                self.dispatch(core, out, Some(at));
+            }
+            _ => {}
+        }
+        true
+    }
 
-impl Dispatch<'_> {
-    /// Hand everything in `out` to the writer, the parameter task and the logger.
+    /// Send everything in `out` (at once where the link can, else through the writer) and
+    /// hand the rest to the parameter task and the logger.
     fn dispatch(&self, core: &Core, out: &mut Out, received: Option<Instant>) {
-        let first_cmd = out.send.iter().position(|o| o.from_tick);
-        let last_cmd = out.send.iter().rposition(|o| o.from_tick);
-        let t = out.rows.last().map_or(f64::NAN, |r| r.t);
-        for (i, o) in out.send.drain(..).enumerate() {
-            let tick = match (received, out.tick, o.from_tick) {
-                (Some(received), Some(seq), true) => Some(TickStamp {
-                    seq,
-                    t,
-                    received,
-                    first: Some(i) == first_cmd,
-                    last: Some(i) == last_cmd,
-                }),
-                _ => None,
-            };
-            let Outgoing { header, msg, .. } = o;
-            let _ = self.write.send(WriteItem { header, msg, tick });
+        let tick = match (received, out.tick, out.send.iter().any(|o| o.from_tick)) {
+            (Some(received), Some(seq), true) => Some(TickStamp {
+                seq,
+                t: out.rows.last().map_or(f64::NAN, |r| r.t),
+                received,
+            }),
+            _ => None,
+        };
+        if !out.send.is_empty() {
+            let msgs: Vec<(MavHeader, MavMessage)> = out
+                .send
+                .drain(..)
+                .map(|Outgoing { header, msg, .. }| (header, msg))
+                .collect();
+            let handed = Instant::now();
+            match self.link.try_send_now(&msgs) {
+                Some(Ok(_)) => {
+                    if let Some(s) = &tick {
+                        record_latency(&self.stats, &self.log, s, handed, Instant::now());
+                    }
+                }
+                Some(Err(e)) => {
+                    note_send_failure(&self.stats, &e);
+                }
+                None => {
+                    let _ = self.write.send(WriteItem { msgs, tick });
+                }
+            }
         }
         for n in out.notices.drain(..) {
             log_notice(&n);
@@ -592,8 +626,7 @@ async fn param_task(
     pace.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let send = |server: &ParamServer, msg: MavMessage| {
         let _ = write.send(WriteItem {
-            header: header(server.sysid(), server.compid()),
-            msg,
+            msgs: vec![(header(server.sysid(), server.compid()), msg)],
             tick: None,
         });
     };

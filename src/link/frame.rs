@@ -1,4 +1,5 @@
-//! MAVLink frames ↔ bytes for a socket the caller owns (the SITL's multi-client UDP server):
+//! MAVLink frames ↔ bytes for a socket the caller owns (the daemon's UDP link, the SITL's
+//! multi-client UDP server):
 //! every frame of one datagram decoded, and messages encoded with our own sequence counter.
 //! Pure: no socket, no clock. Malformed input (garbage, truncated frames, bad CRCs, unknown
 //! message ids, payloads the dialect refuses) is skipped, never a panic.

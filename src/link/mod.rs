@@ -5,12 +5,14 @@
 //! - `param_server`: the PARAM_* protocol over a `ParamStore`, ArduPilot style.
 //! - `ftp`: MAVLink FTP refused at once (we serve no files; ground stations then use PARAM_*).
 //! - `router`: ArduPilot's routing rules over an abstract client key.
-//! - `frame`: MAVLink frames ↔ bytes for a socket we own (the SITL's multi-client UDP server).
+//! - `frame`: MAVLink frames ↔ bytes for a socket we own (the daemon's UDP link, the SITL's
+//!   multi-client UDP server).
 //! - `tlog`: the `.tlog` format pymavlink reads.
 //! - `url`: `--connect` strings.
 //!
-//! Impure part: `transport` owns a rust-mavlink connection and keeps it alive (reconnects with
-//! backoff). It moves messages and nothing else: it never looks inside them.
+//! Impure parts: `transport` owns the connection (`udp` for UDP, a rust-mavlink connection for
+//! TCP and serial) and keeps it alive (reconnects with backoff). They move messages and nothing
+//! else: they never look inside them.
 //!
 //! One dialect everywhere: `mavlink::dialects::ardupilotmega` (it contains all of common.xml).
 //! The control law, the estimator and the plant never import this module's sockets.
@@ -22,6 +24,7 @@ pub mod param_server;
 pub mod router;
 pub mod tlog;
 pub mod transport;
+pub mod udp;
 pub mod url;
 
 pub use mavlink::dialects::ardupilotmega as dialect;

@@ -1,22 +1,27 @@
-//! The daemon's connection to the autopilot: a `Link` owns one rust-mavlink async connection
-//! (`udpin`, `udpout`, `tcpin`, `tcpout`, `serial`), speaks MAVLink 2, accepts 1 and 2, and
-//! reconnects with backoff whenever the connection dies, so the daemon never exits because the
-//! autopilot went away. Moves messages only: it never looks inside them.
+//! The daemon's connection to the autopilot: a `Link` owns one connection (`udpin`, `udpout`:
+//! our own socket, `udp.rs`; `tcpin`, `tcpout`, `serial`: a rust-mavlink async connection),
+//! speaks MAVLink 2, accepts 1 and 2, and reconnects with backoff whenever the connection dies,
+//! so the daemon never exits because the autopilot went away. Moves messages only: it never
+//! looks inside them.
 //!
-//! Use: one reader task calls [`Link::recv`] in a loop (it also drives reconnection); any
-//! number of tasks call [`Link::send`] through an `Arc<Link>` (rust-mavlink keeps separate
-//! reader and writer locks, rust-mavlink.md §1.3). [`Link::shutdown`] ends both.
+//! Use: one task calls [`Link::recv`] in a loop (it also drives reconnection); any number of
+//! tasks call [`Link::send`] / [`Link::send_batch`] through an `Arc<Link>` (rust-mavlink keeps
+//! separate reader and writer locks, rust-mavlink.md §1.3). [`Link::try_send_now`] sends a
+//! batch without waiting where the link can (UDP), so a control tick can send its own commands
+//! the moment it has them. [`Link::shutdown`] ends everything.
 //!
 //! Receive errors are classified as in rust-mavlink.md §1.5: a frame whose payload does not
 //! parse is skipped; WouldBlock / TimedOut / Interrupted are retried; anything else (EOF, reset,
 //! a vanished serial device) drops the connection and reconnects. `try_recv` is used rather
-//! than `recv`, because the crate's async UDP and serial `recv` retry every error forever,
-//! which would spin on a dead serial port.
+//! than `recv`, because the crate's async serial `recv` retries every error forever, which
+//! would spin on a dead serial port.
 //!
 //! Backoff: the first attempt is immediate; after a failed attempt or a lost connection the
 //! next waits `initial_backoff`, doubling up to `max_backoff`; the delay resets once a message
 //! has been received (a peer that accepts and hangs up at once does not get hammered).
 
+use super::frame::{Decoded, EncodeError};
+use super::udp::{RECV_BUFFER, Received, UdpConn, UdpSendError};
 use super::url::ConnectUrl;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::error::{MessageReadError, MessageWriteError};
@@ -29,7 +34,11 @@ use tokio::sync::watch;
 use tokio::time::Instant;
 use tracing::{debug, info, warn};
 
-type Conn = AsyncConnection<MavMessage>;
+/// The connection of the moment.
+enum Conn {
+    Udp(UdpConn),
+    Crate(AsyncConnection<MavMessage>),
+}
 
 /// Timing of reconnection.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -73,6 +82,18 @@ pub enum SendError {
         #[source]
         source: MessageWriteError,
     },
+    #[error("link {url}: {source}")]
+    Encode {
+        url: String,
+        #[source]
+        source: EncodeError,
+    },
+    #[error("link {url}: {source}")]
+    Io {
+        url: String,
+        #[source]
+        source: io::Error,
+    },
     #[error("link {url} is shut down")]
     Closed { url: String },
 }
@@ -98,6 +119,13 @@ struct Backoff {
     streak: u32,
 }
 
+/// What the one reader keeps across `recv` calls: the backoff and the UDP buffers.
+struct Reader {
+    backoff: Backoff,
+    buf: Vec<u8>,
+    decoded: Vec<Decoded>,
+}
+
 /// A self-healing MAVLink connection. See the module comment.
 pub struct Link {
     url: ConnectUrl,
@@ -105,7 +133,7 @@ pub struct Link {
     options: LinkOptions,
     current: Mutex<Option<Arc<Conn>>>,
     /// Held by the one reader; keeps the backoff state across cancelled `recv` calls.
-    reader: tokio::sync::Mutex<Backoff>,
+    reader: tokio::sync::Mutex<Reader>,
     shutdown: watch::Sender<bool>,
     connects: AtomicU64,
     losses: AtomicU64,
@@ -145,10 +173,14 @@ impl Link {
         Self {
             url_text: url.to_string(),
             url,
-            reader: tokio::sync::Mutex::new(Backoff {
-                delay: options.initial_backoff,
-                next_attempt: None,
-                streak: 0,
+            reader: tokio::sync::Mutex::new(Reader {
+                backoff: Backoff {
+                    delay: options.initial_backoff,
+                    next_attempt: None,
+                    streak: 0,
+                },
+                buf: Vec::new(),
+                decoded: Vec::new(),
             }),
             options,
             current: Mutex::new(None),
@@ -192,14 +224,25 @@ impl Link {
     /// only after [`Self::shutdown`]. Cancel-safe: dropping the future loses no received
     /// message and keeps the backoff schedule.
     pub async fn recv(&self) -> Result<(MavHeader, MavMessage), Closed> {
-        let mut stop = self.shutdown.subscribe();
         let closed = || Closed {
             url: self.url_text.clone(),
         };
-        let mut backoff = tokio::select! {
+        // A frame left over from the last datagram comes first, without waiting.
+        if let Some(Conn::Udp(u)) = self.slot().as_deref()
+            && let Some(m) = u.pop()
+        {
+            return Ok(m);
+        }
+        let mut stop = self.shutdown.subscribe();
+        let mut reader = tokio::select! {
             b = self.reader.lock() => b,
             _ = stop.wait_for(|&s| s) => return Err(closed()),
         };
+        let Reader {
+            backoff,
+            buf,
+            decoded,
+        } = &mut *reader;
         loop {
             if *stop.borrow() {
                 return Err(closed());
@@ -207,21 +250,50 @@ impl Link {
             let current = self.slot().clone();
             let Some(conn) = current else {
                 tokio::select! {
-                    () = self.connect(&mut backoff) => {}
+                    () = self.connect(backoff) => {}
                     _ = stop.wait_for(|&s| s) => return Err(closed()),
                 }
                 continue;
             };
-            let r = tokio::select! {
-                r = conn.try_recv() => r,
-                _ = stop.wait_for(|&s| s) => return Err(closed()),
-            };
-            let e = match r {
-                Ok(message) => {
-                    backoff.delay = self.options.initial_backoff;
-                    return Ok(message);
+            let e = match &*conn {
+                Conn::Udp(u) => {
+                    if let Some(m) = u.pop() {
+                        return Ok(m);
+                    }
+                    if buf.len() < RECV_BUFFER {
+                        buf.resize(RECV_BUFFER, 0);
+                    }
+                    let r = tokio::select! {
+                        r = u.recv_datagram(buf, decoded) => r,
+                        _ = stop.wait_for(|&s| s) => return Err(closed()),
+                    };
+                    match r {
+                        Ok(Received::Frames(_)) => {
+                            backoff.delay = self.options.initial_backoff;
+                            continue;
+                        }
+                        Ok(Received::Nothing) => {
+                            self.skipped.fetch_add(1, Ordering::Relaxed);
+                            debug!(url = %self.url_text, "skipped a datagram with no valid frame");
+                            continue;
+                        }
+                        Ok(Received::PeerUnreachable) => continue,
+                        Err(e) => MessageReadError::Io(e),
+                    }
                 }
-                Err(e) => e,
+                Conn::Crate(c) => {
+                    let r = tokio::select! {
+                        r = c.try_recv() => r,
+                        _ = stop.wait_for(|&s| s) => return Err(closed()),
+                    };
+                    match r {
+                        Ok(message) => {
+                            backoff.delay = self.options.initial_backoff;
+                            return Ok(message);
+                        }
+                        Err(e) => e,
+                    }
+                }
             };
             match classify(&e) {
                 ErrorAction::Skip => {
@@ -233,7 +305,7 @@ impl Link {
                     self.losses.fetch_add(1, Ordering::Relaxed);
                     warn!(url = %self.url_text, error = %e, "link lost; reconnecting");
                     self.drop_connection(&conn);
-                    schedule_retry(&mut backoff, &self.options);
+                    schedule_retry(backoff, &self.options);
                 }
             }
         }
@@ -242,19 +314,86 @@ impl Link {
     /// Send one message as `header`'s (sysid, compid); the connection numbers the sequence.
     /// Returns the bytes written. A failure is reported, never fatal to the link.
     pub async fn send(&self, header: &MavHeader, msg: &MavMessage) -> Result<usize, SendError> {
+        self.send_batch(std::slice::from_ref(&(*header, msg.clone())))
+            .await
+    }
+
+    /// Send `msgs` in order: on UDP packed into as few datagrams as they fit, on a stream one
+    /// after the other. Returns the bytes written.
+    pub async fn send_batch(&self, msgs: &[(MavHeader, MavMessage)]) -> Result<usize, SendError> {
+        let conn = self.current_for_send()?;
+        match &*conn {
+            Conn::Udp(u) => {
+                let datagrams = u
+                    .pack(msgs.iter().map(|(h, m)| (h, m)))
+                    .map_err(|source| self.encode_error(source))?;
+                u.send(&datagrams).await.map_err(|e| self.udp_error(e))
+            }
+            Conn::Crate(c) => {
+                let mut sent = 0;
+                for (h, m) in msgs {
+                    sent += match c.send(h, m).await {
+                        Ok(n) => n,
+                        Err(source) => {
+                            return Err(SendError::Write {
+                                url: self.url_text.clone(),
+                                source,
+                            });
+                        }
+                    };
+                }
+                Ok(sent)
+            }
+        }
+    }
+
+    /// Send `msgs` now if that needs no waiting (UDP with room in the socket's buffer);
+    /// `None` when it would have to wait (a stream link, or a full buffer): nothing was sent,
+    /// give them to [`Self::send_batch`].
+    pub fn try_send_now(
+        &self,
+        msgs: &[(MavHeader, MavMessage)],
+    ) -> Option<Result<usize, SendError>> {
+        let conn = match self.current_for_send() {
+            Ok(c) => c,
+            Err(e) => return Some(Err(e)),
+        };
+        let Conn::Udp(u) = &*conn else {
+            return None;
+        };
+        let datagrams = match u.pack(msgs.iter().map(|(h, m)| (h, m))) {
+            Ok(d) => d,
+            Err(source) => return Some(Err(self.encode_error(source))),
+        };
+        match u.try_send(&datagrams) {
+            Err(UdpSendError::Io(e)) if e.kind() == io::ErrorKind::WouldBlock => None,
+            r => Some(r.map_err(|e| self.udp_error(e))),
+        }
+    }
+
+    fn current_for_send(&self) -> Result<Arc<Conn>, SendError> {
         let url = || self.url_text.clone();
         if self.is_shut_down() {
             return Err(SendError::Closed { url: url() });
         }
-        let conn = self
-            .slot()
+        self.slot()
             .clone()
-            .ok_or_else(|| SendError::NotConnected { url: url() })?;
-        match conn.send(header, msg).await {
-            // rust-mavlink's udpin drops the message (Ok(0)) until a peer has spoken.
-            Ok(0) => Err(SendError::NoPeer { url: url() }),
-            Ok(n) => Ok(n),
-            Err(source) => Err(SendError::Write { url: url(), source }),
+            .ok_or_else(|| SendError::NotConnected { url: url() })
+    }
+
+    fn encode_error(&self, source: EncodeError) -> SendError {
+        SendError::Encode {
+            url: self.url_text.clone(),
+            source,
+        }
+    }
+
+    fn udp_error(&self, e: UdpSendError) -> SendError {
+        let url = self.url_text.clone();
+        match e {
+            UdpSendError::NoPeer => SendError::NoPeer { url },
+            UdpSendError::Encode(source) => SendError::Encode { url, source },
+            UdpSendError::Io(source) => SendError::Io { url, source },
         }
     }
 
@@ -263,23 +402,21 @@ impl Link {
         if let Some(at) = backoff.next_attempt {
             tokio::time::sleep_until(at).await;
         }
-        let address = self.url.connection_address();
-        let attempt = address.connect_async::<MavMessage>();
-        let result = if self.url.waits_for_peer() {
-            attempt.await
-        } else {
-            match tokio::time::timeout(self.options.connect_timeout, attempt).await {
-                Ok(r) => r,
-                Err(_) => Err(io::Error::new(
-                    io::ErrorKind::TimedOut,
-                    format!("no answer within {:?}", self.options.connect_timeout),
-                )),
+        let result = match &self.url {
+            ConnectUrl::UdpIn { addr } => UdpConn::bind(addr).await.map(Conn::Udp),
+            ConnectUrl::UdpOut { addr } => {
+                // Name resolution can hang: bounded like a TCP connect.
+                match tokio::time::timeout(self.options.connect_timeout, UdpConn::connect(addr))
+                    .await
+                {
+                    Ok(r) => r.map(Conn::Udp),
+                    Err(_) => Err(timed_out(self.options.connect_timeout)),
+                }
             }
+            _ => self.connect_crate().await.map(Conn::Crate),
         };
         match result {
-            Ok(mut conn) => {
-                conn.set_protocol_version(MavlinkVersion::V2);
-                conn.set_allow_recv_any_version(true);
+            Ok(conn) => {
                 *self.slot() = Some(Arc::new(conn));
                 self.connects.fetch_add(1, Ordering::Relaxed);
                 info!(url = %self.url_text, "link connected");
@@ -299,6 +436,24 @@ impl Link {
         }
     }
 
+    /// A rust-mavlink connection (TCP, serial), within the connect timeout.
+    async fn connect_crate(&self) -> io::Result<AsyncConnection<MavMessage>> {
+        let address = self.url.connection_address();
+        let attempt = address.connect_async::<MavMessage>();
+        let result = if self.url.waits_for_peer() {
+            attempt.await
+        } else {
+            match tokio::time::timeout(self.options.connect_timeout, attempt).await {
+                Ok(r) => r,
+                Err(_) => Err(timed_out(self.options.connect_timeout)),
+            }
+        };
+        let mut conn = result?;
+        conn.set_protocol_version(MavlinkVersion::V2);
+        conn.set_allow_recv_any_version(true);
+        Ok(conn)
+    }
+
     /// Forget `conn` if it is still the current connection.
     fn drop_connection(&self, conn: &Arc<Conn>) {
         let mut slot = self.slot();
@@ -310,6 +465,13 @@ impl Link {
     fn slot(&self) -> MutexGuard<'_, Option<Arc<Conn>>> {
         self.current.lock().unwrap_or_else(PoisonError::into_inner)
     }
+}
+
+fn timed_out(after: Duration) -> io::Error {
+    io::Error::new(
+        io::ErrorKind::TimedOut,
+        format!("no answer within {after:?}"),
+    )
 }
 
 fn schedule_retry(backoff: &mut Backoff, options: &LinkOptions) {

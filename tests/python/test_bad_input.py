@@ -1,8 +1,12 @@
-"""Bad input on the daemon's own UDP port while it holds 10 m: random bytes, truncated and
-corrupted frames (spoofing the vehicle), and for 10 s of wall time a flood of 2 000 valid
-messages a second from a system that is not its vehicle — telemetry that would wreck the
-estimate if it were believed, set-points and commands for another system. Depth stays within
-10 cm (the SITL's truth), the daemon stays up and still answers through the vehicle."""
+"""Bad input at the daemon's own UDP port while it holds 10 m, from another program on the
+same machine: random bytes, truncated and corrupted frames (spoofing the vehicle), and for 10 s
+of wall time a flood of 2 000 valid messages a second from a system that is not its vehicle —
+telemetry that would wreck the estimate if it were believed, set-points and commands for
+another system. The daemon (`udpout` to the SITL) has its socket bound to the loopback and
+connected to the SITL, so the kernel drops all of it: its .tlog shows none of it, depth stays
+within 10 cm (the SITL's truth), and the daemon still answers through the vehicle. (Bad bytes
+that do reach a socket are skipped frame by frame: tests/link_transport.rs and
+src/link/frame.rs.)"""
 
 import os
 import random
@@ -30,7 +34,7 @@ def udp_ports(pid):
         if target.startswith("socket:["):
             inodes.add(target[len("socket:["):-1])
     ports = []
-    for table in ("/proc/net/udp", "/proc/net/udp6"):
+    for table in ("/proc/net/udp",):
         try:
             lines = open(table).read().splitlines()[1:]
         except OSError:
@@ -38,7 +42,8 @@ def udp_ports(pid):
         for line in lines:
             fields = line.split()
             if fields[9] in inodes:
-                ports.append(int(fields[1].rsplit(":", 1)[1], 16))
+                ip, port = fields[1].split(":")
+                ports.append((socket.inet_ntoa(bytes.fromhex(ip)[::-1]), int(port, 16)))
     return ports
 
 
@@ -81,14 +86,15 @@ def unrelated_frames():
 
 
 def test_garbage_truncated_frames_and_a_flood_do_not_move_the_vehicle(rigs):
-    # DH_LOG_TLOG = 1: the daemon logs what it received, to show the flood did reach it.
+    # DH_LOG_TLOG = 1: the daemon logs what it received, to show the flood did not reach it.
     rig = rigs(depth=10.0, params={"DH_LOG_TLOG": 1})
     g = rig.gcs
     t0 = rig.engage()
     g.run_until(t0 + 20)
     ports = udp_ports(rig.daemon.pid)
     assert len(ports) == 1, f"the daemon's UDP ports: {ports}"
-    target = ("127.0.0.1", ports[0])
+    assert ports[0][0] == "127.0.0.1", f"bound to the loopback for a loopback peer: {ports}"
+    target = ("127.0.0.1", ports[0][1])
     rng = random.Random(11)
     sent = {"garbage": 0, "truncated": 0, "corrupted": 0, "flood": 0}
     t_start = g.t
@@ -145,14 +151,16 @@ def test_garbage_truncated_frames_and_a_flood_do_not_move_the_vehicle(rigs):
     tlogs = list(rig.log_dir.rglob("*.tlog"))
     assert len(tlogs) == 1, tlogs
     log = mavutil.mavlink_connection(str(tlogs[0]))
-    received = 0
+    received, vehicle = 0, 0
     while (m := log.recv_msg()) is not None:
         received += m.get_srcSystem() == 42
-    assert received >= 0.9 * sent["flood"], f"the daemon received {received} of the flood"
+        vehicle += m.get_srcSystem() == 1
+    assert vehicle > 1000, f"the daemon logged {vehicle} messages of its vehicle"
+    assert received == 0, f"the daemon received {received} of the flood"
     held = g.depths(t_start, t_end + 10)
     worst = max(abs(d - 10.0) for _, d in held)
     print(f"\n{sent}; flood {rate:.0f} messages/s for {FLOOD_S:.0f} s wall, {received} "
-          f"logged by the daemon "
+          f"of them received by the daemon "
           f"({t_end - t_start:.0f} s of vehicle time); |depth - 10 m| <= {100 * worst:.2f} cm "
           f"over {len(held)} samples")
     assert worst < 0.10

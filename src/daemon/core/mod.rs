@@ -1,4 +1,4 @@
-//! The daemon's brain, sans I/O: everything the control-tick task does, as a state machine fed
+//! The daemon's brain, sans I/O: everything the control task does, as a state machine fed
 //! with what arrived (`on_message`) and with the passing of wall time (`on_timer`), returning
 //! what to send, what to log and what to change in the parameter store. The tokio tasks in
 //! `run.rs` only move these values around, so this whole behaviour is unit-tested without a
@@ -271,8 +271,8 @@ impl Core {
         self.pending_params = Some(store);
     }
 
-    /// Whether [`Self::on_message`] does anything with a message of this kind (the reader
-    /// drops the rest: SYS_STATUS, RC_CHANNELS, … need not wake the tick).
+    /// Whether [`Self::on_message`] does anything with a message of this kind (the control
+    /// task drops the rest: SYS_STATUS, RC_CHANNELS, …).
     pub fn wants(msg: &MavMessage) -> bool {
         matches!(
             msg,
@@ -459,7 +459,8 @@ impl Core {
             }
         };
         at(self.next_heartbeat);
-        if self.settings.nv_period.is_some() {
+        // While ticks run they send the reports: no wake-up of their own.
+        if self.settings.nv_period.is_some() && !self.ticking(wall) {
             at(self.next_nv);
         }
         if let Some(t) = self.streams.deadline() {
@@ -507,8 +508,8 @@ impl Core {
     }
 
     /// The ground-station reports due at wall time `wall` (NAMED_VALUE_FLOAT at DH_NV_RATE).
-    /// The tick task calls this right after it handed a tick's commands to the writer, so
-    /// building the reports never delays a fin command; without ticks the timer sends them.
+    /// The control task calls this after a tick, before it sends the tick's commands, so the
+    /// reports share their batch (one datagram); without ticks the timer sends them.
     pub fn reports(&mut self, wall: f64, out: &mut Out) {
         self.named_values(wall, out);
     }

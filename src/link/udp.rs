@@ -1,0 +1,325 @@
+//! The link's own UDP: one tokio socket, every frame of each datagram decoded (`frame.rs`), and
+//! the messages of one batch (a control tick's commands and reports) sent as one datagram, as
+//! ArduPilot's own UDP ports carry several frames per datagram. One datagram per tick instead
+//! of one per message is half the daemon's system calls at 50 Hz.
+//!
+//! - `udpin:ADDR:PORT` binds ADDR and answers whoever sent the last datagram with a valid frame
+//!   (a datagram of garbage does not take the replies).
+//! - `udpout:HOST:PORT` resolves HOST once, binds an ephemeral port on the loopback when the peer
+//!   is on it (else on every interface of the peer's family) and connects the socket to the
+//!   peer, so the kernel drops datagrams from any other address. A peer that is not up yet
+//!   makes the kernel report "connection refused" on the next call: that is not an error of
+//!   the link, only of that call, and is ignored.
+
+use super::frame::{Decoded, EncodeError, FrameEncoder, decode_datagram_into};
+use mavlink::MavHeader;
+use mavlink::dialects::ardupilotmega::MavMessage;
+use std::collections::VecDeque;
+use std::io;
+use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
+use std::sync::{Mutex, MutexGuard, PoisonError};
+use tokio::net::UdpSocket;
+
+/// Largest datagram a batch is packed into (bytes): under a 1500-byte Ethernet MTU less the IP
+/// and UDP headers, so no batch is fragmented.
+pub const MAX_DATAGRAM: usize = 1400;
+/// The receive buffer: the largest UDP payload.
+pub const RECV_BUFFER: usize = 65_536;
+
+/// How the socket finds its peer.
+#[derive(Debug)]
+enum Peer {
+    /// `udpin`: the sender of the last datagram with a valid frame, none before.
+    Learned(Mutex<Option<SocketAddr>>),
+    /// `udpout`: connected to this address.
+    Connected(SocketAddr),
+}
+
+/// One UDP socket speaking MAVLink 2 (and accepting 1).
+#[derive(Debug)]
+pub struct UdpConn {
+    socket: UdpSocket,
+    peer: Peer,
+    encoder: Mutex<FrameEncoder>,
+    /// Frames decoded from a datagram but not yet returned by `recv`.
+    inbox: Mutex<VecDeque<(MavHeader, MavMessage)>>,
+}
+
+/// What [`UdpConn::recv_datagram`] found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Received {
+    /// This many frames are now in the inbox.
+    Frames(usize),
+    /// A datagram with no valid frame (garbage, bad CRC, unknown message): skipped.
+    Nothing,
+    /// The kernel reported the connected peer unreachable (not up yet): nothing received.
+    PeerUnreachable,
+}
+
+/// Why a batch was not sent whole.
+#[derive(Debug, thiserror::Error)]
+pub enum UdpSendError {
+    #[error("no peer yet (udpin answers whoever sent last; nobody has)")]
+    NoPeer,
+    #[error("{0}")]
+    Encode(#[from] EncodeError),
+    #[error("{0}")]
+    Io(#[from] io::Error),
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+impl UdpConn {
+    /// `udpin`: bind `addr` (HOST:PORT; HOST resolved).
+    pub async fn bind(addr: &str) -> io::Result<Self> {
+        let socket = UdpSocket::bind(addr).await?;
+        Ok(Self::with(socket, Peer::Learned(Mutex::new(None))))
+    }
+
+    /// `udpout`: connect to `addr` (HOST:PORT; HOST resolved, first address taken).
+    pub async fn connect(addr: &str) -> io::Result<Self> {
+        let peer = tokio::net::lookup_host(addr).await?.next().ok_or_else(|| {
+            io::Error::new(io::ErrorKind::NotFound, format!("{addr}: no address"))
+        })?;
+        let local = local_for(peer.ip());
+        let socket = UdpSocket::bind(SocketAddr::new(local, 0)).await?;
+        socket.connect(peer).await?;
+        Ok(Self::with(socket, Peer::Connected(peer)))
+    }
+
+    fn with(socket: UdpSocket, peer: Peer) -> Self {
+        Self {
+            socket,
+            peer,
+            encoder: Mutex::new(FrameEncoder::default()),
+            inbox: Mutex::new(VecDeque::new()),
+        }
+    }
+
+    pub fn local_addr(&self) -> io::Result<SocketAddr> {
+        self.socket.local_addr()
+    }
+
+    /// The address replies go to, if known.
+    pub fn peer(&self) -> Option<SocketAddr> {
+        match &self.peer {
+            Peer::Learned(p) => *lock(p),
+            Peer::Connected(p) => Some(*p),
+        }
+    }
+
+    /// The next decoded frame, if a datagram left one.
+    pub fn pop(&self) -> Option<(MavHeader, MavMessage)> {
+        lock(&self.inbox).pop_front()
+    }
+
+    /// Wait for one datagram and decode it into the inbox. Cancel-safe (nothing is lost if the
+    /// future is dropped before a datagram arrives).
+    pub async fn recv_datagram(
+        &self,
+        buf: &mut [u8],
+        decoded: &mut Vec<Decoded>,
+    ) -> io::Result<Received> {
+        let (n, from) = match self.socket.recv_from(buf).await {
+            Ok(r) => r,
+            Err(e) if unreachable_peer(&e) => return Ok(Received::PeerUnreachable),
+            Err(e) => return Err(e),
+        };
+        decoded.clear();
+        let frames = decode_datagram_into(&buf[..n], decoded);
+        if frames == 0 {
+            return Ok(Received::Nothing);
+        }
+        if let Peer::Learned(p) = &self.peer {
+            *lock(p) = Some(from);
+        }
+        lock(&self.inbox).extend(decoded.drain(..).map(|d| (d.header, d.msg)));
+        Ok(Received::Frames(frames))
+    }
+
+    /// Encode `msgs` into as few datagrams of at most [`MAX_DATAGRAM`] bytes as they fit.
+    /// A message that cannot be encoded fails the batch before anything is numbered.
+    pub fn pack<'a>(
+        &self,
+        msgs: impl IntoIterator<Item = (&'a MavHeader, &'a MavMessage)>,
+    ) -> Result<Vec<Vec<u8>>, EncodeError> {
+        let mut encoder = lock(&self.encoder);
+        let mut trial = encoder.clone();
+        let mut datagrams: Vec<Vec<u8>> = Vec::new();
+        let mut current = Vec::with_capacity(MAX_DATAGRAM);
+        for (h, m) in msgs {
+            let start = current.len();
+            let n = trial.encode_into(&mut current, h, m)?;
+            if start > 0 && start + n > MAX_DATAGRAM {
+                let frame = current.split_off(start);
+                datagrams.push(std::mem::replace(&mut current, frame));
+            }
+        }
+        if !current.is_empty() {
+            datagrams.push(current);
+        }
+        *encoder = trial;
+        Ok(datagrams)
+    }
+
+    /// Send packed datagrams now, without waiting: `Err(WouldBlock)` when the socket's buffer
+    /// is full (the caller may queue them for [`Self::send`]). Returns the bytes sent.
+    pub fn try_send(&self, datagrams: &[Vec<u8>]) -> Result<usize, UdpSendError> {
+        let mut sent = 0;
+        for d in datagrams {
+            sent += match &self.peer {
+                Peer::Connected(_) => ignore_unreachable(self.socket.try_send(d), d.len())?,
+                Peer::Learned(_) => {
+                    let to = self.peer().ok_or(UdpSendError::NoPeer)?;
+                    self.socket.try_send_to(d, to)?
+                }
+            };
+        }
+        Ok(sent)
+    }
+
+    /// Send packed datagrams, waiting for buffer space if need be. Returns the bytes sent.
+    pub async fn send(&self, datagrams: &[Vec<u8>]) -> Result<usize, UdpSendError> {
+        let mut sent = 0;
+        for d in datagrams {
+            sent += match &self.peer {
+                Peer::Connected(_) => ignore_unreachable(self.socket.send(d).await, d.len())?,
+                Peer::Learned(_) => {
+                    let to = self.peer().ok_or(UdpSendError::NoPeer)?;
+                    self.socket.send_to(d, to).await?
+                }
+            };
+        }
+        Ok(sent)
+    }
+}
+
+/// The local address to bind for a peer at `ip`: the loopback for a loopback peer (nothing off
+/// this machine can reach the socket then), else the unspecified address of its family.
+fn local_for(ip: IpAddr) -> IpAddr {
+    match (ip.is_loopback(), ip) {
+        (true, IpAddr::V4(_)) => IpAddr::V4(Ipv4Addr::LOCALHOST),
+        (true, IpAddr::V6(_)) => IpAddr::V6(Ipv6Addr::LOCALHOST),
+        (false, IpAddr::V4(_)) => IpAddr::V4(Ipv4Addr::UNSPECIFIED),
+        (false, IpAddr::V6(_)) => IpAddr::V6(Ipv6Addr::UNSPECIFIED),
+    }
+}
+
+/// A connected socket's report that an earlier datagram found no listener.
+fn unreachable_peer(e: &io::Error) -> bool {
+    matches!(
+        e.kind(),
+        io::ErrorKind::ConnectionRefused | io::ErrorKind::ConnectionReset
+    )
+}
+
+/// A send that only collected an earlier "unreachable" counts as sent: the datagram is gone
+/// either way, as it would be to an unconnected peer that is not listening.
+fn ignore_unreachable(r: io::Result<usize>, len: usize) -> io::Result<usize> {
+    match r {
+        Err(e) if unreachable_peer(&e) => Ok(len),
+        r => r,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::frame::decode_datagram;
+    use crate::link::messages::{header, named_value_float};
+
+    fn nvf(i: u32) -> MavMessage {
+        named_value_float(i, "DH_ZERR", i as f32).unwrap()
+    }
+
+    #[tokio::test]
+    async fn a_batch_goes_as_one_datagram_and_every_frame_comes_back() {
+        let a = UdpConn::bind("127.0.0.1:0").await.unwrap();
+        let b = UdpConn::connect(&a.local_addr().unwrap().to_string())
+            .await
+            .unwrap();
+        assert_eq!(b.local_addr().unwrap().ip(), Ipv4Addr::LOCALHOST);
+        let h = header(1, 192);
+        let msgs: Vec<MavMessage> = (0..5).map(nvf).collect();
+        let datagrams = b.pack(msgs.iter().map(|m| (&h, m))).unwrap();
+        assert_eq!(datagrams.len(), 1);
+        let seqs: Vec<u8> = decode_datagram(&datagrams[0])
+            .iter()
+            .map(|d| d.header.sequence)
+            .collect();
+        assert_eq!(seqs, [0, 1, 2, 3, 4]);
+        b.send(&datagrams).await.unwrap();
+        let (mut buf, mut scratch) = (vec![0; RECV_BUFFER], Vec::new());
+        assert_eq!(
+            a.recv_datagram(&mut buf, &mut scratch).await.unwrap(),
+            Received::Frames(5)
+        );
+        let got: Vec<MavMessage> = std::iter::from_fn(|| a.pop()).map(|(_, m)| m).collect();
+        assert_eq!(got, msgs);
+        // a learned its peer from that datagram and answers it.
+        assert_eq!(a.peer(), Some(b.local_addr().unwrap()));
+        let one = a.pack([(&h, &msgs[0])]).unwrap();
+        a.try_send(&one).unwrap();
+        assert_eq!(
+            b.recv_datagram(&mut buf, &mut scratch).await.unwrap(),
+            Received::Frames(1)
+        );
+    }
+
+    #[tokio::test]
+    async fn a_big_batch_is_split_at_frame_boundaries() {
+        let a = UdpConn::bind("127.0.0.1:0").await.unwrap();
+        let h = header(1, 192);
+        let msgs: Vec<MavMessage> = (0..100).map(nvf).collect();
+        let datagrams = a.pack(msgs.iter().map(|m| (&h, m))).unwrap();
+        assert!(datagrams.len() > 1);
+        let mut decoded = Vec::new();
+        for d in &datagrams {
+            assert!(d.len() <= MAX_DATAGRAM, "{}", d.len());
+            decoded.extend(decode_datagram(d).into_iter().map(|d| d.msg));
+        }
+        assert_eq!(decoded, msgs);
+    }
+
+    #[tokio::test]
+    async fn garbage_does_not_take_the_replies_and_no_peer_is_refused() {
+        let a = UdpConn::bind("127.0.0.1:0").await.unwrap();
+        let h = header(1, 192);
+        let one = a.pack([(&h, &nvf(1))]).unwrap();
+        assert!(matches!(a.try_send(&one), Err(UdpSendError::NoPeer)));
+        let stranger = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        stranger
+            .send_to(&[0xfd, 9, 0, 0, 1, 2, 3], a.local_addr().unwrap())
+            .unwrap();
+        let (mut buf, mut scratch) = (vec![0; RECV_BUFFER], Vec::new());
+        assert_eq!(
+            a.recv_datagram(&mut buf, &mut scratch).await.unwrap(),
+            Received::Nothing
+        );
+        assert_eq!(a.peer(), None);
+    }
+
+    #[tokio::test]
+    async fn a_peer_not_up_yet_is_not_an_error() {
+        // A port nobody listens on: bind one, note it, close it.
+        let gone = std::net::UdpSocket::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap();
+        let b = UdpConn::connect(&gone.to_string()).await.unwrap();
+        let h = header(1, 192);
+        let one = b.pack([(&h, &nvf(1))]).unwrap();
+        b.send(&one).await.unwrap();
+        let (mut buf, mut scratch) = (vec![0; RECV_BUFFER], Vec::new());
+        let r = tokio::time::timeout(
+            std::time::Duration::from_secs(2),
+            b.recv_datagram(&mut buf, &mut scratch),
+        )
+        .await
+        .expect("the refusal is reported at once");
+        assert_eq!(r.unwrap(), Received::PeerUnreachable);
+        b.send(&one).await.unwrap();
+    }
+}
