@@ -45,9 +45,11 @@ fn dives_from_the_surface_and_holds_ten_metres() {
 #[test]
 fn retuning_and_switching_laws_in_flight_do_not_kick_the_fin() {
     let _one = serial();
+    // ×10: at ×20 the failsafe's 0.5 s is 25 ms of wall time, which a loaded 2-core machine
+    // can stall the SITL or the daemon for.
     let mut rig = Rig::start(
         10.0,
-        20.0,
+        10.0,
         &[("DH_DEPTH", 10.0), ("DH_SURF_PRESS", SURFACE_HPA)],
     );
     rig.arm(true);
@@ -61,9 +63,10 @@ fn retuning_and_switching_laws_in_flight_do_not_kick_the_fin() {
     assert_eq!(rig.set_daemon_param("DH_LAW", 2.0), 2.0);
     let after = rig.record_until(t_law + 30.0);
     let rows = rig.stop_daemon();
+    let left = rows.iter().find(|r| r.t >= t0 && r.state != 1);
     assert!(
-        rows.iter().all(|r| r.t < t0 || r.state == 1),
-        "stayed engaged"
+        left.is_none(),
+        "stayed engaged from {t0:.2} s; left at {left:?}"
     );
     // The largest tick-to-tick change of the stern command around each change, against the
     // largest in the quiet 10 s before it.

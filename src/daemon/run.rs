@@ -484,6 +484,8 @@ async fn control_task(
                 core.on_timer(now, &mut out);
                 w.dispatch(&core, &mut out, None);
                 next_timer = core.next_timer(now);
+                // A fired timer stays ready until reset, even to the same deadline.
+                timer.as_mut().reset(at_wall(next_timer));
             }
         }
         if timer.deadline() != at_wall(next_timer) {
