@@ -2,12 +2,11 @@
 //! `depthhold` binary as a child process against an in-process SITL at real time, holding
 //! depth, and reports
 //! - latency per control tick, p50 / p99 / max, from the receipt of the ATTITUDE that closes the
-//!   tick to: its servo commands (the stern plane first; with `--mode 2` the tick's one
-//!   message) handed to the socket; that send call returned (the daemon sends a tick's commands
-//!   and reports as one datagram, so "first" and "last sent" are one call; it timestamps with
-//!   its monotonic clock and writes one line per tick to its `*-latency.csv`). On loopback the
-//!   kernel delivers the datagram and, often, runs the woken receiver inside the send call, so
-//!   "sent" includes some of the SITL's time;
+//!   tick to its servo commands (with `--mode 2` the tick's one message; they and the tick's
+//!   reports go as one datagram) handed to the socket, and to that send call returned (the
+//!   daemon timestamps both with its monotonic clock and writes one line per tick to its
+//!   `*-latency.csv`). On loopback the kernel delivers the datagram and, often, runs the woken
+//!   receiver inside the send call, so "sent" includes some of the SITL's time;
 //! - CPU share of the daemon process (utime + stime from `/proc/<pid>/stat`) at DH_RATE_HZ;
 //! - resident memory (VmRSS, and the peak VmHWM, from `/proc/<pid>/status`).
 //!
@@ -46,18 +45,14 @@ pub struct BenchConfig {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BenchReport {
     pub ticks: usize,
-    /// ATTITUDE received → the tick's last servo command sent.
+    /// ATTITUDE received → the tick's servo commands sent (the send returned).
     pub p50_us: f64,
     pub p99_us: f64,
     pub max_us: f64,
-    /// ATTITUDE received → the tick's first servo command (the stern plane) handed to the socket.
+    /// ATTITUDE received → the tick's servo commands handed to the socket.
     pub call_p50_us: f64,
     pub call_p99_us: f64,
     pub call_max_us: f64,
-    /// ATTITUDE received → the tick's first servo command (the stern plane) sent.
-    pub first_p50_us: f64,
-    pub first_p99_us: f64,
-    pub first_max_us: f64,
     /// Percent of one core.
     pub cpu_pct: f64,
     pub rss_kb: u64,
@@ -69,9 +64,8 @@ impl BenchReport {
     pub fn text(&self, rate_hz: u32) -> String {
         format!(
             "depthhold at {rate_hz} Hz on loopback, {:.0} s, {} ticks\n\
-             latency ATTITUDE in -> stern command handed to the socket: p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
-             latency ATTITUDE in -> stern command sent (call returned): p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
-             latency ATTITUDE in -> last servo command sent: p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
+             latency ATTITUDE in -> servo commands handed to the socket: p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
+             latency ATTITUDE in -> servo commands sent (call returned): p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
              CPU: {:.2} % of one core\n\
              memory: VmRSS {:.1} MB (peak {:.1} MB)",
             self.wall_s,
@@ -79,9 +73,6 @@ impl BenchReport {
             self.call_p50_us,
             self.call_p99_us,
             self.call_max_us,
-            self.first_p50_us,
-            self.first_p99_us,
-            self.first_max_us,
             self.p50_us,
             self.p99_us,
             self.max_us,
@@ -93,14 +84,11 @@ impl BenchReport {
 
     pub fn json(&self) -> String {
         format!(
-            "{{\"ticks\":{},\"call_p50_us\":{:.2},\"call_p99_us\":{:.2},\"call_max_us\":{:.2},\"first_p50_us\":{:.2},\"first_p99_us\":{:.2},\"first_max_us\":{:.2},\"p50_us\":{:.2},\"p99_us\":{:.2},\"max_us\":{:.2},\"cpu_pct\":{:.3},\"rss_kb\":{},\"peak_rss_kb\":{},\"wall_s\":{:.2}}}",
+            "{{\"ticks\":{},\"call_p50_us\":{:.2},\"call_p99_us\":{:.2},\"call_max_us\":{:.2},\"p50_us\":{:.2},\"p99_us\":{:.2},\"max_us\":{:.2},\"cpu_pct\":{:.3},\"rss_kb\":{},\"peak_rss_kb\":{},\"wall_s\":{:.2}}}",
             self.ticks,
             self.call_p50_us,
             self.call_p99_us,
             self.call_max_us,
-            self.first_p50_us,
-            self.first_p99_us,
-            self.first_max_us,
             self.p50_us,
             self.p99_us,
             self.max_us,
@@ -195,17 +183,13 @@ fn run_in(cfg: &BenchConfig, dir: &Path) -> Result<BenchReport, BenchError> {
     );
     let (rss_kb, peak_rss_kb) = memory_kb(pid)?;
     child.terminate()?;
-    let Latencies {
-        mut call,
-        mut first,
-        mut last,
-    } = latencies_us(&logs, t_sim0, t_sim1)?;
+    let Latencies { mut call, mut last } = latencies_us(&logs, t_sim0, t_sim1)?;
     if last.is_empty() {
         return Err(BenchError::Failed(
             "the daemon logged no tick latency in the window".into(),
         ));
     }
-    for v in [&mut call, &mut first, &mut last] {
+    for v in [&mut call, &mut last] {
         v.sort_by(f64::total_cmp);
     }
     let pct = |v: &[f64], p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
@@ -217,9 +201,6 @@ fn run_in(cfg: &BenchConfig, dir: &Path) -> Result<BenchReport, BenchError> {
         call_p50_us: pct(&call, 0.50),
         call_p99_us: pct(&call, 0.99),
         call_max_us: *call.last().unwrap_or(&f64::NAN),
-        first_p50_us: pct(&first, 0.50),
-        first_p99_us: pct(&first, 0.99),
-        first_max_us: *first.last().unwrap_or(&f64::NAN),
         cpu_pct: 100.0 * (cpu1 - cpu0) as f64 / ticks_per_s / wall,
         rss_kb,
         peak_rss_kb,
@@ -427,11 +408,9 @@ fn memory_kb(pid: u32) -> Result<(u64, u64), BenchError> {
 /// The per-tick latencies (µs) of ticks whose vehicle time lies in [t0, t1].
 #[derive(Debug, Default, PartialEq)]
 struct Latencies {
-    /// To the first servo command handed to the socket.
+    /// To the tick's commands handed to the socket.
     call: Vec<f64>,
     /// To that send returned.
-    first: Vec<f64>,
-    /// To the last command's send returned.
     last: Vec<f64>,
 }
 
@@ -449,13 +428,13 @@ fn latencies_us(logs: &Path, t0: f64, t1: f64) -> Result<Latencies, BenchError> 
                 .split(',')
                 .map(|x| x.parse::<f64>().unwrap_or(f64::NAN))
                 .collect();
-            if let [_, t, c, a, b] = f[..]
+            if let [_, t, c, s] = f[..]
                 && (t0..=t1).contains(&t)
-                && [c, a, b].iter().all(|x| x.is_finite())
+                && c.is_finite()
+                && s.is_finite()
             {
                 out.call.push(c / 1000.0);
-                out.first.push(a / 1000.0);
-                out.last.push(b / 1000.0);
+                out.last.push(s / 1000.0);
             }
         }
     }
@@ -487,8 +466,8 @@ mod tests {
         fs::create_dir_all(&dir).unwrap();
         fs::write(
             dir.join("depthhold-x-latency.csv"),
-            "seq,t,first_call_ns,first_ns,last_ns\n1,0.5,400,500,1000\n2,1.0,800,1000,2000\n\
-             3,1.5,1200,1500,3000\n4,2.5,1600,2000,4000\n",
+            "seq,t,handed_ns,sent_ns\n1,0.5,400,1000\n2,1.0,800,2000\n\
+             3,1.5,1200,3000\n4,2.5,1600,4000\n",
         )
         .unwrap();
         let got = latencies_us(&dir, 1.0, 2.0).unwrap();
@@ -497,7 +476,6 @@ mod tests {
             got,
             Latencies {
                 call: vec![0.8, 1.2],
-                first: vec![1.0, 1.5],
                 last: vec![2.0, 3.0],
             }
         );

@@ -1,7 +1,7 @@
 //! The daemon's one writer of files, on its own thread so that no file system stall ever
 //! reaches the control tick: the per-run CSV of ticks, the per-run latency log (receipt of the
-//! ATTITUDE that closed a tick → its first servo command handed to the socket, that call
-//! returned, and the last command's call returned; for the benchmark), the
+//! ATTITUDE that closed a tick → its batch of commands handed to the socket, and that send
+//! returned; for the benchmark), the
 //! optional `.tlog` of everything received (pymavlink's format, `link::tlog`), and the
 //! parameter file (saved atomically with `params::file::write_atomic`).
 //!
@@ -39,15 +39,15 @@ const POLL: Duration = Duration::from_millis(200);
 #[derive(Debug)]
 pub enum LogMsg {
     Row(TickRow),
-    /// Receipt of a tick's closing ATTITUDE → its first and its last command sent (ns).
+    /// Receipt of a tick's closing ATTITUDE → its commands sent (ns). They go as one batch
+    /// (one datagram on UDP), so there is one send per tick.
     Latency {
         seq: u64,
         t: f64,
-        /// Receipt → the tick's first servo command handed to the socket.
-        first_call_ns: u64,
-        /// Receipt → that call returned, and → the last command's call returned.
-        first_ns: u64,
-        last_ns: u64,
+        /// Receipt → the batch handed to the socket.
+        handed_ns: u64,
+        /// Receipt → that send returned.
+        sent_ns: u64,
     },
     /// A received message for the `.tlog` (Unix microseconds of receipt).
     Tlog {
@@ -105,8 +105,8 @@ impl Logger {
         };
         let mut csv = create(&csv_path)?;
         let mut lat = create(&lat_path)?;
-        let header_ok = writeln!(csv, "{CSV_HEADER}")
-            .and_then(|()| writeln!(lat, "seq,t,first_call_ns,first_ns,last_ns"));
+        let header_ok =
+            writeln!(csv, "{CSV_HEADER}").and_then(|()| writeln!(lat, "seq,t,handed_ns,sent_ns"));
         if let Err(source) = header_ok {
             return Err(LogError::Create {
                 path: csv_path,
@@ -202,14 +202,10 @@ impl Worker {
             LogMsg::Latency {
                 seq,
                 t,
-                first_call_ns,
-                first_ns,
-                last_ns,
+                handed_ns,
+                sent_ns,
             } => {
-                let _ = writeln!(
-                    self.lat,
-                    "{seq},{t:.3},{first_call_ns},{first_ns},{last_ns}"
-                );
+                let _ = writeln!(self.lat, "{seq},{t:.3},{handed_ns},{sent_ns}");
             }
             LogMsg::Tlog {
                 unix_us,
@@ -352,9 +348,8 @@ mod tests {
         tx.send(LogMsg::Latency {
             seq: 1,
             t: 2.0,
-            first_call_ns: 7_000,
-            first_ns: 10_000,
-            last_ns: 12_345,
+            handed_ns: 7_000,
+            sent_ns: 12_345,
         })
         .unwrap();
         let hb = crate::link::messages::companion_heartbeat(
@@ -375,7 +370,7 @@ mod tests {
         assert_eq!(text.lines().next(), Some(CSV_HEADER));
         let stem = csv.file_stem().unwrap().to_string_lossy().into_owned();
         let lat = fs::read_to_string(csv.with_file_name(format!("{stem}-latency.csv"))).unwrap();
-        assert_eq!(lat.lines().nth(1), Some("1,2.000,7000,10000,12345"));
+        assert_eq!(lat.lines().nth(1), Some("1,2.000,7000,12345"));
         let tlog = fs::read(csv.with_extension("tlog")).unwrap();
         assert!(tlog.len() > 8 + 12, "one entry");
         let mut back = ParamStore::daemon();

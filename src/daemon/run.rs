@@ -16,7 +16,7 @@
 //! never waits on I/O. Files are written by the logger's own thread (`logger.rs`), parameter
 //! saves included.
 //!
-//! Stopping (SIGINT/SIGTERM, or [`DaemonHandle::stop`]): the tick task sends neutral fins and
+//! Stopping (SIGINT/SIGTERM, or [`DaemonHandle::stop`]): the control task sends neutral fins and
 //! propeller, waits up to 3 × 150 ms for the autopilot to acknowledge them (resending), lets the
 //! writer drain, and the daemon exits cleanly.
 
@@ -120,7 +120,7 @@ impl Stats {
         self.send_failures.load(Ordering::Relaxed)
     }
 
-    /// Per tick: receipt of the closing ATTITUDE → its last servo command sent (ns).
+    /// Per tick: receipt of the closing ATTITUDE → its servo commands sent (ns).
     pub fn latencies_ns(&self) -> Vec<u64> {
         self.latency_ns
             .lock()
@@ -409,9 +409,8 @@ fn record_latency(
     let _ = log.send(LogMsg::Latency {
         seq: s.seq,
         t: s.t,
-        first_call_ns: call_ns,
-        first_ns: sent_ns,
-        last_ns: sent_ns,
+        handed_ns: call_ns,
+        sent_ns,
     });
 }
 

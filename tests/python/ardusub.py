@@ -258,14 +258,14 @@ class ArduSubRig:
 
     def latencies_us(self, t0, t1):
         """The daemon's own latency log over ticks in [t0, t1] (vehicle time): per tick,
-        the closing ATTITUDE's receipt → its first fin command handed to the socket, and →
-        the last fin command's send returned (µs)."""
+        the closing ATTITUDE's receipt → the tick's fin commands handed to the socket (one
+        batch), and → that send returned (µs)."""
         files = sorted(self.log_dir.glob("*-latency.csv"))
         with open(files[-1], newline="") as f:
-            rows = [r for r in csv.DictReader(f) if r.get("last_ns")]
+            rows = [r for r in csv.DictReader(f) if r.get("sent_ns")]
         rows = [r for r in rows if t0 <= float(r["t"]) <= t1]
-        return ([int(r["first_call_ns"]) / 1000 for r in rows],
-                [int(r["last_ns"]) / 1000 for r in rows])
+        return ([int(r["handed_ns"]) / 1000 for r in rows],
+                [int(r["sent_ns"]) / 1000 for r in rows])
 
     def kill_daemon(self, sig=signal.SIGKILL):
         process = self.procs.pop("daemon")

@@ -332,15 +332,15 @@ def test_ardusub_holds_at_real_time(ardusub_rigs, mode):
     truth = rig.hold_errors(t0 + 50, t0 + 80, zero)
     ardusub = [d - 5.0 for t, d in g.truth if t0 + 50 <= t <= t0 + 80]
     gap, mean_gap, _ = story_gap(rig, t0 + 50, t0 + 80)
-    first, last = rig.latencies_us(t0 + 50, t0 + 80)
+    handed, sent = rig.latencies_us(t0 + 50, t0 + 80)
     print(f"\nspeed-up 1, DH_OUT_MODE {mode}, hold 5 m, 50-80 s: truth RMS "
           f"{100 * rms(truth):.2f} cm, ArduSub's depth RMS {100 * rms(ardusub):.2f} cm; "
           f"DH_ZERR vs ArduSub's depth: RMS gap {100 * gap:.2f} cm, mean {100 * mean_gap:+.2f} "
-          f"cm; daemon CPU {share:.2f} % of a core; ATTITUDE in -> first fin command handed "
-          f"to the socket p50/p99 {percentile(first, 0.5):.0f}/{percentile(first, 0.99):.0f} "
-          f"us, -> last sent {percentile(last, 0.5):.0f}/{percentile(last, 0.99):.0f} us "
-          f"({len(last)} ticks)")
-    assert len(last) > 1000, "the daemon logged its ticks' latency"
+          f"cm; daemon CPU {share:.2f} % of a core; ATTITUDE in -> fin commands handed "
+          f"to the socket p50/p99 {percentile(handed, 0.5):.0f}/{percentile(handed, 0.99):.0f} "
+          f"us, -> sent {percentile(sent, 0.5):.0f}/{percentile(sent, 0.99):.0f} us "
+          f"({len(sent)} ticks)")
+    assert len(sent) > 1000, "the daemon logged its ticks' latency"
     assert rms(truth) <= 0.01
     assert rms(ardusub) <= 0.01
     assert gap <= 0.01

@@ -114,7 +114,7 @@ impl Rig {
     fn msg_from(&mut self, h: MavHeader, m: MavMessage) {
         self.core.on_message(self.wall, &h, &m, &mut self.out);
         if self.out.tick.is_some() {
-            // What the tick task does after handing the tick's commands to the writer.
+            // What the control task does after a tick, before sending its batch.
             self.core.reports(self.wall, &mut self.out);
         }
         self.collect();
@@ -641,6 +641,40 @@ fn named_values_at_ten_hertz_of_wall_time() {
     for n in ["DH_ZERR", "DH_DS", "DH_THD", "DH_STATE"] {
         assert!(names.iter().any(|m| m == n), "{n}");
     }
+}
+
+#[test]
+fn while_ticks_run_the_reports_go_with_them_and_the_timer_sleeps() {
+    let mut r = Rig::new(&[]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(100, 5.0, 0.0);
+    // After each tick the timer's next duty is never the next report (they go with the
+    // ticks): it is the HEARTBEAT, a time-out, ...
+    for _ in 0..50 {
+        r.step(5.0, 0.0);
+        let next = r.core.next_timer(r.wall);
+        assert!(
+            next != r.core.next_nv || next == r.core.next_heartbeat,
+            "the timer wakes for a report {:.3} s after a tick",
+            next - r.wall
+        );
+    }
+    // Without ticks the timer sends them (DH_STATE in failsafe, for the ground station).
+    r.take_sent();
+    r.silence(2.0);
+    let states = r
+        .sent
+        .iter()
+        .filter(|o| {
+            matches!(&o.msg, MavMessage::NAMED_VALUE_FLOAT(n)
+                if messages::field_text(&n.name) == "DH_STATE")
+        })
+        .count();
+    assert!(
+        states >= 10,
+        "{states} DH_STATE reports in 2 s without ticks"
+    );
 }
 
 #[test]
