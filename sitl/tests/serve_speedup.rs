@@ -56,9 +56,13 @@ fn speedup_50_holds_within_one_percent_over_ten_seconds() {
         received as f64 > 0.98 * sim * 50.0,
         "{received} ATTITUDE for {sim} s"
     );
-    // Never ahead of the wall clock by more than a step and the scheduling noise.
+    // Never ahead of the wall clock by more than a step and the scheduling noise: 5 ms of
+    // wall time. The reference is the SITL's time read once at the start; had the pacer been
+    // a few wall milliseconds behind its own schedule then (a busy machine), catching up
+    // shows here as lead (measured up to 144 ms of vehicle time, 2.9 ms of wall time, beside
+    // other tests).
     assert!(
-        worst_lead_ms < 50.0,
+        worst_lead_ms < 250.0,
         "telemetry ran {worst_lead_ms} ms ahead"
     );
 }
