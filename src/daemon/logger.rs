@@ -5,6 +5,10 @@
 //! optional `.tlog` of everything received (pymavlink's format, `link::tlog`), and the
 //! parameter file (saved atomically with `params::file::write_atomic`).
 //!
+//! Parameter saves are coalesced: of the stores queued since the thread last looked (it looks
+//! every [`POLL`]), only the newest is written, so a storm of PARAM_SETs costs at most five
+//! writes a second and the file always ends up holding the last accepted state.
+//!
 //! Files of one run share a stem `depthhold-YYYYMMDD-HHMMSS` (UTC) under the log directory.
 //! Test seam: with `DEPTHHOLD_TEST_PAUSE_BEFORE_RENAME=<marker path>` in the environment, a
 //! parameter save stops after the temporary file is written and fsynced and before it is
@@ -20,7 +24,8 @@ use mavlink::dialects::ardupilotmega::MavMessage;
 use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::mpsc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, mpsc};
 use std::thread::JoinHandle;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use tracing::{info, warn};
@@ -55,7 +60,7 @@ pub enum LogMsg {
         header: MavHeader,
         msg: Box<MavMessage>,
     },
-    /// Write the parameter file (the latest store wins).
+    /// Write the parameter file (the newest queued store wins; see the module comment).
     SaveParams(Box<ParamStore>),
     /// Flush everything and answer.
     Flush(mpsc::Sender<()>),
@@ -83,6 +88,7 @@ pub struct Logger {
     tx: mpsc::Sender<LogMsg>,
     thread: Option<JoinHandle<()>>,
     csv_path: PathBuf,
+    saves: Arc<AtomicU64>,
 }
 
 impl Logger {
@@ -115,7 +121,10 @@ impl Logger {
         }
         let pause_marker = std::env::var_os(PAUSE_BEFORE_RENAME_ENV).map(PathBuf::from);
         let (tx, rx) = mpsc::channel();
+        let saves = Arc::new(AtomicU64::new(0));
         let mut worker = Worker {
+            saves: saves.clone(),
+            pending_save: None,
             csv,
             lat,
             tlog: None,
@@ -135,6 +144,7 @@ impl Logger {
             tx,
             thread: Some(thread),
             csv_path,
+            saves,
         })
     }
 
@@ -145,6 +155,11 @@ impl Logger {
     /// The CSV of this run.
     pub fn csv_path(&self) -> &Path {
         &self.csv_path
+    }
+
+    /// Parameter files written so far (successful or not).
+    pub fn saves(&self) -> u64 {
+        self.saves.load(Ordering::Relaxed)
     }
 
     /// Flush and stop (waits for pending writes, parameter saves included).
@@ -168,6 +183,9 @@ struct Worker {
     params_path: Option<PathBuf>,
     pause_marker: Option<PathBuf>,
     line: String,
+    /// The newest store asked to be saved since the last look.
+    pending_save: Option<Box<ParamStore>>,
+    saves: Arc<AtomicU64>,
 }
 
 impl Worker {
@@ -181,12 +199,14 @@ impl Worker {
                     Err(mpsc::TryRecvError::Disconnected) => break 'outer,
                 }
             }
+            self.save_pending();
             if last_flush.elapsed() >= FLUSH_EVERY {
                 self.flush();
                 last_flush = std::time::Instant::now();
             }
             std::thread::sleep(POLL);
         }
+        self.save_pending();
         self.flush();
     }
 
@@ -212,8 +232,9 @@ impl Worker {
                 header,
                 msg,
             } => self.tlog(unix_us, &header, &msg),
-            LogMsg::SaveParams(store) => self.save(&store),
+            LogMsg::SaveParams(store) => self.pending_save = Some(store),
             LogMsg::Flush(done) => {
+                self.save_pending();
                 self.flush();
                 let _ = done.send(());
             }
@@ -240,11 +261,15 @@ impl Worker {
         }
     }
 
-    fn save(&mut self, store: &ParamStore) {
+    fn save_pending(&mut self) {
+        let Some(store) = self.pending_save.take() else {
+            return;
+        };
         let Some(path) = self.params_path.clone() else {
             return;
         };
-        let text = file::render(store, PARAMS_HEADER);
+        self.saves.fetch_add(1, Ordering::Relaxed);
+        let text = file::render(&store, PARAMS_HEADER);
         let marker = self.pause_marker.clone();
         let result = file::write_atomic(&path, text.as_bytes(), || {
             if let Some(m) = marker {
@@ -376,5 +401,36 @@ mod tests {
         let mut back = ParamStore::daemon();
         file::load(&params, &mut back).unwrap();
         assert_eq!(back.get("DH_K1"), 2.5);
+    }
+
+    #[test]
+    fn a_storm_of_changes_is_written_a_few_times_and_ends_with_the_last() {
+        let dir = tempfile::tempdir().unwrap();
+        let params = dir.path().join("dh.parm");
+        let logger = Logger::spawn(LoggerConfig {
+            dir: dir.path().join("logs"),
+            params_path: Some(params.clone()),
+        })
+        .unwrap();
+        let tx = logger.sender();
+        let mut store = ParamStore::daemon();
+        for i in 1..=5000 {
+            store.set("DH_DEPTH", i as f32 / 100.0).unwrap();
+            tx.send(LogMsg::SaveParams(Box::new(store.clone())))
+                .unwrap();
+        }
+        drop(tx);
+        let started = std::time::Instant::now();
+        while logger.saves() == 0 && started.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let saves = logger.saves();
+        logger.close();
+        let mut back = ParamStore::daemon();
+        file::load(&params, &mut back).unwrap();
+        assert_eq!(back.get("DH_DEPTH"), 50.0, "the last change is on disk");
+        // Queued faster than the thread looks: one write per look, at most two looks here
+        // (the one that found them, and close's).
+        assert!((1..=2).contains(&saves), "5000 changes cost {saves} writes");
     }
 }

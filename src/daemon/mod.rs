@@ -6,12 +6,13 @@
 //!   depth law, surge, heading → commands) and the surfacing command.
 //! - `supervisor`: IDLE → ENGAGED → FAILSAFE.
 //! - `core`: everything the tick task decides, fed with messages and wall time.
-//! - `clock`, `telemetry`, `identity`, `streams`, `outputs`, `setpoint`, `gcs_check`,
-//!   `autopilot_zero`, `report`: its parts, one job each.
+//! - `clock`, `telemetry`, `identity`, `authority`, `streams`, `outputs`, `setpoint`,
+//!   `gcs_check`, `autopilot_zero`, `report`: its parts, one job each.
 //!
 //! Impure parts: `run` (the tokio tasks: control, writer, parameters; signals) and `logger`
 //! (the thread that writes the CSV, the .tlog, the latency log and the parameter file).
 
+pub mod authority;
 pub mod autopilot_zero;
 pub mod clock;
 pub mod core;

@@ -543,6 +543,10 @@ impl Wiring {
             | MavMessage::PARAM_REQUEST_READ(_)
             | MavMessage::PARAM_SET(_)
             | MavMessage::FILE_TRANSFER_PROTOCOL(_) => {
+                if !core.admits(h, &msg, out) {
+                    self.dispatch(core, out, None);
+                    return true;
+                }
                 return self.params.send(ParamInput::Msg(*h, Box::new(msg))).is_ok();
             }
             m if Core::wants(&m) => {

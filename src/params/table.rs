@@ -186,6 +186,9 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     // --- the depth zero ---
     i(91, "DH_BARO_AP", 1, 0, 1, "", "1 = depth zero and water density from the autopilot's BAROn_GND_PRESS and BARO_SPEC_GRAV"),
     f(92, "DH_EST_DELAY", 0.06, 0.0, 1.0, "s", "age of a depth sample when it is stamped; the estimate is predicted over it"),
+    // --- who may change the hold (ArduPilot's MAV_GCS_SYSID, SYSID_ENFORCE) ---
+    i(93, "DH_GCS_SYSID", 255, 1, 255, "", "the ground station's system id: with DH_SYSID_ENFORCE, only it and the vehicle may change the hold"),
+    i(94, "DH_SYSID_ENFORCE", 1, 0, 1, "", "1 = PARAM_SET, SET_POSITION_TARGET_* and commands only from DH_GCS_SYSID or the vehicle"),
 ];
 
 /// Cross-parameter rules of the daemon table.

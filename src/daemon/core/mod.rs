@@ -19,6 +19,7 @@
 //! Set-points. An accepted SET_POSITION_TARGET_* becomes DH_DEPTH through the parameter task,
 //! so it is echoed as PARAM_VALUE, persisted, and applied at the next tick like a PARAM_SET.
 
+use super::authority::{Authority, Rule, Verdict as Authorised, change_to_us};
 use super::autopilot_zero::{AutopilotZero, ZeroEvent};
 use super::clock::{Pace, RateMeter, Source, Stamp, TickClock, VehicleClock};
 use super::gcs_check::{GcsCheck, Verdict};
@@ -31,10 +32,12 @@ use super::streams::StreamRequester;
 use super::supervisor::{Cause, Failsafe, Inputs, Limits, Output, State, Step, Supervisor};
 use super::telemetry::{self, DepthSource, Sample};
 use crate::estimate::{PA_PER_M_FRESH, VehicleState, ZeroSource};
-use crate::link::messages::{companion_heartbeat, field_text, header, statustext_continued};
+use crate::link::messages::{
+    command_ack, companion_heartbeat, field_text, header, sender_system, statustext_continued,
+};
 use crate::params::ParamStore;
 use mavlink::MavHeader;
-use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavSeverity, MavState};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult, MavSeverity, MavState};
 
 /// A measured telemetry rate below this fraction of DH_RATE_HZ is reported.
 pub const RATE_WARN_FRACTION: f64 = 0.5;
@@ -135,6 +138,9 @@ struct Settings {
     nv_period: Option<f64>,
     /// DH_BARO_AP: the depth zero comes from the autopilot.
     baro_ap: bool,
+    /// DH_SYSID_ENFORCE and DH_GCS_SYSID.
+    sysid_enforce: bool,
+    gcs_sysid: u8,
 }
 
 impl Settings {
@@ -147,6 +153,8 @@ impl Settings {
             depth_src: DepthSource::from_param(p.get_int("DH_DEPTH_SRC")),
             nv_period: (nv > 0.0).then(|| 1.0 / nv),
             baro_ap: p.get_int("DH_BARO_AP") == 1,
+            sysid_enforce: p.get_int("DH_SYSID_ENFORCE") == 1,
+            gcs_sysid: u8::try_from(p.get_int("DH_GCS_SYSID")).unwrap_or(255),
         }
     }
 }
@@ -165,6 +173,7 @@ pub struct Core {
     outputs: Outputs,
     streams: StreamRequester,
     gcs_check: Option<GcsCheck>,
+    authority: Authority,
     /// The autopilot's depth zero (DH_BARO_AP with a pressure source and an autopilot).
     zero: Option<AutopilotZero>,
     burst: Option<Burst>,
@@ -212,6 +221,7 @@ impl Core {
             outputs,
             streams: StreamRequester::new(),
             gcs_check: None,
+            authority: Authority::default(),
             zero: None,
             burst: None,
             attitude_wall: None,
@@ -289,12 +299,42 @@ impl Core {
                 | MavMessage::PARAM_VALUE(_)
                 | MavMessage::SET_POSITION_TARGET_GLOBAL_INT(_)
                 | MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)
+                | MavMessage::COMMAND_LONG(_)
+                | MavMessage::COMMAND_INT(_)
         )
+    }
+
+    /// May the sender of `msg` make the change it asks for (DH_SYSID_ENFORCE)? A refusal is
+    /// told to the ground station and the log once per sender; a refused command is answered
+    /// MAV_RESULT_DENIED. The control task asks this before it hands a PARAM_SET to the
+    /// parameter task; [`Core::on_message`] asks it itself.
+    pub fn admits(&mut self, h: &MavHeader, msg: &MavMessage, out: &mut Out) -> bool {
+        let rule = Rule {
+            enforce: self.settings.sysid_enforce,
+            gcs_sysid: self.settings.gcs_sysid,
+            vehicle_sysid: self.identity.sysid(),
+            compid: self.identity.compid(),
+        };
+        let Authorised::Refused { tell } = self.authority.judge(h, msg, rule) else {
+            return true;
+        };
+        if let Some(text) = tell {
+            self.note(Level::Warn, &text, true, out);
+        }
+        if let Some(command) = command_of(msg) {
+            self.send(ack_to(h, command, MavResult::MAV_RESULT_DENIED), false, out);
+        }
+        false
+    }
+
+    /// Changes refused by DH_SYSID_ENFORCE since start.
+    pub fn refused_changes(&self) -> u64 {
+        self.authority.refused()
     }
 
     /// One received message at wall time `wall` (seconds since start, monotonic).
     pub fn on_message(&mut self, wall: f64, h: &MavHeader, msg: &MavMessage, out: &mut Out) {
-        if self.identity.is_self(h) {
+        if self.identity.is_self(h) || !self.admits(h, msg, out) {
             return;
         }
         if let MavMessage::HEARTBEAT(hb) = msg {
@@ -333,6 +373,17 @@ impl Core {
                 self.note(Level::Warn, &reason, true, out);
                 return;
             }
+        }
+        if let Some(command) = command_of(msg)
+            && change_to_us(msg, self.identity.sysid(), self.identity.compid()).is_some()
+        {
+            // The daemon is driven by parameters and set-points; it carries out no command.
+            self.send(
+                ack_to(h, command, MavResult::MAV_RESULT_UNSUPPORTED),
+                false,
+                out,
+            );
+            return;
         }
         if !self.identity.is_autopilot(h) {
             return;
@@ -594,3 +645,22 @@ mod tick;
 
 #[cfg(test)]
 mod tests;
+
+/// The command a COMMAND_LONG / COMMAND_INT carries.
+fn command_of(msg: &MavMessage) -> Option<MavCmd> {
+    match msg {
+        MavMessage::COMMAND_LONG(c) => Some(c.command),
+        MavMessage::COMMAND_INT(c) => Some(c.command),
+        _ => None,
+    }
+}
+
+/// COMMAND_ACK of `command` to the sender of `h`.
+fn ack_to(h: &MavHeader, command: MavCmd, result: MavResult) -> MavMessage {
+    let mut ack = command_ack(command, result);
+    if let MavMessage::COMMAND_ACK(a) = &mut ack {
+        a.target_system = sender_system(h).unwrap_or(0);
+        a.target_component = h.component_id;
+    }
+    ack
+}

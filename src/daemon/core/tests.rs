@@ -575,6 +575,65 @@ fn set_points_become_dh_depth_and_too_deep_is_refused() {
 }
 
 #[test]
+fn only_the_gcs_and_the_vehicle_may_change_the_hold() {
+    let mut r = Rig::new(&[]);
+    r.boot();
+    let global = |depth: f32| {
+        MavMessage::SET_POSITION_TARGET_GLOBAL_INT(apm::SET_POSITION_TARGET_GLOBAL_INT_DATA {
+            alt: -depth,
+            target_system: 1,
+            target_component: DAEMON_COMPID,
+            coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+            type_mask: PositionTargetTypemask::empty(),
+            ..apm::SET_POSITION_TARGET_GLOBAL_INT_DATA::DEFAULT
+        })
+    };
+    let command = MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+        target_system: 1,
+        target_component: DAEMON_COMPID,
+        command: MavCmd::MAV_CMD_DO_REPOSITION,
+        ..apm::COMMAND_LONG_DATA::DEFAULT
+    });
+    let acks = |sent: &[Outgoing]| -> Vec<(MavResult, u8)> {
+        sent.iter()
+            .filter_map(|o| match &o.msg {
+                MavMessage::COMMAND_ACK(a) => Some((a.result, a.target_system)),
+                _ => None,
+            })
+            .collect()
+    };
+    // A stranger (sysid 42): nothing changes, told once.
+    for _ in 0..3 {
+        r.msg_from(messages::header(42, 190), global(40.0));
+    }
+    r.msg_from(messages::header(42, 190), command.clone());
+    assert!(r.depth_cmds.is_empty(), "{:?}", r.depth_cmds);
+    let told: Vec<String> = statustexts(&r.sent)
+        .into_iter()
+        .filter(|t| t.contains("42/190"))
+        .collect();
+    assert_eq!(told.len(), 1, "told once: {told:?}");
+    assert_eq!(acks(&r.sent), vec![(MavResult::MAV_RESULT_DENIED, 42)]);
+    assert_eq!(r.core.refused_changes(), 4);
+    r.take_sent();
+    // The ground station and the vehicle's own components may.
+    r.msg_from(messages::header(255, 190), global(12.0));
+    r.msg_from(messages::header(1, 1), global(14.0));
+    r.msg_from(messages::header(255, 190), command);
+    assert_eq!(r.depth_cmds, vec![12.0, 14.0]);
+    assert_eq!(
+        acks(&r.sent),
+        vec![(MavResult::MAV_RESULT_UNSUPPORTED, 255)]
+    );
+    // DH_SYSID_ENFORCE 0 (from the ground station) opens it, as ArduSub ships.
+    r.store.set("DH_SYSID_ENFORCE", 0.0).unwrap();
+    r.core.queue_params(r.store.clone());
+    r.step(0.0, 0.0);
+    r.msg_from(messages::header(42, 190), global(16.0));
+    assert_eq!(r.depth_cmds, vec![12.0, 14.0, 16.0]);
+}
+
+#[test]
 fn a_refused_channel_is_reported_and_dropped() {
     // Keep-alive at every tick, so each tick sends all three channels.
     let mut r = Rig::new(&[("DH_SRV_KEEP_HZ", 50.0)]);
