@@ -86,12 +86,15 @@ async fn next(
         .expect("the reader is running")
 }
 
+/// An autopilot's HEARTBEAT (`udpin` pins the address that sends one).
 fn heartbeat_with_mode(custom_mode: u32) -> MavMessage {
-    let MavMessage::HEARTBEAT(mut h) = companion_heartbeat(MavState::MAV_STATE_ACTIVE) else {
-        unreachable!()
-    };
-    h.custom_mode = custom_mode;
-    MavMessage::HEARTBEAT(h)
+    depthhold::link::messages::heartbeat(
+        apm::MavType::MAV_TYPE_SUBMARINE,
+        apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        apm::MavModeFlag::empty(),
+        custom_mode,
+        MavState::MAV_STATE_STANDBY,
+    )
 }
 
 fn mode_of(m: &MavMessage) -> u32 {

@@ -5,8 +5,9 @@
 //! [`AUTOPILOT_TIMEOUT`] seconds of wall time; the next autopilot heard is adopted afresh.
 //! Pure: the caller passes the wall time.
 
+pub use crate::link::messages::is_autopilot_heartbeat;
 use mavlink::MavHeader;
-use mavlink::dialects::ardupilotmega::{HEARTBEAT_DATA, MavAutopilot, MavModeFlag, MavType};
+use mavlink::dialects::ardupilotmega::{HEARTBEAT_DATA, MavModeFlag};
 
 /// Before any autopilot is heard, HEARTBEATs go out with ArduSub's default system id, so a
 /// router or a `udpout` peer learns where we are.
@@ -132,19 +133,11 @@ impl Identity {
     }
 }
 
-/// The HEARTBEAT of an autopilot (not a GCS, not a companion, not an "invalid" autopilot).
-pub fn is_autopilot_heartbeat(hb: &HEARTBEAT_DATA) -> bool {
-    hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
-        && !matches!(
-            hb.mavtype,
-            MavType::MAV_TYPE_GCS | MavType::MAV_TYPE_ONBOARD_CONTROLLER
-        )
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::link::messages::header;
+    use mavlink::dialects::ardupilotmega::{MavAutopilot, MavType};
 
     fn hb(mavtype: MavType, autopilot: MavAutopilot, armed: bool) -> HEARTBEAT_DATA {
         HEARTBEAT_DATA {

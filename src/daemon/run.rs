@@ -480,6 +480,9 @@ async fn control_task(
             }
             () = &mut timer => {
                 let now = wall(Instant::now());
+                for text in w.link.take_reports() {
+                    core.announce(Level::Warn, &text, &mut out);
+                }
                 core.on_timer(now, &mut out);
                 w.dispatch(&core, &mut out, None);
                 next_timer = core.next_timer(now);

@@ -381,6 +381,15 @@ pub fn target_of(msg: &MavMessage) -> Target {
     }
 }
 
+/// The HEARTBEAT of an autopilot (not a GCS, not a companion, not an "invalid" autopilot).
+pub fn is_autopilot_heartbeat(hb: &apm::HEARTBEAT_DATA) -> bool {
+    hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
+        && !matches!(
+            hb.mavtype,
+            MavType::MAV_TYPE_GCS | MavType::MAV_TYPE_ONBOARD_CONTROLLER
+        )
+}
+
 /// A header for messages we originate. The sequence is the transport's business.
 pub fn header(system_id: u8, component_id: u8) -> mavlink::MavHeader {
     mavlink::MavHeader {

@@ -5,6 +5,7 @@
 //! - `param_server`: the PARAM_* protocol over a `ParamStore`, ArduPilot style.
 //! - `ftp`: MAVLink FTP refused at once (we serve no files; ground stations then use PARAM_*).
 //! - `router`: ArduPilot's routing rules over an abstract client key.
+//! - `pin`: whom `udpin` listens to (the autopilot's address, pinned; re-pinning).
 //! - `frame`: MAVLink frames ↔ bytes for a socket we own (the daemon's UDP link, the SITL's
 //!   multi-client UDP server).
 //! - `tlog`: the `.tlog` format pymavlink reads.
@@ -21,6 +22,7 @@ pub mod frame;
 pub mod ftp;
 pub mod messages;
 pub mod param_server;
+pub mod pin;
 pub mod router;
 pub mod tlog;
 pub mod transport;

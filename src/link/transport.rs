@@ -109,6 +109,8 @@ pub struct LinkStats {
     pub failed_attempts: u64,
     /// Frames skipped because their payload did not parse.
     pub skipped: u64,
+    /// `udpin`: datagrams dropped because they did not come from the pinned autopilot.
+    pub strangers: u64,
 }
 
 #[derive(Debug)]
@@ -139,6 +141,7 @@ pub struct Link {
     losses: AtomicU64,
     failed_attempts: AtomicU64,
     skipped: AtomicU64,
+    strangers: AtomicU64,
 }
 
 /// What a receive error means for the link.
@@ -189,6 +192,7 @@ impl Link {
             losses: AtomicU64::new(0),
             failed_attempts: AtomicU64::new(0),
             skipped: AtomicU64::new(0),
+            strangers: AtomicU64::new(0),
         }
     }
 
@@ -210,6 +214,16 @@ impl Link {
             losses: self.losses.load(Ordering::Relaxed),
             failed_attempts: self.failed_attempts.load(Ordering::Relaxed),
             skipped: self.skipped.load(Ordering::Relaxed),
+            strangers: self.strangers.load(Ordering::Relaxed),
+        }
+    }
+
+    /// What the connection had to say since the last call (`udpin`: pinned, re-pinned,
+    /// strangers dropped), for the log and the ground station.
+    pub fn take_reports(&self) -> Vec<String> {
+        match self.slot().as_deref() {
+            Some(Conn::Udp(u)) => u.take_reports(),
+            _ => Vec::new(),
         }
     }
 
@@ -275,6 +289,10 @@ impl Link {
                         Ok(Received::Nothing) => {
                             self.skipped.fetch_add(1, Ordering::Relaxed);
                             debug!(url = %self.url_text, "skipped a datagram with no valid frame");
+                            continue;
+                        }
+                        Ok(Received::Stranger) => {
+                            self.strangers.fetch_add(1, Ordering::Relaxed);
                             continue;
                         }
                         Ok(Received::PeerUnreachable) => continue,

@@ -3,8 +3,9 @@
 //! ArduPilot's own UDP ports carry several frames per datagram. One datagram per tick instead
 //! of one per message is half the daemon's system calls at 50 Hz.
 //!
-//! - `udpin:ADDR:PORT` binds ADDR and answers whoever sent the last datagram with a valid frame
-//!   (a datagram of garbage does not take the replies).
+//! - `udpin:ADDR:PORT` binds ADDR and listens to the autopilot only: the first address that
+//!   sends it an autopilot's HEARTBEAT is pinned, datagrams from other addresses are dropped
+//!   and counted, and replies go to the pinned address (`pin.rs`: the rules, re-pinning).
 //! - `udpout:HOST:PORT` resolves HOST once, binds an ephemeral port on the loopback when the peer
 //!   is on it (else on every interface of the peer's family) and connects the socket to the
 //!   peer, so the kernel drops datagrams from any other address. A peer that is not up yet
@@ -12,12 +13,14 @@
 //!   the link, only of that call, and is ignored.
 
 use super::frame::{Decoded, EncodeError, FrameEncoder, decode_datagram_into};
+use super::pin::Pin;
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use std::collections::VecDeque;
 use std::io;
 use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
 use std::sync::{Mutex, MutexGuard, PoisonError};
+use std::time::Instant;
 use tokio::net::UdpSocket;
 
 /// Largest datagram a batch is packed into (bytes): under a 1500-byte Ethernet MTU less the IP
@@ -29,8 +32,8 @@ pub const RECV_BUFFER: usize = 65_536;
 /// How the socket finds its peer.
 #[derive(Debug)]
 enum Peer {
-    /// `udpin`: the sender of the last datagram with a valid frame, none before.
-    Learned(Mutex<Option<SocketAddr>>),
+    /// `udpin`: the pinned autopilot, none before.
+    Pinned { pin: Mutex<Pin>, since: Instant },
     /// `udpout`: connected to this address.
     Connected(SocketAddr),
 }
@@ -43,6 +46,8 @@ pub struct UdpConn {
     encoder: Mutex<FrameEncoder>,
     /// Frames decoded from a datagram but not yet returned by `recv`.
     inbox: Mutex<VecDeque<(MavHeader, MavMessage)>>,
+    /// What the pin had to say, for the daemon to pass on ([`UdpConn::take_reports`]).
+    reports: Mutex<Vec<String>>,
 }
 
 /// What [`UdpConn::recv_datagram`] found.
@@ -52,6 +57,8 @@ pub enum Received {
     Frames(usize),
     /// A datagram with no valid frame (garbage, bad CRC, unknown message): skipped.
     Nothing,
+    /// `udpin`: a datagram from an address other than the pinned autopilot's: dropped.
+    Stranger,
     /// The kernel reported the connected peer unreachable (not up yet): nothing received.
     PeerUnreachable,
 }
@@ -59,7 +66,7 @@ pub enum Received {
 /// Why a batch was not sent whole.
 #[derive(Debug, thiserror::Error)]
 pub enum UdpSendError {
-    #[error("no peer yet (udpin answers whoever sent last; nobody has)")]
+    #[error("no peer yet (udpin answers the autopilot; none has sent a HEARTBEAT)")]
     NoPeer,
     #[error("{0}")]
     Encode(#[from] EncodeError),
@@ -75,7 +82,11 @@ impl UdpConn {
     /// `udpin`: bind `addr` (HOST:PORT; HOST resolved).
     pub async fn bind(addr: &str) -> io::Result<Self> {
         let socket = UdpSocket::bind(addr).await?;
-        Ok(Self::with(socket, Peer::Learned(Mutex::new(None))))
+        let peer = Peer::Pinned {
+            pin: Mutex::new(Pin::default()),
+            since: Instant::now(),
+        };
+        Ok(Self::with(socket, peer))
     }
 
     /// `udpout`: connect to `addr` (HOST:PORT; HOST resolved, first address taken).
@@ -95,6 +106,7 @@ impl UdpConn {
             peer,
             encoder: Mutex::new(FrameEncoder::default()),
             inbox: Mutex::new(VecDeque::new()),
+            reports: Mutex::new(Vec::new()),
         }
     }
 
@@ -105,9 +117,15 @@ impl UdpConn {
     /// The address replies go to, if known.
     pub fn peer(&self) -> Option<SocketAddr> {
         match &self.peer {
-            Peer::Learned(p) => *lock(p),
+            Peer::Pinned { pin, .. } => lock(pin).peer(),
             Peer::Connected(p) => Some(*p),
         }
+    }
+
+    /// The pin's reports since the last call (pinned, re-pinned, strangers dropped); empty for
+    /// `udpout`.
+    pub fn take_reports(&self) -> Vec<String> {
+        std::mem::take(&mut *lock(&self.reports))
     }
 
     /// The next decoded frame, if a datagram left one.
@@ -132,8 +150,15 @@ impl UdpConn {
         if frames == 0 {
             return Ok(Received::Nothing);
         }
-        if let Peer::Learned(p) = &self.peer {
-            *lock(p) = Some(from);
+        if let Peer::Pinned { pin, since } = &self.peer {
+            let admit = lock(pin).admit(since.elapsed(), from, decoded);
+            if let Some(text) = admit.report {
+                lock(&self.reports).push(text);
+            }
+            if !admit.deliver {
+                decoded.clear();
+                return Ok(Received::Stranger);
+            }
         }
         lock(&self.inbox).extend(decoded.drain(..).map(|d| (d.header, d.msg)));
         Ok(Received::Frames(frames))
@@ -171,7 +196,7 @@ impl UdpConn {
         for d in datagrams {
             sent += match &self.peer {
                 Peer::Connected(_) => ignore_unreachable(self.socket.try_send(d), d.len())?,
-                Peer::Learned(_) => {
+                Peer::Pinned { .. } => {
                     let to = self.peer().ok_or(UdpSendError::NoPeer)?;
                     self.socket.try_send_to(d, to)?
                 }
@@ -186,7 +211,7 @@ impl UdpConn {
         for d in datagrams {
             sent += match &self.peer {
                 Peer::Connected(_) => ignore_unreachable(self.socket.send(d).await, d.len())?,
-                Peer::Learned(_) => {
+                Peer::Pinned { .. } => {
                     let to = self.peer().ok_or(UdpSendError::NoPeer)?;
                     self.socket.send_to(d, to).await?
                 }
@@ -234,6 +259,17 @@ mod tests {
         named_value_float(i, "DH_ZERR", i as f32).unwrap()
     }
 
+    fn autopilot_heartbeat() -> MavMessage {
+        use mavlink::dialects::ardupilotmega::{MavAutopilot, MavModeFlag, MavState, MavType};
+        crate::link::messages::heartbeat(
+            MavType::MAV_TYPE_SUBMARINE,
+            MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            MavModeFlag::empty(),
+            19,
+            MavState::MAV_STATE_STANDBY,
+        )
+    }
+
     #[tokio::test]
     async fn a_batch_goes_as_one_datagram_and_every_frame_comes_back() {
         let a = UdpConn::bind("127.0.0.1:0").await.unwrap();
@@ -242,7 +278,9 @@ mod tests {
             .unwrap();
         assert_eq!(b.local_addr().unwrap().ip(), Ipv4Addr::LOCALHOST);
         let h = header(1, 192);
-        let msgs: Vec<MavMessage> = (0..5).map(nvf).collect();
+        let msgs: Vec<MavMessage> = std::iter::once(autopilot_heartbeat())
+            .chain((1..5).map(nvf))
+            .collect();
         let datagrams = b.pack(msgs.iter().map(|m| (&h, m))).unwrap();
         assert_eq!(datagrams.len(), 1);
         let seqs: Vec<u8> = decode_datagram(&datagrams[0])
@@ -258,8 +296,9 @@ mod tests {
         );
         let got: Vec<MavMessage> = std::iter::from_fn(|| a.pop()).map(|(_, m)| m).collect();
         assert_eq!(got, msgs);
-        // a learned its peer from that datagram and answers it.
+        // a pinned its peer from that datagram (an autopilot's HEARTBEAT) and answers it.
         assert_eq!(a.peer(), Some(b.local_addr().unwrap()));
+        assert!(a.take_reports()[0].contains("pinned"));
         let one = a.pack([(&h, &msgs[0])]).unwrap();
         a.try_send(&one).unwrap();
         assert_eq!(
@@ -321,5 +360,46 @@ mod tests {
         .expect("the refusal is reported at once");
         assert_eq!(r.unwrap(), Received::PeerUnreachable);
         b.send(&one).await.unwrap();
+    }
+
+    #[tokio::test]
+    async fn udpin_hears_only_the_pinned_autopilot() {
+        let a = UdpConn::bind("127.0.0.1:0").await.unwrap();
+        let to = a.local_addr().unwrap();
+        let ap = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let stranger = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let (mut buf, mut scratch) = (vec![0; RECV_BUFFER], Vec::new());
+        let frame = |sysid: u8, m: &MavMessage| {
+            FrameEncoder::default()
+                .encode(&header(sysid, 1), m)
+                .unwrap()
+        };
+        // Before any autopilot: a stranger's valid frame is not delivered.
+        stranger.send_to(&frame(42, &nvf(1)), to).unwrap();
+        assert_eq!(
+            a.recv_datagram(&mut buf, &mut scratch).await.unwrap(),
+            Received::Stranger
+        );
+        ap.send_to(&frame(1, &autopilot_heartbeat()), to).unwrap();
+        assert_eq!(
+            a.recv_datagram(&mut buf, &mut scratch).await.unwrap(),
+            Received::Frames(1)
+        );
+        // The stranger posing as the autopilot, HEARTBEAT and all: dropped, reported.
+        stranger
+            .send_to(&frame(1, &autopilot_heartbeat()), to)
+            .unwrap();
+        assert_eq!(
+            a.recv_datagram(&mut buf, &mut scratch).await.unwrap(),
+            Received::Stranger
+        );
+        assert_eq!(a.peer(), Some(ap.local_addr().unwrap()));
+        let reports = a.take_reports();
+        assert_eq!(reports.len(), 2, "{reports:?}");
+        assert!(
+            reports[1].contains("pinned to the autopilot"),
+            "{reports:?}"
+        );
+        assert!(a.take_reports().is_empty());
     }
 }

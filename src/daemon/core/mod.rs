@@ -327,6 +327,12 @@ impl Core {
         false
     }
 
+    /// Say `text` to the log and, as STATUSTEXT, to the ground station (what the link
+    /// reports about who it listens to).
+    pub fn announce(&self, level: Level, text: &str, out: &mut Out) {
+        self.note(level, text, true, out);
+    }
+
     /// Changes refused by DH_SYSID_ENFORCE since start.
     pub fn refused_changes(&self) -> u64 {
         self.authority.refused()
