@@ -207,6 +207,7 @@ pub const PACE_MAX: f64 = 100.0;
 pub struct Pace {
     anchor: Option<(f64, f64)>,
     pace: f64,
+    measured: bool,
 }
 
 impl Default for Pace {
@@ -214,6 +215,7 @@ impl Default for Pace {
         Self {
             anchor: None,
             pace: 1.0,
+            measured: false,
         }
     }
 }
@@ -238,7 +240,13 @@ impl Pace {
                 1.0
             };
             self.anchor = Some((wall, t));
+            self.measured = true;
         }
+    }
+
+    /// A window has been measured (until then [`Self::get`] is 1 by default, not measured).
+    pub fn measured(&self) -> bool {
+        self.measured
     }
 
     /// Vehicle seconds per wall second (≥ 1).

@@ -6,7 +6,7 @@
 //!   depth law, surge, heading → commands) and the surfacing command.
 //! - `supervisor`: IDLE → ENGAGED → FAILSAFE.
 //! - `core`: everything the tick task decides, fed with messages and wall time.
-//! - `clock`, `telemetry`, `identity`, `authority`, `streams`, `outputs`, `setpoint`,
+//! - `clock`, `telemetry`, `identity`, `authority`, `provenance`, `streams`, `outputs`, `setpoint`,
 //!   `gcs_check`, `autopilot_zero`, `report`: its parts, one job each.
 //!
 //! Impure parts: `run` (the tokio tasks: control, writer, parameters; signals) and `logger`
@@ -21,6 +21,7 @@ pub mod identity;
 pub mod logger;
 pub mod outputs;
 pub mod pilot;
+pub mod provenance;
 pub mod report;
 pub mod run;
 pub mod setpoint;

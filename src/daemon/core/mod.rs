@@ -26,6 +26,7 @@ use super::gcs_check::{GcsCheck, Verdict};
 use super::identity::{HeartbeatEvent, Identity};
 use super::outputs::{OutMode, OutputConfig, Outputs, Refusal, RefusedBy, Role};
 use super::pilot::{Commands, Pilot, PilotError};
+use super::provenance::{self, Provenance};
 use super::report::{TickRow, named_values};
 use super::setpoint::{self, SetPoint};
 use super::streams::StreamRequester;
@@ -174,6 +175,7 @@ pub struct Core {
     streams: StreamRequester,
     gcs_check: Option<GcsCheck>,
     authority: Authority,
+    provenance: Provenance,
     /// The autopilot's depth zero (DH_BARO_AP with a pressure source and an autopilot).
     zero: Option<AutopilotZero>,
     burst: Option<Burst>,
@@ -222,6 +224,7 @@ impl Core {
             streams: StreamRequester::new(),
             gcs_check: None,
             authority: Authority::default(),
+            provenance: Provenance::default(),
             zero: None,
             burst: None,
             attitude_wall: None,
@@ -333,6 +336,11 @@ impl Core {
         self.note(level, text, true, out);
     }
 
+    /// Frames claiming to be the autopilot dropped as another source's (`provenance.rs`).
+    pub fn impostor_frames(&self) -> u64 {
+        self.provenance.dropped()
+    }
+
     /// Changes refused by DH_SYSID_ENFORCE since start.
     pub fn refused_changes(&self) -> u64 {
         self.authority.refused()
@@ -342,6 +350,16 @@ impl Core {
     pub fn on_message(&mut self, wall: f64, h: &MavHeader, msg: &MavMessage, out: &mut Out) {
         if self.identity.is_self(h) || !self.admits(h, msg, out) {
             return;
+        }
+        if self.identity.is_autopilot(h) {
+            let pace = self.pace.measured().then(|| self.pace.get());
+            if let provenance::Verdict::Drop { report } = self.provenance.judge(wall, h, msg, pace)
+            {
+                if let Some(text) = report {
+                    self.note(Level::Warn, &text, true, out);
+                }
+                return;
+            }
         }
         if let MavMessage::HEARTBEAT(hb) = msg {
             match self.identity.on_heartbeat(wall, h, hb) {

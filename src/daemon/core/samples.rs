@@ -216,6 +216,7 @@ impl Core {
         );
         out.params.push(ParamCmd::Sysid(sysid));
         self.clock.reset();
+        self.provenance.reset();
         if self.had_autopilot {
             self.vehicle_restarted(wall, "a new autopilot", out);
         } else {

@@ -33,6 +33,8 @@ struct Rig {
     /// ArduSub does; `None`: an autopilot without them.
     baro: Option<(f32, f32)>,
     replies: Vec<MavMessage>,
+    /// The autopilot's frame counter on this link (ArduPilot numbers them one by one).
+    seq: u8,
 }
 
 fn ap() -> MavHeader {
@@ -67,6 +69,7 @@ impl Rig {
             last_pitch: None,
             baro: Some(((SURFACE_HPA * 100.0) as f32, grav)),
             replies: Vec::new(),
+            seq: 0,
         }
     }
 
@@ -124,7 +127,10 @@ impl Rig {
     }
 
     fn msg(&mut self, m: MavMessage) {
-        self.msg_from(ap(), m);
+        let mut h = ap();
+        h.sequence = self.seq;
+        self.seq = self.seq.wrapping_add(1);
+        self.msg_from(h, m);
     }
 
     fn timers_until(&mut self, wall: f64) {
@@ -431,19 +437,23 @@ fn telemetry_that_stops_goes_neutral_by_the_wall_clock_and_recovers_after_a_seco
 
 #[test]
 fn a_gap_in_vehicle_time_is_stale_even_when_the_wall_clock_hardly_moved() {
-    // A SITL at ×50: 2 s of vehicle time pass in 40 ms of wall time.
+    // A SITL at ×50: 0.8 s of vehicle time pass (its frames lost) in 16 ms of wall time,
+    // less than the wall-clock watchdog's 20 ms.
     let mut r = Rig::new(&[]);
     r.wall_per_s = 1.0 / 50.0;
     r.boot();
     r.heartbeat(true);
     r.steps(100, 5.0, 0.0);
     assert_eq!(r.core.state(), State::Engaged);
-    r.ms += 2000;
-    r.step(5.0, 0.0);
+    r.ms += 800;
+    r.wall += 0.016;
+    r.seq = r.seq.wrapping_add(80);
+    // The counter jumped with the lost frames: the third frame in order after it is taken.
+    r.steps(2, 5.0, 0.0);
     assert_eq!(
         r.core.state(),
         State::Failsafe(Failsafe::Stale),
-        "the data was 2 s old before these samples came"
+        "the data was 0.8 s old before these samples came"
     );
     r.steps(55, 5.0, 0.0);
     assert_eq!(r.core.state(), State::Engaged, "1 s of fresh data");
@@ -527,7 +537,10 @@ fn a_reboot_restarts_the_estimator_and_keeps_the_adaptation() {
     }
     let theta = *r.core.pilot().depth_controller().theta_hat();
     r.take_sent();
-    r.ms = 100; // time_boot_ms went back
+    // The autopilot reboots: silent while it boots, then its clock and counter restart.
+    r.silence(3.5);
+    r.ms = 100;
+    r.seq = 0;
     r.step(5.6, 0.0);
     assert!(r.texts().iter().any(|t| t.contains("rebooted")));
     assert_eq!(r.core.state(), State::Failsafe(Failsafe::Stale));
@@ -618,7 +631,7 @@ fn only_the_gcs_and_the_vehicle_may_change_the_hold() {
     r.take_sent();
     // The ground station and the vehicle's own components may.
     r.msg_from(messages::header(255, 190), global(12.0));
-    r.msg_from(messages::header(1, 1), global(14.0));
+    r.msg(global(14.0));
     r.msg_from(messages::header(255, 190), command);
     assert_eq!(r.depth_cmds, vec![12.0, 14.0]);
     assert_eq!(
@@ -631,6 +644,48 @@ fn only_the_gcs_and_the_vehicle_may_change_the_hold() {
     r.step(0.0, 0.0);
     r.msg_from(messages::header(42, 190), global(16.0));
     assert_eq!(r.depth_cmds, vec![12.0, 14.0, 16.0]);
+}
+
+#[test]
+fn a_second_source_posing_as_the_autopilot_is_never_fused() {
+    let mut r = Rig::new(&[]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(250, 10.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    let glitches = r.rows.last().unwrap().glitches;
+    let sg = f64::from(r.store.get("DH_SPEC_GRAV"));
+    let mut guess = 7u8;
+    for k in 0..500u32 {
+        r.step(10.0, 0.0);
+        // Same sysid/compid, 3 m shallower, its own counter and its own clock (booted 30 s
+        // after the autopilot): what arrives through a router from another program.
+        let mut h = ap();
+        guess = guess.wrapping_mul(73).wrapping_add(41);
+        h.sequence = guess;
+        let fake = MavMessage::SCALED_PRESSURE2(apm::SCALED_PRESSURE2_DATA {
+            time_boot_ms: r.ms.saturating_sub(30_000) + k % 3,
+            press_abs: (SURFACE_HPA + 7.0 * PA_PER_M_FRESH * sg / 100.0) as f32,
+            temperature: 1500,
+            ..apm::SCALED_PRESSURE2_DATA::DEFAULT
+        });
+        r.msg_from(h, fake);
+    }
+    assert_eq!(r.core.impostor_frames(), 500);
+    let z = r.rows.last().unwrap().z;
+    assert!((z - 10.0).abs() < 0.01, "depth {z}");
+    assert_eq!(
+        r.rows.last().unwrap().glitches,
+        glitches,
+        "none reached the estimator"
+    );
+    let told: Vec<String> = r
+        .texts()
+        .into_iter()
+        .filter(|t| t.contains("second source"))
+        .collect();
+    assert_eq!(told.len(), 1, "{told:?}");
+    assert_eq!(r.core.state(), State::Engaged);
 }
 
 #[test]
