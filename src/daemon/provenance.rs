@@ -157,10 +157,10 @@ impl Provenance {
         let report = due.then(|| {
             self.last_report = Some(wall);
             format!(
-                "{} frame(s) claiming to be the autopilot {}/{} were out of its sequence or clock: a second source? dropped, not used",
-                std::mem::take(&mut self.unreported),
+                "second source as the autopilot {}/{}: {} frame(s) out of its sequence or clock dropped, not used",
                 h.system_id,
-                h.component_id
+                h.component_id,
+                std::mem::take(&mut self.unreported),
             )
         });
         Verdict::Drop { report }

@@ -146,15 +146,21 @@ class Physics:
 
 
 class Relay:
-    """The relay on SERIAL1's link (`relay.py`, a process of its own): ArduSub sends to
-    `port`, the relay forwards to the daemon's port and back. `stall(True)` drops what the
-    autopilot sends (a telemetry stall: the daemon's commands still reach the autopilot)."""
+    """A router between the autopilot and the daemon (`relay.py`, a process of its own): the
+    autopilot sends to `port`, the relay forwards to the daemon's port and back. `stall(True)`
+    drops what the autopilot sends (a telemetry stall: the daemon's commands still reach the
+    autopilot); what is sent to `inject` reaches the daemon from the relay's address, as from
+    a second program behind the same router. With `autopilot` (a port) and `hello` (bytes),
+    the relay introduces itself to an autopilot that waits to be spoken to."""
 
-    def __init__(self, daemon_port, log):
-        self.process = spawn([sys.executable, Path(__file__).parent / "relay.py", daemon_port],
-                             log, stdout=subprocess.PIPE)
-        self.port, control = map(int, self.process.stdout.readline().split())
+    def __init__(self, daemon_port, log, autopilot=None, hello=b""):
+        argv = [sys.executable, Path(__file__).parent / "relay.py", daemon_port]
+        if autopilot is not None:
+            argv += ["--autopilot", autopilot, "--hello", hello.hex()]
+        self.process = spawn(argv, log, stdout=subprocess.PIPE)
+        self.port, control, inject = map(int, self.process.stdout.readline().split())
         self.control = ("127.0.0.1", control)
+        self.inject = ("127.0.0.1", inject)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.5)

@@ -7,6 +7,8 @@ those binaries and builds nothing. Each test gets fresh processes on free loopba
 
 - `sitl`, `gcs`: a bare `depthhold-sitl serve --speedup 10` and a pymavlink connection to it.
 - `rigs`: a factory of `Rig`s — a SITL, the daemon `depthhold run --connect udpout:<the SITL>`
+  (or, with `router=True`, `--connect udpin:PORT` behind a router process, `relay.py`, that
+  stands for mavlink-router on the companion computer)
   with a temporary params file and `--log` directory, and a `helpers.Gcs` ground station
   (sysid 255) connected to the SITL's port, so every message to the daemon is routed through
   the vehicle as on a real ArduSub. A rig starts at the surface or under water at cruise
@@ -210,8 +212,11 @@ def _wait_ready(process: subprocess.Popen, port: int, log: Path):
 class Rig:
     """A SITL, the daemon beside it, and a ground station on the SITL's port."""
 
-    def __init__(self, directory: Path, depth=0.0, params=None, seed=SEED, speedup=SPEEDUP):
+    def __init__(self, directory: Path, depth=0.0, params=None, seed=SEED, speedup=SPEEDUP,
+                 router=False):
         self.dir = directory
+        self.router = router
+        self.relay = None
         self.dir.mkdir(parents=True, exist_ok=True)
         self.depth = depth
         self.speedup = speedup
@@ -234,11 +239,25 @@ class Rig:
         return self
 
     def start_daemon(self):
+        if self.router:
+            from ardusub import Relay
+
+            self.daemon_port = free_udp_port()
+            connect = f"udpin:127.0.0.1:{self.daemon_port}"
+        else:
+            connect = f"udpout:127.0.0.1:{self.port}"
         self.daemon = spawn(
-            [daemon_binary(), "run", "--connect", f"udpout:127.0.0.1:{self.port}",
+            [daemon_binary(), "run", "--connect", connect,
              "--params", self.params_path, "--log", self.log_dir],
             self.dir / "daemon.stderr",
         )
+        if self.router and self.relay is None:
+            # The router introduces itself to the SITL, which then streams to it.
+            mav = mavutil.mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+            hello = mav.heartbeat_encode(mavutil.mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+                                         mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(mav)
+            self.relay = Relay(self.daemon_port, self.dir / "relay.stderr", autopilot=self.port,
+                               hello=hello)
         self.gcs.wait_daemon()
 
     def stop_daemon(self):
@@ -265,6 +284,8 @@ class Rig:
                 self.stop_daemon()
         finally:
             try:
+                if self.relay is not None:
+                    self.relay.close()
                 if self.sitl is not None:
                     stop(self.sitl)
             finally:
