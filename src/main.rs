@@ -55,6 +55,10 @@ struct RunArgs {
     /// Also log everything received to a .tlog (as DH_LOG_TLOG = 1).
     #[arg(long)]
     tlog: bool,
+    /// MAVLink 2 signing (udpin/udpout): the key file — 32 bytes, 64 hex digits, or a
+    /// passphrase on its first line (hashed as MAVProxy's `signing setup`); mode 600.
+    #[arg(long, value_name = "FILE")]
+    signing_key: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -115,6 +119,7 @@ fn run_daemon(args: RunArgs) -> Result<ExitCode> {
         log_dir: args.log,
         save: !args.no_save,
         tlog: args.tlog,
+        signing_key: args.signing_key,
         ..RunOptions::new(args.connect)
     };
     let rt = tokio::runtime::Builder::new_current_thread()

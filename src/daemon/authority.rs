@@ -5,7 +5,11 @@
 //! own system (the autopilot and its components, e.g. a Lua script on it). Anything else
 //! changes nothing; each refused sender is told once (a STATUSTEXT and a log line) and then
 //! only counted. Reading (PARAM_REQUEST_LIST / _READ) stays open to everyone, as on ArduPilot.
-//! Pure: no clock, no socket.
+//!
+//! With a signing key (`depthhold run --signing-key`), a change must also be validly signed
+//! (the link drops forged and replayed frames before this), whoever sends it; and the
+//! autopilot's telemetry is used only signed unless `DH_SIGN_TLM` is 1 (ArduSub signs its own
+//! once it has the key). Pure: no clock, no socket.
 
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavMessage;
@@ -27,6 +31,8 @@ pub struct Rule {
     pub vehicle_sysid: u8,
     /// Our component id.
     pub compid: u8,
+    /// A signing key is set: changes must be signed.
+    pub signing: bool,
 }
 
 /// What to do with one message.
@@ -44,7 +50,13 @@ pub enum Verdict {
 pub struct Authority {
     told: BTreeSet<(u32, u8)>,
     refused: u64,
+    unsigned_telemetry: u64,
+    unreported_telemetry: u64,
+    telemetry_report: Option<f64>,
 }
+
+/// Shortest wall time between two reports of unsigned telemetry dropped.
+pub const TELEMETRY_REPORT_EVERY: f64 = 10.0;
 
 /// The name of `msg` when it is a change addressed to us (`None` for everything else: reads,
 /// telemetry, and changes meant for another component). The targets are those the handlers
@@ -80,28 +92,44 @@ pub fn change_to_us(msg: &MavMessage, sysid: u8, compid: u8) -> Option<&'static 
 }
 
 impl Authority {
-    /// Judge one received message under `rule`.
-    pub fn judge(&mut self, h: &MavHeader, msg: &MavMessage, rule: Rule) -> Verdict {
+    /// Judge one received message under `rule`; `signed`: it was validly signed.
+    pub fn judge(&mut self, h: &MavHeader, msg: &MavMessage, signed: bool, rule: Rule) -> Verdict {
         let Some(what) = change_to_us(msg, rule.vehicle_sysid, rule.compid) else {
             return Verdict::Allowed;
         };
-        if !rule.enforce
-            || h.system_id == u32::from(rule.gcs_sysid)
-            || h.system_id == u32::from(rule.vehicle_sysid)
+        let why = if rule.signing && !signed {
+            "refused: not signed, and signing is on"
+        } else if rule.enforce
+            && h.system_id != u32::from(rule.gcs_sysid)
+            && h.system_id != u32::from(rule.vehicle_sysid)
         {
+            "refused: only the GCS (DH_GCS_SYSID) or the vehicle may change the hold (DH_SYSID_ENFORCE)"
+        } else {
             return Verdict::Allowed;
-        }
+        };
         self.refused += 1;
         let sender = (h.system_id, h.component_id);
         let first = self.told.len() < TOLD_MAX && self.told.insert(sender);
         Verdict::Refused {
-            tell: first.then(|| {
-                format!(
-                    "{what} from {}/{} refused: only the GCS (DH_GCS_SYSID {}) or the vehicle may change the hold (DH_SYSID_ENFORCE)",
-                    h.system_id, h.component_id, rule.gcs_sysid
-                )
-            }),
+            tell: first.then(|| format!("{what} from {}/{} {why}", h.system_id, h.component_id)),
         }
+    }
+
+    /// The autopilot's telemetry arrived unsigned while signing is on and DH_SIGN_TLM is 0:
+    /// count it; the sentence to say when a report is due (wall seconds).
+    pub fn unsigned_telemetry(&mut self, wall: f64) -> Option<String> {
+        self.unsigned_telemetry += 1;
+        self.unreported_telemetry += 1;
+        let due = self
+            .telemetry_report
+            .is_none_or(|t| wall - t >= TELEMETRY_REPORT_EVERY);
+        due.then(|| {
+            self.telemetry_report = Some(wall);
+            format!(
+                "signing: {} unsigned frame(s) of the autopilot not used (DH_SIGN_TLM 1 accepts them)",
+                std::mem::take(&mut self.unreported_telemetry)
+            )
+        })
     }
 
     /// Messages refused since start.
@@ -121,6 +149,7 @@ mod tests {
         gcs_sysid: 255,
         vehicle_sysid: 1,
         compid: DAEMON_COMPID,
+        signing: false,
     };
 
     fn param_set(ts: u8, tc: u8) -> MavMessage {
@@ -143,19 +172,20 @@ mod tests {
     fn a_stranger_is_refused_and_told_once() {
         let mut a = Authority::default();
         let m = param_set(1, DAEMON_COMPID);
-        let Verdict::Refused { tell: Some(text) } = a.judge(&header(42, 190), &m, RULE) else {
+        let Verdict::Refused { tell: Some(text) } = a.judge(&header(42, 190), &m, false, RULE)
+        else {
             panic!("sysid 42 was not refused with a reason");
         };
         assert!(
-            text.contains("PARAM_SET from 42/190") && text.contains("DH_GCS_SYSID 255"),
+            text.contains("PARAM_SET from 42/190") && text.contains("DH_SYSID_ENFORCE"),
             "{text}"
         );
         assert_eq!(
-            a.judge(&header(42, 190), &setpoint(), RULE),
+            a.judge(&header(42, 190), &setpoint(), false, RULE),
             Verdict::Refused { tell: None }
         );
         assert!(matches!(
-            a.judge(&header(43, 190), &m, RULE),
+            a.judge(&header(43, 190), &m, false, RULE),
             Verdict::Refused { tell: Some(_) }
         ));
         assert_eq!(a.refused(), 3);
@@ -165,18 +195,30 @@ mod tests {
     fn the_gcs_and_the_vehicle_may_change_it_and_anyone_may_read() {
         let mut a = Authority::default();
         let m = param_set(0, 0);
-        assert_eq!(a.judge(&header(255, 190), &m, RULE), Verdict::Allowed);
-        assert_eq!(a.judge(&header(1, 1), &setpoint(), RULE), Verdict::Allowed);
+        assert_eq!(
+            a.judge(&header(255, 190), &m, false, RULE),
+            Verdict::Allowed
+        );
+        assert_eq!(
+            a.judge(&header(1, 1), &setpoint(), false, RULE),
+            Verdict::Allowed
+        );
         let read = MavMessage::PARAM_REQUEST_LIST(apm::PARAM_REQUEST_LIST_DATA {
             target_system: 1,
             target_component: DAEMON_COMPID,
         });
-        assert_eq!(a.judge(&header(42, 190), &read, RULE), Verdict::Allowed);
+        assert_eq!(
+            a.judge(&header(42, 190), &read, false, RULE),
+            Verdict::Allowed
+        );
         let other = Rule {
             gcs_sysid: 42,
             ..RULE
         };
-        assert_eq!(a.judge(&header(42, 190), &m, other), Verdict::Allowed);
+        assert_eq!(
+            a.judge(&header(42, 190), &m, false, other),
+            Verdict::Allowed
+        );
         assert_eq!(a.refused(), 0);
     }
 
@@ -188,7 +230,7 @@ mod tests {
             ..RULE
         };
         assert_eq!(
-            a.judge(&header(42, 190), &param_set(1, DAEMON_COMPID), open),
+            a.judge(&header(42, 190), &param_set(1, DAEMON_COMPID), false, open),
             Verdict::Allowed
         );
     }
@@ -198,7 +240,7 @@ mod tests {
         let mut a = Authority::default();
         // A PARAM_SET for the autopilot, forwarded to us by its routing.
         assert_eq!(
-            a.judge(&header(42, 190), &param_set(1, 1), RULE),
+            a.judge(&header(42, 190), &param_set(1, 1), false, RULE),
             Verdict::Allowed
         );
         let cmd = MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
@@ -206,14 +248,17 @@ mod tests {
             target_component: 1,
             ..apm::COMMAND_LONG_DATA::DEFAULT
         });
-        assert_eq!(a.judge(&header(42, 190), &cmd, RULE), Verdict::Allowed);
+        assert_eq!(
+            a.judge(&header(42, 190), &cmd, false, RULE),
+            Verdict::Allowed
+        );
         let ours = MavMessage::COMMAND_INT(apm::COMMAND_INT_DATA {
             target_system: 1,
             target_component: DAEMON_COMPID,
             ..apm::COMMAND_INT_DATA::DEFAULT
         });
         assert!(matches!(
-            a.judge(&header(42, 190), &ours, RULE),
+            a.judge(&header(42, 190), &ours, false, RULE),
             Verdict::Refused { .. }
         ));
     }
@@ -227,11 +272,41 @@ mod tests {
             .filter(|&(s, _)| s != 1 && s != 255)
             .filter(|&(s, c)| {
                 matches!(
-                    a.judge(&header(s, c), &m, RULE),
+                    a.judge(&header(s, c), &m, false, RULE),
                     Verdict::Refused { tell: Some(_) }
                 )
             })
             .count();
         assert_eq!(told, TOLD_MAX);
+    }
+
+    #[test]
+    fn with_signing_on_a_change_must_be_signed_whoever_sends_it() {
+        let mut a = Authority::default();
+        let signing = Rule {
+            signing: true,
+            ..RULE
+        };
+        let m = param_set(1, DAEMON_COMPID);
+        let Verdict::Refused { tell: Some(text) } = a.judge(&header(255, 190), &m, false, signing)
+        else {
+            panic!("an unsigned PARAM_SET from the GCS was not refused");
+        };
+        assert!(text.contains("not signed"), "{text}");
+        assert_eq!(
+            a.judge(&header(255, 190), &m, true, signing),
+            Verdict::Allowed
+        );
+        assert!(
+            matches!(
+                a.judge(&header(42, 190), &m, true, signing),
+                Verdict::Refused { .. }
+            ),
+            "signed, but not the GCS"
+        );
+        assert!(a.unsigned_telemetry(0.0).is_some());
+        assert!(a.unsigned_telemetry(5.0).is_none());
+        let text = a.unsigned_telemetry(10.0).unwrap();
+        assert!(text.contains("2 unsigned"), "{text}");
     }
 }

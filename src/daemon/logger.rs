@@ -62,6 +62,8 @@ pub enum LogMsg {
     },
     /// Write the parameter file (the newest queued store wins; see the module comment).
     SaveParams(Box<ParamStore>),
+    /// Keep the next signing timestamp (`run::SIGNING_TIMESTAMP_FILE` under the log directory).
+    SigningTimestamp(u64),
     /// Flush everything and answer.
     Flush(mpsc::Sender<()>),
 }
@@ -123,6 +125,7 @@ impl Logger {
         let (tx, rx) = mpsc::channel();
         let saves = Arc::new(AtomicU64::new(0));
         let mut worker = Worker {
+            signing_path: cfg.dir.join(super::run::SIGNING_TIMESTAMP_FILE),
             saves: saves.clone(),
             pending_save: None,
             csv,
@@ -183,6 +186,7 @@ struct Worker {
     params_path: Option<PathBuf>,
     pause_marker: Option<PathBuf>,
     line: String,
+    signing_path: PathBuf,
     /// The newest store asked to be saved since the last look.
     pending_save: Option<Box<ParamStore>>,
     saves: Arc<AtomicU64>,
@@ -233,6 +237,12 @@ impl Worker {
                 msg,
             } => self.tlog(unix_us, &header, &msg),
             LogMsg::SaveParams(store) => self.pending_save = Some(store),
+            LogMsg::SigningTimestamp(ts) => {
+                let text = format!("{ts}\n");
+                if let Err(e) = file::write_atomic(&self.signing_path, text.as_bytes(), || {}) {
+                    warn!(error = %e, "signing timestamp NOT saved");
+                }
+            }
             LogMsg::Flush(done) => {
                 self.save_pending();
                 self.flush();

@@ -26,6 +26,7 @@ use super::pilot::PilotError;
 use super::supervisor::State;
 use crate::link::messages::{header, statustext};
 use crate::link::param_server::{ParamServer, ParamServerError, REFUSAL_SEVERITY};
+use crate::link::signing::{KeyError, SigningKey, TICKS_PER_S};
 use crate::link::tlog::unix_micros;
 use crate::link::transport::{Link, LinkOptions, SendError};
 use crate::link::url::ConnectUrl;
@@ -60,6 +61,9 @@ pub struct RunOptions {
     /// Log everything received to a `.tlog` regardless of DH_LOG_TLOG.
     pub tlog: bool,
     pub link: LinkOptions,
+    /// MAVLink 2 signing: the key file (`SigningKey::load`). Its timestamp is kept in
+    /// `log_dir/`[`SIGNING_TIMESTAMP_FILE`].
+    pub signing_key: Option<PathBuf>,
 }
 
 impl RunOptions {
@@ -73,6 +77,7 @@ impl RunOptions {
             save: true,
             tlog: false,
             link: LinkOptions::default(),
+            signing_key: None,
         }
     }
 }
@@ -92,6 +97,12 @@ pub enum RunError {
     Compid(u8),
     #[error("cannot start the runtime: {0}")]
     Runtime(std::io::Error),
+    #[error("{0}")]
+    Key(#[from] KeyError),
+    #[error(
+        "--signing-key needs a udpin or udpout link ({0} is not signed by depthhold: sign on the router in front of it)"
+    )]
+    SigningLink(String),
 }
 
 /// Counters and measurements a test or the benchmark can read while the daemon runs.
@@ -236,20 +247,37 @@ struct Prepared {
     core: Core,
     server: ParamServer,
     notices: Vec<Notice>,
+    /// The key and the timestamp to sign from.
+    signing: Option<(SigningKey, u64)>,
 }
 
 fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
     if opts.compid < 2 {
         return Err(RunError::Compid(opts.compid));
     }
+    let signing = match &opts.signing_key {
+        Some(path) => {
+            if !Link::can_sign(&opts.connect) {
+                return Err(RunError::SigningLink(opts.connect.to_string()));
+            }
+            let key = SigningKey::load(path)?;
+            Some((
+                key,
+                signing_floor(&opts.log_dir.join(SIGNING_TIMESTAMP_FILE)),
+            ))
+        }
+        None => None,
+    };
     let store = load_params(&opts.params_path, opts.save)?;
-    let (core, notices) = Core::new(store.clone(), opts.compid)?;
+    let (mut core, notices) = Core::new(store.clone(), opts.compid)?;
+    core.set_signing(signing.is_some());
     let server = ParamServer::new(store.clone(), core.identity().sysid(), opts.compid)?;
     Ok(Prepared {
         store,
         core,
         server,
         notices,
+        signing,
     })
 }
 
@@ -270,6 +298,32 @@ struct TickStamp {
 
 /// Messages the writer packs into one batch at most (a list burst, a tick and its reports).
 const WRITE_BATCH: usize = 16;
+
+/// Where, under `--log`, the last signing timestamp is kept across restarts.
+pub const SIGNING_TIMESTAMP_FILE: &str = "signing-timestamp";
+/// How often (wall seconds) the signing timestamp is saved.
+pub const SIGNING_SAVE_EVERY: f64 = 10.0;
+/// The link id of our signatures (one link).
+pub const SIGNING_LINK_ID: u8 = 0;
+
+/// The first timestamp to sign with: past the saved one by more than could have been used
+/// since it was saved (timestamps run with the clock, and it is saved every
+/// [`SIGNING_SAVE_EVERY`]), so a restart never signs with a used one even when the
+/// computer's clock went back. A missing or unreadable file gives 0 (the clock rules).
+fn signing_floor(path: &Path) -> u64 {
+    let saved = std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| t.trim().parse::<u64>().ok());
+    match saved {
+        Some(ts) => ts.saturating_add((3.0 * SIGNING_SAVE_EVERY) as u64 * TICKS_PER_S),
+        None => {
+            if path.exists() {
+                warn!(path = %path.display(), "signing timestamp unreadable: starting from the clock");
+            }
+            0
+        }
+    }
+}
 
 enum ParamInput {
     Msg(MavHeader, Box<MavMessage>),
@@ -300,7 +354,12 @@ async fn run_prepared(
     for n in &p.notices {
         log_notice(n);
     }
-    let link = Arc::new(Link::new(opts.connect.clone(), opts.link));
+    let mut link = Link::new(opts.connect.clone(), opts.link);
+    if let Some((key, floor)) = p.signing {
+        info!(from = floor, "MAVLink 2 signing on");
+        link = link.with_signing(key, SIGNING_LINK_ID, floor);
+    }
+    let link = Arc::new(link);
     let tlog_on = Arc::new(AtomicBool::new(
         opts.tlog || p.store.get_int("DH_LOG_TLOG") == 1,
     ));
@@ -456,16 +515,17 @@ async fn control_task(
     let mut out = Out::default();
     // The timer sleeps until the core's next duty (Core::next_timer), not at a fixed rate.
     let mut next_timer = 0.0f64;
+    let mut next_signing_save = 0.0f64;
     let timer = tokio::time::sleep_until(at_wall(next_timer));
     tokio::pin!(timer);
     loop {
         tokio::select! {
             biased;
             _ = stop.wait_for(|&s| s) => break,
-            r = w.link.recv() => {
-                let Ok((h, msg)) = r else { break };
+            r = w.link.recv_signed() => {
+                let Ok(frame) = r else { break };
                 let at = Instant::now();
-                if !w.take(&mut core, at, wall(at), &h, msg, &mut out) {
+                if !w.take(&mut core, at, wall(at), frame, &mut out) {
                     break;
                 }
                 // A message may bring a duty forward (a request sent, data that will age).
@@ -482,6 +542,10 @@ async fn control_task(
                 let now = wall(Instant::now());
                 for text in w.link.take_reports() {
                     core.announce(Level::Warn, &text, &mut out);
+                }
+                if now >= next_signing_save {
+                    w.save_signing_timestamp();
+                    next_signing_save = now + SIGNING_SAVE_EVERY;
                 }
                 core.on_timer(now, &mut out);
                 w.dispatch(&core, &mut out, None);
@@ -500,10 +564,16 @@ async fn control_task(
         for round in 0..3 {
             let deadline = tokio::time::Instant::now() + Duration::from_millis(150);
             while core.outputs_in_flight() > 0 {
-                match tokio::time::timeout_at(deadline, w.link.recv()).await {
-                    Ok(Ok((h, msg))) => {
+                match tokio::time::timeout_at(deadline, w.link.recv_signed()).await {
+                    Ok(Ok((h, msg, signed))) => {
                         if Core::wants(&msg) {
-                            core.on_message(wall(Instant::now()), &h, &msg, &mut out);
+                            core.on_signed_message(
+                                wall(Instant::now()),
+                                &h,
+                                &msg,
+                                signed,
+                                &mut out,
+                            );
                             w.dispatch(&core, &mut out, None);
                         }
                     }
@@ -517,12 +587,19 @@ async fn control_task(
             w.dispatch(&core, &mut out, None);
         }
     }
+    w.save_signing_timestamp();
     w.stats
         .state
         .store(State::Idle.param_value() as u8, Ordering::Relaxed);
 }
 
 impl Wiring {
+    fn save_signing_timestamp(&self) {
+        if let Some(ts) = self.link.signing_timestamp() {
+            let _ = self.log.send(LogMsg::SigningTimestamp(ts));
+        }
+    }
+
     /// One received message, to the tlog and to its handler; false when the parameter task
     /// is gone (the daemon is stopping).
     fn take(
@@ -530,10 +607,10 @@ impl Wiring {
         core: &mut Core,
         at: Instant,
         now: f64,
-        h: &MavHeader,
-        msg: MavMessage,
+        (h, msg, signed): (MavHeader, MavMessage, bool),
         out: &mut Out,
     ) -> bool {
+        let h = &h;
         if self.tlog_on.load(Ordering::Relaxed) {
             let _ = self.log.send(LogMsg::Tlog {
                 unix_us: unix_micros(SystemTime::now()),
@@ -546,14 +623,14 @@ impl Wiring {
             | MavMessage::PARAM_REQUEST_READ(_)
             | MavMessage::PARAM_SET(_)
             | MavMessage::FILE_TRANSFER_PROTOCOL(_) => {
-                if !core.admits(h, &msg, out) {
+                if !core.admits(h, &msg, signed, out) {
                     self.dispatch(core, out, None);
                     return true;
                 }
                 return self.params.send(ParamInput::Msg(*h, Box::new(msg))).is_ok();
             }
             m if Core::wants(&m) => {
-                core.on_message(now, h, &m, out);
+                core.on_signed_message(now, h, &m, signed, out);
                 if out.tick.is_some() {
                     // The tick's reports share its batch.
                     core.reports(now, out);

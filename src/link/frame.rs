@@ -9,6 +9,7 @@
 //! (with rust-mavlink's `MavlinkReader`); a candidate that does not fit or does not check out
 //! costs one byte, and the frames after it are still found.
 
+use super::signing::{SIGNATURE_SIZE, SigningKey, sign_frame};
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::error::{MessageReadError, MessageWriteError};
 use mavlink::{MAV_STX, MAV_STX_V2, MavHeader, MavlinkReader, MavlinkVersion, Message, consts};
@@ -128,6 +129,37 @@ pub enum EncodeError {
 pub struct FrameEncoder {
     version: MavlinkVersion,
     sequence: u8,
+    signer: Option<Signer>,
+}
+
+/// What signs an encoder's MAVLink 2 frames: the key, our link id, and the next timestamp
+/// (never below the last one used, so it never goes back).
+#[derive(Debug, Clone)]
+pub struct Signer {
+    key: SigningKey,
+    link_id: u8,
+    next: u64,
+}
+
+impl Signer {
+    /// Timestamps start at `floor` (at least: the persisted last one, and the clock).
+    pub fn new(key: SigningKey, link_id: u8, floor: u64) -> Self {
+        Self {
+            key,
+            link_id,
+            next: floor,
+        }
+    }
+
+    /// The clock says `now` (signing timestamp units): timestamps do not lag behind it.
+    pub fn advance_to(&mut self, now: u64) {
+        self.next = self.next.max(now);
+    }
+
+    /// The next timestamp (to persist).
+    pub fn next_timestamp(&self) -> u64 {
+        self.next
+    }
 }
 
 impl Default for FrameEncoder {
@@ -141,7 +173,17 @@ impl FrameEncoder {
         Self {
             version,
             sequence: 0,
+            signer: None,
         }
+    }
+
+    /// Sign every MAVLink 2 frame from now on (`None`: stop).
+    pub fn set_signer(&mut self, signer: Option<Signer>) {
+        self.signer = signer;
+    }
+
+    pub fn signer_mut(&mut self) -> Option<&mut Signer> {
+        self.signer.as_mut()
     }
 
     pub fn version(&self) -> MavlinkVersion {
@@ -183,6 +225,20 @@ impl FrameEncoder {
         match mavlink::write_versioned_msg(out, self.version, header, msg) {
             Ok(n) => {
                 self.sequence = self.sequence.wrapping_add(1);
+                if let Some(s) = self.signer.as_mut()
+                    && self.version == MavlinkVersion::V2
+                    && sign_frame(
+                        out,
+                        start,
+                        &s.key,
+                        s.link_id,
+                        s.next,
+                        MavMessage::extra_crc(msg.message_id()),
+                    )
+                {
+                    s.next += 1;
+                    return Ok(n + SIGNATURE_SIZE);
+                }
                 Ok(n)
             }
             Err(source) => {

@@ -6,6 +6,7 @@
 //! - `ftp`: MAVLink FTP refused at once (we serve no files; ground stations then use PARAM_*).
 //! - `router`: ArduPilot's routing rules over an abstract client key.
 //! - `pin`: whom `udpin` listens to (the autopilot's address, pinned; re-pinning).
+//! - `signing`: MAVLink 2 signatures (keys, signing, checking, the replay rule).
 //! - `frame`: MAVLink frames ↔ bytes for a socket we own (the daemon's UDP link, the SITL's
 //!   multi-client UDP server).
 //! - `tlog`: the `.tlog` format pymavlink reads.
@@ -24,6 +25,7 @@ pub mod messages;
 pub mod param_server;
 pub mod pin;
 pub mod router;
+pub mod signing;
 pub mod tlog;
 pub mod transport;
 pub mod udp;

@@ -21,6 +21,7 @@
 //! has been received (a peer that accepts and hangs up at once does not get hammered).
 
 use super::frame::{Decoded, EncodeError};
+use super::signing::SigningKey;
 use super::udp::{RECV_BUFFER, Received, UdpConn, UdpSendError};
 use super::url::ConnectUrl;
 use mavlink::dialects::ardupilotmega::MavMessage;
@@ -142,6 +143,10 @@ pub struct Link {
     failed_attempts: AtomicU64,
     skipped: AtomicU64,
     strangers: AtomicU64,
+    /// MAVLink 2 signing of UDP connections: the key, our link id, and the lowest timestamp
+    /// the next connection may sign with (raised as timestamps are used).
+    signing: Option<(SigningKey, u8)>,
+    signing_floor: AtomicU64,
 }
 
 /// What a receive error means for the link.
@@ -193,7 +198,32 @@ impl Link {
             failed_attempts: AtomicU64::new(0),
             skipped: AtomicU64::new(0),
             strangers: AtomicU64::new(0),
+            signing: None,
+            signing_floor: AtomicU64::new(0),
         }
+    }
+
+    /// Sign and check every frame with `key` (UDP links only: [`Self::can_sign`]), as link
+    /// `link_id`, with timestamps from `floor` up (the last one persisted).
+    pub fn with_signing(mut self, key: SigningKey, link_id: u8, floor: u64) -> Self {
+        self.signing = Some((key, link_id));
+        self.signing_floor = AtomicU64::new(floor);
+        self
+    }
+
+    /// Whether this kind of link can sign (`udpin`, `udpout`: our own framing).
+    pub fn can_sign(url: &ConnectUrl) -> bool {
+        matches!(url, ConnectUrl::UdpIn { .. } | ConnectUrl::UdpOut { .. })
+    }
+
+    /// The next signing timestamp of the connection (to persist), if signing.
+    pub fn signing_timestamp(&self) -> Option<u64> {
+        let ts = match self.slot().as_deref() {
+            Some(Conn::Udp(u)) => u.signing_timestamp(),
+            _ => None,
+        }?;
+        self.signing_floor.fetch_max(ts, Ordering::Relaxed);
+        Some(ts)
     }
 
     pub fn url(&self) -> &ConnectUrl {
@@ -238,6 +268,12 @@ impl Link {
     /// only after [`Self::shutdown`]. Cancel-safe: dropping the future loses no received
     /// message and keeps the backoff schedule.
     pub async fn recv(&self) -> Result<(MavHeader, MavMessage), Closed> {
+        self.recv_signed().await.map(|(h, m, _)| (h, m))
+    }
+
+    /// Like [`Self::recv`], with whether the frame was validly signed (never, without a key;
+    /// forged and replayed frames never come out).
+    pub async fn recv_signed(&self) -> Result<(MavHeader, MavMessage, bool), Closed> {
         let closed = || Closed {
             url: self.url_text.clone(),
         };
@@ -305,9 +341,9 @@ impl Link {
                         _ = stop.wait_for(|&s| s) => return Err(closed()),
                     };
                     match r {
-                        Ok(message) => {
+                        Ok((h, m)) => {
                             backoff.delay = self.options.initial_backoff;
-                            return Ok(message);
+                            return Ok((h, m, false));
                         }
                         Err(e) => e,
                     }
@@ -421,13 +457,13 @@ impl Link {
             tokio::time::sleep_until(at).await;
         }
         let result = match &self.url {
-            ConnectUrl::UdpIn { addr } => UdpConn::bind(addr).await.map(Conn::Udp),
+            ConnectUrl::UdpIn { addr } => UdpConn::bind(addr).await.map(|u| self.udp(u)),
             ConnectUrl::UdpOut { addr } => {
                 // Name resolution can hang: bounded like a TCP connect.
                 match tokio::time::timeout(self.options.connect_timeout, UdpConn::connect(addr))
                     .await
                 {
-                    Ok(r) => r.map(Conn::Udp),
+                    Ok(r) => r.map(|u| self.udp(u)),
                     Err(_) => Err(timed_out(self.options.connect_timeout)),
                 }
             }
@@ -452,6 +488,17 @@ impl Link {
                 schedule_retry(backoff, &self.options);
             }
         }
+    }
+
+    fn udp(&self, u: UdpConn) -> Conn {
+        Conn::Udp(match &self.signing {
+            Some((key, link_id)) => u.with_signing(
+                key.clone(),
+                *link_id,
+                self.signing_floor.load(Ordering::Relaxed),
+            ),
+            None => u,
+        })
     }
 
     /// A rust-mavlink connection (TCP, serial), within the connect timeout.

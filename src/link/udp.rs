@@ -6,21 +6,25 @@
 //! - `udpin:ADDR:PORT` binds ADDR and listens to the autopilot only: the first address that
 //!   sends it an autopilot's HEARTBEAT is pinned, datagrams from other addresses are dropped
 //!   and counted, and replies go to the pinned address (`pin.rs`: the rules, re-pinning).
+//! - With a signing key (`with_signing`), every frame sent is signed and every frame received
+//!   checked: forged and replayed frames are dropped (and reported), the rest are delivered
+//!   marked signed or unsigned, for the daemon to decide (`signing.rs`).
 //! - `udpout:HOST:PORT` resolves HOST once, binds an ephemeral port on the loopback when the peer
 //!   is on it (else on every interface of the peer's family) and connects the socket to the
 //!   peer, so the kernel drops datagrams from any other address. A peer that is not up yet
 //!   makes the kernel report "connection refused" on the next call: that is not an error of
 //!   the link, only of that call, and is ignored.
 
-use super::frame::{Decoded, EncodeError, FrameEncoder, decode_datagram_into};
+use super::frame::{Decoded, EncodeError, FrameEncoder, Signer, decode_datagram_into};
 use super::pin::Pin;
+use super::signing::{Checked, SigningKey, Verifier, timestamp_at};
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use std::collections::VecDeque;
 use std::io;
 use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
 use std::sync::{Mutex, MutexGuard, PoisonError};
-use std::time::Instant;
+use std::time::{Instant, SystemTime};
 use tokio::net::UdpSocket;
 
 /// Largest datagram a batch is packed into (bytes): under a 1500-byte Ethernet MTU less the IP
@@ -44,8 +48,11 @@ pub struct UdpConn {
     socket: UdpSocket,
     peer: Peer,
     encoder: Mutex<FrameEncoder>,
-    /// Frames decoded from a datagram but not yet returned by `recv`.
-    inbox: Mutex<VecDeque<(MavHeader, MavMessage)>>,
+    /// Frames decoded from a datagram but not yet returned by `recv`, and whether each was
+    /// validly signed.
+    inbox: Mutex<VecDeque<(MavHeader, MavMessage, bool)>>,
+    verifier: Option<Mutex<Verifier>>,
+    started: Instant,
     /// What the pin had to say, for the daemon to pass on ([`UdpConn::take_reports`]).
     reports: Mutex<Vec<String>>,
 }
@@ -107,7 +114,23 @@ impl UdpConn {
             encoder: Mutex::new(FrameEncoder::default()),
             inbox: Mutex::new(VecDeque::new()),
             reports: Mutex::new(Vec::new()),
+            verifier: None,
+            started: Instant::now(),
         }
+    }
+
+    /// Sign what is sent with `key` as link `link_id`, timestamps from `floor` up, and check
+    /// what is received.
+    pub fn with_signing(mut self, key: SigningKey, link_id: u8, floor: u64) -> Self {
+        let now = timestamp_at(SystemTime::now());
+        lock(&self.encoder).set_signer(Some(Signer::new(key.clone(), link_id, floor.max(now))));
+        self.verifier = Some(Mutex::new(Verifier::new(key, now)));
+        self
+    }
+
+    /// The next signing timestamp, to persist (`None` without a key).
+    pub fn signing_timestamp(&self) -> Option<u64> {
+        lock(&self.encoder).signer_mut().map(|s| s.next_timestamp())
     }
 
     pub fn local_addr(&self) -> io::Result<SocketAddr> {
@@ -128,8 +151,8 @@ impl UdpConn {
         std::mem::take(&mut *lock(&self.reports))
     }
 
-    /// The next decoded frame, if a datagram left one.
-    pub fn pop(&self) -> Option<(MavHeader, MavMessage)> {
+    /// The next decoded frame, if a datagram left one, and whether it was validly signed.
+    pub fn pop(&self) -> Option<(MavHeader, MavMessage, bool)> {
         lock(&self.inbox).pop_front()
     }
 
@@ -160,8 +183,29 @@ impl UdpConn {
                 return Ok(Received::Stranger);
             }
         }
-        lock(&self.inbox).extend(decoded.drain(..).map(|d| (d.header, d.msg)));
-        Ok(Received::Frames(frames))
+        let mut inbox = lock(&self.inbox);
+        let Some(verifier) = &self.verifier else {
+            inbox.extend(decoded.drain(..).map(|d| (d.header, d.msg, false)));
+            return Ok(Received::Frames(frames));
+        };
+        let mut verifier = lock(verifier);
+        let mut delivered = 0;
+        for d in decoded.drain(..) {
+            let (checked, report) = verifier.check(
+                &buf[d.span.clone()],
+                d.header.system_id,
+                d.header.component_id,
+                self.started.elapsed(),
+            );
+            if let Some(text) = report {
+                lock(&self.reports).push(text);
+            }
+            if checked != Checked::Dropped {
+                inbox.push_back((d.header, d.msg, checked == Checked::Signed));
+                delivered += 1;
+            }
+        }
+        Ok(Received::Frames(delivered))
     }
 
     /// Encode `msgs` into as few datagrams of at most [`MAX_DATAGRAM`] bytes as they fit.
@@ -171,6 +215,9 @@ impl UdpConn {
         msgs: impl IntoIterator<Item = (&'a MavHeader, &'a MavMessage)>,
     ) -> Result<Vec<Vec<u8>>, EncodeError> {
         let mut encoder = lock(&self.encoder);
+        if let Some(s) = encoder.signer_mut() {
+            s.advance_to(timestamp_at(SystemTime::now()));
+        }
         let mut trial = encoder.clone();
         let mut datagrams: Vec<Vec<u8>> = Vec::new();
         let mut current = Vec::with_capacity(MAX_DATAGRAM);
@@ -294,7 +341,7 @@ mod tests {
             a.recv_datagram(&mut buf, &mut scratch).await.unwrap(),
             Received::Frames(5)
         );
-        let got: Vec<MavMessage> = std::iter::from_fn(|| a.pop()).map(|(_, m)| m).collect();
+        let got: Vec<MavMessage> = std::iter::from_fn(|| a.pop()).map(|(_, m, _)| m).collect();
         assert_eq!(got, msgs);
         // a pinned its peer from that datagram (an autopilot's HEARTBEAT) and answers it.
         assert_eq!(a.peer(), Some(b.local_addr().unwrap()));

@@ -213,9 +213,10 @@ class Rig:
     """A SITL, the daemon beside it, and a ground station on the SITL's port."""
 
     def __init__(self, directory: Path, depth=0.0, params=None, seed=SEED, speedup=SPEEDUP,
-                 router=False):
+                 router=False, signing_key=None):
         self.dir = directory
         self.router = router
+        self.signing_key = signing_key
         self.relay = None
         self.dir.mkdir(parents=True, exist_ok=True)
         self.depth = depth
@@ -246,9 +247,10 @@ class Rig:
             connect = f"udpin:127.0.0.1:{self.daemon_port}"
         else:
             connect = f"udpout:127.0.0.1:{self.port}"
+        signing = ["--signing-key", self.signing_key] if self.signing_key else []
         self.daemon = spawn(
             [daemon_binary(), "run", "--connect", connect,
-             "--params", self.params_path, "--log", self.log_dir],
+             "--params", self.params_path, "--log", self.log_dir, *signing],
             self.dir / "daemon.stderr",
         )
         if self.router and self.relay is None:

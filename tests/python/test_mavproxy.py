@@ -72,7 +72,9 @@ def mavproxy_or_skip():
 
 def test_mavproxy_shows_and_sets_the_daemons_parameters(rigs, tmp_path):
     exe = mavproxy_or_skip()
-    rig = rigs(speedup=SPEEDUP)
+    # MAVProxy speaks as system 254 here (the suite's own ground station is 255): the
+    # daemon is told that 254 is its ground station (DH_SYSID_ENFORCE is on by default).
+    rig = rigs(speedup=SPEEDUP, params={"DH_GCS_SYSID": 254})
     g = rig.gcs
     console = Console(
         [sys.executable, exe, "--master", f"udpout:127.0.0.1:{rig.port}",

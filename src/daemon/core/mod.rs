@@ -23,7 +23,7 @@ use super::authority::{Authority, Rule, Verdict as Authorised, change_to_us};
 use super::autopilot_zero::{AutopilotZero, ZeroEvent};
 use super::clock::{Pace, RateMeter, Source, Stamp, TickClock, VehicleClock};
 use super::gcs_check::{GcsCheck, Verdict};
-use super::identity::{HeartbeatEvent, Identity};
+use super::identity::{HeartbeatEvent, Identity, is_autopilot_heartbeat};
 use super::outputs::{OutMode, OutputConfig, Outputs, Refusal, RefusedBy, Role};
 use super::pilot::{Commands, Pilot, PilotError};
 use super::provenance::{self, Provenance};
@@ -142,6 +142,8 @@ struct Settings {
     /// DH_SYSID_ENFORCE and DH_GCS_SYSID.
     sysid_enforce: bool,
     gcs_sysid: u8,
+    /// DH_SIGN_TLM: with a key, the autopilot's unsigned telemetry is used too.
+    sign_tlm: bool,
 }
 
 impl Settings {
@@ -156,6 +158,7 @@ impl Settings {
             baro_ap: p.get_int("DH_BARO_AP") == 1,
             sysid_enforce: p.get_int("DH_SYSID_ENFORCE") == 1,
             gcs_sysid: u8::try_from(p.get_int("DH_GCS_SYSID")).unwrap_or(255),
+            sign_tlm: p.get_int("DH_SIGN_TLM") == 1,
         }
     }
 }
@@ -176,6 +179,8 @@ pub struct Core {
     gcs_check: Option<GcsCheck>,
     authority: Authority,
     provenance: Provenance,
+    /// The link signs and checks frames (`--signing-key`).
+    signing: bool,
     /// The autopilot's depth zero (DH_BARO_AP with a pressure source and an autopilot).
     zero: Option<AutopilotZero>,
     burst: Option<Burst>,
@@ -225,6 +230,7 @@ impl Core {
             gcs_check: None,
             authority: Authority::default(),
             provenance: Provenance::default(),
+            signing: false,
             zero: None,
             burst: None,
             attitude_wall: None,
@@ -307,18 +313,26 @@ impl Core {
         )
     }
 
-    /// May the sender of `msg` make the change it asks for (DH_SYSID_ENFORCE)? A refusal is
-    /// told to the ground station and the log once per sender; a refused command is answered
-    /// MAV_RESULT_DENIED. The control task asks this before it hands a PARAM_SET to the
-    /// parameter task; [`Core::on_message`] asks it itself.
-    pub fn admits(&mut self, h: &MavHeader, msg: &MavMessage, out: &mut Out) -> bool {
+    /// The link signs what we send and checks what we receive: changes must be signed, and
+    /// the autopilot's telemetry too unless DH_SIGN_TLM.
+    pub fn set_signing(&mut self, on: bool) {
+        self.signing = on;
+    }
+
+    /// May the sender of `msg` make the change it asks for (DH_SYSID_ENFORCE, and with a
+    /// signing key, a valid signature: `signed`)? A refusal is told to the ground station and
+    /// the log once per sender; a refused command is answered MAV_RESULT_DENIED. The control
+    /// task asks this before it hands a PARAM_SET to the parameter task;
+    /// [`Core::on_signed_message`] asks it itself.
+    pub fn admits(&mut self, h: &MavHeader, msg: &MavMessage, signed: bool, out: &mut Out) -> bool {
         let rule = Rule {
             enforce: self.settings.sysid_enforce,
             gcs_sysid: self.settings.gcs_sysid,
             vehicle_sysid: self.identity.sysid(),
             compid: self.identity.compid(),
+            signing: self.signing,
         };
-        let Authorised::Refused { tell } = self.authority.judge(h, msg, rule) else {
+        let Authorised::Refused { tell } = self.authority.judge(h, msg, signed, rule) else {
             return true;
         };
         if let Some(text) = tell {
@@ -346,9 +360,30 @@ impl Core {
         self.authority.refused()
     }
 
-    /// One received message at wall time `wall` (seconds since start, monotonic).
+    /// One received message at wall time `wall` (seconds since start, monotonic), unsigned.
     pub fn on_message(&mut self, wall: f64, h: &MavHeader, msg: &MavMessage, out: &mut Out) {
-        if self.identity.is_self(h) || !self.admits(h, msg, out) {
+        self.on_signed_message(wall, h, msg, false, out);
+    }
+
+    /// One received message; `signed`: the link found a valid signature on it.
+    pub fn on_signed_message(
+        &mut self,
+        wall: f64,
+        h: &MavHeader,
+        msg: &MavMessage,
+        signed: bool,
+        out: &mut Out,
+    ) {
+        if self.identity.is_self(h) || !self.admits(h, msg, signed, out) {
+            return;
+        }
+        let autopilot = self.identity.is_autopilot(h)
+            || (self.identity.autopilot().is_none()
+                && matches!(msg, MavMessage::HEARTBEAT(hb) if is_autopilot_heartbeat(hb)));
+        if autopilot && self.signing && !signed && !self.settings.sign_tlm {
+            if let Some(text) = self.authority.unsigned_telemetry(wall) {
+                self.note(Level::Warn, &text, true, out);
+            }
             return;
         }
         if self.identity.is_autopilot(h) {

@@ -1,0 +1,94 @@
+"""MAVLink 2 signing between pymavlink and the daemon on the bundled SITL (x10): the daemon
+started with `--signing-key` signs everything it sends; a ground station with the key tunes
+it; one without the key, and a replay of a captured signed PARAM_SET, change nothing and are
+reported. The bundled SITL does not sign its own telemetry, so the daemon is told to use it
+unsigned (`DH_SIGN_TLM 1`; the real-ArduSub test runs with 0)."""
+
+import hashlib
+import os
+import subprocess
+import time
+
+from pymavlink import mavutil
+
+from conftest import daemon_binary, saved_params
+from helpers import DAEMON, Gcs
+
+PASSPHRASE = "depthhold signing test"
+
+
+def key_file(directory):
+    path = directory / "signing.key"
+    path.write_text(PASSPHRASE + "\n")
+    os.chmod(path, 0o600)
+    return path
+
+
+def sign(conn, key):
+    # The SITL's telemetry is unsigned: accept it (pymavlink drops unsigned frames otherwise).
+    conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=lambda *_: True)
+
+
+def test_a_keyed_ground_station_tunes_the_daemon_and_nobody_else_does(rigs, tmp_path):
+    key_path = key_file(tmp_path)
+    rig = rigs(depth=5.0, params={"DH_DEPTH": 5.0, "DH_SIGN_TLM": 1},
+               signing_key=key_path)
+    g = rig.gcs
+    # MAVProxy's `signing setup PASSPHRASE` key.
+    sign(g.conn, hashlib.sha256(PASSPHRASE.encode()).digest())
+    # The daemon's frames are signed with the key.
+    hb = g.recv("HEARTBEAT", lambda m: m.get_srcComponent() == DAEMON)
+    assert hb.get_signed(), "the daemon's HEARTBEAT is signed"
+    t0 = rig.engage()
+    g.run_until(t0 + 20)
+
+    # The keyed ground station tunes it.
+    assert g.set_param("DH_K1", 0.45) == 0.45
+    g.wait("DH_K1 saved", lambda: saved_params(rig.params_path).get("DH_K1") == "0.45")
+
+    # An unsigned PARAM_SET from the same system id changes nothing, and is reported.
+    plain = Gcs(rig.port, speedup=rig.speedup)
+    try:
+        t = g.t
+        plain.conn.mav.param_set_send(1, DAEMON, b"DH_DEPTH", 9.0,
+                                      mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+        _, _, text = g.text("not signed", since=t - 1)
+        print(f"\nthe daemon said: {text}")
+    finally:
+        plain.close()
+    assert g.read_param("DH_DEPTH") == 5.0, "an unsigned PARAM_SET got in"
+
+    # A signed PARAM_SET captured on the way (DH_DEPTH 6), replayed after a newer one (7).
+    mav = g.conn.mav
+    captured = mav.param_set_encode(1, DAEMON, b"DH_DEPTH", 6.0,
+                                    mavutil.mavlink.MAV_PARAM_TYPE_REAL32).pack(mav)
+    g.conn.write(captured)
+    g.recv("PARAM_VALUE", lambda m: m.param_id == "DH_DEPTH" and m.param_value == 6.0)
+    assert g.set_param("DH_DEPTH", 7.0) == 7.0
+    t = g.t
+    for _ in range(3):
+        g.conn.write(captured)
+        time.sleep(0.05)
+    _, _, text = g.text("replayed", since=t - 1)
+    print(f"the daemon said: {text}")
+    g.run_until(g.t + 5)
+    assert g.read_param("DH_DEPTH") == 7.0, "the replay set DH_DEPTH back"
+    assert rig.daemon.poll() is None
+    assert g.read_param("DH_STATE") == 1, "still ENGAGED"
+
+
+def test_a_key_others_may_read_is_refused_and_tcp_is_not_signed(tmp_path):
+    key_path = key_file(tmp_path)
+    os.chmod(key_path, 0o644)
+    done = subprocess.run(
+        [daemon_binary(), "run", "--connect", "udpout:127.0.0.1:9", "--params",
+         tmp_path / "dh.parm", "--log", tmp_path / "logs", "--signing-key", key_path],
+        capture_output=True, text=True, timeout=30)
+    assert done.returncode != 0
+    assert "chmod 600" in done.stderr, done.stderr
+    assert PASSPHRASE not in done.stderr + done.stdout, "the key never reaches the log"
+    done = subprocess.run(
+        [daemon_binary(), "run", "--connect", "tcpout:127.0.0.1:9", "--params",
+         tmp_path / "dh.parm", "--log", tmp_path / "logs", "--signing-key", key_file(tmp_path)],
+        capture_output=True, text=True, timeout=30)
+    assert done.returncode != 0 and "udpin or udpout" in done.stderr, done.stderr
