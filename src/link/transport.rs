@@ -37,7 +37,7 @@ use tracing::{debug, info, warn};
 
 /// The connection of the moment.
 enum Conn {
-    Udp(UdpConn),
+    Udp(Box<UdpConn>),
     Crate(AsyncConnection<MavMessage>),
 }
 
@@ -491,14 +491,14 @@ impl Link {
     }
 
     fn udp(&self, u: UdpConn) -> Conn {
-        Conn::Udp(match &self.signing {
+        Conn::Udp(Box::new(match &self.signing {
             Some((key, link_id)) => u.with_signing(
                 key.clone(),
                 *link_id,
                 self.signing_floor.load(Ordering::Relaxed),
             ),
             None => u,
-        })
+        }))
     }
 
     /// A rust-mavlink connection (TCP, serial), within the connect timeout.

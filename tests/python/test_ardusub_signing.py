@@ -34,7 +34,7 @@ def test_ardusub_signed_link_holds_and_only_signed_fresh_changes_count(ardusub_r
     assert rms(truth) <= 0.01
 
     # The keyed ground station tunes the daemon through ArduSub.
-    assert g.set_param("DH_K1", 0.45) == 0.45
+    assert g.set_param("DH_K1", 0.5) == 0.5
 
     # Behind the router: an unsigned PARAM_SET as the ground station.
     plain = M.MAVLink(None, srcSystem=255, srcComponent=190)

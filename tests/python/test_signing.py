@@ -43,8 +43,8 @@ def test_a_keyed_ground_station_tunes_the_daemon_and_nobody_else_does(rigs, tmp_
     g.run_until(t0 + 20)
 
     # The keyed ground station tunes it.
-    assert g.set_param("DH_K1", 0.45) == 0.45
-    g.wait("DH_K1 saved", lambda: saved_params(rig.params_path).get("DH_K1") == "0.45")
+    assert g.set_param("DH_K1", 0.5) == 0.5
+    g.wait("DH_K1 saved", lambda: saved_params(rig.params_path).get("DH_K1") == "0.5")
 
     # An unsigned PARAM_SET from the same system id changes nothing, and is reported.
     plain = Gcs(rig.port, speedup=rig.speedup)
@@ -75,6 +75,21 @@ def test_a_keyed_ground_station_tunes_the_daemon_and_nobody_else_does(rigs, tmp_
     assert g.read_param("DH_DEPTH") == 7.0, "the replay set DH_DEPTH back"
     assert rig.daemon.poll() is None
     assert g.read_param("DH_STATE") == 1, "still ENGAGED"
+
+    # Its timestamps never go back across a restart, even when the computer's clock does:
+    # as if the clock had been an hour fast when the daemon last ran.
+    assert rig.stop_daemon() == 0
+    stamp_file = rig.log_dir / "signing-timestamp"
+    saved = int(stamp_file.read_text())
+    now = int((time.time() - 1420070400) * 100_000)
+    assert abs(saved - now) < 60 * 100_000, f"saved {saved}, clock {now}"
+    ahead = now + 3600 * 100_000
+    stamp_file.write_text(f"{ahead}\n")
+    rig.start_daemon()
+    g.recv("HEARTBEAT", lambda m: m.get_srcComponent() == DAEMON and m.get_signed())
+    used = max(ts for (_, sysid, compid), ts in g.conn.mav.signing.stream_timestamps.items()
+               if (sysid, compid) == (1, DAEMON))
+    assert used > ahead, f"signed with {used} after a saved {ahead}"
 
 
 def test_a_key_others_may_read_is_refused_and_tcp_is_not_signed(tmp_path):

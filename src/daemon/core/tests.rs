@@ -689,6 +689,45 @@ fn a_second_source_posing_as_the_autopilot_is_never_fused() {
 }
 
 #[test]
+fn with_signing_only_signed_telemetry_and_changes_count() {
+    let mut r = Rig::new(&[]);
+    r.core.set_signing(true);
+    // Unsigned: the autopilot is not even adopted, and it is said.
+    r.heartbeat(false);
+    r.steps(10, 0.0, 0.0);
+    assert!(r.core.identity().autopilot().is_none());
+    assert!(
+        r.texts()
+            .iter()
+            .any(|t| t.contains("unsigned frame(s) of the autopilot"))
+    );
+    // DH_SIGN_TLM 1: the same frames are used.
+    r.set_param("DH_SIGN_TLM", 1.0);
+    r.core.on_timer(r.wall + 0.03, &mut r.out);
+    r.collect();
+    r.boot();
+    assert!(r.core.identity().autopilot().is_some());
+    // A change still needs a signature, even from the ground station.
+    let set = MavMessage::SET_POSITION_TARGET_LOCAL_NED(apm::SET_POSITION_TARGET_LOCAL_NED_DATA {
+        z: 20.0,
+        target_system: 1,
+        target_component: DAEMON_COMPID,
+        coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+        type_mask: PositionTargetTypemask::empty(),
+        ..apm::SET_POSITION_TARGET_LOCAL_NED_DATA::DEFAULT
+    });
+    let gcs = messages::header(255, 190);
+    r.core
+        .on_signed_message(r.wall, &gcs, &set, false, &mut r.out);
+    r.collect();
+    assert!(r.depth_cmds.is_empty());
+    r.core
+        .on_signed_message(r.wall, &gcs, &set, true, &mut r.out);
+    r.collect();
+    assert_eq!(r.depth_cmds, vec![20.0]);
+}
+
+#[test]
 fn a_refused_channel_is_reported_and_dropped() {
     // Keep-alive at every tick, so each tick sends all three channels.
     let mut r = Rig::new(&[("DH_SRV_KEEP_HZ", 50.0)]);
