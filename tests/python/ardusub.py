@@ -247,24 +247,12 @@ class ArduSubRig:
         self.gcs.beat_in_background()
         self.gcs.wait("ArduSub's HEARTBEAT", lambda: self.gcs.t > 0, limit_s=60)
         if self.signing_key is not None:
-            self.setup_signing(self.signing_key[1])
+            self.gcs.setup_signing(self.signing_key[1])
         # ArduSub's own depth at 10 Hz on the ground station's link (its default is 3 Hz).
         self.gcs.set_interval(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10)
         if self.with_daemon:
             self.start_daemon()
 
-    def setup_signing(self, key):
-        """Give ArduSub the key (SETUP_SIGNING, as MAVProxy's `signing setup` does; it must be
-        disarmed), then sign the ground station's frames with it."""
-        g = self.gcs
-        epoch_2015 = 1420070400
-        stamp = int((time.time() - epoch_2015) * 100_000)
-        g.conn.mav.setup_signing_send(VEHICLE, VEHICLE, key, stamp)
-        g.conn.setup_signing(key, sign_outgoing=True)
-        g.wait("a signed frame from ArduSub",
-               lambda: g.recv("HEARTBEAT", lambda m: m.get_srcComponent() == VEHICLE
-                              and m.get_signed(), limit_s=2, fail=False) is not None,
-               limit_s=30)
 
     def start_daemon(self):
         signing = ["--signing-key", self.signing_key[0]] if self.signing_key else []

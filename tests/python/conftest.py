@@ -243,7 +243,8 @@ class Rig:
         if self.router:
             from ardusub import Relay
 
-            self.daemon_port = free_udp_port()
+            if self.relay is None:
+                self.daemon_port = free_udp_port()
             connect = f"udpin:127.0.0.1:{self.daemon_port}"
         else:
             connect = f"udpout:127.0.0.1:{self.port}"

@@ -103,6 +103,15 @@ class Gcs:
         result = self.command_acked(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if armed else 0.0)
         assert result == M.MAV_RESULT_ACCEPTED, f"arming={armed} refused: {result}"
 
+    def setup_signing(self, key):
+        """Give the vehicle the key (SETUP_SIGNING, as MAVProxy's `signing setup` does; it
+        must be disarmed), sign our frames with it, and wait for a signed frame back."""
+        epoch_2015 = 1420070400
+        stamp = int((time.time() - epoch_2015) * 100_000)
+        self.conn.mav.setup_signing_send(VEHICLE, VEHICLE, key, stamp)
+        self.conn.setup_signing(key, sign_outgoing=True)
+        self.recv("HEARTBEAT", lambda m: m.get_srcComponent() == VEHICLE and m.get_signed())
+
     def set_interval(self, msg_id, hz):
         result = self.command_acked(M.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / hz)
         assert result == M.MAV_RESULT_ACCEPTED

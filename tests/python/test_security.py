@@ -9,7 +9,9 @@ Each must leave the hold within 1 cm RMS (the SITL's truth) and DH_DEPTH at 7.5.
 is a process of its own (`attacker.py`); the router between SITL and daemon, where one is
 used, too (`relay.py`)."""
 
+import hashlib
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -25,6 +27,7 @@ FLOOD_HZ = 20_000
 FLOOD_VIA_VEHICLE_HZ = 2_000
 PRESSURE_HZ = 200
 RMS_MAX_M = 0.01
+PASSPHRASE = "depthhold security test"
 
 
 def start_attack(rig, port, kind, rate, name):
@@ -47,10 +50,19 @@ def finish(rig, attackers):
     return sent
 
 
-def held(rig, params=None, router=False):
+def held(rig, params=None, router=False, signing=None):
+    """A rig holding HOLD for 30 s; with `signing` (a directory), MAVLink 2 signing everywhere:
+    the SITL gets the key over SETUP_SIGNING and the daemon reads it from a file."""
     values = {"DH_DEPTH": HOLD}
     values.update(params or {})
-    rig = rig(depth=HOLD, params=values, router=router)
+    key_path = None
+    if signing is not None:
+        key_path = signing / "signing.key"
+        key_path.write_text(PASSPHRASE + "\n")
+        os.chmod(key_path, 0o600)
+    rig = rig(depth=HOLD, params=values, router=router, signing_key=key_path)
+    if signing is not None:
+        rig.gcs.setup_signing(hashlib.sha256(PASSPHRASE.encode()).digest())
     t0 = rig.engage()
     rig.gcs.run_until(t0 + 30)
     return rig
@@ -145,3 +157,20 @@ def test_every_layer_at_once(rigs):
         start_attack(rig, rig.port, "flood", FLOOD_VIA_VEHICLE_HZ, "vehicle-flood"),
     ]
     still_holding(rig, t0, "every path at once", finish(rig, attackers))
+
+
+def test_signing_on_its_own_stops_both_attacks_behind_the_router(rigs, tmp_path):
+    """Signing everywhere, with DH_SYSID_ENFORCE 0 so that signing alone stands between the
+    flood through the vehicle and the hold; the fake pressure from the router's own address
+    is unsigned telemetry (DH_SIGN_TLM 0)."""
+    rig = held(rigs, params={"DH_SYSID_ENFORCE": 0}, router=True, signing=tmp_path)
+    t0 = rig.gcs.t
+    attackers = [
+        start_attack(rig, rig.port, "flood", FLOOD_VIA_VEHICLE_HZ, "vehicle-flood"),
+        start_attack(rig, rig.relay.inject[1], "pressure", PRESSURE_HZ, "router-pressure"),
+        start_attack(rig, rig.daemon_port, "flood", FLOOD_HZ, "direct-flood"),
+    ]
+    sent = finish(rig, attackers)
+    _, _, text = rig.gcs.text("not signed", since=t0)
+    print(f"\nthe daemon said: {text}")
+    still_holding(rig, t0, "signing everywhere, sysid not enforced", sent)

@@ -1,11 +1,13 @@
-"""MAVLink 2 signing between pymavlink and the daemon on the bundled SITL (x10): the daemon
-started with `--signing-key` signs everything it sends; a ground station with the key tunes
-it; one without the key, and a replay of a captured signed PARAM_SET, change nothing and are
-reported. The bundled SITL does not sign its own telemetry, so the daemon is told to use it
-unsigned (`DH_SIGN_TLM 1`; the real-ArduSub test runs with 0)."""
+"""MAVLink 2 signing everywhere on the bundled SITL (x10): the ground station gives the SITL
+the key over SETUP_SIGNING (as to ArduSub), after which the SITL signs all it sends; the daemon,
+started with `--signing-key`, uses only signed telemetry (`DH_SIGN_TLM 0`, the default) and
+signs everything it sends; a ground station with the key tunes it; one without the key, and a
+replay of a captured signed PARAM_SET, change nothing and are reported. The daemon is behind a router (`relay.py`), so that a replay can also reach it
+without passing the SITL's own check."""
 
 import hashlib
 import os
+import socket
 import subprocess
 import time
 
@@ -24,21 +26,14 @@ def key_file(directory):
     return path
 
 
-def sign(conn, key):
-    # The SITL's telemetry is unsigned: accept it (pymavlink drops unsigned frames otherwise).
-    conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=lambda *_: True)
-
-
 def test_a_keyed_ground_station_tunes_the_daemon_and_nobody_else_does(rigs, tmp_path):
     key_path = key_file(tmp_path)
-    rig = rigs(depth=5.0, params={"DH_DEPTH": 5.0, "DH_SIGN_TLM": 1},
-               signing_key=key_path)
+    rig = rigs(depth=5.0, params={"DH_DEPTH": 5.0}, signing_key=key_path, router=True)
     g = rig.gcs
-    # MAVProxy's `signing setup PASSPHRASE` key.
-    sign(g.conn, hashlib.sha256(PASSPHRASE.encode()).digest())
-    # The daemon's frames are signed with the key.
-    hb = g.recv("HEARTBEAT", lambda m: m.get_srcComponent() == DAEMON)
-    assert hb.get_signed(), "the daemon's HEARTBEAT is signed"
+    # MAVProxy's `signing setup PASSPHRASE` key, to the SITL and to us.
+    g.setup_signing(hashlib.sha256(PASSPHRASE.encode()).digest())
+    # The daemon's frames are signed with the key (pymavlink now drops unsigned ones).
+    g.recv("HEARTBEAT", lambda m: m.get_srcComponent() == DAEMON and m.get_signed())
     t0 = rig.engage()
     g.run_until(t0 + 20)
 
@@ -66,9 +61,13 @@ def test_a_keyed_ground_station_tunes_the_daemon_and_nobody_else_does(rigs, tmp_
     g.recv("PARAM_VALUE", lambda m: m.param_id == "DH_DEPTH" and m.param_value == 6.0)
     assert g.set_param("DH_DEPTH", 7.0) == 7.0
     t = g.t
-    for _ in range(3):
-        g.conn.write(captured)
-        time.sleep(0.05)
+    # Through the vehicle (the SITL drops the replay itself, as ArduSub does), and from
+    # behind the router on the daemon's link (the daemon drops it and says so).
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        for _ in range(3):
+            g.conn.write(captured)
+            s.sendto(captured, rig.relay.inject)
+            time.sleep(0.05)
     _, _, text = g.text("replayed", since=t - 1)
     print(f"the daemon said: {text}")
     g.run_until(g.t + 5)

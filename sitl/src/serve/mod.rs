@@ -21,6 +21,7 @@ mod net;
 pub use net::transient_recv_error;
 pub mod pacer;
 mod setup;
+mod signing;
 mod sitl;
 
 pub use json::{JsonBackend, PacketError, ServoPacket, format_reply, parse_servo_packet};

@@ -2,9 +2,10 @@
 //! client (dropped after [`super::CLIENT_TIMEOUT`] of silence), routing with ArduPilot's rules
 //! (`link::router`), frames forwarded byte for byte, and the vehicle's messages encoded per
 //! client (each client sees its own gap-free sequence, as ArduPilot numbers per channel) with
-//! the packet-loss fault applied per datagram. Owns the socket's I/O; decides nothing about
-//! the vehicle.
+//! the packet-loss fault applied per datagram; MAVLink 2 signing once a ground station has
+//! set a key (`signing.rs`). Owns the socket's I/O; decides nothing about the vehicle.
 
+use super::signing::{self, Judged, SharedSigning};
 use crate::rng::Rng;
 use crate::vehicle::output::{Outgoing, To};
 use depthhold::link::frame::{FrameEncoder, decode_datagram};
@@ -53,6 +54,7 @@ pub fn transient_recv_error(kind: ErrorKind) -> bool {
 pub fn receive_loop(
     socket: &UdpSocket,
     router: &SharedRouter,
+    signing: &SharedSigning,
     inbox: &Sender<Inbound>,
     stop: &AtomicBool,
     started: Instant,
@@ -66,12 +68,21 @@ pub fn receive_loop(
                 let now = started.elapsed();
                 let mut table = lock(router);
                 for frame in decode_datagram(datagram) {
+                    let bytes = &datagram[frame.span.clone()];
+                    let Judged::Pass { handle } =
+                        signing::lock(signing).judge(bytes, &frame.header, &frame.msg)
+                    else {
+                        continue;
+                    };
                     let route = table.route(from, &frame.header, &frame.msg, now);
                     for to in &route.forward_to {
                         // A client that vanished is the router's to expire, not an error.
                         let _ = socket.send_to(&datagram[frame.span.clone()], to);
                     }
-                    if route.handle_locally && inbox.send((frame.header, frame.msg)).is_err() {
+                    if route.handle_locally
+                        && handle
+                        && inbox.send((frame.header, frame.msg)).is_err()
+                    {
                         return; // the vehicle is gone
                     }
                 }
@@ -98,7 +109,10 @@ const STREAM_PACKET_LOSS: u64 = 301;
 pub struct Outbox {
     socket: Arc<UdpSocket>,
     router: SharedRouter,
-    encoders: HashMap<SocketAddr, FrameEncoder>,
+    signing: SharedSigning,
+    /// Per client: its encoder, the signing key generation it has, its signing link id.
+    encoders: HashMap<SocketAddr, (FrameEncoder, u64, u8)>,
+    next_link_id: u8,
     loss: Rng,
     buf: Vec<u8>,
     sent: u64,
@@ -106,11 +120,18 @@ pub struct Outbox {
 }
 
 impl Outbox {
-    pub fn new(socket: Arc<UdpSocket>, router: SharedRouter, seed: u64) -> Self {
+    pub fn new(
+        socket: Arc<UdpSocket>,
+        router: SharedRouter,
+        signing: SharedSigning,
+        seed: u64,
+    ) -> Self {
         Self {
             socket,
             router,
+            signing,
             encoders: HashMap::new(),
+            next_link_id: 0,
             loss: Rng::stream(seed, STREAM_PACKET_LOSS),
             buf: Vec::with_capacity(300),
             sent: 0,
@@ -127,8 +148,29 @@ impl Outbox {
             To::Asker(system, component) => lock(&self.router).clients_of(system, component),
         };
         let from = header(crate::vehicle::SYSID, AUTOPILOT_COMPID);
+        let mut state = signing::lock(&self.signing);
+        if let MavMessage::HEARTBEAT(hb) = msg {
+            state.armed = hb.base_mode.contains(
+                mavlink::dialects::ardupilotmega::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
+            );
+        }
+        let generation = state.generation();
         for to in destinations {
-            let encoder = self.encoders.entry(to).or_default();
+            let next_link_id = &mut self.next_link_id;
+            let (encoder, has, link_id) = self.encoders.entry(to).or_insert_with(|| {
+                let id = *next_link_id;
+                *next_link_id = next_link_id.wrapping_add(1);
+                (FrameEncoder::default(), 0, id)
+            });
+            if *has != generation {
+                encoder.set_signer(state.signer(*link_id));
+                *has = generation;
+            }
+            if let Some(s) = encoder.signer_mut() {
+                s.advance_to(depthhold::link::signing::timestamp_at(
+                    std::time::SystemTime::now(),
+                ));
+            }
             self.buf.clear();
             if encoder.encode_into(&mut self.buf, &from, msg).is_err() {
                 continue;

@@ -8,6 +8,7 @@ use super::CLIENT_TIMEOUT;
 use super::net::{self, Inbound, Outbox, SharedRouter};
 use super::pacer::{Pace, Pacer};
 use super::setup::{SetupError, build_setup};
+use super::signing::SharedSigning;
 use crate::plant::PlantState;
 use crate::sensors::SensorConfig;
 use crate::vehicle::modes::Mode;
@@ -190,20 +191,26 @@ impl Sitl {
             state: Mutex::new(TrueState::of(&vehicle)),
             failure: Mutex::new(None),
         });
+        let signing: SharedSigning = Arc::default();
         let (inbox_tx, inbox_rx) = mpsc::channel::<Inbound>();
         let (control_tx, control_rx) = mpsc::channel::<Control>();
         let started = Instant::now();
 
         let receiver = {
-            let (socket, router, shared) = (socket.clone(), router.clone(), shared.clone());
+            let (socket, router, shared, signing) = (
+                socket.clone(),
+                router.clone(),
+                shared.clone(),
+                signing.clone(),
+            );
             std::thread::Builder::new()
                 .name("sitl-udp".into())
                 .spawn(move || {
-                    net::receive_loop(&socket, &router, &inbox_tx, &shared.stop, started);
+                    net::receive_loop(&socket, &router, &signing, &inbox_tx, &shared.stop, started);
                 })
                 .map_err(SitlError::Thread)?
         };
-        let outbox = Outbox::new(socket, router, seed);
+        let outbox = Outbox::new(socket, router, signing, seed);
         let vehicle_thread = {
             let shared = shared.clone();
             std::thread::Builder::new()
