@@ -187,7 +187,7 @@ class ArduSubRig:
                  scripts=False, relay=False, daemon=True, signing_key=None):
         self.dir = directory
         # (passphrase file, key bytes): ArduSub is given the key over SETUP_SIGNING, the
-        # ground station signs with it, the daemon reads the file.
+        # ground station signs with it, the daemon reads the file (none: it has no key).
         self.signing_key = signing_key
         self.dir.mkdir(parents=True, exist_ok=True)
         self.speedup = speedup
@@ -254,14 +254,16 @@ class ArduSubRig:
             self.start_daemon()
 
 
-    def start_daemon(self):
-        signing = ["--signing-key", self.signing_key[0]] if self.signing_key else []
+    def start_daemon(self, wait=True):
+        signing = (["--signing-key", self.signing_key[0]]
+                   if self.signing_key and self.signing_key[0] else [])
         self.procs["daemon"] = spawn(
             [daemon_binary(), "run", "--connect", f"udpin:127.0.0.1:{self.daemon_port}",
              "--params", self.params_path, "--log", self.log_dir, *signing],
             self.dir / "daemon.stderr",
         )
-        self.gcs.wait_daemon()
+        if wait:
+            self.gcs.wait_daemon()
 
     def daemon_cpu_s(self):
         """CPU seconds the daemon has used (user + system, from /proc)."""

@@ -10,6 +10,7 @@ import hashlib
 import os
 import socket
 
+from ardusub import request_servo_outputs
 from helpers import DAEMON, M, rms
 
 PASSPHRASE = "depthhold beside ArduSub"
@@ -59,3 +60,29 @@ def test_ardusub_signed_link_holds_and_only_signed_fresh_changes_count(ardusub_r
     g.run_until(g.t + 10)
     assert g.read_param("DH_DEPTH") == 5.0, "an unsigned or replayed PARAM_SET got in"
     assert g.read_param("DH_STATE") == 1, "still ENGAGED"
+
+
+def test_ardusub_obeys_only_signed_fin_commands(ardusub_rigs):
+    """The control: the same signed ArduSub beside a daemon that has no key. ArduSub drops
+    every unsigned frame on the daemon's link — its HEARTBEAT never reaches the ground
+    station, its commands (stream requests, parameter reads) go unanswered, the stern output
+    is never driven — which is why the hold above shows the daemon's signatures accepted."""
+    key = hashlib.sha256(PASSPHRASE.encode()).digest()
+    rig = ardusub_rigs(signing_key=(None, key), daemon=False)
+    g = rig.gcs
+    rig.start_daemon(wait=False)
+    servos = request_servo_outputs(g)
+    rig.arm()
+    g.conn.mav.param_set_send(1, DAEMON, b"DH_ENABLE", 1, M.MAV_PARAM_TYPE_INT32)
+    t0 = g.t
+    g.run_until(t0 + 20)
+    assert g.daemon_heartbeats == 0, "an unsigned HEARTBEAT got through ArduSub"
+    stern = {r[1] for r in servos if r[0] > t0}
+    print(f"\nunsigned daemon beside a signed ArduSub: no HEARTBEAT through it, "
+          f"SERVO_OUTPUT_RAW servo9 {sorted(stern)}")
+    # 0: the output was never driven; 1500: trim.
+    assert stern and stern <= {0, 1500}, f"ArduSub obeyed unsigned fin commands: {sorted(stern)}"
+    assert rig.procs["daemon"].poll() is None
+    # It heard ArduSub (signed frames decode without a key), but its commands went unanswered.
+    log = (rig.dir / "daemon.stderr").read_text(errors="replace")
+    assert "autopilot 1/1 adopted" in log and "unanswered" in log, log[-2000:]
