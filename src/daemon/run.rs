@@ -518,10 +518,13 @@ async fn control_task(
     let mut next_signing_save = 0.0f64;
     let timer = tokio::time::sleep_until(at_wall(next_timer));
     tokio::pin!(timer);
+    // One stop future for the whole loop, not a new one (and a new waiter) per message.
+    let stopped = stop.wait_for(|&s| s);
+    tokio::pin!(stopped);
     loop {
         tokio::select! {
             biased;
-            _ = stop.wait_for(|&s| s) => break,
+            _ = &mut stopped => break,
             r = w.link.recv_signed() => {
                 let Ok(frame) = r else { break };
                 let at = Instant::now();
