@@ -5,6 +5,7 @@ failsafe, the default ±0.2 m barometer noise, and the watchdog script that puts
 trim when the daemon is killed. Skipped, with the reason, without an ArduSub SITL
 (`DEPTHHOLD_ARDUSUB`). Every duration is vehicle time; figures are printed."""
 
+import bisect
 import math
 import statistics
 import time
@@ -144,13 +145,15 @@ def test_ardusub_tracks_the_sine(ardusub_rigs, speedup):
     assert max(zd) - min(zd) == pytest.approx(4.0, abs=0.05), "the reference is the sine"
     zero = rig.zero(start, end)
     truth = rig.hold_errors(start, end, zero)
-    by_t = {round(float(r["t"]), 2): float(r["z_d"]) for r in ticks}
+    # The reference at ArduSub's own sample times (its GLOBAL_POSITION_INT need not fall on
+    # a tick's time_boot_ms), interpolated between the two ticks around it.
+    tick_t = [float(r["t"]) for r in ticks]
     ardusub = []
     for t, d in g.truth:
-        if start <= t <= end:
-            ref = by_t.get(round(t, 2))
-            if ref is not None:
-                ardusub.append(d - ref)
+        i = bisect.bisect_left(tick_t, t)
+        if start <= t <= end and 0 < i < len(tick_t) and tick_t[i] - tick_t[i - 1] <= 0.05:
+            w = (t - tick_t[i - 1]) / (tick_t[i] - tick_t[i - 1])
+            ardusub.append(d - (zd[i - 1] + w * (zd[i] - zd[i - 1])))
     gap, mean_gap, n = story_gap(rig, start, end)
     print(f"\nspeed-up {speedup}, sine 10 + 2 sin(0.1 t), one period from 60 s: truth RMS "
           f"{100 * rms(truth):.2f} cm (max {100 * max(map(abs, truth)):.2f}), ArduSub's depth RMS "
