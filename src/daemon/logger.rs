@@ -369,8 +369,8 @@ mod tests {
         assert_eq!(run_stem(t), "depthhold-20000229-000000");
     }
 
-    #[test]
-    fn writes_rows_latency_tlog_and_parameters() {
+    /// A logger writing under a fresh temporary directory, and its parameter file's path.
+    fn logger_in_tempdir() -> (tempfile::TempDir, PathBuf, Logger) {
         let dir = tempfile::tempdir().unwrap();
         let params = dir.path().join("dh.parm");
         let logger = Logger::spawn(LoggerConfig {
@@ -378,6 +378,12 @@ mod tests {
             params_path: Some(params.clone()),
         })
         .unwrap();
+        (dir, params, logger)
+    }
+
+    #[test]
+    fn writes_rows_latency_tlog_and_parameters() {
+        let (_dir, params, logger) = logger_in_tempdir();
         let csv = logger.csv_path().to_path_buf();
         let tx = logger.sender();
         tx.send(LogMsg::Latency {
@@ -415,13 +421,7 @@ mod tests {
 
     #[test]
     fn a_storm_of_changes_is_written_a_few_times_and_ends_with_the_last() {
-        let dir = tempfile::tempdir().unwrap();
-        let params = dir.path().join("dh.parm");
-        let logger = Logger::spawn(LoggerConfig {
-            dir: dir.path().join("logs"),
-            params_path: Some(params.clone()),
-        })
-        .unwrap();
+        let (_dir, params, logger) = logger_in_tempdir();
         let tx = logger.sender();
         let mut store = ParamStore::daemon();
         for i in 1..=5000 {

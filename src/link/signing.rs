@@ -215,9 +215,9 @@ pub struct ReplayGuard {
     newest: u64,
 }
 
-/// Streams remembered at most (a flood of made-up identities cannot grow memory without end;
-/// past this the oldest-numbered entries are forgotten, which only makes the guard stricter
-/// for new streams, never laxer for known ones... they are re-learned at their next frame).
+/// Streams remembered at most. Only validly signed frames reach the table, so only a holder
+/// of the key can add streams; past this many they are all forgotten and re-learned, each
+/// then held to the new-stream rule (at most a minute behind the newest timestamp).
 const STREAMS_MAX: usize = 1024;
 
 impl ReplayGuard {
