@@ -2,7 +2,7 @@
 `depthhold-sitl serve` with its defaults, both at rest afloat at speed-up 4 with no daemon:
 the rates ATTITUDE and SCALED_PRESSURE2 are delivered at when asked for 50 Hz (vehicle time)
 and their jitter, the noise and quantisation of the water pressure, the noise of the pitch,
-and how long a MAV_CMD_DO_SET_SERVO takes to show in SERVO_OUTPUT_RAW. The figures are
+and how long a MAV_CMD_DO_SET_SERVO takes at least to show in SERVO_OUTPUT_RAW. The figures are
 printed side by side (the README's table) and must agree within the bounds below."""
 
 import math
@@ -54,8 +54,12 @@ def probe(g, spec_grav):
     dev = [p - mean for p in pressures]
     # How much of one sample's noise is still in the next (1: a held value, 0: white).
     correlation = sum(a * b for a, b in zip(dev, dev[1:])) / sum(d * d for d in dev)
+    # Measured from the newest vehicle time the probe has seen when it sends: a probe that
+    # reads late (a loaded machine, × the speed-up) sees an older time and adds its own delay,
+    # so the vehicle's latency is the least of several tries (the median of six read
+    # 21.6 ms on ArduSub on a quiet machine and 50.1 ms on a loaded one).
     latencies = []
-    for k in range(6):
+    for k in range(10):
         pwm = 1600 if k % 2 == 0 else 1400
         g.drain()
         sent = g.t
@@ -75,7 +79,7 @@ def probe(g, spec_grav):
         "pressure noise, correlation with the next sample": correlation,
         "pitch noise (deg)": math.degrees(statistics.pstdev([x[1] for x in att])),
         "pitch-rate noise (deg/s)": math.degrees(statistics.pstdev([x[2] for x in att])),
-        "DO_SET_SERVO to output (ms)": 1000 * statistics.median(latencies),
+        "DO_SET_SERVO to output (ms)": 1000 * min(latencies),
         "LOCAL_POSITION_NED rate (Hz)": rate_and_jitter(velocity)[0] if len(velocity) > 2
         else 0.0,
         "vertical-velocity noise (cm/s)": 100 * statistics.pstdev([v for _, v in velocity])
