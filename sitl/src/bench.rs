@@ -7,6 +7,9 @@
 //!   daemon timestamps both with its monotonic clock and writes one line per tick to its
 //!   `*-latency.csv`). On loopback the kernel delivers the datagram and, often, runs the woken
 //!   receiver inside the send call, so "sent" includes some of the SITL's time;
+//! - the floor of "sent" on this machine: a bare 60-byte send, one per tick period, to a receiver
+//!   blocked in `recv` on another thread (what the SITL is), timed around the call — no daemon
+//!   can return from its send sooner;
 //! - CPU share of the daemon process (utime + stime from `/proc/<pid>/stat`) at DH_RATE_HZ;
 //! - resident memory (VmRSS, and the peak VmHWM, from `/proc/<pid>/status`).
 //!
@@ -53,6 +56,9 @@ pub struct BenchReport {
     pub call_p50_us: f64,
     pub call_p99_us: f64,
     pub call_max_us: f64,
+    /// A bare send on this machine (see the module comment).
+    pub floor_p50_us: f64,
+    pub floor_p99_us: f64,
     /// Percent of one core.
     pub cpu_pct: f64,
     pub rss_kb: u64,
@@ -66,6 +72,7 @@ impl BenchReport {
             "depthhold at {rate_hz} Hz on loopback, {:.0} s, {} ticks\n\
              latency ATTITUDE in -> servo commands handed to the socket: p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
              latency ATTITUDE in -> servo commands sent (call returned): p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
+             floor: a bare send on this machine, to a waiting receiver: p50 {:.1} us, p99 {:.1} us\n\
              CPU: {:.2} % of one core\n\
              memory: VmRSS {:.1} MB (peak {:.1} MB)",
             self.wall_s,
@@ -76,6 +83,8 @@ impl BenchReport {
             self.p50_us,
             self.p99_us,
             self.max_us,
+            self.floor_p50_us,
+            self.floor_p99_us,
             self.cpu_pct,
             self.rss_kb as f64 / 1024.0,
             self.peak_rss_kb as f64 / 1024.0,
@@ -84,7 +93,7 @@ impl BenchReport {
 
     pub fn json(&self) -> String {
         format!(
-            "{{\"ticks\":{},\"call_p50_us\":{:.2},\"call_p99_us\":{:.2},\"call_max_us\":{:.2},\"p50_us\":{:.2},\"p99_us\":{:.2},\"max_us\":{:.2},\"cpu_pct\":{:.3},\"rss_kb\":{},\"peak_rss_kb\":{},\"wall_s\":{:.2}}}",
+            "{{\"ticks\":{},\"call_p50_us\":{:.2},\"call_p99_us\":{:.2},\"call_max_us\":{:.2},\"p50_us\":{:.2},\"p99_us\":{:.2},\"max_us\":{:.2},\"floor_p50_us\":{:.2},\"floor_p99_us\":{:.2},\"cpu_pct\":{:.3},\"rss_kb\":{},\"peak_rss_kb\":{},\"wall_s\":{:.2}}}",
             self.ticks,
             self.call_p50_us,
             self.call_p99_us,
@@ -92,6 +101,8 @@ impl BenchReport {
             self.p50_us,
             self.p99_us,
             self.max_us,
+            self.floor_p50_us,
+            self.floor_p99_us,
             self.cpu_pct,
             self.rss_kb,
             self.peak_rss_kb,
@@ -192,6 +203,8 @@ fn run_in(cfg: &BenchConfig, dir: &Path) -> Result<BenchReport, BenchError> {
     for v in [&mut call, &mut last] {
         v.sort_by(f64::total_cmp);
     }
+    let mut floor = send_floor_us(cfg.rate_hz)?;
+    floor.sort_by(f64::total_cmp);
     let pct = |v: &[f64], p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
     Ok(BenchReport {
         ticks: last.len(),
@@ -201,11 +214,44 @@ fn run_in(cfg: &BenchConfig, dir: &Path) -> Result<BenchReport, BenchError> {
         call_p50_us: pct(&call, 0.50),
         call_p99_us: pct(&call, 0.99),
         call_max_us: *call.last().unwrap_or(&f64::NAN),
+        floor_p50_us: pct(&floor, 0.50),
+        floor_p99_us: pct(&floor, 0.99),
         cpu_pct: 100.0 * (cpu1 - cpu0) as f64 / ticks_per_s / wall,
         rss_kb,
         peak_rss_kb,
         wall_s: wall,
     })
+}
+
+/// Sends timed one by one on loopback (µs), one per tick period for 4 s, each to a receiver
+/// thread blocked in `recv` as the SITL is when a tick's commands go out.
+fn send_floor_us(rate_hz: u32) -> Result<Vec<f64>, BenchError> {
+    let rx = UdpSocket::bind("127.0.0.1:0").map_err(io("bind the floor's receiver"))?;
+    let tx = UdpSocket::bind("127.0.0.1:0").map_err(io("bind the floor's sender"))?;
+    tx.connect(
+        rx.local_addr()
+            .map_err(io("the floor's receiver address"))?,
+    )
+    .map_err(io("connect the floor's sender"))?;
+    rx.set_read_timeout(Some(Duration::from_secs(1)))
+        .map_err(io("the floor's receive timeout"))?;
+    let receiver = std::thread::spawn(move || {
+        let mut buf = [0u8; 64];
+        while rx.recv(&mut buf).is_ok_and(|n| n > 1) {}
+    });
+    let period = Duration::from_secs_f64(1.0 / f64::from(rate_hz.max(1)));
+    let count = 4 * rate_hz.max(1) as usize;
+    let payload = [0x55u8; 60];
+    let mut out = Vec::with_capacity(count);
+    for _ in 0..count {
+        std::thread::sleep(period);
+        let at = Instant::now();
+        tx.send(&payload).map_err(io("the floor's send"))?;
+        out.push(at.elapsed().as_secs_f64() * 1e6);
+    }
+    let _ = tx.send(&[0]);
+    let _ = receiver.join();
+    Ok(out)
 }
 
 /// Wait until the daemon drives the stern plane (engaged and commanding).

@@ -33,6 +33,7 @@ use crate::link::url::ConnectUrl;
 use crate::link::{MavHeader, MavMessage};
 use crate::params::ParamStore;
 use crate::params::file::{self, FileError};
+use mavlink::Message as _;
 use std::future::Future;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
@@ -640,7 +641,12 @@ impl Wiring {
                 }
                 self.dispatch(core, out, Some(at));
             }
-            _ => {}
+            m => {
+                core.on_dropped(now, h, m.message_id(), out);
+                if !out.send.is_empty() {
+                    self.dispatch(core, out, None);
+                }
+            }
         }
         true
     }

@@ -180,16 +180,8 @@ pub fn stream_of(message_id: u32) -> MavDataStream {
 
 /// A message's name by id, for logs.
 pub fn message_name(id: u32) -> &'static str {
-    match id {
-        apm::ATTITUDE_DATA::ID => "ATTITUDE",
-        apm::SCALED_PRESSURE_DATA::ID => "SCALED_PRESSURE",
-        apm::SCALED_PRESSURE2_DATA::ID => "SCALED_PRESSURE2",
-        apm::SCALED_PRESSURE3_DATA::ID => "SCALED_PRESSURE3",
-        apm::GLOBAL_POSITION_INT_DATA::ID => "GLOBAL_POSITION_INT",
-        apm::LOCAL_POSITION_NED_DATA::ID => "LOCAL_POSITION_NED",
-        apm::VFR_HUD_DATA::ID => "VFR_HUD",
-        _ => "message",
-    }
+    use mavlink::Message as _;
+    MavMessage::default_message_from_id(id).map_or("message", |m| m.message_name())
 }
 
 #[cfg(test)]

@@ -190,6 +190,8 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     i(93, "DH_GCS_SYSID", 255, 1, 255, "", "the ground station's system id: with DH_SYSID_ENFORCE, only it and the vehicle may change the hold"),
     i(94, "DH_SYSID_ENFORCE", 1, 0, 1, "", "1 = PARAM_SET, SET_POSITION_TARGET_* and commands only from DH_GCS_SYSID or the vehicle"),
     i(95, "DH_SIGN_TLM", 0, 0, 1, "", "with a signing key: 1 = also use the autopilot's unsigned telemetry (changes must be signed always)"),
+    // --- what the autopilot sends on the daemon's link ---
+    i(96, "DH_TLM_TRIM", 0, 0, 1, "", "1 = stop, on this link, the autopilot's messages the daemon does not read (only on a link of its own: others behind a router lose them too)"),
 ];
 
 /// Cross-parameter rules of the daemon table.

@@ -324,8 +324,14 @@ def test_ardusub_holds_at_real_time(ardusub_rigs, mode):
     """The 5 m hold at speed-up 1 (ArduSub's real time; 85 s of wall time), in both output
     modes, with what the daemon costs there: its CPU share and its tick latency (printed;
     `depthhold-sitl bench` is where those are measured against targets)."""
-    rig = ardusub_rigs(speedup=1, params={"DH_OUT_MODE": mode}, scripts=mode == 2)
+    # The script mode is the daemon on a link of its own, as it would be on SERIAL1: it also
+    # stops what it does not read there (DH_TLM_TRIM 1).
+    params = {"DH_OUT_MODE": mode, "DH_TLM_TRIM": 1 if mode == 2 else 0}
+    rig = ardusub_rigs(speedup=1, params=params, scripts=mode == 2)
     g = rig.gcs
+    status = []
+    g.hooks.append(lambda m: m.get_type() == "SYS_STATUS" and m.get_srcComponent() == 1
+                   and status.append(g.t))
     t0 = rig.engage()
     g.run_until(t0 + 50)
     wall, cpu = time.monotonic(), rig.daemon_cpu_s()
@@ -344,6 +350,11 @@ def test_ardusub_holds_at_real_time(ardusub_rigs, mode):
           f"us, -> sent {percentile(sent, 0.5):.0f}/{percentile(sent, 0.99):.0f} us "
           f"({len(sent)} ticks)")
     assert len(sent) > 1000, "the daemon logged its ticks' latency"
+    if mode == 2:
+        # Stopped on the daemon's link (SERIAL1) only: the ground station still has it.
+        log = (rig.dir / "daemon.stderr").read_text()
+        assert "SYS_STATUS (id 1) stopped on this link" in log
+        assert sum(t0 + 50 <= t <= t0 + 80 for t in status) >= 30, "SYS_STATUS on SERIAL0"
     assert rms(truth) <= 0.01
     assert rms(ardusub) <= 0.01
     assert gap <= 0.01

@@ -62,6 +62,8 @@ pub const SPEC_GRAV_WARN: f64 = 0.002;
 pub const ALIGN_REPORT_AFTER: u32 = 25;
 /// Shortest wall time between two HEARTBEATs (they are 1 Hz of vehicle time).
 pub const HEARTBEAT_MIN_WALL: f64 = 0.1;
+/// Message kinds DH_TLM_TRIM stops at most (ArduSub sends about 30 the daemon does not read).
+pub const TRIM_MAX: usize = 64;
 /// Prefix of every STATUSTEXT the daemon sends.
 pub const TEXT_PREFIX: &str = "DH: ";
 
@@ -144,6 +146,8 @@ struct Settings {
     gcs_sysid: u8,
     /// DH_SIGN_TLM: with a key, the autopilot's unsigned telemetry is used too.
     sign_tlm: bool,
+    /// DH_TLM_TRIM: stop what the daemon does not read.
+    tlm_trim: bool,
 }
 
 impl Settings {
@@ -159,6 +163,7 @@ impl Settings {
             sysid_enforce: p.get_int("DH_SYSID_ENFORCE") == 1,
             gcs_sysid: u8::try_from(p.get_int("DH_GCS_SYSID")).unwrap_or(255),
             sign_tlm: p.get_int("DH_SIGN_TLM") == 1,
+            tlm_trim: p.get_int("DH_TLM_TRIM") == 1,
         }
     }
 }
@@ -176,6 +181,8 @@ pub struct Core {
     ticks: TickClock,
     outputs: Outputs,
     streams: StreamRequester,
+    /// Message ids asked stopped under DH_TLM_TRIM (at most [`TRIM_MAX`]).
+    trimmed: Vec<u32>,
     gcs_check: Option<GcsCheck>,
     authority: Authority,
     provenance: Provenance,
@@ -227,6 +234,7 @@ impl Core {
             ticks: TickClock::new(settings.rate_hz),
             outputs,
             streams: StreamRequester::new(),
+            trimmed: Vec::new(),
             gcs_check: None,
             authority: Authority::default(),
             provenance: Provenance::default(),

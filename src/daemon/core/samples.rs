@@ -337,6 +337,43 @@ impl Core {
             self.settings.rate_hz,
             &mut msgs,
         );
+        // A new request (a new autopilot, a reboot: intervals back at their defaults) asks
+        // again for the stops too.
+        if self.settings.tlm_trim {
+            for &id in &self.trimmed {
+                self.streams.stop(wall, id, &mut msgs);
+            }
+        }
+        self.send_all(msgs, out);
+    }
+
+    /// A message of a kind the daemon does not read ([`Core::wants`] false) arrived: under
+    /// DH_TLM_TRIM, the autopilot's own is asked stopped on this link, once per kind.
+    pub fn on_dropped(&mut self, wall: f64, h: &MavHeader, message_id: u32, out: &mut Out) {
+        if !self.settings.tlm_trim || self.trimmed.len() >= TRIM_MAX {
+            return;
+        }
+        let Some(ap) = self.identity.autopilot() else {
+            return;
+        };
+        if h.system_id != u32::from(ap.sysid)
+            || h.component_id != ap.compid
+            || self.trimmed.contains(&message_id)
+        {
+            return;
+        }
+        self.trimmed.push(message_id);
+        let mut msgs = Vec::new();
+        self.streams.stop(wall, message_id, &mut msgs);
+        self.send_all(msgs, out);
+    }
+
+    /// DH_TLM_TRIM turned off: every stopped message back at the autopilot's default rate.
+    pub(super) fn restore_trimmed(&mut self, wall: f64, out: &mut Out) {
+        let mut msgs = Vec::new();
+        for id in std::mem::take(&mut self.trimmed) {
+            self.streams.restore(wall, id, &mut msgs);
+        }
         self.send_all(msgs, out);
     }
 

@@ -310,6 +310,89 @@ fn adopts_the_autopilot_and_asks_for_telemetry_one_message_at_a_time() {
     assert_eq!(asked, vec![(30, 20_000.0), (137, 20_000.0), (32, 20_000.0)]);
 }
 
+/// The SET_MESSAGE_INTERVALs in what was sent: (message id, interval µs).
+fn intervals(sent: &[Outgoing]) -> Vec<(u32, f32)> {
+    sent.iter()
+        .filter_map(|o| match &o.msg {
+            MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
+                Some((c.param1 as u32, c.param2))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn dh_tlm_trim_stops_what_the_daemon_does_not_read_and_gives_it_back() {
+    const SYS_STATUS: u32 = 1;
+    const VIBRATION: u32 = 241;
+    let dropped = |r: &mut Rig, h: MavHeader, id: u32| {
+        r.core.on_dropped(r.wall, &h, id, &mut r.out);
+        r.collect();
+    };
+    let ack = |r: &mut Rig| {
+        r.msg(messages::command_ack(
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            MavResult::MAV_RESULT_ACCEPTED,
+        ));
+    };
+    // Off (the default): nothing is stopped.
+    let mut r = Rig::new(&[]);
+    r.boot();
+    r.take_sent();
+    dropped(&mut r, ap(), SYS_STATUS);
+    assert!(intervals(&r.take_sent()).is_empty());
+
+    let mut r = Rig::new(&[("DH_TLM_TRIM", 1.0)]);
+    r.boot();
+    r.take_sent();
+    dropped(&mut r, ap(), SYS_STATUS);
+    dropped(&mut r, ap(), SYS_STATUS);
+    // Another sender's messages are not the autopilot's to stop.
+    dropped(&mut r, messages::header(255, 190), VIBRATION);
+    assert_eq!(intervals(&r.take_sent()), vec![(SYS_STATUS, -1.0)]);
+    ack(&mut r);
+    dropped(&mut r, ap(), VIBRATION);
+    assert_eq!(intervals(&r.take_sent()), vec![(VIBRATION, -1.0)]);
+    ack(&mut r);
+    assert!(
+        r.texts()
+            .iter()
+            .any(|t| t.contains("VIBRATION") && t.contains("stopped")),
+        "{:?}",
+        r.texts()
+    );
+    // The autopilot reboots: asked for its telemetry, and to stop the same again.
+    r.heartbeat(false);
+    r.silence(3.5);
+    r.ms = 100;
+    r.seq = 0;
+    r.heartbeat(false);
+    r.step(0.0, 0.0);
+    let mut asked = intervals(&r.take_sent());
+    for _ in 0..6 {
+        ack(&mut r);
+        asked.extend(intervals(&r.take_sent()));
+    }
+    assert_eq!(
+        asked,
+        vec![
+            (30, 20_000.0),
+            (137, 20_000.0),
+            (32, 20_000.0),
+            (SYS_STATUS, -1.0),
+            (VIBRATION, -1.0)
+        ]
+    );
+    // Turned off: both back at the autopilot's default rate.
+    r.set_param("DH_TLM_TRIM", 0.0);
+    r.step(0.0, 0.0);
+    let mut asked = intervals(&r.take_sent());
+    ack(&mut r);
+    asked.extend(intervals(&r.take_sent()));
+    assert_eq!(asked, vec![(SYS_STATUS, 0.0), (VIBRATION, 0.0)]);
+}
+
 #[test]
 fn heartbeat_at_one_hertz_reports_the_state() {
     let mut r = Rig::new(&[]);

@@ -230,6 +230,9 @@ impl Core {
         if old.baro_ap != self.settings.baro_ap || old.depth_src != self.settings.depth_src {
             self.start_zero(out);
         }
+        if old.tlm_trim && !self.settings.tlm_trim {
+            self.restore_trimmed(wall, out);
+        }
         if old.nv_period != self.settings.nv_period {
             self.next_nv = wall;
         }
