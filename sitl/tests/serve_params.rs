@@ -110,7 +110,10 @@ fn a_read_is_answered_to_the_asker_and_a_change_to_everyone() {
         0,
         "not the ground station"
     );
-    // A change made by the ground station reaches the companion too.
+    // A change made by the ground station reaches the companion too. The companion read
+    // nothing for a second of ×20 telemetry: its socket's buffer is full, and would drop the
+    // answer (a loaded machine showed it), so it is emptied first.
+    companion.drain();
     gcs.param_set_send("SIM_BUOYANCY", 2.0);
     assert_eq!(values_seen(&mut companion, "SIM_BUOYANCY"), 1);
 }
