@@ -114,6 +114,38 @@ impl Rng {
     }
 }
 
+/// 1/(2k + 1), k = 0..=12: the atanh series of [`ln`].
+const INV_ODD: [f64; 13] = {
+    let mut c = [0.0; 13];
+    let mut k = 0;
+    while k < 13 {
+        c[k] = 1.0 / (2 * k + 1) as f64;
+        k += 1;
+    }
+    c
+};
+
+/// 1/((2k + 2)(2k + 3)) and 1/((2k + 1)(2k + 2)), k = 0..13: the nested Taylor series of
+/// [`sin_cos_turns`] (multiplies instead of divisions: the draws cost a third as much).
+const INV_SIN_STEP: [f64; 13] = {
+    let mut c = [0.0; 13];
+    let mut k = 0;
+    while k < 13 {
+        c[k] = 1.0 / ((2 * k + 2) * (2 * k + 3)) as f64;
+        k += 1;
+    }
+    c
+};
+const INV_COS_STEP: [f64; 13] = {
+    let mut c = [0.0; 13];
+    let mut k = 0;
+    while k < 13 {
+        c[k] = 1.0 / ((2 * k + 1) * (2 * k + 2)) as f64;
+        k += 1;
+    }
+    c
+};
+
 /// Natural logarithm of a positive, finite, normal `x`, by exponent split and the atanh series
 /// ln m = 2 atanh((m − 1)/(m + 1)) on m ∈ [√½, √2]. Accurate to a few ulp.
 pub(crate) fn ln(x: f64) -> f64 {
@@ -129,8 +161,8 @@ pub(crate) fn ln(x: f64) -> f64 {
     let s2 = s * s;
     // Horner over 1 + s²/3 + s⁴/5 + … + s²⁴/25; |s| ≤ 0.1716 so the tail is below 1e-19.
     let mut series = 0.0;
-    for k in (0..=12).rev() {
-        series = series * s2 + 1.0 / (2 * k + 1) as f64;
+    for c in INV_ODD.iter().rev() {
+        series = series * s2 + c;
     }
     exponent as f64 * LN_2 + 2.0 * s * series
 }
@@ -143,11 +175,11 @@ pub(crate) fn sin_cos_turns(t: f64) -> (f64, f64) {
     let angle = (quarter_turns - quadrant) * FRAC_PI_2;
     let a2 = angle * angle;
     // sin a = a Σ (−a²)^k/(2k+1)!, cos a = Σ (−a²)^k/(2k)!, 13 terms each: error < 1e-20.
+    // Nested: 1 − a²/(2·3) (1 − a²/(4·5) (…)), each step a multiply by a constant reciprocal.
     let (mut sin_series, mut cos_series) = (0.0, 0.0);
-    for k in (0..13).rev() {
-        let n = 2 * k as i64;
-        sin_series = 1.0 - sin_series * a2 / ((n + 2) * (n + 3)) as f64;
-        cos_series = 1.0 - cos_series * a2 / ((n + 1) * (n + 2)) as f64;
+    for (inv_sin, inv_cos) in INV_SIN_STEP.iter().zip(&INV_COS_STEP).rev() {
+        sin_series = 1.0 - sin_series * a2 * inv_sin;
+        cos_series = 1.0 - cos_series * a2 * inv_cos;
     }
     let (s, c) = (angle * sin_series, cos_series);
     match quadrant as i64 & 3 {

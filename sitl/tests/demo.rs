@@ -49,8 +49,10 @@ fn a_short_demo_holds_depth_and_writes_its_files() {
     let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
     let (t, phase, depth, error) = (col("t_s"), col("phase"), col("depth_m"), col("error_m"));
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    // 90 simulated seconds sampled every 50 ms (and the shutdown after).
-    assert!(rows.len() > 1700, "{} rows", rows.len());
+    // 90 simulated seconds sampled every 50 ms (and the shutdown after). The demo samples
+    // when it runs, every 2.5 ms of wall time at ×20: a loaded machine skips some (1673 of
+    // 1800 seen once), so the bound asks for most of them, not all.
+    assert!(rows.len() > 1500, "{} rows", rows.len());
     let num = |r: &Vec<&str>, i: usize| r[i].parse::<f64>().unwrap();
     let last = rows.last().unwrap();
     assert!(num(last, t) >= 90.0);
