@@ -642,7 +642,7 @@ impl Wiring {
                 self.dispatch(core, out, Some(at));
             }
             m => {
-                core.on_dropped(now, h, m.message_id(), out);
+                core.on_dropped(now, h, m.message_id(), signed, out);
                 if !out.send.is_empty() {
                     self.dispatch(core, out, None);
                 }

@@ -348,9 +348,20 @@ impl Core {
     }
 
     /// A message of a kind the daemon does not read ([`Core::wants`] false) arrived: under
-    /// DH_TLM_TRIM, the autopilot's own is asked stopped on this link, once per kind.
-    pub fn on_dropped(&mut self, wall: f64, h: &MavHeader, message_id: u32, out: &mut Out) {
-        if !self.settings.tlm_trim || self.trimmed.len() >= TRIM_MAX {
+    /// DH_TLM_TRIM, the autopilot's own is asked stopped on this link, once per kind. With
+    /// signing on, only a signed frame (or any, with DH_SIGN_TLM) is taken as the autopilot's.
+    pub fn on_dropped(
+        &mut self,
+        wall: f64,
+        h: &MavHeader,
+        message_id: u32,
+        signed: bool,
+        out: &mut Out,
+    ) {
+        if !self.settings.tlm_trim
+            || self.trimmed.len() >= TRIM_MAX
+            || (self.signing && !signed && !self.settings.sign_tlm)
+        {
             return;
         }
         let Some(ap) = self.identity.autopilot() else {

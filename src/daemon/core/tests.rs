@@ -327,7 +327,7 @@ fn dh_tlm_trim_stops_what_the_daemon_does_not_read_and_gives_it_back() {
     const SYS_STATUS: u32 = 1;
     const VIBRATION: u32 = 241;
     let dropped = |r: &mut Rig, h: MavHeader, id: u32| {
-        r.core.on_dropped(r.wall, &h, id, &mut r.out);
+        r.core.on_dropped(r.wall, &h, id, false, &mut r.out);
         r.collect();
     };
     let ack = |r: &mut Rig| {
@@ -384,13 +384,27 @@ fn dh_tlm_trim_stops_what_the_daemon_does_not_read_and_gives_it_back() {
             (VIBRATION, -1.0)
         ]
     );
-    // Turned off: both back at the autopilot's default rate.
+    // With signing on, an unsigned frame in the autopilot's name stops nothing; a signed one does.
+    r.core.set_signing(true);
+    dropped(&mut r, ap(), 30_000);
+    assert!(
+        intervals(&r.take_sent()).is_empty(),
+        "unsigned, not the autopilot's"
+    );
+    r.core.on_dropped(r.wall, &ap(), 242, true, &mut r.out);
+    r.collect();
+    assert_eq!(intervals(&r.take_sent()), vec![(242, -1.0)]);
+    r.core.set_signing(false);
+    ack(&mut r);
+    // Turned off: every stopped kind back at the autopilot's default rate.
     r.set_param("DH_TLM_TRIM", 0.0);
     r.step(0.0, 0.0);
     let mut asked = intervals(&r.take_sent());
-    ack(&mut r);
-    asked.extend(intervals(&r.take_sent()));
-    assert_eq!(asked, vec![(SYS_STATUS, 0.0), (VIBRATION, 0.0)]);
+    for _ in 0..2 {
+        ack(&mut r);
+        asked.extend(intervals(&r.take_sent()));
+    }
+    assert_eq!(asked, vec![(SYS_STATUS, 0.0), (VIBRATION, 0.0), (242, 0.0)]);
 }
 
 #[test]
