@@ -1,5 +1,5 @@
 """The security issue's two attacks, run against the daemon holding 7.5 m on the bundled SITL
-(x10), one layer at a time and all together (README "Security"):
+(x5), one layer at a time and all together (README "Security"):
 
 1. a flood from system 42 — an armed sub's HEARTBEAT, wild ATTITUDE and pressure,
    PARAM_SET DH_DEPTH 50, a set-point to 40 m and a command for the daemon, garbage;
@@ -27,6 +27,11 @@ FLOOD_HZ = 20_000
 FLOOD_VIA_VEHICLE_HZ = 2_000
 PRESSURE_HZ = 200
 RMS_MAX_M = 0.01
+# The attacks are paced in wall time and share two cores with the SITL, the router and the
+# ground station; every wall millisecond a starved process loses is SPEEDUP milliseconds of the
+# vehicle's. At x10 a 50 ms stall of the router is a DH_FS_TIMEOUT of silence (seen once in CI:
+# 1.36 cm against 0.24-0.28 cm in every other run); at x5 the same stall is 0.25 s.
+SPEEDUP = 5
 PASSPHRASE = "depthhold security test"
 
 
@@ -60,7 +65,7 @@ def held(rig, params=None, router=False, signing=None):
         key_path = signing / "signing.key"
         key_path.write_text(PASSPHRASE + "\n")
         os.chmod(key_path, 0o600)
-    rig = rig(depth=HOLD, params=values, router=router, signing_key=key_path)
+    rig = rig(depth=HOLD, params=values, router=router, signing_key=key_path, speedup=SPEEDUP)
     if signing is not None:
         rig.gcs.setup_signing(hashlib.sha256(PASSPHRASE.encode()).digest())
     t0 = rig.engage()
@@ -84,7 +89,9 @@ def still_holding(rig, t_start, label, sent):
     e = rms(g, t_start, t_end + 5)
     print(f"\n{label}: sent {sent} in {ATTACK_S:.0f} s wall ({t_end - t_start:.0f} s vehicle); "
           f"hold RMS {100 * e:.2f} cm")
-    assert e <= RMS_MAX_M, f"hold RMS {100 * e:.2f} cm under attack"
+    said = [line for line in rig.daemon_log().splitlines()
+            if "FAILSAFE" in line or "ENGAGED" in line]
+    assert e <= RMS_MAX_M, f"hold RMS {100 * e:.2f} cm under attack; the daemon said: {said[-6:]}"
 
 
 def test_a_udpout_socket_hears_only_its_peer(rigs):
