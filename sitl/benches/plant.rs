@@ -1,5 +1,5 @@
-//! Cost of the simulation's hot paths: one 10 ms plant step (two RK4 sub-steps at 200 Hz) in
-//! cruise, and one sampling of every sensor. Run with `cargo bench -p depthhold-sitl`.
+//! Cost of the simulation's hot paths: one 20 ms plant step (a control tick at DH_RATE_HZ 50:
+//! one RK4 step at the default 50 Hz) in cruise, and one sampling of every sensor. Run with `cargo bench -p depthhold-sitl`.
 
 use depthhold_sitl::plant::{
     ActuatorCommand, Environment, InitialState, Model, Plant, PlantConfig,
@@ -21,13 +21,13 @@ fn cruising_plant() -> Plant {
 }
 
 #[divan::bench]
-fn plant_step_10ms(bencher: Bencher) {
+fn plant_step_20ms(bencher: Bencher) {
     let mut plant = cruising_plant();
     let command = ActuatorCommand::thrust(0.01, 0.0, 3.86);
     let environment = Environment::calm();
     bencher.bench_local(|| {
         plant
-            .step(divan::black_box(0.01), &command, &environment)
+            .step(divan::black_box(0.02), &command, &environment)
             .expect("step");
         // Keep the open-loop-unstable vehicle in cruise so every iteration costs the same.
         if plant.time() > 5.0 {

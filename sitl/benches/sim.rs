@@ -1,5 +1,5 @@
 //! Speed of the offline simulator: one 600 s closed-loop run of realistic trajectory 2 (the
-//! daemon's Pilot at 50 Hz, the plant at 200 Hz, all sensors, the record of every tick).
+//! daemon's Pilot at 50 Hz, the plant at 50 Hz, all sensors, the record of every tick).
 //! The target is "well under a second" (real-time factor above 1000). Run with
 //! `cargo bench -p depthhold-sitl --bench sim`.
 

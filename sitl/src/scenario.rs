@@ -34,7 +34,7 @@
 //! fin_rate_dps = 60.0            # fin slew limit, 0 = none; default 60
 //! fin_lag_s = 0.1                # fin first-order lag, 0 = instant; default 0.1
 //! thrust_max_n = 12.0            # propeller limit (ahead only); default 12
-//! physics_rate_hz = 200.0        # RK4 rate; default 200
+//! physics_rate_hz = 50.0         # largest RK4 step 1/rate; default 50
 //! roll_torque = "propeller"      # "propeller" | "constant" | "off"; default "propeller"
 //! [plant.set]                    # absolute coefficient overrides (names as in the model file)
 //! [plant.scale]                  # multiplicative coefficient overrides (applied after set)

@@ -12,6 +12,14 @@ use depthhold_sitl::sensors::{SensorConfig, SensorReadings, Sensors};
 use nalgebra::{Complex, DMatrix, Vector3};
 
 const DEEP: f64 = 50.0;
+/// Each step is one control tick of the offline simulator (DH_RATE_HZ 50): at the default
+/// physics rate one RK4 step, so the numbers below are those of the integration `sim` flies.
+const TICK: f64 = 0.02;
+
+/// Ticks in `seconds`.
+fn ticks(seconds: f64) -> usize {
+    (seconds / TICK).round() as usize
+}
 
 fn regression_plant(initial: InitialState) -> Plant {
     Plant::new(
@@ -204,8 +212,8 @@ fn trim_with_seven_newtons_of_buoyancy() {
     let mut plant = plant;
     plant.set_state(&trim.state).expect("state");
     let command = ActuatorCommand::thrust(trim.stern_rad, 0.0, trim.thrust_n);
-    for _ in 0..100 {
-        plant.step(0.01, &command, &floating).expect("step");
+    for _ in 0..ticks(1.0) {
+        plant.step(TICK, &command, &floating).expect("step");
     }
     let s = plant.state();
     close("trimmed depth after 1 s", s.depth(), DEEP, 1e-4);
@@ -228,12 +236,12 @@ fn stern_step(config: PlantConfig) -> (f64, f64, f64, f64) {
     let command = ActuatorCommand::thrust(5f64.to_radians(), 0.0, 3.86);
     let environment = Environment::calm();
     let (mut pitch_1, mut pitch_3) = (f64::NAN, f64::NAN);
-    for step in 1..=1000 {
-        plant.step(0.01, &command, &environment).expect("step");
-        match step {
-            100 => pitch_1 = plant.state().euler().pitch.to_degrees(),
-            300 => pitch_3 = plant.state().euler().pitch.to_degrees(),
-            _ => {}
+    for step in 1..=ticks(10.0) {
+        plant.step(TICK, &command, &environment).expect("step");
+        if step == ticks(1.0) {
+            pitch_1 = plant.state().euler().pitch.to_degrees();
+        } else if step == ticks(3.0) {
+            pitch_3 = plant.state().euler().pitch.to_degrees();
         }
     }
     let s = plant.state();
@@ -287,13 +295,13 @@ fn open_loop(initial_pitch_deg: f64, buoyancy_offset_n: f64) -> (f64, f64, (f64,
     let command = ActuatorCommand::thrust(0.0, 0.0, 3.86);
     let (mut max_pitch, mut max_dz) = (0.0f64, 0.0f64);
     let mut late = (f64::INFINITY, f64::NEG_INFINITY);
-    for step in 1..=6000 {
-        plant.step(0.01, &command, &environment).expect("step");
+    for step in 1..=ticks(60.0) {
+        plant.step(TICK, &command, &environment).expect("step");
         let s = plant.state();
         let pitch = s.euler().pitch.to_degrees();
         max_pitch = max_pitch.max(pitch.abs());
         max_dz = max_dz.max((s.depth() - DEEP).abs());
-        if step > 3000 {
+        if step > ticks(30.0) {
             late = (late.0.min(pitch), late.1.max(pitch));
         }
     }
@@ -405,11 +413,15 @@ fn quaternion_stays_unit_and_nothing_turns_nan_under_violent_commands() {
         ..Environment::calm()
     };
     let mut max_pitch = 0.0f64;
-    for step in 0..30_000 {
+    for step in 0..ticks(300.0) {
         // Full deflection, reversed every 3 s, stern and rudder out of phase; full thrust.
-        let sign = if (step / 300) % 2 == 0 { 1.0 } else { -1.0 };
+        let sign = if (step / ticks(3.0)).is_multiple_of(2) {
+            1.0
+        } else {
+            -1.0
+        };
         let command = ActuatorCommand::thrust(sign * 1.0, -sign * 1.0, 12.0);
-        plant.step(0.01, &command, &environment).expect("step");
+        plant.step(TICK, &command, &environment).expect("step");
         let s = plant.state();
         let norm = s.attitude.quaternion().norm();
         assert!((norm - 1.0).abs() < 1e-12, "|q| = {norm} at step {step}");
@@ -439,10 +451,10 @@ fn steep_pitch_through_the_vertical_is_not_a_singularity() {
     let mut initial = initial;
     initial.nu[4] = -0.3;
     let mut plant = regression_plant(initial);
-    for _ in 0..500 {
+    for _ in 0..ticks(5.0) {
         plant
             .step(
-                0.01,
+                TICK,
                 &ActuatorCommand::thrust(0.0, 0.0, 3.86),
                 &Environment::calm(),
             )
@@ -466,9 +478,9 @@ fn at_rest_at_the_surface_the_hull_stays_afloat() {
         let initial = InitialState::at_surface(&model, offset);
         let mut plant = Plant::new(model.clone(), PlantConfig::default(), initial).expect("plant");
         let start = plant.state().depth();
-        for _ in 0..12_000 {
+        for _ in 0..ticks(120.0) {
             plant
-                .step(0.01, &ActuatorCommand::neutral(), &environment)
+                .step(TICK, &ActuatorCommand::neutral(), &environment)
                 .expect("step");
             let z = plant.state().depth();
             assert!(
@@ -513,13 +525,13 @@ fn dropped_from_above_the_water_a_buoyant_hull_falls_back_and_floats() {
     .expect("plant");
     let mut deepest = f64::NEG_INFINITY;
     let mut highest_after_entry = f64::INFINITY;
-    for step in 0..30_000 {
+    for step in 0..ticks(300.0) {
         plant
-            .step(0.01, &ActuatorCommand::neutral(), &environment)
+            .step(TICK, &ActuatorCommand::neutral(), &environment)
             .expect("step");
         let z = plant.state().depth();
         deepest = deepest.max(z);
-        if step > 100 {
+        if step > ticks(1.0) {
             highest_after_entry = highest_after_entry.min(z);
         }
     }
@@ -549,8 +561,8 @@ fn a_dive_from_the_surface_under_fixed_stern_plane_and_thrust_goes_down() {
         let command = ActuatorCommand::thrust(10f64.to_radians(), 0.0, 6.0);
         let mut depths = Vec::new();
         for _ in 0..30 {
-            for _ in 0..100 {
-                plant.step(0.01, &command, &environment).expect("step");
+            for _ in 0..ticks(1.0) {
+                plant.step(TICK, &command, &environment).expect("step");
             }
             depths.push(plant.state().depth());
         }
@@ -566,7 +578,7 @@ fn a_dive_from_the_surface_under_fixed_stern_plane_and_thrust_goes_down() {
 
 #[test]
 fn the_control_rate_does_not_change_the_physics() {
-    // The same 10 s manoeuvre driven at 100 Hz and at 30 Hz (sub-steps of 5 ms and 4.8 ms)
+    // The same 10 s manoeuvre driven at 100 Hz and at 30 Hz (sub-steps of 10 ms and 16.7 ms)
     // with a command that changes only at whole seconds ends in the same place.
     let run = |dt: f64| {
         let mut plant = regression_plant(InitialState::at_depth(DEEP, 1.54));
@@ -602,16 +614,15 @@ fn the_control_rate_does_not_change_the_physics() {
         1e-7,
     );
     // And chunking a step into pieces of the physics step changes nothing at all.
+    let h = 1.0 / PlantConfig::default().physics_rate_hz;
     let mut one = regression_plant(InitialState::at_depth(DEEP, 1.54));
     let mut two = regression_plant(InitialState::at_depth(DEEP, 1.54));
     let command = ActuatorCommand::thrust(0.05, 0.01, 3.86);
     for _ in 0..100 {
-        one.step(0.01, &command, &Environment::calm())
+        one.step(2.0 * h, &command, &Environment::calm())
             .expect("step");
-        two.step(0.005, &command, &Environment::calm())
-            .expect("step");
-        two.step(0.005, &command, &Environment::calm())
-            .expect("step");
+        two.step(h, &command, &Environment::calm()).expect("step");
+        two.step(h, &command, &Environment::calm()).expect("step");
     }
     assert_eq!(one.state().position_ned, two.state().position_ned);
 }
@@ -630,9 +641,9 @@ fn hydrodynamics_see_the_water_not_the_ground() {
         current_ned_m_s: current,
         ..Environment::calm()
     };
-    for _ in 0..6000 {
+    for _ in 0..ticks(60.0) {
         plant
-            .step(0.01, &ActuatorCommand::neutral(), &environment)
+            .step(TICK, &ActuatorCommand::neutral(), &environment)
             .expect("step");
     }
     let s = plant.state();

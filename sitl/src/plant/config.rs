@@ -69,12 +69,14 @@ pub struct PlantConfig {
 }
 
 impl Default for PlantConfig {
-    /// 200 Hz physics; fins ±15°, 60°/s, 0.1 s lag; thrust 0…12 N, instant; roll torque from
-    /// the propeller; noise moments drawn at 100 Hz; seed 0.
+    /// 50 Hz physics (one RK4 step per control tick at DH_RATE_HZ 50; the regression numbers
+    /// of auv-model.md §5.2 hold at it, sitl/tests/validation.rs); fins ±15°, 60°/s, 0.1 s lag;
+    /// thrust 0…12 N, instant; roll torque from the propeller; noise moments drawn at 100 Hz;
+    /// seed 0.
     fn default() -> Self {
         let fin = ActuatorLimits::fin(15f64.to_radians(), Some(60f64.to_radians()), 0.1);
         Self {
-            physics_rate_hz: 200.0,
+            physics_rate_hz: 50.0,
             stern: fin,
             rudder: fin,
             thrust: ActuatorLimits {

@@ -19,7 +19,8 @@ pub struct Environment {
     /// a `Disturbance` in the middle component.
     pub external_moment_nm: Vector3<f64>,
     /// Standard deviation of white-noise moments [K, M, N] (N m) that the plant draws from its
-    /// own seeded generator, one sample per `PlantConfig::moment_noise_interval_s`, held.
+    /// own seeded generator, one sample per `PlantConfig::moment_noise_interval_s`, held (a
+    /// physics step that spans several intervals applies the mean of their samples).
     pub moment_noise_std_nm: Vector3<f64>,
 }
 
@@ -105,15 +106,26 @@ impl MomentNoise {
         }
     }
 
-    /// The moment (N m) to apply from plant time `t` on, for standard deviations `std`.
-    pub fn moment(&mut self, t: f64, std: &Vector3<f64>) -> Vector3<f64> {
-        while t >= self.next_draw_s {
-            self.unit_sample = Vector3::new(
+    /// The moment (N m) to apply over the physics step [t, t + h), for standard deviations
+    /// `std`. Every interval that starts within the step gets its own draw, and the step
+    /// applies their mean: the same impulse, and the same low-frequency power σ²·interval,
+    /// however many intervals one step spans. A step that starts none keeps the last value.
+    pub fn moment(&mut self, t: f64, h: f64, std: &Vector3<f64>) -> Vector3<f64> {
+        // Step and draw times are sums of different increments: a draw that falls on the
+        // step's end within rounding belongs to the next step.
+        let end = t + h - 1e-9 * self.interval_s;
+        let (mut sum, mut draws) = (Vector3::zeros(), 0u32);
+        while self.next_draw_s < end || self.next_draw_s <= t {
+            sum += Vector3::new(
                 self.rng.gaussian(),
                 self.rng.gaussian(),
                 self.rng.gaussian(),
             );
+            draws += 1;
             self.next_draw_s += self.interval_s;
+        }
+        if draws > 0 {
+            self.unit_sample = sum / f64::from(draws);
         }
         self.unit_sample.component_mul(std)
     }
@@ -141,9 +153,25 @@ mod tests {
     fn moment_noise_holds_between_draws() {
         let mut noise = MomentNoise::new(3, 0.1);
         let std = Vector3::new(1.0, 2.0, 0.0);
-        let first = noise.moment(0.0, &std);
-        assert_eq!(noise.moment(0.05, &std), first);
-        assert_ne!(noise.moment(0.1, &std), first);
+        let first = noise.moment(0.0, 0.05, &std);
+        assert_eq!(noise.moment(0.05, 0.05, &std), first);
+        assert_ne!(noise.moment(0.1, 0.05, &std), first);
         assert_eq!(first.z, 0.0);
+    }
+
+    #[test]
+    fn a_step_longer_than_the_interval_applies_the_mean_of_its_draws() {
+        // One 20 ms step over two 10 ms intervals applies the mean of the two draws that two
+        // 10 ms steps apply one after the other.
+        let std = Vector3::new(1.0, 1.0, 1.0);
+        let mut fine = MomentNoise::new(5, 0.01);
+        let mut coarse = MomentNoise::new(5, 0.01);
+        for k in 0..50 {
+            let t = 0.02 * f64::from(k);
+            let a = fine.moment(t, 0.01, &std);
+            let b = fine.moment(t + 0.01, 0.01, &std);
+            let mean = coarse.moment(t, 0.02, &std);
+            assert!((mean - (a + b) / 2.0).norm() < 1e-15, "step {k}");
+        }
     }
 }

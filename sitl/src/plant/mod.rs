@@ -205,7 +205,7 @@ impl Plant {
             }
             let noise = self
                 .noise
-                .moment(self.time_s, &environment.moment_noise_std_nm);
+                .moment(self.time_s, h, &environment.moment_noise_std_nm);
             let stern = self.stern.advance(command.stern_rad, h);
             let rudder = self.rudder.advance(command.rudder_rad, h);
             let thrust = self.thrust.advance(thrust_command, h);
