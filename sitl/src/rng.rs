@@ -1,13 +1,14 @@
 //! The simulator's one random-number generator: xoshiro256** seeded through SplitMix64, with
-//! uniform and Gaussian (Box–Muller) draws. Everything random in the SITL (sensor noise, dropout,
+//! uniform and Gaussian (a 128-layer ziggurat) draws. Everything random in the SITL (sensor noise, dropout,
 //! disturbance moments) draws from a `Rng` made from a seed, so a seed names a run.
 //!
 //! Bit-for-bit reproducibility across machines: the generator is integer arithmetic, and the
 //! Gaussian transform uses only IEEE-754 `+ − × ÷` and `sqrt` (correctly rounded everywhere) —
-//! its logarithm and sine/cosine are evaluated here by series rather than by the platform's libm,
-//! whose last bit differs between C libraries. Owns nothing else; touches no clock or OS entropy.
+//! its tables, exponential and logarithm are evaluated here by series rather than by the
+//! platform's libm, whose last bit differs between C libraries. Owns nothing else; touches no clock or OS entropy.
 
-use std::f64::consts::{FRAC_PI_2, LN_2, SQRT_2};
+use std::f64::consts::{LN_2, SQRT_2};
+use std::sync::OnceLock;
 
 /// SplitMix64 (Steele, Lea & Flood 2014): used to expand a 64-bit seed into generator state.
 #[derive(Debug, Clone)]
@@ -29,11 +30,10 @@ impl SplitMix64 {
     }
 }
 
-/// xoshiro256** (Blackman & Vigna 2018) with a cached second Box–Muller deviate.
+/// xoshiro256** (Blackman & Vigna 2018).
 #[derive(Debug, Clone)]
 pub struct Rng {
     s: [u64; 4],
-    spare_gaussian: Option<f64>,
 }
 
 impl Rng {
@@ -62,10 +62,7 @@ impl Rng {
         if s == [0; 4] {
             return Self::new(0);
         }
-        Self {
-            s,
-            spare_gaussian: None,
-        }
+        Self { s }
     }
 
     pub fn next_u64(&mut self) -> u64 {
@@ -95,17 +92,40 @@ impl Rng {
         self.uniform() < p
     }
 
-    /// Standard normal deviate (mean 0, variance 1) by the Box–Muller transform.
+    /// Standard normal deviate (mean 0, variance 1) by the ziggurat of Marsaglia & Tsang
+    /// (2000) in Doornik's form (2005): one 64-bit draw picks a layer (its 7 low bits) and a
+    /// signed point across it (its 53 high bits); 98.8 % of draws end there, the rest test the
+    /// wedge against the density or draw from the tail beyond [`ZIGGURAT_R`].
     pub fn gaussian(&mut self) -> f64 {
-        if let Some(z) = self.spare_gaussian.take() {
-            return z;
+        let z = ziggurat();
+        loop {
+            let bits = self.next_u64();
+            let layer = (bits & 0x7f) as usize;
+            let u = (bits >> 11) as f64 * (2.0 / (1u64 << 53) as f64) - 1.0; // [−1, 1)
+            let x = u * z.x[layer];
+            if x.abs() < z.x[layer + 1] {
+                return x;
+            }
+            if layer == 0 {
+                return self.gaussian_tail(u < 0.0);
+            }
+            let y = z.f[layer] + self.uniform() * (z.f[layer + 1] - z.f[layer]);
+            if y < exp(-0.5 * x * x) {
+                return x;
+            }
         }
-        let u1 = 1.0 - self.uniform(); // (0, 1]: ln never sees 0
-        let u2 = self.uniform();
-        let radius = (-2.0 * ln(u1)).sqrt();
-        let (sin, cos) = sin_cos_turns(u2);
-        self.spare_gaussian = Some(radius * sin);
-        radius * cos
+    }
+
+    /// A deviate beyond ±[`ZIGGURAT_R`] (Marsaglia 1964).
+    fn gaussian_tail(&mut self, negative: bool) -> f64 {
+        loop {
+            let x = -ln(1.0 - self.uniform()) / ZIGGURAT_R;
+            let y = -ln(1.0 - self.uniform());
+            if 2.0 * y >= x * x {
+                let z = ZIGGURAT_R + x;
+                return if negative { -z } else { z };
+            }
+        }
     }
 
     /// Normal deviate with standard deviation `std` (0 gives exactly 0, still consuming a draw).
@@ -114,33 +134,75 @@ impl Rng {
     }
 }
 
+/// Where the ziggurat's tail begins, and the area of each of its 128 layers (Marsaglia & Tsang
+/// 2000, for the unnormalised density e^(−x²/2)).
+const ZIGGURAT_R: f64 = 3.442_619_855_899;
+const ZIGGURAT_AREA: f64 = 9.912_563_035_262_17e-3;
+const LAYERS: usize = 128;
+
+/// The layers' edges x[i] (x[0] = area / f(r) for the base layer and its tail, x[1] = r,
+/// falling to x[128] = 0) and the density at each, f[i] = e^(−x[i]²/2).
+struct Ziggurat {
+    x: [f64; LAYERS + 1],
+    f: [f64; LAYERS + 1],
+}
+
+fn ziggurat() -> &'static Ziggurat {
+    static TABLES: OnceLock<Ziggurat> = OnceLock::new();
+    TABLES.get_or_init(|| {
+        let density = |x: f64| exp(-0.5 * x * x);
+        let mut x = [0.0; LAYERS + 1];
+        x[0] = ZIGGURAT_AREA / density(ZIGGURAT_R);
+        x[1] = ZIGGURAT_R;
+        for i in 1..LAYERS - 1 {
+            // Each layer has the same area: x[i] (f(x[i+1]) − f(x[i])) = area.
+            x[i + 1] = (-2.0 * ln(ZIGGURAT_AREA / x[i] + density(x[i]))).sqrt();
+        }
+        x[LAYERS] = 0.0;
+        let mut f = [0.0; LAYERS + 1];
+        for (f, x) in f.iter_mut().zip(&x) {
+            *f = density(*x);
+        }
+        Ziggurat { x, f }
+    })
+}
+
+/// 1/k!, k = 0..=13: the Taylor series of [`exp`].
+const INV_FACTORIAL: [f64; 14] = {
+    let mut c = [1.0; 14];
+    let mut k = 1;
+    while k < 14 {
+        c[k] = c[k - 1] / k as f64;
+        k += 1;
+    }
+    c
+};
+
+/// e^x for x ≤ 0 down to the smallest normal result (`0` below), by x = k ln 2 + r,
+/// |r| ≤ ½ ln 2, and the Taylor series of e^r. Accurate to a few ulp.
+pub(crate) fn exp(x: f64) -> f64 {
+    debug_assert!(x <= 0.0);
+    if x < -708.0 {
+        return 0.0;
+    }
+    // ln 2 in two parts, the first with zeros in its low bits so that k·LN2_HI is exact.
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    let k = (x / LN_2).round();
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    let mut series = 0.0;
+    for c in INV_FACTORIAL.iter().rev() {
+        series = series * r + c;
+    }
+    series * f64::from_bits(((k as i64 + 1023) as u64) << 52)
+}
+
 /// 1/(2k + 1), k = 0..=12: the atanh series of [`ln`].
 const INV_ODD: [f64; 13] = {
     let mut c = [0.0; 13];
     let mut k = 0;
     while k < 13 {
         c[k] = 1.0 / (2 * k + 1) as f64;
-        k += 1;
-    }
-    c
-};
-
-/// 1/((2k + 2)(2k + 3)) and 1/((2k + 1)(2k + 2)), k = 0..13: the nested Taylor series of
-/// [`sin_cos_turns`] (multiplies instead of divisions: the draws cost a third as much).
-const INV_SIN_STEP: [f64; 13] = {
-    let mut c = [0.0; 13];
-    let mut k = 0;
-    while k < 13 {
-        c[k] = 1.0 / ((2 * k + 2) * (2 * k + 3)) as f64;
-        k += 1;
-    }
-    c
-};
-const INV_COS_STEP: [f64; 13] = {
-    let mut c = [0.0; 13];
-    let mut k = 0;
-    while k < 13 {
-        c[k] = 1.0 / ((2 * k + 1) * (2 * k + 2)) as f64;
         k += 1;
     }
     c
@@ -165,29 +227,6 @@ pub(crate) fn ln(x: f64) -> f64 {
         series = series * s2 + c;
     }
     exponent as f64 * LN_2 + 2.0 * s * series
-}
-
-/// (sin 2πt, cos 2πt) for t ∈ [0, 1), by quadrant reduction (exact: t·4 and its integer part)
-/// and Taylor series on [0, π/2).
-pub(crate) fn sin_cos_turns(t: f64) -> (f64, f64) {
-    let quarter_turns = t * 4.0;
-    let quadrant = quarter_turns.floor();
-    let angle = (quarter_turns - quadrant) * FRAC_PI_2;
-    let a2 = angle * angle;
-    // sin a = a Σ (−a²)^k/(2k+1)!, cos a = Σ (−a²)^k/(2k)!, 13 terms each: error < 1e-20.
-    // Nested: 1 − a²/(2·3) (1 − a²/(4·5) (…)), each step a multiply by a constant reciprocal.
-    let (mut sin_series, mut cos_series) = (0.0, 0.0);
-    for (inv_sin, inv_cos) in INV_SIN_STEP.iter().zip(&INV_COS_STEP).rev() {
-        sin_series = 1.0 - sin_series * a2 * inv_sin;
-        cos_series = 1.0 - cos_series * a2 * inv_cos;
-    }
-    let (s, c) = (angle * sin_series, cos_series);
-    match quadrant as i64 & 3 {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
 }
 
 #[cfg(test)]
@@ -240,22 +279,37 @@ mod tests {
     }
 
     #[test]
-    fn portable_sin_cos_agree_with_libm() {
-        for i in 0..4096 {
-            let t = i as f64 / 4096.0;
-            let (s, c) = sin_cos_turns(t);
-            // τ·t itself rounds (≈ 4e-16 near π), so compare to within that.
-            let a = std::f64::consts::TAU * t;
-            assert!((s - a.sin()).abs() < 1e-15, "sin at {t}");
-            assert!((c - a.cos()).abs() < 1e-15, "cos at {t}");
+    fn portable_exp_agrees_with_libm() {
+        let mut rng = Rng::new(11);
+        for _ in 0..10_000 {
+            let x = -40.0 * rng.uniform();
+            let (mine, libm) = (exp(x), x.exp());
+            assert!((mine - libm).abs() <= 4.0 * f64::EPSILON * libm, "e^{x}");
         }
+        assert_eq!(exp(0.0), 1.0);
+        assert_eq!(exp(-1000.0), 0.0);
+    }
+
+    #[test]
+    fn the_ziggurat_layers_have_equal_areas_and_close_at_zero() {
+        let z = ziggurat();
+        for i in 1..LAYERS - 1 {
+            let area = z.x[i] * (z.f[i + 1] - z.f[i]);
+            assert!((area - ZIGGURAT_AREA).abs() < 1e-15, "layer {i}: {area}");
+        }
+        // The top layer's own recursion lands on 0 (to the accuracy of the published r).
+        let top = z.x[LAYERS - 1] * (1.0 - z.f[LAYERS - 1]);
+        assert!((top - ZIGGURAT_AREA).abs() < 1e-9, "top layer {top}");
     }
 
     #[test]
     fn uniform_and_gaussian_have_the_right_moments() {
         let mut rng = Rng::new(1);
-        let n = 200_000;
+        // A million draws: the bounds below are six standard errors or more.
+        let n = 1_000_000;
         let (mut sum_u, mut sum_g, mut sum_g2) = (0.0, 0.0, 0.0);
+        let mut within = [0usize; 3];
+        let mut beyond_r = 0usize;
         for _ in 0..n {
             let u = rng.uniform();
             assert!((0.0..1.0).contains(&u));
@@ -263,10 +317,23 @@ mod tests {
             let g = rng.gaussian();
             sum_g += g;
             sum_g2 += g * g;
+            beyond_r += usize::from(g.abs() > ZIGGURAT_R);
+            for (k, count) in within.iter_mut().enumerate() {
+                *count += usize::from(g.abs() < (k + 1) as f64);
+            }
         }
         let n = n as f64;
         assert!((sum_u / n - 0.5).abs() < 0.005);
         assert!((sum_g / n).abs() < 0.01);
         assert!((sum_g2 / n - 1.0).abs() < 0.01);
+        // The normal's mass within 1, 2 and 3 standard deviations.
+        for (count, mass) in within.iter().zip([0.682_69, 0.954_50, 0.997_30]) {
+            assert!(
+                (*count as f64 / n - mass).abs() < 0.003,
+                "{count} vs {mass}"
+            );
+        }
+        // The tail beyond r = 3.4426 holds 5.76e-4 of the mass: 576 ± 24 of a million.
+        assert!((450..700).contains(&beyond_r), "{beyond_r} beyond r");
     }
 }
