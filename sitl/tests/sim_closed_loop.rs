@@ -51,6 +51,7 @@ fn every_shipped_scenario_loads() {
         "realistic-buoyancy",
         "realistic-current",
         "realistic-mismatch",
+        "realistic-ramp",
     ] {
         assert!(names.iter().any(|n| n == wanted), "{wanted} is not shipped");
     }
@@ -101,6 +102,23 @@ fn realistic_dive_reaches_and_holds_10_m() {
     );
     let last = run.rows.last().unwrap();
     assert!((last.z - 10.0).abs() < 0.02, "ends at {} m", last.z);
+}
+
+#[test]
+fn a_ramp_is_flown_to_its_end_without_running_through_the_corner() {
+    // 2 → 20 m at 0.25 m/s in a current: chasing the ramp through its corner put the
+    // reference 0.43 m and the vehicle 0.40 m past 20 m (RMS 7.0 cm against the ramp from
+    // 30 s); braking for the known end keeps both within a centimetre or two of it.
+    let s = load("realistic-ramp");
+    let run = fly(&s, Law::Backstepping);
+    let deepest = |f: fn(&sim::Row) -> f64| run.rows.iter().map(f).fold(f64::MIN, f64::max);
+    let (z_max, z_d_max) = (deepest(|r| r.z), deepest(|r| r.z_d));
+    assert!(z_d_max <= 20.0 + 1e-9, "the reference went to {z_d_max} m");
+    assert!(z_max < 20.03, "the vehicle went to {z_max} m");
+    let m = &run.metrics;
+    assert!(m.rms_m < 0.02 && m.max_abs_err_m < 0.10, "{m:?}");
+    let last = run.rows.last().unwrap();
+    assert!((last.z - 20.0).abs() < 0.02, "ends at {} m", last.z);
 }
 
 /// The previous preset's failure mode: on the mismatch case (fins 30 % weaker, Munk moment 30 %

@@ -10,8 +10,12 @@
 //! and a rate that could still be held under DH_DZ_MAX), after which a stop at full
 //! acceleration and jerk would bring the follower to rest relative to the target exactly on
 //! it (found by bisection; a time-optimal, overshoot-free approach). Close to the target a
-//! linear law with a triple pole takes over, so the jerk does not chatter at rest. The
-//! follower **starts from the measured depth and rate**
+//! linear law with a triple pole takes over, so the jerk does not chatter at rest. A target
+//! with a known end (a ramp, the last leg of waypoints: [`Target::final_leg`]) is a plan: the
+//! follower also never takes a jerk past the one that would bring it to rest on the end depth,
+//! so it brakes in time for the corner as it does for a new DH_DEPTH, instead of chasing the
+//! target through it and overshooting by the stopping distance (0.44 m from 0.25 m/s under
+//! DH_DZ_ACC 0.1, DH_DZ_JERK 0.1). The follower **starts from the measured depth and rate**
 //! ([`ReferenceGenerator::engage`], and every [`ReferenceGenerator::set_target`]), so x1 of
 //! (10) starts near zero and β of (14) stays inside the pitch clip. Its acceleration starts at
 //! 0 on engage and carries over on a target change, so z̈_d does not jump. It never starts
@@ -220,6 +224,18 @@ impl Target {
                 }
                 Ok(())
             }
+        }
+    }
+
+    /// A target with a known end: from `tau` = `.0` on it only moves toward its last depth
+    /// `.1`, where it comes to rest (a ramp from its start, waypoints on their last leg).
+    pub fn final_leg(&self) -> Option<(f64, f64)> {
+        match self {
+            Self::Ramp { to, .. } => Some((0.0, *to)),
+            Self::Waypoints(points) if points.len() >= 2 => {
+                Some((points[points.len() - 2].0, points[points.len() - 1].1))
+            }
+            _ => None,
         }
     }
 
@@ -503,7 +519,8 @@ impl ReferenceGenerator {
 
     /// The follower's jerk for state `k` at time `t` over a sub-step `h`: the jerk, within the
     /// limits, after which the follower — braking as hard as the limits allow — would come to
-    /// rest relative to the target exactly on it (the module comment).
+    /// rest relative to the target exactly on it (the module comment); on a target's final
+    /// leg, no more toward its end than would bring it to rest there.
     fn jerk_for(&self, t: f64, k: &Kinematic, h: f64) -> f64 {
         let RefLimits {
             dz_max,
@@ -511,15 +528,11 @@ impl ReferenceGenerator {
             jerk_max,
             ..
         } = self.limits;
-        let goal = self.target.sample(t - self.t_start);
-        let after = |j: f64| Kinematic {
-            p: k.p + h * (k.v + h * (k.a / 2.0 + h * j / 6.0)),
-            v: k.v + h * (k.a + h * j / 2.0),
-            a: k.a + h * j,
-        };
+        let tau = t - self.t_start;
+        let goal = self.target.sample(tau);
         // The rate reached if the acceleration were taken to 0 at once (rate limit check).
         let v_pred = |j: f64| {
-            let n = after(j);
+            let n = advance(k, h, j);
             n.v + n.a * n.a.abs() / (2.0 * jerk_max)
         };
         // Feasible jerks: |j| ≤ J, |a| ≤ A after the sub-step, |v_pred| ≤ V.
@@ -543,7 +556,34 @@ impl ReferenceGenerator {
                 bisect(lo, hi, |j| v_pred(j) >= -dz_max)
             };
         }
-        // Close to the target a linear law of bandwidth ω (a triple pole at −ω) takes over:
+        let chase = self.jerk_toward(&goal, k, h, lo, hi);
+        match self.target.final_leg() {
+            Some((from, end)) if tau >= from && end != k.p => {
+                let rest = RefSample {
+                    z: end,
+                    ..RefSample::default()
+                };
+                let stop = self.jerk_toward(&rest, k, h, lo, hi);
+                if end > k.p {
+                    chase.min(stop)
+                } else {
+                    chase.max(stop)
+                }
+            }
+            _ => chase,
+        }
+    }
+
+    /// The jerk in `[lo, hi]` after which the follower in state `k`, braking at the limits,
+    /// comes to rest relative to `goal` (moving at its own rate and acceleration) exactly on it.
+    fn jerk_toward(&self, goal: &RefSample, k: &Kinematic, h: f64, lo: f64, hi: f64) -> f64 {
+        let RefLimits {
+            dz_max,
+            acc_max,
+            jerk_max,
+            ..
+        } = self.limits;
+        // Close to the goal a linear law of bandwidth ω (a triple pole at −ω) takes over:
         // the time-optimal rule alone would chatter ±J around rest.
         let omega = (4.0 * jerk_max / acc_max)
             .max(4.0 * (jerk_max / dz_max).sqrt())
@@ -557,9 +597,9 @@ impl ReferenceGenerator {
             let linear = goal.z_dddot - (w2 * omega * e + 3.0 * w2 * ev + 3.0 * omega * ea);
             return linear.clamp(lo, hi);
         }
-        // Where the follower would come to rest relative to the target after jerk j.
+        // Where the follower would come to rest relative to the goal after jerk j.
         let tail = |j: f64| {
-            let n = after(j);
+            let n = advance(k, h, j);
             let rel_p = n.p - (goal.z + h * (goal.z_dot + h * goal.z_ddot / 2.0));
             let rel_v = n.v - (goal.z_dot + h * goal.z_ddot);
             let rel_a = n.a - goal.z_ddot;
@@ -572,6 +612,15 @@ impl ReferenceGenerator {
         } else {
             bisect(lo, hi, |j| tail(j) > 0.0)
         }
+    }
+}
+
+/// The follower state `k` after `h` seconds at jerk `j`.
+fn advance(k: &Kinematic, h: f64, j: f64) -> Kinematic {
+    Kinematic {
+        p: k.p + h * (k.v + h * (k.a / 2.0 + h * j / 6.0)),
+        v: k.v + h * (k.a + h * j / 2.0),
+        a: k.a + h * j,
     }
 }
 

@@ -243,6 +243,56 @@ fn ramp_and_waypoints_are_followed() {
 }
 
 #[test]
+fn a_known_end_is_braked_for_not_run_through() {
+    // A ramp down and one up, and waypoints whose last leg climbs: the follower comes to rest
+    // on the end depth without passing it, within the limits and consistent, and still
+    // keeps the ramp's pace in the middle.
+    let l = limits();
+    for (from, to) in [(2.0, 20.0), (20.0, 4.0)] {
+        let mut g = ReferenceGenerator::new(l, Target::Hold { depth: 0.0 }).unwrap();
+        let ramp = Target::Ramp {
+            from,
+            to,
+            rate: 0.25,
+        };
+        g.set_target(0.0, ramp, from, 0.0).unwrap();
+        let samples = record(&mut g, 0.0, 0.02, 120.0);
+        assert_limits(&samples, &l);
+        assert_consistent(&samples, &l);
+        let sign: f64 = if to > from { 1.0 } else { -1.0 };
+        let past = samples
+            .iter()
+            .map(|(_, s)| sign * (s.z - to))
+            .fold(f64::MIN, f64::max);
+        assert!(past <= 1e-9, "{from} -> {to}: {past} m past the end");
+        // The linear law's last approach may reverse by a fraction of a millimetre a second.
+        let back = samples
+            .iter()
+            .map(|(_, s)| -sign * s.z_dot)
+            .fold(f64::MIN, f64::max);
+        assert!(back < 1e-3, "{from} -> {to}: it turned back at {back} m/s");
+        let mid = samples.iter().find(|(t, _)| *t >= 30.0).unwrap().1;
+        assert!((mid.z - (from + sign * 7.5)).abs() < 0.2, "{mid:?}");
+        let end = samples.last().unwrap().1;
+        assert!(
+            (end.z - to).abs() < 1e-6 && end.z_dot.abs() < 1e-6,
+            "{end:?}"
+        );
+    }
+    // Waypoints: down to 15 m and back up to 8 m; the middle corner is not the end.
+    let mut g = ReferenceGenerator::new(l, Target::Hold { depth: 0.0 }).unwrap();
+    let wp = Target::Waypoints(vec![(0.0, 5.0), (40.0, 15.0), (80.0, 15.0), (120.0, 8.0)]);
+    g.set_target(0.0, wp, 5.0, 0.0).unwrap();
+    let samples = record(&mut g, 0.0, 0.02, 200.0);
+    assert_limits(&samples, &l);
+    let last_leg = samples.iter().filter(|(t, _)| *t >= 80.0);
+    let lowest = last_leg.map(|(_, s)| s.z).fold(f64::MAX, f64::min);
+    assert!(lowest >= 8.0 - 1e-9, "climbed to {lowest} m, above the end");
+    let at = |t: f64| samples.iter().find(|(s, _)| *s >= t).unwrap().1.z;
+    assert!((at(70.0) - 15.0).abs() < 0.05, "{}", at(70.0));
+}
+
+#[test]
 fn refuses_a_rate_limit_the_pitch_limit_cannot_fly_and_bad_targets() {
     let mut l = limits();
     l.dz_max = l.u0 * l.pitch_max.sin() * 1.001;
