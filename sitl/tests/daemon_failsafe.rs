@@ -18,9 +18,14 @@ const WAIT: Duration = Duration::from_secs(20);
 
 /// Engaged and settled at 10 m, at ×20.
 fn holding(extra: &[(&str, f32)]) -> Rig {
+    holding_at(20.0, extra)
+}
+
+/// Holding 10 m at `speedup`.
+fn holding_at(speedup: f64, extra: &[(&str, f32)]) -> Rig {
     let mut params = vec![("DH_DEPTH", 10.0), ("DH_SURF_PRESS", SURFACE_HPA)];
     params.extend_from_slice(extra);
-    let mut rig = Rig::start(10.0, 20.0, &params);
+    let mut rig = Rig::start(10.0, speedup, &params);
     rig.arm(true);
     rig.wait_until("ENGAGED", WAIT, |r| r.state() == 1);
     let t = rig.sim_time();
@@ -91,7 +96,10 @@ fn a_telemetry_stall_goes_neutral_and_the_hold_resumes() {
 #[test]
 fn a_depth_glitch_is_rejected_and_the_hold_carries_on() {
     let _one = serial();
-    let mut rig = holding(&[]);
+    // At ×10: this test asserts that no failsafe happens, and at ×20 the 0.5 s telemetry
+    // timeout is 25 ms of wall time, which a scheduling stall on two cores exceeds now and
+    // then (seen: 60 ms between three daemon ticks, "telemetry older than 0.5 s").
+    let mut rig = holding_at(10.0, &[]);
     let before = rig.truth().plant.depth();
     let mut trace = Vec::new();
     for _ in 0..5 {
