@@ -11,4 +11,5 @@ pub mod scenario;
 pub mod sensors;
 pub mod serve;
 pub mod sim;
+pub mod study;
 pub mod vehicle;

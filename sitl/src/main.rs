@@ -40,6 +40,23 @@ enum Command {
     Demo(DemoArgs),
     /// Measure the daemon on loopback against the SITL: tick latency, CPU share, memory.
     Bench(BenchArgs),
+    /// Regenerate the report docs/reproduction.md: the Monte-Carlo robustness study (500
+    /// perturbed vehicles per law), its figures, its worst draws as scenario files, a ramp's end.
+    Reproduce(ReproduceArgs),
+}
+
+#[derive(Args)]
+struct ReproduceArgs {
+    /// Directory of the figures and files; the report is written beside it as DIR.md.
+    #[arg(long, default_value = "docs/reproduction")]
+    out: PathBuf,
+    /// A reduced set (12 vehicles per law) in well under a minute: for checking, not for
+    /// publishing.
+    #[arg(long)]
+    quick: bool,
+    /// Worker threads (default: every core). Results do not depend on it.
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    jobs: Option<u16>,
 }
 
 #[derive(Args)]
@@ -457,7 +474,29 @@ fn main() -> Result<ExitCode> {
         Command::JsonPhysics(a) => cmd_json_physics(&a).map(|()| ExitCode::SUCCESS),
         Command::Bench(a) => cmd_bench(&a).map(|()| ExitCode::SUCCESS),
         Command::Demo(a) => cmd_demo(&a),
+        Command::Reproduce(a) => cmd_reproduce(&a).map(|()| ExitCode::SUCCESS),
     }
+}
+
+fn cmd_reproduce(a: &ReproduceArgs) -> Result<()> {
+    let jobs = a.jobs.map_or_else(
+        || std::thread::available_parallelism().map_or(1, usize::from),
+        usize::from,
+    );
+    let started = Instant::now();
+    let written = depthhold_sitl::study::reproduce(&depthhold_sitl::study::Options {
+        out: a.out.clone(),
+        quick: a.quick,
+        jobs,
+    })?;
+    println!(
+        "wrote {} and {} files under {} in {:.1} s ({jobs} jobs)",
+        written.report.display(),
+        written.files.len(),
+        a.out.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 fn cmd_bench(a: &BenchArgs) -> Result<()> {

@@ -15,7 +15,7 @@
 //! state is not finite.
 
 mod metrics;
-mod plot;
+pub(crate) mod plot;
 mod record;
 pub mod report;
 mod sweep;

@@ -27,7 +27,8 @@ pub enum PlotError {
     Empty,
 }
 
-fn register() -> Result<(), PlotError> {
+/// Register the bundled font (once per process).
+pub(crate) fn register_font_once() -> Result<(), PlotError> {
     static ONCE: Once = Once::new();
     let mut result = Ok(());
     ONCE.call_once(|| {
@@ -91,7 +92,7 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(23, 190, 207),
 ];
 
-fn law_color(i: usize) -> RGBColor {
+pub(crate) fn law_color(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
 
@@ -219,7 +220,7 @@ pub(crate) fn draw_page(
     panels: &[Panel<'_>],
     t1: f64,
 ) -> Result<(), PlotError> {
-    register()?;
+    register_font_once()?;
     let fail = draw_err(path);
     let height = TITLE_HEIGHT + PANEL_HEIGHT * panels.len() as u32;
     let root = BitMapBackend::new(path, (WIDTH, height)).into_drawing_area();

@@ -1,0 +1,474 @@
+//! The Monte-Carlo robustness study: perturbed REMUS 100s flown by each law on three
+//! references, all drawn from one seed with the same draws for every law. Owns the
+//! perturbation, the scenario text of a draw (which is also the replay file of a worst draw),
+//! the verdict of a run and the statistics; the runs themselves are `sim::run`.
+//!
+//! One draw perturbs, independently:
+//! - every hydrodynamic coefficient of the model (added mass, damping, lift, fins — not the
+//!   propeller's nor the rigid body's) by a factor from U(0.7, 1.3);
+//! - the buoyancy, B − W from U(−10, +10) N;
+//! - a horizontal current of U(0, 0.5) m/s in a direction from U(0, 360°);
+//! - the paper's pitch-moment disturbance, 3 − 4 rand() N m drawn every tick (Li & Lee 2005,
+//!   §4.2), scaled by k from U(0, 1) and of either sign: (−k, 3k] or (−3k, k] N m;
+//! - the fin lag, U(0, 0.2) s;
+//! - the cruise speed, 1.54 m/s × U(0.85, 1.15): DH_U0 (the surge loop holds it, the law
+//!   designs with it) is that speed, and DH_DZ_MAX is lowered where the speed asks for it
+//!   (DH_DZ_MAX + DH_DBIAS_MAX must stay below DH_U0 sin DH_PITCH_MAX, Lemma 1);
+//! - the seed of the sensor noise.
+//!
+//! A run **fails** when it diverged (|e| passed 20 m or the state was not finite), looped
+//! (|pitch| reached [`LOOP_PITCH_DEG`]: Euler pitch cannot read past 90°, a loop's top), or its
+//! RMS error exceeds [`FAIL_RMS_M`].
+
+use crate::rng::Rng;
+use crate::scenario::{Scenario, ScenarioError};
+use crate::sim::{self, SimError, law_name};
+use depthhold::control::Law;
+use depthhold::params::ParamStore;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// RMS error (m) above which a run counts as failed.
+pub const FAIL_RMS_M: f64 = 0.5;
+/// |pitch| (°) at which a run counts as looped.
+pub const LOOP_PITCH_DEG: f64 = 85.0;
+/// The cruise speed the realistic preset is tuned at (m/s, DH_U0's default).
+const NOMINAL_U0: f64 = 1.54;
+/// Coefficients of the model that are not the hull's hydrodynamics: left as they are.
+const NOT_HYDRODYNAMIC: [&str; 4] = ["X_prop", "X_nabsn", "K_prop", "K_nabsn"];
+/// The laws, in the order of every table.
+pub const LAWS: [Law; 3] = [Law::Backstepping, Law::Linearised, Law::Pid];
+
+/// The three references of the study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Reference {
+    /// 0 → 10 m from the surface (realistic-dive).
+    Dive,
+    /// 10 + 5 sin(0.1 t) (realistic-traj2).
+    Sine,
+    /// 2 → 30 m at 0.3 m/s.
+    Ramp,
+}
+
+impl Reference {
+    pub const ALL: [Self; 3] = [Self::Dive, Self::Sine, Self::Ramp];
+
+    /// Short name, for files.
+    pub fn key(self) -> &'static str {
+        match self {
+            Self::Dive => "dive",
+            Self::Sine => "sine",
+            Self::Ramp => "ramp",
+        }
+    }
+
+    /// What it is, for tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Dive => "0 → 10 m dive from the surface",
+            Self::Sine => "10 + 5 sin(0.1 t)",
+            Self::Ramp => "ramp 2 → 30 m at 0.3 m/s",
+        }
+    }
+
+    /// Duration, scoring start, initial depth (None: afloat at the surface) and the
+    /// `[reference]` table.
+    fn setup(self) -> (f64, f64, Option<f64>, &'static str) {
+        match self {
+            Self::Dive => (200.0, 60.0, None, "kind = \"hold\"\ndepth_m = 10.0\n"),
+            Self::Sine => (
+                200.0,
+                60.0,
+                Some(10.0),
+                "kind = \"sine\"\ndepth_m = 10.0\namplitude_m = 5.0\nomega_rad_s = 0.1\n",
+            ),
+            Self::Ramp => (
+                150.0,
+                30.0,
+                Some(2.0),
+                "kind = \"ramp\"\nfrom_m = 2.0\nto_m = 30.0\nrate_mps = 0.3\n",
+            ),
+        }
+    }
+}
+
+/// A force or moment derivative (`X_…` to `N_…`) that is not the propeller's.
+fn is_hydrodynamic(name: &str) -> bool {
+    let b = name.as_bytes();
+    b.len() > 2 && b"XYZKMN".contains(&b[0]) && b[1] == b'_' && !NOT_HYDRODYNAMIC.contains(&name)
+}
+
+/// One perturbed vehicle and world.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Draw {
+    pub index: usize,
+    /// Factor of each hydrodynamic coefficient, in the model's order.
+    pub scale: Vec<(String, f64)>,
+    pub buoyancy_n: f64,
+    pub current_ned_mps: [f64; 2],
+    pub pitch_offset_nm: f64,
+    pub pitch_uniform_nm: f64,
+    pub fin_lag_s: f64,
+    pub u0_mps: f64,
+    pub noise_seed: u64,
+}
+
+impl Draw {
+    /// Draw `index` of the study named by `seed` (independent of every other draw).
+    pub fn new(seed: u64, index: usize, coefficients: &[&str]) -> Self {
+        let mut rng = Rng::stream(seed, index as u64);
+        let scale = coefficients
+            .iter()
+            .filter(|name| is_hydrodynamic(name))
+            .map(|name| (name.to_string(), rng.uniform_range(0.7, 1.3)))
+            .collect();
+        let buoyancy_n = rng.uniform_range(-10.0, 10.0);
+        let speed = rng.uniform_range(0.0, 0.5);
+        let heading = rng.uniform_range(0.0, std::f64::consts::TAU);
+        let k = rng.uniform();
+        // k (3 − 4 rand) or −k (3 − 4 rand), written as offset − uniform·rand.
+        let pitch_offset_nm = if rng.chance(0.5) { 3.0 * k } else { k };
+        let pitch_uniform_nm = 4.0 * k;
+        let fin_lag_s = rng.uniform_range(0.0, 0.2);
+        let u0_mps = NOMINAL_U0 * rng.uniform_range(0.85, 1.15);
+        let noise_seed = rng.next_u64() >> 11;
+        Self {
+            index,
+            scale,
+            buoyancy_n,
+            current_ned_mps: [speed * heading.cos(), speed * heading.sin()],
+            pitch_offset_nm,
+            pitch_uniform_nm,
+            fin_lag_s,
+            u0_mps,
+            noise_seed,
+        }
+    }
+
+    /// The reference's rate limit for this draw's speed: the preset's, or lower where
+    /// Lemma 1 needs it (a 2 cm/s margin).
+    fn dz_max(&self, params: &ParamStore) -> f64 {
+        let preset = f64::from(params.get("DH_DZ_MAX"));
+        let pitch_max = f64::from(params.get("DH_PITCH_MAX")).to_radians();
+        let bias = f64::from(params.get("DH_DBIAS_MAX"));
+        preset.min(self.u0_mps * pitch_max.sin() - bias - 0.02)
+    }
+
+    /// The scenario file of this draw flown by `law` on `reference`: the daemon's defaults
+    /// (the realistic preset) with the draw's overrides. Numbers are written in Rust's
+    /// shortest round-trip form, so the file replays the run exactly.
+    pub fn scenario_text(&self, seed: u64, reference: Reference, law: Law) -> String {
+        let defaults = ParamStore::daemon();
+        let (duration, score_from, depth, table) = reference.setup();
+        let mut t = String::new();
+        let name = format!("mc-{}-{}-{}", law_name(law), reference.key(), self.index);
+        let _ = writeln!(
+            t,
+            "# Monte-Carlo draw {} of seed {seed}: {} flown by {} (written by `depthhold-sitl reproduce`).",
+            self.index,
+            reference.label(),
+            law_name(law)
+        );
+        let _ = writeln!(t, "name = \"{name}\"");
+        let _ = writeln!(
+            t,
+            "duration_s = {duration:?}\nscore_from_s = {score_from:?}"
+        );
+        let _ = writeln!(t, "seed = {}\n", self.noise_seed);
+        let _ = writeln!(t, "[set]\nDH_LAW = {}", law.param_value());
+        let _ = writeln!(t, "DH_U0 = {:?}", f64::from(self.u0_mps as f32));
+        let _ = writeln!(
+            t,
+            "DH_DZ_MAX = {:?}\n",
+            f64::from(self.dz_max(&defaults) as f32)
+        );
+        let _ = writeln!(t, "[plant]\nbuoyancy_n = {:?}", self.buoyancy_n);
+        let _ = writeln!(t, "fin_lag_s = {:?}", self.fin_lag_s);
+        let initial = match depth {
+            Some(d) => format!("{{ depth_m = {d:?}, u_mps = {:?} }}", self.u0_mps),
+            None => format!("{{ u_mps = {:?} }}", self.u0_mps),
+        };
+        let _ = writeln!(t, "initial = {initial}\n\n[plant.scale]");
+        for (name, factor) in &self.scale {
+            let _ = writeln!(t, "{name} = {factor:?}");
+        }
+        let [north, east] = self.current_ned_mps;
+        let _ = writeln!(
+            t,
+            "\n[disturbance]\ncurrent_ned_mps = [{north:?}, {east:?}, 0.0]"
+        );
+        let _ = writeln!(
+            t,
+            "pitch_moment = {{ offset_nm = {:?}, uniform_nm = {:?} }}\n",
+            self.pitch_offset_nm, self.pitch_uniform_nm
+        );
+        let _ = write!(t, "[reference]\n{table}");
+        t
+    }
+}
+
+/// What one run of one law on one draw and reference came to.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    pub draw: usize,
+    pub reference: Reference,
+    pub law: Law,
+    pub rms_m: f64,
+    pub max_abs_err_m: f64,
+    pub max_pitch_deg: f64,
+    pub diverged: bool,
+}
+
+impl Outcome {
+    pub fn looped(&self) -> bool {
+        self.max_pitch_deg >= LOOP_PITCH_DEG
+    }
+
+    pub fn failed(&self) -> bool {
+        self.diverged || self.looped() || self.rms_m.is_nan() || self.rms_m > FAIL_RMS_M
+    }
+
+    /// The error that ranks runs: infinite for a run that diverged.
+    pub fn severity(&self) -> f64 {
+        if self.diverged {
+            f64::INFINITY
+        } else {
+            self.rms_m
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    #[error("draw {draw} ({reference}): {source}")]
+    Scenario {
+        draw: usize,
+        reference: &'static str,
+        source: Box<ScenarioError>,
+    },
+    #[error("draw {draw} ({reference}): {source}")]
+    Sim {
+        draw: usize,
+        reference: &'static str,
+        source: Box<SimError>,
+    },
+}
+
+/// The scenario of `draw` on `reference` flown by `law`, as its file would load. `anchor`
+/// names it in errors.
+pub fn scenario(
+    seed: u64,
+    draw: &Draw,
+    reference: Reference,
+    law: Law,
+    anchor: &Path,
+) -> Result<Scenario, StudyError> {
+    Scenario::parse(&draw.scenario_text(seed, reference, law), anchor).map_err(|source| {
+        StudyError::Scenario {
+            draw: draw.index,
+            reference: reference.key(),
+            source: Box::new(source),
+        }
+    })
+}
+
+/// Fly one draw on one reference with one law.
+pub fn fly(seed: u64, draw: &Draw, reference: Reference, law: Law) -> Result<Outcome, StudyError> {
+    let s = scenario(seed, draw, reference, law, Path::new("montecarlo.toml"))?;
+    let run = sim::run(&s).map_err(|source| StudyError::Sim {
+        draw: draw.index,
+        reference: reference.key(),
+        source: Box::new(source),
+    })?;
+    let m = &run.metrics;
+    Ok(Outcome {
+        draw: draw.index,
+        reference,
+        law,
+        rms_m: m.rms_m,
+        max_abs_err_m: m.max_abs_err_m,
+        max_pitch_deg: m.max_pitch_deg,
+        diverged: m.diverged,
+    })
+}
+
+/// Every run as one CSV line under [`CSV_HEADER`]: the outcome and the draw's perturbation
+/// (the coefficient factors are left out: the draw's scenario file has them).
+pub const CSV_HEADER: &str = "draw,reference,law,rms_m,max_abs_err_m,max_pitch_deg,diverged,looped,failed,buoyancy_n,current_mps,current_from_deg,pitch_offset_nm,pitch_uniform_nm,fin_lag_s,u0_mps";
+
+pub fn csv_line(o: &Outcome, d: &Draw) -> String {
+    let [north, east] = d.current_ned_mps;
+    format!(
+        "{},{},{},{:.5},{:.5},{:.2},{},{},{},{:.3},{:.3},{:.1},{:.3},{:.3},{:.3},{:.4}",
+        o.draw,
+        o.reference.key(),
+        law_name(o.law),
+        o.rms_m,
+        o.max_abs_err_m,
+        o.max_pitch_deg,
+        u8::from(o.diverged),
+        u8::from(o.looped()),
+        u8::from(o.failed()),
+        d.buoyancy_n,
+        north.hypot(east),
+        east.atan2(north).to_degrees().rem_euclid(360.0),
+        d.pitch_offset_nm,
+        d.pitch_uniform_nm,
+        d.fin_lag_s,
+        d.u0_mps
+    )
+}
+
+/// The `p`-quantile (0 < p ≤ 1) of `values` by nearest rank; NaN when empty. Infinite values
+/// (diverged runs) sort last.
+pub fn quantile(values: &[f64], p: f64) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let rank = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[rank - 1]
+}
+
+/// One law on one reference, summed up.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary {
+    pub law: Law,
+    pub reference: Reference,
+    pub runs: usize,
+    pub diverged: usize,
+    pub looped: usize,
+    pub failed: usize,
+    pub rms_median_m: f64,
+    pub rms_p95_m: f64,
+    pub max_median_m: f64,
+    pub max_p95_m: f64,
+}
+
+/// The summary of each law on each reference, laws outermost, in [`LAWS`] and
+/// [`Reference::ALL`] order.
+pub fn summarise(outcomes: &[Outcome]) -> Vec<Summary> {
+    let mut out = Vec::new();
+    for law in LAWS {
+        for reference in Reference::ALL {
+            let runs: Vec<&Outcome> = outcomes
+                .iter()
+                .filter(|o| o.law == law && o.reference == reference)
+                .collect();
+            let rms: Vec<f64> = runs.iter().map(|o| o.severity()).collect();
+            let max: Vec<f64> = runs
+                .iter()
+                .map(|o| {
+                    if o.diverged {
+                        f64::INFINITY
+                    } else {
+                        o.max_abs_err_m
+                    }
+                })
+                .collect();
+            out.push(Summary {
+                law,
+                reference,
+                runs: runs.len(),
+                diverged: runs.iter().filter(|o| o.diverged).count(),
+                looped: runs.iter().filter(|o| o.looped()).count(),
+                failed: runs.iter().filter(|o| o.failed()).count(),
+                rms_median_m: quantile(&rms, 0.5),
+                rms_p95_m: quantile(&rms, 0.95),
+                max_median_m: quantile(&max, 0.5),
+                max_p95_m: quantile(&max, 0.95),
+            });
+        }
+    }
+    out
+}
+
+/// The `n` worst runs of `law` over every reference: the diverged first, then by RMS error,
+/// then by maximum error; ties by draw and reference, so the choice is the same every time.
+pub fn worst(outcomes: &[Outcome], law: Law, n: usize) -> Vec<Outcome> {
+    let mut runs: Vec<Outcome> = outcomes.iter().filter(|o| o.law == law).cloned().collect();
+    runs.sort_by(|a, b| {
+        b.severity()
+            .total_cmp(&a.severity())
+            .then(b.max_abs_err_m.total_cmp(&a.max_abs_err_m))
+            .then(a.draw.cmp(&b.draw))
+            .then(a.reference.cmp(&b.reference))
+    });
+    runs.truncate(n);
+    runs
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const NAMES: [&str; 8] = [
+        "W", "X_uabsu", "X_prop", "Z_wdot", "M_uuds", "K_nabsn", "xg", "M_qabsq",
+    ];
+
+    #[test]
+    fn a_draw_is_fixed_by_its_seed_and_index_and_perturbs_only_the_hull() {
+        let a = Draw::new(7, 3, &NAMES);
+        assert_eq!(a, Draw::new(7, 3, &NAMES));
+        assert_ne!(a, Draw::new(7, 4, &NAMES));
+        assert_ne!(a, Draw::new(8, 3, &NAMES));
+        let names: Vec<&str> = a.scale.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["X_uabsu", "Z_wdot", "M_uuds", "M_qabsq"]);
+        for k in 0..200 {
+            let d = Draw::new(1, k, &NAMES);
+            assert!(d.scale.iter().all(|(_, f)| (0.7..1.3).contains(f)));
+            assert!((-10.0..10.0).contains(&d.buoyancy_n));
+            let [n, e] = d.current_ned_mps;
+            assert!(n.hypot(e) < 0.5);
+            assert!((0.0..0.2).contains(&d.fin_lag_s));
+            assert!((0.85 * NOMINAL_U0..1.15 * NOMINAL_U0).contains(&d.u0_mps));
+        }
+    }
+
+    #[test]
+    fn a_slow_draw_gets_a_rate_limit_lemma_1_accepts() {
+        let params = ParamStore::daemon();
+        let mut d = Draw::new(1, 0, &NAMES);
+        d.u0_mps = 0.85 * NOMINAL_U0;
+        let dz = d.dz_max(&params);
+        assert!(dz < 0.5 && dz + 0.25 < d.u0_mps * 0.5, "{dz}");
+        d.u0_mps = 1.15 * NOMINAL_U0;
+        assert_eq!(d.dz_max(&params), 0.5);
+    }
+
+    #[test]
+    fn quantiles_by_nearest_rank_with_divergence_last() {
+        let v = [3.0, 1.0, f64::INFINITY, 2.0];
+        assert_eq!(quantile(&v, 0.5), 2.0);
+        assert_eq!(quantile(&v, 0.95), f64::INFINITY);
+        assert_eq!(quantile(&[5.0], 0.01), 5.0);
+        assert!(quantile(&[], 0.5).is_nan());
+    }
+
+    #[test]
+    fn failures_and_the_worst_are_ranked_by_what_went_wrong() {
+        let run = |draw, rms_m, max_pitch_deg, diverged| Outcome {
+            draw,
+            reference: Reference::Sine,
+            law: Law::Pid,
+            rms_m,
+            max_abs_err_m: 2.0 * rms_m,
+            max_pitch_deg,
+            diverged,
+        };
+        let runs = [
+            run(0, 0.01, 10.0, false),
+            run(1, 0.6, 10.0, false),
+            run(2, 0.02, 88.0, false),
+            run(3, 0.3, 40.0, true),
+        ];
+        let failed: Vec<bool> = runs.iter().map(Outcome::failed).collect();
+        assert_eq!(failed, [false, true, true, true]);
+        let order: Vec<usize> = worst(&runs, Law::Pid, 3).iter().map(|o| o.draw).collect();
+        assert_eq!(order, [3, 1, 2]);
+        let s = &summarise(&runs)[6 + 1];
+        assert_eq!((s.law, s.reference), (Law::Pid, Reference::Sine));
+        assert_eq!((s.runs, s.diverged, s.looped, s.failed), (4, 1, 1, 3));
+    }
+}

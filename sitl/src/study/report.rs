@@ -1,0 +1,308 @@
+//! The report `docs/reproduction.md`: its text around the numbers the studies measured, as
+//! Markdown that reads on GitHub. Owns the wording and the tables; measures only the ramp's end
+//! (two runs of the shipped `realistic-ramp` scenario).
+
+use super::ReproduceError;
+use super::montecarlo::{Draw, FAIL_RMS_M, LAWS, LOOP_PITCH_DEG, Outcome, Reference, summarise};
+use crate::scenario::{ReferenceSpec, Scenario};
+use crate::sim::{self, law_name};
+use depthhold::control::Target;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// What the report is made of.
+pub(super) struct Inputs<'a> {
+    pub out: &'a Path,
+    pub report: &'a Path,
+    pub quick: bool,
+    pub draws: usize,
+    pub outcomes: &'a [Outcome],
+    pub worst: &'a [(PathBuf, Outcome)],
+    /// The draw of each outcome's `draw` index.
+    pub draws_of: &'a [Draw],
+    pub ramp: &'a RampEnd,
+}
+
+/// One run's numbers at a ramp's end.
+pub(super) struct EndRun {
+    pub rms_m: f64,
+    pub max_abs_err_m: f64,
+    /// How far past the end depth the reference and the vehicle went (m).
+    pub reference_past_m: f64,
+    pub vehicle_past_m: f64,
+}
+
+/// The shipped ramp (2 → 20 m at 0.25 m/s in a current) against a plain step to its end.
+pub(super) struct RampEnd {
+    pub ramp: EndRun,
+    pub step: EndRun,
+}
+
+fn scenario_file(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(format!("{name}.toml"))
+}
+
+impl RampEnd {
+    pub fn measure() -> Result<Self, ReproduceError> {
+        let path = scenario_file("realistic-ramp");
+        let study = |source| super::StudyError::Scenario {
+            draw: 0,
+            reference: "realistic-ramp",
+            source: Box::new(source),
+        };
+        let ramp = Scenario::load(&path).map_err(study)?;
+        let mut step = ramp.clone();
+        step.control.reference = Some(ReferenceSpec {
+            target: Target::Hold { depth: 20.0 },
+            raw: false,
+        });
+        let mut params = step.control.params.clone();
+        let _ = params.set("DH_DZ_MAX", 0.25);
+        let fly = |s: &Scenario, p| {
+            sim::run_with(s, p).map_err(|source| super::StudyError::Sim {
+                draw: 0,
+                reference: "realistic-ramp",
+                source: Box::new(source),
+            })
+        };
+        let end = |run: sim::SimRun| {
+            let past =
+                |f: fn(&sim::Row) -> f64| run.rows.iter().map(|r| f(r) - 20.0).fold(0.0, f64::max);
+            EndRun {
+                rms_m: run.metrics.rms_m,
+                max_abs_err_m: run.metrics.max_abs_err_m,
+                reference_past_m: past(|r| r.z_d),
+                vehicle_past_m: past(|r| r.z),
+            }
+        };
+        Ok(Self {
+            ramp: end(fly(&ramp, &ramp.control.params)?),
+            step: end(fly(&step, &params)?),
+        })
+    }
+}
+
+fn cm(m: f64) -> String {
+    if m.is_finite() {
+        format!("{:.1}", 100.0 * m)
+    } else {
+        "∞".into()
+    }
+}
+
+fn pct(n: usize, of: usize) -> String {
+    format!("{:.1} %", 100.0 * n as f64 / of.max(1) as f64)
+}
+
+/// The commit the report was generated at, if git can tell.
+fn commit() -> String {
+    std::process::Command::new("git")
+        .args(["rev-parse", "--short", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map_or_else(
+            || "unknown".into(),
+            |o| String::from_utf8_lossy(&o.stdout).trim().to_string(),
+        )
+}
+
+/// A path as the report links it: relative to the report's directory.
+fn link(report: &Path, file: &Path) -> String {
+    let base = report.parent().unwrap_or(Path::new(""));
+    file.strip_prefix(base)
+        .unwrap_or(file)
+        .display()
+        .to_string()
+}
+
+/// Failure rates by the two perturbations they depend on most: the buoyancy to be carried and
+/// the cruise speed (every reference pooled).
+fn breakdown(t: &mut String, i: &Inputs<'_>) {
+    type Band = (&'static str, fn(&Draw) -> bool);
+    let buoyancy: [Band; 4] = [
+        ("\\|B − W\\| < 3 N", |d| d.buoyancy_n.abs() < 3.0),
+        ("3–6 N", |d| (3.0..6.0).contains(&d.buoyancy_n.abs())),
+        ("6–8 N", |d| (6.0..8.0).contains(&d.buoyancy_n.abs())),
+        ("8–10 N", |d| d.buoyancy_n.abs() >= 8.0),
+    ];
+    let speed: [Band; 3] = [
+        ("u0 < 1.45 m/s", |d| d.u0_mps < 1.45),
+        ("1.45–1.63 m/s", |d| (1.45..1.63).contains(&d.u0_mps)),
+        ("≥ 1.63 m/s", |d| d.u0_mps >= 1.63),
+    ];
+    let _ = writeln!(
+        t,
+        "Where the failures are: most need more than the hull and ±15° fins can give — a large \
+         buoyancy to carry, or a slow vehicle whose fins and lift fall with u² (failed share, \
+         the three references pooled):\n"
+    );
+    let bands: Vec<&Band> = buoyancy.iter().chain(speed.iter()).collect();
+    let head: Vec<&str> = bands.iter().map(|(name, _)| *name).collect();
+    let _ = writeln!(t, "| law | {} |", head.join(" | "));
+    let _ = writeln!(t, "|---|{}", "---:|".repeat(bands.len()));
+    for law in LAWS {
+        let cells: Vec<String> = bands
+            .iter()
+            .map(|(_, inside)| {
+                let runs: Vec<&Outcome> = i
+                    .outcomes
+                    .iter()
+                    .filter(|o| o.law == law && inside(&i.draws_of[o.draw]))
+                    .collect();
+                let failed = runs.iter().filter(|o| o.failed()).count();
+                pct(failed, runs.len())
+            })
+            .collect();
+        let _ = writeln!(t, "| {} | {} |", law_name(law), cells.join(" | "));
+    }
+    let _ = writeln!(t);
+}
+
+pub(super) fn render(i: &Inputs<'_>) -> String {
+    let mut t = String::new();
+    let dir = link(i.report, i.out);
+    let _ = writeln!(t, "# Reproduction: depthhold's laws on REMUS 100\n");
+    let _ = writeln!(
+        t,
+        "Every figure, table and file of this report is written by one command, \
+         `depthhold-sitl reproduce{}` (here at commit `{}`), from fixed seeds: run again it \
+         writes the same numbers and the same figures, whatever `--jobs` is.{}\n",
+        if i.quick { " --quick" } else { "" },
+        commit(),
+        if i.quick {
+            " **This is a `--quick` run: a reduced set, not the published numbers.**"
+        } else {
+            ""
+        }
+    );
+    let _ = writeln!(
+        t,
+        "Not in this report yet: the paper's Figs 3–7, the table of its claims and the map of \
+         trajectory 3 over amplitude, frequency and speed.\n"
+    );
+
+    let _ = writeln!(t, "## Monte-Carlo robustness\n");
+    let _ = writeln!(
+        t,
+        "{} perturbed vehicles, each flown by the three laws on the three references \
+         ({} runs), all drawn from seed {} with the same draws for every law. Each vehicle is \
+         a REMUS 100 (the realistic preset: ±15° fins, 60°/s, noisy sensors, the daemon's \
+         defaults) with, independently:\n",
+        i.draws,
+        i.outcomes.len(),
+        super::SEED
+    );
+    for line in [
+        "every hydrodynamic coefficient (added mass, damping, lift, fins) scaled by U(0.7, 1.3);",
+        "B − W from U(−10, +10) N;",
+        "a horizontal current of U(0, 0.5) m/s from a direction U(0, 360°);",
+        "the paper's pitch moment 3 − 4 rand() N m drawn every tick (its §4.2), scaled by \
+         U(0, 1) and of either sign;",
+        "a fin lag of U(0, 0.2) s;",
+        "a cruise speed of 1.54 m/s × U(0.85, 1.15), held by the surge loop and given to the law \
+         as DH_U0 (DH_DZ_MAX lowered below 0.5 m/s where Lemma 1 needs it for a slow vehicle);",
+        "its own sensor-noise seed.",
+    ] {
+        let _ = writeln!(t, "- {line}");
+    }
+    let _ = writeln!(
+        t,
+        "\nA run **fails** when it diverged (|error| past 20 m, or a state not finite), looped \
+         (|pitch| reached {LOOP_PITCH_DEG}°) or its RMS error exceeds {FAIL_RMS_M} m. Error = \
+         true depth − the reference's trajectory, over each reference's scoring window (the \
+         dive and the sine from 60 s, the ramp from 30 s). A diverged run counts as an \
+         infinite error in the percentiles.\n"
+    );
+    let _ = writeln!(
+        t,
+        "| law | reference | failed | diverged | looped | RMS median | RMS p95 | max median | max p95 |"
+    );
+    let _ = writeln!(t, "|---|---|---:|---:|---:|---:|---:|---:|---:|");
+    for s in summarise(i.outcomes) {
+        let _ = writeln!(
+            t,
+            "| {} | {} | {} | {} | {} | {} cm | {} cm | {} cm | {} cm |",
+            law_name(s.law),
+            s.reference.label(),
+            pct(s.failed, s.runs),
+            s.diverged,
+            s.looped,
+            cm(s.rms_median_m),
+            cm(s.rms_p95_m),
+            cm(s.max_median_m),
+            cm(s.max_p95_m)
+        );
+    }
+    let _ = writeln!(t);
+    breakdown(&mut t, i);
+    for reference in Reference::ALL {
+        let _ = writeln!(
+            t,
+            "![Monte-Carlo CDFs, {}]({dir}/montecarlo-{}.png)\n",
+            reference.label(),
+            reference.key()
+        );
+    }
+    let _ = writeln!(
+        t,
+        "The {} worst runs of each law (the diverged first, then by RMS error), as scenario \
+         files that `depthhold-sitl sim FILE` replays exactly:\n",
+        super::WORST
+    );
+    let _ = writeln!(
+        t,
+        "| law | file | reference | draw | RMS | max | max \\|pitch\\| |"
+    );
+    let _ = writeln!(t, "|---|---|---|---:|---:|---:|---:|");
+    for law in LAWS {
+        for (path, o) in i.worst.iter().filter(|(_, o)| o.law == law) {
+            let name = link(i.report, path);
+            let _ = writeln!(
+                t,
+                "| {} | [{name}]({name}) | {} | {} | {} cm{} | {} cm | {:.0}° |",
+                law_name(law),
+                o.reference.label(),
+                o.draw,
+                cm(o.rms_m),
+                if o.diverged { " (diverged)" } else { "" },
+                cm(o.max_abs_err_m),
+                o.max_pitch_deg
+            );
+        }
+    }
+
+    let r = i.ramp;
+    let _ = writeln!(t, "\n## A ramp's end\n");
+    let _ = writeln!(
+        t,
+        "A ramp has a known end, and the reference generator brakes for it as it does for a \
+         new DH_DEPTH. `sitl/scenarios/realistic-ramp.toml` (2 → 20 m at 0.25 m/s against a \
+         0.3 m/s current, error from 30 s), and a plain step to 20 m with DH_DZ_MAX 0.25 from \
+         the same start:\n"
+    );
+    let _ = writeln!(
+        t,
+        "| run | RMS | max \\|error\\| | reference past 20 m | vehicle past 20 m |"
+    );
+    let _ = writeln!(t, "|---|---:|---:|---:|---:|");
+    for (name, e) in [("ramp", &r.ramp), ("step, DH_DZ_MAX 0.25", &r.step)] {
+        let _ = writeln!(
+            t,
+            "| {name} | {} cm | {} cm | {} cm | {} cm |",
+            cm(e.rms_m),
+            cm(e.max_abs_err_m),
+            cm(e.reference_past_m),
+            cm(e.vehicle_past_m)
+        );
+    }
+    let _ = writeln!(
+        t,
+        "\nBefore the generator knew a ramp's end it chased the ramp through the corner: on the \
+         same scenario the reference went 43 cm and the vehicle 40 cm past 20 m (RMS 7.0 cm, \
+         max 44 cm; measured at the commit before the change)."
+    );
+    t
+}
