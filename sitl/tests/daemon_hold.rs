@@ -95,8 +95,9 @@ fn retuning_and_switching_laws_in_flight_do_not_kick_the_fin() {
     );
 }
 
-/// One run of the shared scenario: from rest at 10 m, hold 12 m for 40 simulated seconds.
-fn step_run(speedup: f64) -> f64 {
+/// One run of the shared scenario: from rest at 10 m, hold 12 m for 40 simulated seconds. The
+/// RMS tracking error, and the longest wall-clock gap between two of the daemon's ticks.
+fn step_run(speedup: f64) -> (f64, f64) {
     let mut rig = Rig::start(
         10.0,
         speedup,
@@ -114,6 +115,11 @@ fn step_run(speedup: f64) -> f64 {
         "the machine ran the SITL at x{achieved:.1} of x{speedup}: the comparison would be about it, not the daemon"
     );
     let rows = rig.stop_daemon();
+    let gap = rows
+        .windows(2)
+        .filter(|w| w[0].state == 1)
+        .map(|w| w[1].wall - w[0].wall)
+        .fold(0.0, f64::max);
     // Tracking error against the daemon's own reference, from the true depth: the reference
     // at each true sample's time is the last tick's z_d.
     let mut k = 0;
@@ -124,7 +130,7 @@ fn step_run(speedup: f64) -> f64 {
         let r = rows.get(k)?;
         (r.state == 1 && (s.time_s - r.t).abs() < 0.1).then(|| s.plant.depth() - r.z_d)
     });
-    rms(errors)
+    (rms(errors), gap)
 }
 
 /// At ×50 every wall-clock microsecond of the loop is 50 simulated ones: the comparison is
@@ -133,8 +139,19 @@ fn step_run(speedup: f64) -> f64 {
 #[test]
 fn tracks_as_well_at_fifty_times_real_time_as_at_real_time() {
     let _one = serial();
-    let slow = step_run(1.0);
-    let fast = step_run(50.0);
+    let (slow, _) = step_run(1.0);
+    // A run in which the machine held the daemon back for 10 ms of wall time (half a second of
+    // the vehicle's at ×50: a loaded CI once gave a ratio of 1.52 against 1.02–1.09) measures
+    // the machine: such a run is flown once more, and the gap is printed.
+    let (mut fast, mut gap) = step_run(50.0);
+    if gap > 0.010 {
+        eprintln!(
+            "x50: the daemon's ticks were {:.0} ms of wall time apart once; again",
+            1e3 * gap
+        );
+        (fast, gap) = step_run(50.0);
+    }
+    eprintln!("x50: longest wall gap between ticks {:.1} ms", 1e3 * gap);
     assert!(slow.is_finite() && fast.is_finite());
     assert!(slow < 0.1, "the real-time run tracks ({slow:.3} m RMS)");
     let ratio = fast / slow;

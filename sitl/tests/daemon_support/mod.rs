@@ -278,6 +278,8 @@ impl Rig {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CsvRow {
     pub t: f64,
+    /// Wall seconds since the daemon started.
+    pub wall: f64,
     pub state: u8,
     pub z: f64,
     pub z_d: f64,
@@ -292,8 +294,9 @@ pub fn read_csv(path: &PathBuf) -> Vec<CsvRow> {
     let mut lines = text.lines();
     let head: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
-    let (t, st, z, zd, x1, ds, pwm, gl) = (
+    let (t, wall, st, z, zd, x1, ds, pwm, gl) = (
         col("t"),
+        col("wall"),
         col("state"),
         col("z"),
         col("z_d"),
@@ -308,6 +311,7 @@ pub fn read_csv(path: &PathBuf) -> Vec<CsvRow> {
             let num = |i: usize| f[i].parse::<f64>().unwrap_or(f64::NAN);
             CsvRow {
                 t: num(t),
+                wall: num(wall),
                 state: match f[st] {
                     "IDLE" => 0,
                     "ENGAGED" => 1,
