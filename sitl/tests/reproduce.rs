@@ -53,13 +53,14 @@ fn quick_writes_the_report_and_every_file_it_promises() {
         cell.starts_with(&replayed),
         "replayed {replayed}, the report shows {cell}"
     );
-    // The summary has a row for each law and reference.
+    // Each law has a row per reference in the summary, one in the failure breakdown and one
+    // per worst draw.
     for law in ["backstepping", "linearized", "pid"] {
         let rows = report
             .lines()
             .filter(|l| l.starts_with(&format!("| {law} | ")))
             .count();
-        assert_eq!(rows, 3 + WORST, "{law}");
+        assert_eq!(rows, 3 + 1 + WORST, "{law}");
     }
     assert!(report.contains(&format!("{QUICK_DRAWS} perturbed vehicles")));
 }

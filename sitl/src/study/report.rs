@@ -285,19 +285,24 @@ pub(super) fn render(i: &Inputs<'_>) -> String {
     );
     let _ = writeln!(
         t,
-        "| run | RMS | max \\|error\\| | reference past 20 m | vehicle past 20 m |"
+        "| run | RMS against the ramp | max \\|error\\| | reference past 20 m | vehicle past 20 m |"
     );
     let _ = writeln!(t, "|---|---:|---:|---:|---:|");
-    for (name, e) in [("ramp", &r.ramp), ("step, DH_DZ_MAX 0.25", &r.step)] {
-        let _ = writeln!(
-            t,
-            "| {name} | {} cm | {} cm | {} cm | {} cm |",
-            cm(e.rms_m),
-            cm(e.max_abs_err_m),
-            cm(e.reference_past_m),
-            cm(e.vehicle_past_m)
-        );
-    }
+    let _ = writeln!(
+        t,
+        "| ramp | {} cm | {} cm | {} cm | {} cm |",
+        cm(r.ramp.rms_m),
+        cm(r.ramp.max_abs_err_m),
+        cm(r.ramp.reference_past_m),
+        cm(r.ramp.vehicle_past_m)
+    );
+    // A step's error against its own target is the descent itself: only its end is compared.
+    let _ = writeln!(
+        t,
+        "| step, DH_DZ_MAX 0.25 | — | — | {} cm | {} cm |",
+        cm(r.step.reference_past_m),
+        cm(r.step.vehicle_past_m)
+    );
     let _ = writeln!(
         t,
         "\nBefore the generator knew a ramp's end it chased the ramp through the corner: on the \
