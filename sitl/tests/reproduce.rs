@@ -31,7 +31,15 @@ fn quick_writes_the_report_and_every_file_it_promises() {
         .collect();
     let pngs: Vec<&&str> = links.iter().filter(|l| l.ends_with(".png")).collect();
     let tomls: Vec<&&str> = links.iter().filter(|l| l.ends_with(".toml")).collect();
-    assert_eq!(pngs.len(), 3, "{links:?}");
+    // Three Monte-Carlo CDFs, Figs 3–7 for each preset, a trajectory-3 map per preset (one
+    // speed in a quick run).
+    assert_eq!(pngs.len(), 3 + 2 * 5 + 2, "{links:?}");
+    for preset in ["paper", "realistic"] {
+        for n in 3..=7 {
+            let fig = format!("reproduction/{preset}-fig{n}.png");
+            assert!(pngs.iter().any(|p| ***p == fig), "{fig} in {pngs:?}");
+        }
+    }
     assert_eq!(tomls.len(), 3 * WORST, "{links:?}");
     for png in pngs {
         let bytes = std::fs::read(dir.path().join(png)).unwrap();
@@ -63,6 +71,61 @@ fn quick_writes_the_report_and_every_file_it_promises() {
         assert_eq!(rows, 3 + 1 + WORST, "{law}");
     }
     assert!(report.contains(&format!("{QUICK_DRAWS} perturbed vehicles")));
+    // The claims table: six claims, each with a measured cell and a verdict.
+    let claims = report
+        .split("## The paper's claims")
+        .nth(1)
+        .expect("a claims section");
+    let rows: Vec<&str> = claims
+        .lines()
+        .filter(|l| l.starts_with("| ") && l.ends_with("** |"))
+        .collect();
+    assert_eq!(rows.len(), 6, "{claims}");
+    assert!(rows.iter().any(|r| r.contains("V̇3")));
+    // The map: a CSV line per run (2 × 2 × 1 points × 2 laws × 2 presets), each a verdict.
+    let csv = std::fs::read_to_string(out.join("trajmap.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().skip(1).collect();
+    assert_eq!(lines.len(), 16, "{csv}");
+    assert!(lines.iter().all(|l| {
+        let v = l.rsplit(',').next().unwrap();
+        ["held", "failed", "looped", "diverged"].contains(&v)
+    }));
+    assert!(report.contains("## Trajectory 3, mapped"));
+}
+
+#[test]
+fn a_map_point_is_its_scenario_and_trajectory_3_as_printed_loops() {
+    use depthhold::control::Law;
+    use study::paper::Preset;
+    use study::trajmap::{Case, Verdict};
+    // Trajectory 3 as printed (A 5 m, ω 0.3) on the paper preset: beyond REMUS at 1.54 m/s;
+    // a tenth of its amplitude is flown to within centimetres by both laws.
+    let case = |amplitude, law| Case {
+        preset: Preset::Paper,
+        u0: 1.54,
+        amplitude,
+        omega: 0.3,
+        law,
+    };
+    for law in [Law::Linearised, Law::Backstepping] {
+        let printed = case(5.0, law).fly().unwrap();
+        assert!(
+            !printed.verdict.holds() && printed.max_pitch_deg > 85.0,
+            "{printed:?}"
+        );
+        let small = case(0.5, law).fly().unwrap();
+        assert_eq!(small.verdict, Verdict::Held, "{small:?}");
+        assert!(small.rms_m < 0.05, "{small:?}");
+        // The cell's scenario text is what was flown.
+        let text = case(0.5, law).scenario_text();
+        let s = Scenario::parse(
+            &text,
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/map.toml"),
+        )
+        .unwrap();
+        let run = sim::run(&s).unwrap();
+        assert_eq!(run.metrics.rms_m, small.rms_m);
+    }
 }
 
 #[test]

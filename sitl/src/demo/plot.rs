@@ -63,6 +63,7 @@ pub fn plot(
                 line("daemon reference z_d", ORANGE, 2, true, &reference),
             ],
             depth_axis: true,
+            x: None,
         },
         Panel {
             title: match summary.settled_at {
@@ -79,6 +80,7 @@ pub fn plot(
                 line("", GREY, 1, true, &band_lo),
             ],
             depth_axis: false,
+            x: None,
         },
         Panel {
             title: "Pitch (nose up positive)".into(),
@@ -88,6 +90,7 @@ pub fn plot(
                 line("daemon pitch command", GREEN_, 1, false, &pitch_cmd),
             ],
             depth_axis: false,
+            x: None,
         },
         Panel {
             title: "Stern plane (δs > 0 noses down), as the SITL moved it".into(),
@@ -98,6 +101,7 @@ pub fn plot(
                 line("", RED_, 1, true, &lim_lo),
             ],
             depth_axis: false,
+            x: None,
         },
     ];
     draw_page(

@@ -74,6 +74,8 @@ pub(crate) struct Panel<'a> {
     pub y_desc: &'a str,
     pub lines: Vec<Line<'a>>,
     pub depth_axis: bool,
+    /// The horizontal axis when it is not time: its description and range.
+    pub x: Option<(&'a str, f64, f64)>,
 }
 
 pub(crate) const BLUE_: RGBColor = RGBColor(31, 119, 180);
@@ -127,6 +129,7 @@ fn draw_panel<DB: DrawingBackend>(
     t0: f64,
     t1: f64,
 ) -> Result<(), String> {
+    let (x_desc, t0, t1) = panel.x.unwrap_or(("time (s)", t0, t1));
     let (lo, hi) = y_range(&panel.lines, t0, t1);
     let (y0, y1) = if panel.depth_axis { (hi, lo) } else { (lo, hi) };
     let mut chart = ChartBuilder::on(area)
@@ -140,7 +143,7 @@ fn draw_panel<DB: DrawingBackend>(
         .map_err(|e| e.to_string())?;
     chart
         .configure_mesh()
-        .x_desc("time (s)")
+        .x_desc(x_desc)
         .y_desc(panel.y_desc)
         .label_style((FAMILY, 14))
         .axis_desc_style((FAMILY, 15))
@@ -315,6 +318,7 @@ pub fn plot_run(run: &SimRun, path: &Path) -> Result<(), PlotError> {
             y_desc: "depth (m)",
             lines: depth_lines,
             depth_axis: true,
+            x: None,
         },
         Panel {
             title: format!(
@@ -328,6 +332,7 @@ pub fn plot_run(run: &SimRun, path: &Path) -> Result<(), PlotError> {
                 line("", GREY, 1, true, &band_lo),
             ],
             depth_axis: false,
+            x: None,
         },
         Panel {
             title: "Pitch (nose up positive)".into(),
@@ -337,6 +342,7 @@ pub fn plot_run(run: &SimRun, path: &Path) -> Result<(), PlotError> {
                 line("pitch command θ_d", ORANGE, 1, false, &theta_d),
             ],
             depth_axis: false,
+            x: None,
         },
         Panel {
             title: "Stern plane (δs > 0 noses down)".into(),
@@ -348,6 +354,7 @@ pub fn plot_run(run: &SimRun, path: &Path) -> Result<(), PlotError> {
                 line("", RED_, 1, true, &lim_lo),
             ],
             depth_axis: false,
+            x: None,
         },
         Panel {
             title: "Adaptive moment ΦᵀΘ̂ (what the adaptation attributes to the modelled terms)"
@@ -355,6 +362,7 @@ pub fn plot_run(run: &SimRun, path: &Path) -> Result<(), PlotError> {
             y_desc: "moment (N m)",
             lines: vec![line("ΦᵀΘ̂", GREEN_, 2, false, &moment)],
             depth_axis: false,
+            x: None,
         },
         Panel {
             title: if theta_hat.is_empty() {
@@ -369,6 +377,7 @@ pub fn plot_run(run: &SimRun, path: &Path) -> Result<(), PlotError> {
                 .map(|(k, (i, pts))| line(PHI_TERMS[*i], law_color(k), 2, false, pts))
                 .collect(),
             depth_axis: false,
+            x: None,
         },
     ];
     draw_page(path, &title_of(run), &subtitle_of(run), &panels, t1)
@@ -420,24 +429,28 @@ pub fn plot_compare(runs: &[SimRun], path: &Path) -> Result<(), PlotError> {
             y_desc: "depth (m)",
             lines: depth,
             depth_axis: true,
+            x: None,
         },
         Panel {
             title: "Depth error e = z − trajectory".into(),
             y_desc: "error (m)",
             lines: lines_of(runs, &e, false),
             depth_axis: false,
+            x: None,
         },
         Panel {
             title: "Pitch (nose up positive)".into(),
             y_desc: "pitch (deg)",
             lines: lines_of(runs, &th, false),
             depth_axis: false,
+            x: None,
         },
         Panel {
             title: "Stern plane, actual (δs > 0 noses down)".into(),
             y_desc: "stern plane (deg)",
             lines: stern,
             depth_axis: false,
+            x: None,
         },
     ];
     let title = format!("{} — laws compared (seed {})", first.scenario, first.seed);

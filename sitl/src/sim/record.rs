@@ -9,18 +9,21 @@ use std::io::{self, Write};
 
 /// Column names with units (angles in degrees, the rest SI). The Θ̂ columns follow (36):
 /// u̇, ẇ, uq, vp, vr, w, w|w|, wq, q, q|q|, rp, sin θ, cos θ cos φ; the last is the heave-bias
-/// estimate d̂ of step 1 (m/s, positive down).
+/// estimate d̂ of step 1 (m/s, positive down); the last column is the true north position (m),
+/// for the path in the diving plane.
 pub const CSV_HEADER: &str = "t_s,z_m,z_d_m,z_target_m,z_est_m,x1_m,x2_deg,x3_dps,theta_deg,theta_d_deg,\
 q_dps,stern_deg,stern_cmd_deg,rudder_deg,u_mps,w_mps,thrust_n,fin_saturated,\
 adaptive_moment_nm,\
 thhat_udot_kgm,thhat_wdot_kgm,thhat_uq_kgm,thhat_vp_kgm,thhat_vr_kgm,thhat_w_kgm_per_s,\
 thhat_wabsw_kg,thhat_wq_kgm,thhat_q_kgm2_per_s,thhat_qabsq_kgm2,thhat_rp_kgm2,\
-thhat_sint_nm,thhat_ctcp_nm,d_hat_mps";
+thhat_sint_nm,thhat_ctcp_nm,d_hat_mps,x_m";
 
 /// What one control tick did (SI, radians).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Row {
     pub t: f64,
+    /// True north position (m).
+    pub x: f64,
     /// True depth (m).
     pub z: f64,
     /// The reference the law tracks (the generator's z_d).
@@ -76,6 +79,7 @@ impl Row {
         };
         Self {
             t: tick.t,
+            x: truth.position_ned.x,
             z: truth.depth(),
             z_d: tick.reference.z,
             z_target,
@@ -143,7 +147,7 @@ pub fn write_csv(out: &mut impl Write, rows: &[Row]) -> io::Result<()> {
         for th in &r.theta_hat {
             write!(out, ",{th:.6}")?;
         }
-        writeln!(out, ",{:.6}", r.d_hat)?;
+        writeln!(out, ",{:.6},{:.4}", r.d_hat, r.x)?;
     }
     Ok(())
 }

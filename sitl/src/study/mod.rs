@@ -9,13 +9,20 @@
 //! order), so the committed report is exactly what the command writes.
 
 pub mod cdf;
+pub mod figures;
+pub mod heatmap;
 pub mod montecarlo;
+pub mod paper;
 mod progress;
 mod report;
+pub mod trajmap;
 
 use crate::plant::Coefficients;
+use crate::scenario::{Scenario, ScenarioError};
 use crate::sim::law_name;
-use montecarlo::{Draw, LAWS, Outcome, Reference, StudyError};
+use crate::sim::{SimError, SimRun};
+use depthhold::params::ParamStore;
+use montecarlo::{Draw, LAWS, Outcome, Reference};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -66,6 +73,61 @@ pub fn report_path(out: &Path) -> PathBuf {
     out.with_file_name(name)
 }
 
+/// A run of a study that could not be made, named by what it was.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    #[error("{run}: {source}")]
+    Scenario {
+        run: String,
+        source: Box<ScenarioError>,
+    },
+    #[error("{run}: {source}")]
+    Sim { run: String, source: Box<SimError> },
+}
+
+/// A shipped scenario file, loaded.
+pub(crate) fn load(path: &Path) -> Result<Scenario, StudyError> {
+    Scenario::load(path).map_err(|source| StudyError::Scenario {
+        run: path.display().to_string(),
+        source: Box::new(source),
+    })
+}
+
+/// A generated scenario, parsed as if it were the file `anchor`.
+pub(crate) fn parse(text: &str, anchor: &Path, run: &str) -> Result<Scenario, StudyError> {
+    Scenario::parse(text, anchor).map_err(|source| StudyError::Scenario {
+        run: run.to_string(),
+        source: Box::new(source),
+    })
+}
+
+/// Fly `scenario` with `params`.
+pub(crate) fn fly(
+    scenario: &Scenario,
+    params: &ParamStore,
+    run: &str,
+) -> Result<SimRun, StudyError> {
+    crate::sim::run_with(scenario, params).map_err(|source| StudyError::Sim {
+        run: run.to_string(),
+        source: Box::new(source),
+    })
+}
+
+/// A shipped scenario, `sitl/scenarios/NAME.toml` (also the anchor of generated scenarios,
+/// whose parameter files are named from there).
+pub(crate) fn scenario_file(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(format!("{name}.toml"))
+}
+
+fn pool(jobs: usize) -> Result<rayon::ThreadPool, ReproduceError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| ReproduceError::Pool(jobs, e.to_string()))
+}
+
 fn write(path: &Path, text: &str) -> Result<(), ReproduceError> {
     std::fs::write(path, text).map_err(|source| ReproduceError::Write {
         path: path.to_path_buf(),
@@ -75,10 +137,7 @@ fn write(path: &Path, text: &str) -> Result<(), ReproduceError> {
 
 /// Every run of the Monte-Carlo study, in (draw, reference, law) order.
 pub fn montecarlo(draws: usize, jobs: usize) -> Result<Vec<Outcome>, ReproduceError> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
-        .build()
-        .map_err(|e| ReproduceError::Pool(jobs, e.to_string()))?;
+    let pool = pool(jobs)?;
     let cases: Vec<(Draw, Reference, depthhold::control::Law)> = (0..draws)
         .flat_map(|i| {
             let draw = Draw::new(SEED, i, Coefficients::KEYS);
@@ -103,6 +162,27 @@ pub fn montecarlo(draws: usize, jobs: usize) -> Result<Vec<Outcome>, ReproduceEr
     Ok(outcomes?)
 }
 
+/// Every case of the trajectory-3 map, in [`trajmap::Grid::cases`] order.
+pub fn trajectory_map(
+    grid: &trajmap::Grid,
+    jobs: usize,
+) -> Result<Vec<trajmap::Cell>, ReproduceError> {
+    let cases = grid.cases();
+    let bar = progress::Progress::new("trajectory-3 map runs", cases.len());
+    let cells = pool(jobs)?.install(|| {
+        cases
+            .par_iter()
+            .map(|case| {
+                let cell = case.fly();
+                bar.tick();
+                cell
+            })
+            .collect::<Result<Vec<_>, _>>()
+    });
+    bar.finish();
+    Ok(cells?)
+}
+
 /// Run every study and write the report, its figures and its files under `options.out`.
 pub fn reproduce(options: &Options) -> Result<Written, ReproduceError> {
     let out = &options.out;
@@ -114,6 +194,36 @@ pub fn reproduce(options: &Options) -> Result<Written, ReproduceError> {
         })?;
     }
     let mut files = Vec::new();
+    let paper_runs = paper::Preset::ALL
+        .into_iter()
+        .map(paper::fly)
+        .collect::<Result<Vec<_>, _>>()?;
+    for runs in &paper_runs {
+        files.extend(figures::draw(runs, out)?);
+    }
+    let grid = trajmap::Grid::new(options.quick);
+    let cells = trajectory_map(&grid, options.jobs)?;
+    let map_csv = out.join("trajmap.csv");
+    let mut csv = format!("{}\n", trajmap::CSV_HEADER);
+    for c in &cells {
+        csv.push_str(&trajmap::csv_line(c));
+        csv.push('\n');
+    }
+    write(&map_csv, &csv)?;
+    files.push(map_csv);
+    let mut maps = Vec::new();
+    for preset in paper::Preset::ALL {
+        for &u0 in &grid.speeds {
+            let path = out.join(format!("trajmap-{}-u{u0}.png", preset.key()));
+            let pitch_max = cells
+                .iter()
+                .find(|c| c.case.preset == preset)
+                .map_or(90.0, |c| c.case.pitch_max_deg());
+            heatmap::plot(&cells, &grid, preset, u0, pitch_max, &path)?;
+            files.push(path.clone());
+            maps.push((preset, u0, path));
+        }
+    }
     let draws = if options.quick { QUICK_DRAWS } else { DRAWS };
     let outcomes = montecarlo(draws, options.jobs)?;
     let draws_of: Vec<Draw> = (0..draws)
@@ -158,6 +268,10 @@ pub fn reproduce(options: &Options) -> Result<Written, ReproduceError> {
         worst: &worst,
         draws_of: &draws_of,
         ramp: &ramp,
+        paper: &paper_runs,
+        grid: &grid,
+        cells: &cells,
+        maps: &maps,
     });
     write(&report_file, &text)?;
     Ok(Written {

@@ -20,9 +20,10 @@
 //! (|pitch| reached [`LOOP_PITCH_DEG`]: Euler pitch cannot read past 90°, a loop's top), or its
 //! RMS error exceeds [`FAIL_RMS_M`].
 
+use super::StudyError;
 use crate::rng::Rng;
-use crate::scenario::{Scenario, ScenarioError};
-use crate::sim::{self, SimError, law_name};
+use crate::scenario::Scenario;
+use crate::sim::law_name;
 use depthhold::control::Law;
 use depthhold::params::ParamStore;
 use std::fmt::Write as _;
@@ -238,22 +239,6 @@ impl Outcome {
     }
 }
 
-#[derive(Debug, thiserror::Error)]
-pub enum StudyError {
-    #[error("draw {draw} ({reference}): {source}")]
-    Scenario {
-        draw: usize,
-        reference: &'static str,
-        source: Box<ScenarioError>,
-    },
-    #[error("draw {draw} ({reference}): {source}")]
-    Sim {
-        draw: usize,
-        reference: &'static str,
-        source: Box<SimError>,
-    },
-}
-
 /// The scenario of `draw` on `reference` flown by `law`, as its file would load. `anchor`
 /// names it in errors.
 pub fn scenario(
@@ -263,23 +248,21 @@ pub fn scenario(
     law: Law,
     anchor: &Path,
 ) -> Result<Scenario, StudyError> {
-    Scenario::parse(&draw.scenario_text(seed, reference, law), anchor).map_err(|source| {
-        StudyError::Scenario {
-            draw: draw.index,
-            reference: reference.key(),
-            source: Box::new(source),
-        }
-    })
+    super::parse(
+        &draw.scenario_text(seed, reference, law),
+        anchor,
+        &run_name(draw, reference),
+    )
+}
+
+fn run_name(draw: &Draw, reference: Reference) -> String {
+    format!("draw {} ({})", draw.index, reference.key())
 }
 
 /// Fly one draw on one reference with one law.
 pub fn fly(seed: u64, draw: &Draw, reference: Reference, law: Law) -> Result<Outcome, StudyError> {
     let s = scenario(seed, draw, reference, law, Path::new("montecarlo.toml"))?;
-    let run = sim::run(&s).map_err(|source| StudyError::Sim {
-        draw: draw.index,
-        reference: reference.key(),
-        source: Box::new(source),
-    })?;
+    let run = super::fly(&s, &s.control.params, &run_name(draw, reference))?;
     let m = &run.metrics;
     Ok(Outcome {
         draw: draw.index,

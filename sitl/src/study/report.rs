@@ -3,7 +3,10 @@
 //! (two runs of the shipped `realistic-ramp` scenario).
 
 use super::ReproduceError;
+use super::figures::{self, FIGURES};
 use super::montecarlo::{Draw, FAIL_RMS_M, LAWS, LOOP_PITCH_DEG, Outcome, Reference, summarise};
+use super::paper::{self, PaperRuns, Preset, TRAJECTORIES};
+use super::trajmap::{self, Cell, Grid, LARGE_PITCH_DEG, MapSummary};
 use crate::scenario::{ReferenceSpec, Scenario};
 use crate::sim::{self, law_name};
 use depthhold::control::Target;
@@ -21,6 +24,12 @@ pub(super) struct Inputs<'a> {
     /// The draw of each outcome's `draw` index.
     pub draws_of: &'a [Draw],
     pub ramp: &'a RampEnd,
+    /// The paper's experiment, one per preset.
+    pub paper: &'a [PaperRuns],
+    pub grid: &'a Grid,
+    pub cells: &'a [Cell],
+    /// The heat maps: preset, u0, file.
+    pub maps: &'a [(Preset, f64, PathBuf)],
 }
 
 /// One run's numbers at a ramp's end.
@@ -38,21 +47,10 @@ pub(super) struct RampEnd {
     pub step: EndRun,
 }
 
-fn scenario_file(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("scenarios")
-        .join(format!("{name}.toml"))
-}
-
 impl RampEnd {
     pub fn measure() -> Result<Self, ReproduceError> {
-        let path = scenario_file("realistic-ramp");
-        let study = |source| super::StudyError::Scenario {
-            draw: 0,
-            reference: "realistic-ramp",
-            source: Box::new(source),
-        };
-        let ramp = Scenario::load(&path).map_err(study)?;
+        let path = super::scenario_file("realistic-ramp");
+        let ramp = super::load(&path)?;
         let mut step = ramp.clone();
         step.control.reference = Some(ReferenceSpec {
             target: Target::Hold { depth: 20.0 },
@@ -60,13 +58,7 @@ impl RampEnd {
         });
         let mut params = step.control.params.clone();
         let _ = params.set("DH_DZ_MAX", 0.25);
-        let fly = |s: &Scenario, p| {
-            sim::run_with(s, p).map_err(|source| super::StudyError::Sim {
-                draw: 0,
-                reference: "realistic-ramp",
-                source: Box::new(source),
-            })
-        };
+        let fly = |s: &Scenario, p| super::fly(s, p, "realistic-ramp");
         let end = |run: sim::SimRun| {
             let past =
                 |f: fn(&sim::Row) -> f64| run.rows.iter().map(|r| f(r) - 20.0).fold(0.0, f64::max);
@@ -178,12 +170,8 @@ pub(super) fn render(i: &Inputs<'_>) -> String {
             ""
         }
     );
-    let _ = writeln!(
-        t,
-        "Not in this report yet: the paper's Figs 3–7, the table of its claims and the map of \
-         trajectory 3 over amplitude, frequency and speed.\n"
-    );
-
+    paper_section(&mut t, i);
+    map_section(&mut t, i);
     let _ = writeln!(t, "## Monte-Carlo robustness\n");
     let _ = writeln!(
         t,
@@ -310,4 +298,187 @@ pub(super) fn render(i: &Inputs<'_>) -> String {
          max 44 cm; measured at the commit before the change)."
     );
     t
+}
+
+fn paper_section(t: &mut String, i: &Inputs<'_>) {
+    let _ = writeln!(t, "## The paper's experiment on REMUS 100 (Figs 3–7)\n");
+    let _ = writeln!(
+        t,
+        "Li & Lee (2005) §4.3 fly the linearised law (44)–(46) and their sin-law on the three \
+         trajectories of (47) and show the depth error (Figs 3, 4), the pitch (Fig 5), the path \
+         in the diving plane (Fig 6) and the stern plane (Fig 7). The same runs on REMUS 100 \
+         (the ASUM model they used is not published), from the shipped scenarios \
+         `sitl/scenarios/{{paper,realistic}}-traj{{1,2,3}}.toml` at their seed, in the paper \
+         preset and in the realistic one. RMS error from 30 s:\n"
+    );
+    let _ = writeln!(
+        t,
+        "| preset | trajectory | linearised RMS | sin-law RMS | sin-law max \\|pitch\\| | sin-law fin at limit |"
+    );
+    let _ = writeln!(t, "|---|---|---:|---:|---:|---:|");
+    for runs in i.paper {
+        for traj in TRAJECTORIES {
+            let lin = &runs.run(traj, depthhold::control::Law::Linearised).metrics;
+            let bs = &runs
+                .run(traj, depthhold::control::Law::Backstepping)
+                .metrics;
+            let _ = writeln!(
+                t,
+                "| {} | {traj} | {} cm{} | {} cm{} | {:.1}° | {:.1} % |",
+                runs.preset.key(),
+                cm(lin.rms_m),
+                if lin.diverged { " (diverged)" } else { "" },
+                cm(bs.rms_m),
+                if bs.diverged { " (diverged)" } else { "" },
+                bs.max_pitch_deg,
+                bs.fin_sat_pct
+            );
+        }
+    }
+    let _ = writeln!(t);
+    for runs in i.paper {
+        let _ = writeln!(t, "### {}\n", runs.preset.label());
+        for n in FIGURES {
+            let file = link(i.report, &figures::path(i.out, runs, n));
+            let _ = writeln!(t, "![Fig {n}, {} preset]({file})\n", runs.preset.key());
+        }
+    }
+
+    let summary = trajmap::summarise(i.cells, Preset::Paper);
+    let paper_runs = i.paper.iter().find(|r| r.preset == Preset::Paper);
+    if let Some(runs) = paper_runs {
+        let _ = writeln!(t, "## The paper's claims\n");
+        let _ = writeln!(
+            t,
+            "Each claim of §4.3, the paper's evidence, what the paper preset measured here (and, \
+             for trajectory 3, the map of the next section), and the verdict the numbers give:\n"
+        );
+        let _ = writeln!(t, "| claim | paper's evidence | measured | verdict |");
+        let _ = writeln!(t, "|---|---|---|---|");
+        for c in paper::claims(runs, &summary) {
+            let _ = writeln!(
+                t,
+                "| {} | {} | {} | **{}** |",
+                c.claim.replace('|', "\\|"),
+                c.paper,
+                c.measured.replace('|', "\\|"),
+                c.verdict
+            );
+        }
+        let _ = writeln!(t);
+    }
+}
+
+fn map_section(t: &mut String, i: &Inputs<'_>) {
+    let g = i.grid;
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let _ = writeln!(t, "## Trajectory 3, mapped\n");
+    let _ = writeln!(
+        t,
+        "Trajectory 3 as printed asks REMUS for 1.5 m/s of dive rate at 1.54 m/s: neither law \
+         can follow it, so its failure says nothing about large pitch. The question behind it \
+         — does the sin-law stay stable at large pitch where the linearised law does not? — is \
+         asked here over z_d = 10 + A sin(ω t) with A ∈ {{{}}} m, ω ∈ {{{}}} rad/s and u0 ∈ \
+         {{{}}} m/s ({} runs), both laws, both presets, the paper's pitch moment. A run \
+         **holds** when it neither loops (|pitch| ≥ {LOOP_PITCH_DEG}°) nor diverges (|e| past \
+         20 m, or |e| over the last third of the window more than twice that over the first \
+         and over 1 m) and its RMS error against the sine is at most {FAIL_RMS_M} m. The \
+         trajectory asks for |ż_d| up to A ω; the black line on each map is A ω = u0 sin θmax \
+         (θmax 90° for the paper's law, DH_PITCH_MAX for the realistic preset, whose reference \
+         generator also caps the rate at DH_DZ_MAX). Every run is a line of \
+         [trajmap.csv]({}/trajmap.csv).\n",
+        list(&g.amplitudes),
+        list(&g.omegas),
+        list(&g.speeds),
+        i.cells.len(),
+        link(i.report, i.out)
+    );
+    let _ = writeln!(
+        t,
+        "| preset | grid points | both hold | both fail | only the sin-law holds | only the linearised holds | both hold, sin-law ≥ 1.25× better | both hold, linearised ≥ 1.25× better | both hold at pitch ≥ {LARGE_PITCH_DEG}°: ratio median / max |"
+    );
+    let _ = writeln!(t, "|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for preset in Preset::ALL {
+        let s = trajmap::summarise(i.cells, preset);
+        let _ = writeln!(
+            t,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} points: {:.2} / {:.2} |",
+            preset.key(),
+            s.cells,
+            s.both_hold,
+            s.both_fail,
+            s.only_sin,
+            s.only_lin,
+            s.sin_better,
+            s.lin_better,
+            s.large_pitch,
+            s.large_pitch_median_ratio,
+            s.large_pitch_max_ratio
+        );
+    }
+    let _ = writeln!(t);
+    let _ = writeln!(t, "{}\n", map_conclusion(i.cells));
+    for (preset, u0, path) in i.maps {
+        let _ = writeln!(
+            t,
+            "![trajectory-3 map, {} preset, u0 {u0} m/s]({})\n",
+            preset.key(),
+            link(i.report, path)
+        );
+    }
+}
+
+/// The answer in words, from the counts.
+fn map_conclusion(cells: &[Cell]) -> String {
+    let mut out = String::new();
+    for preset in Preset::ALL {
+        let s = trajmap::summarise(cells, preset);
+        let _ = write!(out, "{}", preset_conclusion(preset, &s));
+    }
+    out
+}
+
+fn preset_conclusion(preset: Preset, s: &MapSummary) -> String {
+    let parted = s.only_sin + s.only_lin;
+    let head = if s.only_sin > s.only_lin {
+        format!(
+            "- **{}: the claim holds in a band.** Only the sin-law holds at {} of {} points \
+             ({}: {}); only the linearised law at {}.",
+            preset.key(),
+            s.only_sin,
+            s.cells,
+            pct(s.only_sin, s.cells),
+            s.band,
+            s.only_lin
+        )
+    } else {
+        format!(
+            "- **{}: no region where only the sin-law holds.** The laws hold or fail together at \
+             {} of {} points; they part at {parted}: the sin-law alone at {} ({}), the linearised \
+             law alone at {} ({}) — single points at the edge of what the vehicle can fly, not a \
+             region.",
+            preset.key(),
+            s.cells - parted,
+            s.cells,
+            s.only_sin,
+            s.band,
+            s.only_lin,
+            s.lin_band
+        )
+    };
+    format!(
+        "{head} Where both hold, the sin-law tracks ≥ 1.25× better at {} points and the \
+         linearised law at {}; at pitch ≥ {LARGE_PITCH_DEG}° ({} points) the linearised law's RMS \
+         is {:.2}× the sin-law's at the median and up to {:.2}×.\n",
+        s.sin_better,
+        s.lin_better,
+        s.large_pitch,
+        s.large_pitch_median_ratio,
+        s.large_pitch_max_ratio
+    )
 }
