@@ -3,7 +3,7 @@
 # 10 m of a REMUS 100, in one invocation: `benches/peer-remus100.sh [RUNS]`.
 #
 # Ours: `depthhold-sitl sim` on the realistic 0 -> 10 m dive (sitl/scenarios/realistic-dive.toml)
-# flown for 600 s — the daemon's Pilot at 50 Hz, the 6-DOF plant (RK4 at 200 Hz), every
+# flown for 600 s — the daemon's Pilot at 50 Hz, the 6-DOF plant (RK4, one step per 20 ms tick), every
 # sensor, the record of every tick; the time is the run's own `wall_s` (no CSV, no plot).
 # The peer: `remus100('depthHeadingAutopilot', 10, 0, 1525, 0.0, 0)` with
 # `simulate(N=30000, h=0.02)` (its PID depth-heading autopilot, Euler at 50 Hz, numpy), timed

@@ -1,5 +1,6 @@
-//! Speed of the offline simulator: one 600 s closed-loop run of realistic trajectory 2 (the
-//! daemon's Pilot at 50 Hz, the plant at 50 Hz, all sensors, the record of every tick).
+//! Speed of the offline simulator: one 600 s closed-loop run of realistic trajectory 2, and of
+//! the realistic 0 → 10 m dive (the one `benches/peer-remus100.sh` flies beside the peer) —
+//! the daemon's Pilot at 50 Hz, the plant at 50 Hz, all sensors, the record of every tick.
 //! The target is "well under a second" (real-time factor above 1000). Run with
 //! `cargo bench -p depthhold-sitl --bench sim`.
 
@@ -12,7 +13,11 @@ fn main() {
 }
 
 fn scenario() -> Scenario {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/realistic-traj2.toml");
+    scenario_named("realistic-traj2")
+}
+
+fn scenario_named(name: &str) -> Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"));
     let mut s = Scenario::load(&path).expect("scenario");
     s.duration_s = 600.0;
     s
@@ -33,4 +38,10 @@ fn run_600_s_pid() -> f64 {
         .expect("run")
         .metrics
         .rms_m
+}
+
+#[divan::bench(sample_count = 20)]
+fn run_600_s_dive() -> f64 {
+    let s = scenario_named("realistic-dive");
+    sim::run(divan::black_box(&s)).expect("run").metrics.rms_m
 }

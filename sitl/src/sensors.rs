@@ -319,6 +319,9 @@ pub struct Sensors {
     gyro: Channel<Vector3<f64>>,
     dvl: Channel<Vector3<f64>>,
     accel: Channel<Vector3<f64>>,
+    /// Whether the accelerometer is read (its channel has a stream of its own: leaving it
+    /// out changes no other reading).
+    accelerometer: bool,
 }
 
 fn noisy(rng: &mut Rng, truth: Vector3<f64>, config: &VectorSensorConfig) -> Vector3<f64> {
@@ -373,8 +376,15 @@ impl Sensors {
             gyro: Channel::new(seed, STREAM_GYRO, &config.gyro.timing),
             dvl: Channel::new(seed, STREAM_DVL, &config.dvl.timing),
             accel: Channel::new(seed, STREAM_ACCEL, &config.accel.timing),
+            accelerometer: true,
             config,
         })
+    }
+
+    /// Read no accelerometer (`specific_force_m_s2` is `None`), for a plant that computes no
+    /// accelerations.
+    pub fn set_accelerometer(&mut self, on: bool) {
+        self.accelerometer = on;
     }
 
     pub fn config(&self) -> &SensorConfig {
@@ -432,9 +442,13 @@ impl Sensors {
         let velocity_m_s = self
             .dvl
             .sample(t, |rng| noisy(rng, velocity_truth, &config.dvl));
-        let specific_force_m_s2 = self.accel.sample(t, |rng| {
-            noisy(rng, state.specific_force_body, &config.accel)
-        });
+        let specific_force_m_s2 = if self.accelerometer {
+            self.accel.sample(t, |rng| {
+                noisy(rng, state.specific_force_body, &config.accel)
+            })
+        } else {
+            None
+        };
         Ok(SensorReadings {
             time_s: t,
             pressure_hpa,

@@ -288,3 +288,42 @@ fn bad_sensor_configurations_are_refused_with_the_sensor_named() {
     let plant = plant_at(1.0, 0.0);
     assert!(sensors.sample(f64::NAN, plant.state()).is_err());
 }
+
+#[test]
+fn without_an_accelerometer_every_other_reading_is_the_same() {
+    // The offline simulator reads no accelerometer and its plant computes no accelerations:
+    // the flight and every other sensor's noise must not change.
+    let model = Model::remus100();
+    let fly = |accelerations: bool| {
+        let mut plant = plant_at(10.0, 1.54);
+        plant.set_accelerations(accelerations);
+        let mut sensors = Sensors::new(SensorConfig::for_model(&model)).expect("sensors");
+        sensors.set_accelerometer(accelerations);
+        let command = ActuatorCommand::thrust(3f64.to_radians(), 0.0, 3.86);
+        let mut out = Vec::new();
+        for k in 0..500 {
+            plant
+                .step(0.02, &command, &Environment::calm())
+                .expect("step");
+            out.push((
+                *plant.state(),
+                sensors
+                    .sample(0.02 * f64::from(k), plant.state())
+                    .expect("sample"),
+            ));
+        }
+        out
+    };
+    let (with, without) = (fly(true), fly(false));
+    for ((s1, r1), (s2, r2)) in with.iter().zip(&without) {
+        assert_eq!(s1.position_ned, s2.position_ned);
+        assert_eq!(s1.nu, s2.nu);
+        assert_eq!(s1.submerged_fraction, s2.submerged_fraction);
+        assert_eq!(
+            (r1.pressure_hpa, r1.attitude, r1.gyro_rad_s, r1.velocity_m_s),
+            (r2.pressure_hpa, r2.attitude, r2.gyro_rad_s, r2.velocity_m_s)
+        );
+        assert!(r1.specific_force_m_s2.is_some() && r2.specific_force_m_s2.is_none());
+        assert!(s1.nu_dot.iter().all(|v| v.is_finite()) && s2.nu_dot.iter().all(|v| v.is_nan()));
+    }
+}

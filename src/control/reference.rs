@@ -42,6 +42,8 @@ use crate::params::ParamStore;
 pub const SUBSTEP: f64 = 0.005;
 /// Longest interval one call advances; a longer gap advances the follower this much only.
 pub const MAX_ADVANCE: f64 = 10.0;
+/// Closer than this to a held depth and at rest (m, m/s, m/s²), the follower is on it.
+const REST: f64 = 1e-9;
 
 /// Why a configuration or a target was refused. Each names the input and the rule.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -487,7 +489,11 @@ impl ReferenceGenerator {
             }
             return self.sample();
         };
-        if t.is_finite() && t > t_state {
+        if t.is_finite() && t > t_state && self.at_rest_on_hold() {
+            // At rest on a held depth every sub-step's jerk is 0 and the state stays put.
+            self.t_state = Some(t);
+            self.jerk = 0.0;
+        } else if t.is_finite() && t > t_state {
             let span = (t - t_state).min(MAX_ADVANCE);
             let n = (span / SUBSTEP).ceil().max(1.0);
             let h = span / n;
@@ -506,6 +512,26 @@ impl ReferenceGenerator {
             self.jerk = self.jerk_for(t, &self.state, SUBSTEP);
         }
         self.sample()
+    }
+
+    /// The follower has come to rest on a held depth: within [`REST`] of it in position,
+    /// rate and acceleration, it is put exactly there. (The linear law's approach ends in a
+    /// floating-point stall — 4·10⁻¹⁴ m off at 10 m with a rate of −6·10⁻¹⁴ m/s that p + h v
+    /// can no longer resolve — which would keep every sub-step running for ever.)
+    fn at_rest_on_hold(&mut self) -> bool {
+        let Target::Hold { depth } = self.target else {
+            return false;
+        };
+        let k = &self.state;
+        let rest = (k.p - depth).abs() <= REST && k.v.abs() <= REST && k.a.abs() <= REST;
+        if rest {
+            self.state = Kinematic {
+                p: depth,
+                v: 0.0,
+                a: 0.0,
+            };
+        }
+        rest
     }
 
     fn sample(&self) -> RefSample {

@@ -67,6 +67,9 @@ pub struct Plant {
     time_s: f64,
     last_environment: Environment,
     state: PlantState,
+    /// Whether each step ends with ν̇ and the specific force (one more evaluation of the
+    /// dynamics); off, they read NaN.
+    accelerations: bool,
 }
 
 impl Plant {
@@ -92,6 +95,7 @@ impl Plant {
             time_s: 0.0,
             last_environment: Environment::default(),
             state: blank_state(),
+            accelerations: true,
         };
         let mut start = blank_state();
         start.position_ned = initial.position_ned;
@@ -312,8 +316,24 @@ impl Plant {
     }
 
     /// Rebuild the public state from the integrated vector, with ν̇ evaluated at `loads`.
+    /// Leave ν̇ and the specific force out of the state (NaN) and save the evaluation of the
+    /// dynamics each step ends with — for a user with no accelerometer (the offline
+    /// simulator).
+    pub fn set_accelerations(&mut self, on: bool) {
+        self.accelerations = on;
+    }
+
     fn refresh_state(&mut self, loads: &Loads) {
-        let evaluation = self.dynamics.evaluate(&self.x, loads);
+        let (nu_dot, fraction) = if self.accelerations {
+            let evaluation = self.dynamics.evaluate(&self.x, loads);
+            (evaluation.nu_dot, evaluation.submerged_fraction)
+        } else {
+            let radius = 0.5 * self.model.coefficients().d;
+            (
+                Vector6::repeat(f64::NAN),
+                submerged_fraction(self.x[POSITION + 2], radius),
+            )
+        };
         let q = Quaternion::new(
             self.x[QUATERNION],
             self.x[QUATERNION + 1],
@@ -322,7 +342,6 @@ impl Plant {
         );
         let attitude = UnitQuaternion::new_normalize(q);
         let nu = Vector6::from_iterator(self.x.fixed_rows::<6>(NU).iter().copied());
-        let nu_dot = evaluation.nu_dot;
         // Specific force at the origin: a − g, a = v̇ + ω × v (body axes), g = g·(down).
         let velocity = Vector3::new(nu[0], nu[1], nu[2]);
         let rates = Vector3::new(nu[3], nu[4], nu[5]);
@@ -338,7 +357,7 @@ impl Plant {
             rudder_rad: loads.rudder_rad,
             thrust_n: loads.thrust_n,
             prop_torque_nm: loads.prop_torque_nm,
-            submerged_fraction: evaluation.submerged_fraction,
+            submerged_fraction: fraction,
         };
     }
 }

@@ -139,8 +139,12 @@ pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimE
             raw: false,
         });
 
+    // The daemon's estimator reads no accelerometer: the plant's step saves the evaluation
+    // that would give it.
     let mut plant = vehicle.build_plant()?;
+    plant.set_accelerations(false);
     let mut sensors = vehicle.build_sensors()?;
+    sensors.set_accelerometer(false);
     let mut disturbance = vehicle.build_disturbance();
     let mut pilot = Pilot::new(params)?;
     // Before any sample the new target starts from t = 0 (its phase origin).

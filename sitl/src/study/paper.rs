@@ -316,8 +316,8 @@ pub fn claims(paper: &PaperRuns, map: &MapSummary) -> Vec<Claim> {
             )
         } else {
             format!(
-                "refuted on REMUS as a stability claim: the sin-law holds alone at {} points, \
-                 the linearised law alone at {}; what remains is accuracy — at pitch ≥ \
+                "refuted on REMUS as a stability claim: the sin-law holds alone at {} of the \
+                 points, the linearised law alone at {}; what remains is accuracy — at pitch ≥ \
                  {:.0}° the sin-law's RMS is {:.2}× smaller at the median",
                 map.only_sin,
                 map.only_lin,
@@ -338,8 +338,14 @@ pub fn claims(paper: &PaperRuns, map: &MapSummary) -> Vec<Claim> {
         paper: "Fig 7",
         measured: format!(
             "max |δs| {max_fin:.1}° (the law clips it); at the limit {:.1} % / {:.1} % / \
-             {:.1} % of the scoring window on trajectories 1 / 2 / 3",
-            sat[0], sat[1], sat[2]
+             {:.1} % of the scoring window on trajectories 1 / 2 / 3; on trajectory 1 the \
+             command chatters (sgn(x3) at 50 Hz): standard deviation {:.0}°, RMS rate \
+             {:.0}°/s",
+            sat[0],
+            sat[1],
+            sat[2],
+            bs(1).fin_std_deg,
+            bs(1).fin_rate_rms_dps
         ),
         verdict: if max_fin <= 60.0 + 1e-6 && sat[0] < 5.0 && sat[1] < 5.0 {
             "reproduced on trajectories 1–2; on 3 the fin sits at its limit".into()

@@ -443,41 +443,62 @@ fn map_conclusion(cells: &[Cell]) -> String {
     out
 }
 
+/// "1 point", "3 points".
+fn points(n: usize) -> String {
+    if n == 1 {
+        "1 point".into()
+    } else {
+        format!("{n} points")
+    }
+}
+
 fn preset_conclusion(preset: Preset, s: &MapSummary) -> String {
     let parted = s.only_sin + s.only_lin;
     let head = if s.only_sin > s.only_lin {
         format!(
-            "- **{}: the claim holds in a band.** Only the sin-law holds at {} of {} points \
-             ({}: {}); only the linearised law at {}.",
+            "- **{}: the claim holds in a band.** Only the sin-law holds at {} of {} ({}: {}); \
+             only the linearised law at {}.",
             preset.key(),
             s.only_sin,
-            s.cells,
+            points(s.cells),
             pct(s.only_sin, s.cells),
             s.band,
-            s.only_lin
+            points(s.only_lin)
+        )
+    } else if parted == 0 {
+        format!(
+            "- **{}: no region where only the sin-law holds.** The laws hold or fail together at \
+             every one of the {}.",
+            preset.key(),
+            points(s.cells)
         )
     } else {
         format!(
             "- **{}: no region where only the sin-law holds.** The laws hold or fail together at \
-             {} of {} points; they part at {parted}: the sin-law alone at {} ({}), the linearised \
-             law alone at {} ({}) — single points at the edge of what the vehicle can fly, not a \
-             region.",
+             {} of {}; they part at {}: the sin-law alone at {} ({}), the linearised law alone \
+             at {} ({}) — single points at the edge of what the vehicle can fly, not a region.",
             preset.key(),
             s.cells - parted,
-            s.cells,
-            s.only_sin,
+            points(s.cells),
+            points(parted),
+            points(s.only_sin),
             s.band,
-            s.only_lin,
+            points(s.only_lin),
             s.lin_band
         )
     };
     format!(
-        "{head} Where both hold, the sin-law tracks ≥ 1.25× better at {} points and the \
-         linearised law at {}; at pitch ≥ {LARGE_PITCH_DEG}° ({} points) the linearised law's RMS \
-         is {:.2}× the sin-law's at the median and up to {:.2}×.\n",
-        s.sin_better,
-        s.lin_better,
-        s.large_pitch,
+        "{head} Where both hold, the sin-law tracks ≥ 1.25× better at {} and the linearised law \
+         at {}{}; at pitch ≥ {LARGE_PITCH_DEG}° ({}) the linearised law's RMS is {:.2}× the \
+         sin-law's at the median and up to {:.2}×.\n",
+        points(s.sin_better),
+        points(s.lin_better),
+        if s.lin_better > 0 {
+            format!(" ({})", s.lin_better_band)
+        } else {
+            String::new()
+        },
+        points(s.large_pitch),
         s.large_pitch_median_ratio,
         s.large_pitch_max_ratio
     )

@@ -325,6 +325,8 @@ pub struct MapSummary {
     /// those only the linearised law holds.
     pub band: String,
     pub lin_band: String,
+    /// Where the linearised law tracks better, in words.
+    pub lin_better_band: String,
 }
 
 /// The pitch (°) from which a point counts as large-pitch.
@@ -360,6 +362,7 @@ fn band(points: &[Cell]) -> String {
 pub fn summarise(cells: &[Cell], preset: Preset) -> MapSummary {
     let mut s = MapSummary::default();
     let (mut claim, mut reverse, mut large) = (Vec::new(), Vec::new(), Vec::new());
+    let mut lin_better = Vec::new();
     for (lin, sin) in pairs(cells)
         .into_iter()
         .filter(|(l, _)| l.case.preset == preset)
@@ -370,7 +373,10 @@ pub fn summarise(cells: &[Cell], preset: Preset) -> MapSummary {
                 s.both_hold += 1;
                 let ratio = lin.rms_m / sin.rms_m;
                 s.sin_better += usize::from(ratio >= 1.0 / BETTER);
-                s.lin_better += usize::from(ratio <= BETTER);
+                if ratio <= BETTER {
+                    s.lin_better += 1;
+                    lin_better.push(lin);
+                }
                 if sin.max_pitch_deg >= LARGE_PITCH_DEG {
                     large.push(ratio);
                 }
@@ -391,6 +397,7 @@ pub fn summarise(cells: &[Cell], preset: Preset) -> MapSummary {
     s.large_pitch_max_ratio = large.iter().copied().fold(f64::NAN, f64::max);
     s.band = band(&claim);
     s.lin_band = band(&reverse);
+    s.lin_better_band = band(&lin_better);
     s
 }
 

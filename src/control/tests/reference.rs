@@ -341,3 +341,25 @@ fn time_that_does_not_advance_does_not_move_the_reference() {
     assert_eq!(g.step(9.0), a);
     assert_eq!(g.step(f64::NAN), a);
 }
+
+#[test]
+fn a_held_depth_is_reached_exactly_and_then_costs_no_sub_steps() {
+    let l = limits();
+    let mut g = ReferenceGenerator::new(l, Target::Hold { depth: 10.0 }).unwrap();
+    g.engage(0.0, 0.2, 0.0).unwrap();
+    let samples = record(&mut g, 0.0, 0.02, 120.0);
+    assert_limits(&samples, &l);
+    assert_consistent(&samples, &l);
+    // Without the snap the follower stalls 4e-14 m off with a rate of −6e-14 m/s (below
+    // the resolution of p + h v at 10 m): a state of motion that never ends.
+    let (_, last) = samples.last().unwrap();
+    assert_eq!(
+        (last.z, last.z_dot, last.z_ddot, last.z_dddot),
+        (10.0, 0.0, 0.0, 0.0)
+    );
+    // A new set-point leaves rest at once.
+    g.set_target(120.0, Target::Hold { depth: 12.0 }, 10.0, 0.0)
+        .unwrap();
+    let moving = record(&mut g, 120.0, 0.02, 2.0);
+    assert!(moving.last().unwrap().1.z > 10.01);
+}
