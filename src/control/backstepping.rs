@@ -288,17 +288,21 @@ impl Backstepping {
             d_hat: self.heave_bias.d_hat(),
             d_hat_gain: 0.0,
         };
-        let s0 = self.steps.evaluate(&input);
+        let trig = self.steps.trig(meas.theta);
+        let s0 = self.steps.evaluate_with(&input, &trig);
         let free_gain = self
             .heave_bias
             .gain(s0.sigma_x1, s0.clipped, 0.0, authority);
         let s = if free_gain == 0.0 {
             s0
         } else {
-            self.steps.evaluate(&StabilisingInput {
-                d_hat_gain: free_gain,
-                ..input
-            })
+            self.steps.evaluate_with(
+                &StabilisingInput {
+                    d_hat_gain: free_gain,
+                    ..input
+                },
+                &trig,
+            )
         };
 
         let before = Self::command(c, &s, meas.q, &phi, self.adaptation.theta_hat(), authority);
@@ -326,11 +330,14 @@ impl Backstepping {
             s
         } else {
             // With the new d̂ (rule 3 of heave_bias.rs may now hold it at the bound).
-            self.steps.evaluate(&StabilisingInput {
-                d_hat: self.heave_bias.d_hat(),
-                d_hat_gain: self.heave_bias.gain(s.sigma_x1, s.clipped, 0.0, authority),
-                ..input
-            })
+            self.steps.evaluate_with(
+                &StabilisingInput {
+                    d_hat: self.heave_bias.d_hat(),
+                    d_hat_gain: self.heave_bias.gain(s.sigma_x1, s.clipped, 0.0, authority),
+                    ..input
+                },
+                &trig,
+            )
         };
         let x2 = s.x2;
         let x3 = s.x3_of(meas.q); // (10)

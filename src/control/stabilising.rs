@@ -125,17 +125,42 @@ impl Stabilising {
     }
 }
 
+/// The sines and cosines one evaluation needs, which depend on the pitch only: a caller that
+/// evaluates the same instant several times (with another d̂) computes them once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PitchTrig {
+    sin_theta: f64,
+    cos_theta: f64,
+    sin_pitch_max: f64,
+}
+
 impl StabilisingConfig {
+    /// The trigonometry of pitch `theta` under this configuration.
+    pub fn trig(&self, theta: f64) -> PitchTrig {
+        let (sin_theta, cos_theta) = theta.sin_cos();
+        PitchTrig {
+            sin_theta,
+            cos_theta,
+            sin_pitch_max: self.pitch_max.sin().min(1.0),
+        }
+    }
+
     /// Evaluate steps 1 and 2.
     #[inline]
     pub fn evaluate(&self, i: &StabilisingInput) -> Stabilising {
+        self.evaluate_with(i, &self.trig(i.theta))
+    }
+
+    /// Evaluate steps 1 and 2 with `trig` = `self.trig(i.theta)`.
+    #[inline]
+    pub fn evaluate_with(&self, i: &StabilisingInput, trig: &PitchTrig) -> Stabilising {
         let u0 = self.u0;
         let x1 = i.x1;
         let beta = (self.k1 * x1 - i.z_d_dot + i.d_hat) / u0; // (14), (14')
         let x1_dot = if self.linearised {
             -i.z_d_dot - u0 * i.theta + i.d_hat
         } else {
-            -i.z_d_dot - u0 * i.theta.sin() + i.d_hat
+            -i.z_d_dot - u0 * trig.sin_theta + i.d_hat
         };
         // The bounded cross term σ(x1) = L tanh(x1/L) and σ̇.
         let (sig, sig_dot) = if self.x1_bound > 0.0 {
@@ -151,7 +176,7 @@ impl StabilisingConfig {
         let x1_ddot = if self.linearised {
             -i.z_d_ddot - u0 * i.q + d_hat_dot
         } else {
-            -i.z_d_ddot - u0 * i.q * i.theta.cos() + d_hat_dot
+            -i.z_d_ddot - u0 * i.q * trig.cos_theta + d_hat_dot
         };
         let beta_dot = (self.k1 * x1_dot - i.z_d_ddot + d_hat_dot) / u0;
         let beta_ddot = (self.k1 * x1_ddot - i.z_d_dddot + d_hat_ddot) / u0;
@@ -170,7 +195,7 @@ impl StabilisingConfig {
             (c1, c1_dot) = (1.0, 0.0);
         } else {
             // (14), (15) with the clip at s = sin θ_max.
-            let s = self.pitch_max.sin().min(1.0);
+            let s = trig.sin_pitch_max;
             let sb = beta.clamp(-s, s);
             let one_minus = 1.0 - sb * sb;
             clipped = beta.abs() >= s || one_minus < CLIP_MARGIN;

@@ -110,10 +110,20 @@ impl MomentNoise {
     /// `std`. Every interval that starts within the step gets its own draw, and the step
     /// applies their mean: the same impulse, and the same low-frequency power σ²·interval,
     /// however many intervals one step spans. A step that starts none keeps the last value.
+    /// With every deviation 0 nothing is drawn.
     pub fn moment(&mut self, t: f64, h: f64, std: &Vector3<f64>) -> Vector3<f64> {
         // Step and draw times are sums of different increments: a draw that falls on the
         // step's end within rounding belongs to the next step.
         let end = t + h - 1e-9 * self.interval_s;
+        if *std == Vector3::zeros() {
+            // No noise: the draws' times pass without drawing (the stream advances only while
+            // the noise is on).
+            while self.next_draw_s < end || self.next_draw_s <= t {
+                self.next_draw_s += self.interval_s;
+            }
+            self.unit_sample = Vector3::zeros();
+            return Vector3::zeros();
+        }
         let (mut sum, mut draws) = (Vector3::zeros(), 0u32);
         while self.next_draw_s < end || self.next_draw_s <= t {
             sum += Vector3::new(
@@ -147,6 +157,22 @@ mod tests {
             mean += d / 10_000.0;
         }
         assert!((mean - 1.0).abs() < 0.05);
+    }
+
+    #[test]
+    fn no_noise_draws_nothing_and_noise_resumes_on_time() {
+        let mut noise = MomentNoise::new(3, 0.1);
+        let (off, on) = (Vector3::zeros(), Vector3::new(1.0, 1.0, 1.0));
+        assert_eq!(noise.moment(0.0, 0.25, &off), Vector3::zeros());
+        // The draw of the interval starting at 0.3 s is the stream's first.
+        let resumed = noise.moment(0.25, 0.1, &on);
+        let mut fresh = MomentNoise::new(3, 0.1);
+        assert_eq!(resumed, fresh.moment(0.0, 0.05, &on));
+        assert_eq!(
+            noise.moment(0.35, 0.02, &on),
+            resumed,
+            "held until the next interval"
+        );
     }
 
     #[test]
