@@ -91,6 +91,7 @@ pub struct Logger {
     thread: Option<JoinHandle<()>>,
     csv_path: PathBuf,
     saves: Arc<AtomicU64>,
+    save_failure: tokio::sync::watch::Receiver<Option<String>>,
 }
 
 impl Logger {
@@ -124,7 +125,9 @@ impl Logger {
         let pause_marker = std::env::var_os(PAUSE_BEFORE_RENAME_ENV).map(PathBuf::from);
         let (tx, rx) = mpsc::channel();
         let saves = Arc::new(AtomicU64::new(0));
+        let (failure_tx, save_failure) = tokio::sync::watch::channel(None);
         let mut worker = Worker {
+            save_failure: failure_tx,
             signing_path: cfg.dir.join(super::run::SIGNING_TIMESTAMP_FILE),
             saves: saves.clone(),
             pending_save: None,
@@ -148,7 +151,14 @@ impl Logger {
             thread: Some(thread),
             csv_path,
             saves,
+            save_failure,
         })
+    }
+
+    /// Why the last parameter save failed (`None` once one succeeds): the change stays in
+    /// memory, the file keeps what it held.
+    pub fn save_failure(&self) -> tokio::sync::watch::Receiver<Option<String>> {
+        self.save_failure.clone()
     }
 
     pub fn sender(&self) -> mpsc::Sender<LogMsg> {
@@ -189,6 +199,7 @@ struct Worker {
     signing_path: PathBuf,
     /// The newest store asked to be saved since the last look.
     pending_save: Option<Box<ParamStore>>,
+    save_failure: tokio::sync::watch::Sender<Option<String>>,
     saves: Arc<AtomicU64>,
 }
 
@@ -281,15 +292,28 @@ impl Worker {
         self.saves.fetch_add(1, Ordering::Relaxed);
         let text = file::render(&store, PARAMS_HEADER);
         let marker = self.pause_marker.clone();
-        let result = file::write_atomic(&path, text.as_bytes(), || {
-            if let Some(m) = marker {
-                pause_forever(&m);
-            }
-        });
-        match result {
+        // A file the operator made read-only is theirs: it is not replaced.
+        let read_only = fs::metadata(&path).is_ok_and(|m| m.permissions().readonly());
+        let result = if read_only {
+            Err(format!("{} is read-only", path.display()))
+        } else {
+            file::write_atomic(&path, text.as_bytes(), || {
+                if let Some(m) = marker {
+                    pause_forever(&m);
+                }
+            })
+            .map_err(|e| e.to_string())
+        };
+        match &result {
             Ok(()) => info!(path = %path.display(), "parameters saved"),
-            Err(e) => warn!(error = %e, "parameters NOT saved"),
+            Err(e) => warn!(error = %e, "parameters NOT saved (kept in memory)"),
         }
+        let failure = result.err();
+        self.save_failure.send_if_modified(|last| {
+            let changed = *last != failure;
+            last.clone_from(&failure);
+            changed
+        });
     }
 
     fn flush(&mut self) {

@@ -158,6 +158,12 @@ impl Stats {
 /// any bad line stops the start with `file:line: reason`.
 pub fn load_params(path: &Path, create: bool) -> Result<ParamStore, FileError> {
     let mut store = ParamStore::daemon();
+    if create {
+        let stale = file::remove_stale_temps(path);
+        if stale > 0 {
+            info!(stale, "removed temporary parameter files of killed runs");
+        }
+    }
     if path.exists() {
         file::load(path, &mut store)?;
         info!(path = %path.display(), "parameters loaded");
@@ -384,6 +390,7 @@ async fn run_prepared(
         log.clone(),
         ParamTaskConfig {
             save: opts.save,
+            save_failure: logger.save_failure(),
             tlog_forced: opts.tlog,
             tlog_on: tlog_on.clone(),
         },
@@ -703,6 +710,8 @@ impl Wiring {
 
 struct ParamTaskConfig {
     save: bool,
+    /// Why the last parameter save failed, from the logger.
+    save_failure: watch::Receiver<Option<String>>,
     tlog_forced: bool,
     tlog_on: Arc<AtomicBool>,
 }
@@ -716,6 +725,7 @@ async fn param_task(
     cfg: ParamTaskConfig,
     mut stop: watch::Receiver<bool>,
 ) {
+    let mut save_failure = cfg.save_failure.clone();
     let mut pace = tokio::time::interval(LIST_PERIOD);
     pace.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let send = |server: &ParamServer, msg: MavMessage| {
@@ -794,6 +804,17 @@ async fn param_task(
                     }
                 }
             },
+            // A save that failed (full disk, read-only file) or the first that works again.
+            Ok(()) = save_failure.changed() => {
+                let failure = save_failure.borrow_and_update().clone();
+                let text = match failure {
+                    Some(e) => format!("DH: parameters kept in memory, NOT saved: {e}"),
+                    None => "DH: parameters saved again".to_string(),
+                };
+                for m in statustext(REFUSAL_SEVERITY, &text) {
+                    send(&server, m);
+                }
+            }
             // Paced only while a list is being sent: no wake-ups otherwise.
             _ = pace.tick(), if server.listing().is_some() => {
                 for m in server.poll(LIST_BURST) {

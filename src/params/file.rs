@@ -146,6 +146,44 @@ pub fn save(path: &Path, store: &ParamStore, header: &str) -> Result<(), FileErr
     write_atomic(path, render(store, header).as_bytes(), || {})
 }
 
+/// Remove the temporary files that [`write_atomic`] leaves beside `path` when its process
+/// is killed between creating and renaming one (`.NAME.tmpPID`), unless that process is
+/// still running; returns how many were removed. Without this every kill in mid-save would
+/// leave one behind for good.
+pub fn remove_stale_temps(path: &Path) -> usize {
+    let (Some(dir), Some(name)) = (path.parent(), path.file_name()) else {
+        return 0;
+    };
+    let dir = if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    };
+    let prefix = format!(".{}.tmp", name.to_string_lossy());
+    let Ok(entries) = fs::read_dir(dir) else {
+        return 0;
+    };
+    let mut removed = 0;
+    for entry in entries.filter_map(Result::ok) {
+        let file = entry.file_name();
+        let Some(pid) = file
+            .to_string_lossy()
+            .strip_prefix(&prefix)
+            .map(str::to_owned)
+        else {
+            continue;
+        };
+        let Ok(pid) = pid.parse::<u32>() else {
+            continue;
+        };
+        let alive = pid != std::process::id() && Path::new(&format!("/proc/{pid}")).exists();
+        if !alive && fs::remove_file(entry.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
 /// Write `bytes` to `path` so that a crash leaves the old or the new content, never a mix:
 /// write a temp file beside it, fsync it, (`before_rename` runs here — a test seam), rename it
 /// over `path`, fsync the directory.
@@ -246,6 +284,37 @@ mod tests {
             );
             assert_eq!(s.values(), &before[..], "a failed load changed values");
         }
+    }
+
+    #[test]
+    fn stale_temporary_files_are_removed_and_a_live_writers_kept() {
+        let dir = tmpdir();
+        let path = dir.path().join("dh.parm");
+        fs::write(&path, "DH_K1 1\n").unwrap();
+        // A dead writer's (no such pid), this process's own, a live one's (pid 1), others.
+        for name in [
+            ".dh.parm.tmp4000000000",
+            ".dh.parm.tmp1",
+            ".dh.parm.tmpx",
+            "other",
+        ] {
+            fs::write(dir.path().join(name), "x").unwrap();
+        }
+        fs::write(
+            dir.path()
+                .join(format!(".dh.parm.tmp{}", std::process::id())),
+            "x",
+        )
+        .unwrap();
+        assert_eq!(remove_stale_temps(&path), 2);
+        let left: Vec<String> = fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert!(left.contains(&".dh.parm.tmp1".to_string()), "{left:?}");
+        assert!(left.contains(&".dh.parm.tmpx".to_string()));
+        assert!(left.contains(&"dh.parm".to_string()));
+        assert_eq!(left.len(), 4, "{left:?}");
     }
 
     #[test]
