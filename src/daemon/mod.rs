@@ -9,8 +9,9 @@
 //! - `clock`, `telemetry`, `identity`, `authority`, `provenance`, `streams`, `outputs`, `setpoint`,
 //!   `gcs_check`, `autopilot_zero`, `report`: its parts, one job each.
 //!
-//! Impure parts: `run` (the tokio tasks: control, writer, parameters; signals) and `logger`
-//! (the thread that writes the CSV, the .tlog, the latency log and the parameter file).
+//! Impure parts: `run` (the tokio tasks: control, writer, parameters; signals), `logger`
+//! (the thread that writes the CSV, the .tlog, the latency log and the parameter file) and
+//! `notify` (systemd's readiness and watchdog datagrams).
 
 pub mod authority;
 pub mod autopilot_zero;
@@ -19,6 +20,7 @@ pub mod core;
 pub mod gcs_check;
 pub mod identity;
 pub mod logger;
+pub mod notify;
 pub mod outputs;
 pub mod pilot;
 pub mod provenance;

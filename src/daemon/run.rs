@@ -396,8 +396,17 @@ async fn run_prepared(
         },
         stop_rx.clone(),
     ));
+    let notifier = super::notify::Notifier::from_env();
+    if let Some(every) = notifier.watchdog() {
+        info!(
+            every_s = every.as_secs_f64(),
+            "systemd watchdog: pinged from the control loop"
+        );
+    }
+    notifier.ready();
     let control = tokio::spawn(control_task(
         p.core,
+        notifier,
         Wiring {
             link: link.clone(),
             write: write_tx,
@@ -512,6 +521,7 @@ struct Wiring {
 /// (UDP): ATTITUDE in → fins out without a hop between tasks.
 async fn control_task(
     mut core: Core,
+    mut notifier: super::notify::Notifier,
     w: Wiring,
     mut store_rx: mpsc::UnboundedReceiver<ParamStore>,
     mut stop: watch::Receiver<bool>,
@@ -565,10 +575,18 @@ async fn control_task(
                 timer.as_mut().reset(at_wall(next_timer));
             }
         }
+        // The loop went round: systemd's watchdog (a no-op outside systemd, and between
+        // pings); the timer wakes the loop at least once per ping period.
+        let now = Instant::now();
+        notifier.alive(now);
+        if let Some(every) = notifier.watchdog() {
+            next_timer = next_timer.min(wall(now) + every.as_secs_f64());
+        }
         if timer.deadline() != at_wall(next_timer) {
             timer.as_mut().reset(at_wall(next_timer));
         }
     }
+    notifier.stopping();
     // Stopping: neutral, and wait a little for the autopilot to acknowledge it.
     if core.shutdown(wall(Instant::now()), &mut out) {
         w.dispatch(&core, &mut out, None);
