@@ -151,14 +151,14 @@ async fn kills_at_random_instants_never_tear_the_parameter_file() {
     v.wait_msg("the daemon up", m, |_| Some(())).await;
     assert_eq!(temps(dir.path()), 0, "temporary files left behind");
     stop(child);
-    eprintln!(
+    report(&format!(
         "{kills} SIGKILLs in {:.0} s: {sent} PARAM_SETs at 100 Hz, {} acknowledged; the file \
          parsed every time and held an acknowledged value ({} distinct); {mid_save} kills \
          landed mid-save (a temporary file beside it), all removed by the next start",
         started.elapsed().as_secs_f64(),
         acked.len() - 1,
         states.len()
-    );
+    ));
     assert!(
         states.len() > kills / 4,
         "the file hardly changed: {}",
@@ -223,9 +223,9 @@ async fn a_full_disk_keeps_the_old_file_and_the_change_in_memory() {
             |e| e.to_string(),
             |o| String::from_utf8_lossy(&o.stderr).trim().to_string(),
         );
-        eprintln!(
+        report(&format!(
             "SKIPPED: cannot mount a tmpfs here to fill ({why}); the full-disk case did not run"
-        );
+        ));
         return;
     }
     let _disk = SmallDisk(mount.clone());

@@ -8,7 +8,7 @@ mod support;
 use std::os::unix::net::UnixDatagram;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-use support::{LIMIT, daemon_bin, tempdir};
+use support::{LIMIT, daemon_bin, report, tempdir};
 
 fn unit_text() -> String {
     std::fs::read_to_string(concat!(
@@ -42,9 +42,9 @@ fn the_unit_verifies_and_is_hardened() {
         .expect("WatchdogSec= in seconds");
     assert!((2..=30).contains(&watchdog), "WatchdogSec={watchdog}");
     let Ok(version) = Command::new("systemd-analyze").arg("--version").output() else {
-        eprintln!(
+        report(
             "SKIPPED: systemd-analyze is not installed (Debian: the systemd package); the unit \
-             was checked for its keys only"
+             was checked for its keys only",
         );
         return;
     };

@@ -276,3 +276,10 @@ pub fn mavproxy_format(store: &depthhold::params::ParamStore) -> String {
 pub fn read(p: &Path) -> String {
     std::fs::read_to_string(p).unwrap_or_default()
 }
+
+/// A line for the CI log even from a passing test: written to the process's stderr, which
+/// the test harness does not capture (it captures `eprintln!`). For skips and measured counts.
+pub fn report(line: &str) {
+    use std::io::Write as _;
+    let _ = writeln!(std::io::stderr(), "{line}");
+}
