@@ -60,6 +60,25 @@ async fn set_and_ack(v: &FakeVehicle, name: &str, value: f32) -> usize {
     m
 }
 
+/// Start the daemon on `params` and change DH_K1 to 3 where the file cannot take it: the
+/// change is acknowledged and the failure said; the vehicle, the daemon and what it said.
+async fn unsaved_change(params: &Path, logs: &Path) -> (FakeVehicle, Child, String) {
+    let v = FakeVehicle::start().await;
+    let m = v.mark();
+    let child = spawn(&v.url(), params, logs);
+    v.wait_msg("the daemon up", m, |_| Some(())).await;
+    let m = set_and_ack(&v, "DH_K1", 3.0).await;
+    let said = wait_text(&v, m, "kept in memory").await;
+    (v, child, said)
+}
+
+/// Once the cause is gone, the next change (DH_K1 4) is saved, and said so.
+async fn saved_again(v: &FakeVehicle, params: &Path) {
+    let m = set_and_ack(v, "DH_K1", 4.0).await;
+    wait_text(v, m, "saved again").await;
+    assert_eq!(k1_of(params), 4.0);
+}
+
 fn k1_of(path: &Path) -> f32 {
     let mut s = ParamStore::daemon();
     file::load(path, &mut s).unwrap_or_else(|e| panic!("{e}"));
@@ -183,19 +202,12 @@ async fn a_read_only_file_is_kept_and_the_change_lives_in_memory() {
     let old = "# the operator's, locked\nDH_K1 2\n";
     std::fs::write(&params, old).unwrap();
     std::fs::set_permissions(&params, std::fs::Permissions::from_mode(0o444)).unwrap();
-    let v = FakeVehicle::start().await;
-    let m = v.mark();
-    let child = spawn(&v.url(), &params, &dir.path().join("logs"));
-    v.wait_msg("the daemon up", m, |_| Some(())).await;
-    let m = set_and_ack(&v, "DH_K1", 3.0).await;
-    let said = wait_text(&v, m, "kept in memory").await;
+    let (v, child, said) = unsaved_change(&params, &dir.path().join("logs")).await;
     assert!(said.contains("read-only"), "{said}");
     assert_eq!(read(&params), old, "the file is untouched");
     // Unlocked, the next change is saved and said so.
     std::fs::set_permissions(&params, std::fs::Permissions::from_mode(0o644)).unwrap();
-    let m = set_and_ack(&v, "DH_K1", 4.0).await;
-    wait_text(&v, m, "saved again").await;
-    assert_eq!(k1_of(&params), 4.0);
+    saved_again(&v, &params).await;
     stop(child);
 }
 
@@ -240,19 +252,12 @@ async fn a_full_disk_keeps_the_old_file_and_the_change_in_memory() {
         let block = [0u8; 4096];
         while f.write_all(&block).and_then(|()| f.sync_all()).is_ok() {}
     }
-    let v = FakeVehicle::start().await;
-    let m = v.mark();
-    let child = spawn(&v.url(), &params, &dir.path().join("logs"));
-    v.wait_msg("the daemon up", m, |_| Some(())).await;
-    let m = set_and_ack(&v, "DH_K1", 3.0).await;
-    let said = wait_text(&v, m, "kept in memory").await;
+    let (v, child, said) = unsaved_change(&params, &dir.path().join("logs")).await;
     assert!(said.contains("No space left"), "{said}");
     assert_eq!(read(&params), old, "the old file, intact");
     assert_eq!(temps(&mount), 0, "the failed temporary file is removed");
     // Space again: the next change is saved.
     std::fs::remove_file(&filler).unwrap();
-    let m = set_and_ack(&v, "DH_K1", 4.0).await;
-    wait_text(&v, m, "saved again").await;
-    assert_eq!(k1_of(&params), 4.0);
+    saved_again(&v, &params).await;
     stop(child);
 }
