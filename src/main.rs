@@ -49,6 +49,11 @@ struct RunArgs {
     /// Directory of the per-run logs (tick CSV, latency CSV, .tlog).
     #[arg(long, value_name = "DIR", default_value = "logs")]
     log: PathBuf,
+    /// Size budget of the log directory's depthhold-* files (MB): the oldest runs are removed,
+    /// and this run's files rotated once to NAME.1, to stay within it.
+    #[arg(long, value_name = "MB", default_value_t = depthhold::daemon::run::DEFAULT_LOG_MAX_MB,
+          value_parser = clap::value_parser!(u64).range(1..))]
+    log_max_mb: u64,
     /// Keep parameter changes in memory only; never write the parameter file.
     #[arg(long)]
     no_save: bool,
@@ -117,6 +122,7 @@ fn run_daemon(args: RunArgs) -> Result<ExitCode> {
         params_path: args.params,
         compid: args.compid,
         log_dir: args.log,
+        log_max_mb: args.log_max_mb,
         save: !args.no_save,
         tlog: args.tlog,
         signing_key: args.signing_key,

@@ -15,6 +15,7 @@
 //! renamed over the old file, creates the marker, and waits forever — so a test can kill the
 //! process at exactly the worst moment and check the old file survived.
 
+use super::log_budget;
 use super::report::{CSV_HEADER, TickRow, csv_row};
 use crate::link::tlog::TlogWriter;
 use crate::params::ParamStore;
@@ -74,6 +75,8 @@ pub struct LoggerConfig {
     pub dir: PathBuf,
     /// `None`: changes are kept in memory only (`--no-save`).
     pub params_path: Option<PathBuf>,
+    /// Size budget of the directory's `depthhold-*` files (bytes; `log_budget`).
+    pub max_bytes: u64,
 }
 
 /// Why the logger could not start.
@@ -127,6 +130,10 @@ impl Logger {
         let saves = Arc::new(AtomicU64::new(0));
         let (failure_tx, save_failure) = tokio::sync::watch::channel(None);
         let mut worker = Worker {
+            dir: cfg.dir.clone(),
+            max_bytes: cfg.max_bytes,
+            csv_path: csv_path.clone(),
+            lat_path,
             save_failure: failure_tx,
             signing_path: cfg.dir.join(super::run::SIGNING_TIMESTAMP_FILE),
             saves: saves.clone(),
@@ -189,6 +196,10 @@ impl Logger {
 }
 
 struct Worker {
+    dir: PathBuf,
+    max_bytes: u64,
+    csv_path: PathBuf,
+    lat_path: PathBuf,
     csv: BufWriter<File>,
     lat: BufWriter<File>,
     tlog: Option<TlogWriter<BufWriter<File>>>,
@@ -217,6 +228,7 @@ impl Worker {
             self.save_pending();
             if last_flush.elapsed() >= FLUSH_EVERY {
                 self.flush();
+                self.keep_within_budget();
                 last_flush = std::time::Instant::now();
             }
             std::thread::sleep(POLL);
@@ -316,6 +328,49 @@ impl Worker {
         });
     }
 
+    /// The directory's budget: old runs removed, this run's files rotated if alone too big.
+    fn keep_within_budget(&mut self) {
+        let open = [
+            self.csv_path.as_path(),
+            self.lat_path.as_path(),
+            self.tlog_path.as_path(),
+        ];
+        let done = log_budget::enforce(&self.dir, self.max_bytes, &open);
+        for path in &done.removed {
+            info!(path = %path.display(), "old log removed (--log-max-mb)");
+        }
+        if done.rotate {
+            self.rotate();
+        }
+    }
+
+    /// Start this run's files afresh, each kept as `NAME.1` (replacing an older `.1`).
+    fn rotate(&mut self) {
+        let reopen = |path: &Path| -> io::Result<BufWriter<File>> {
+            fs::rename(path, log_budget::rotated(path))?;
+            File::create(path).map(BufWriter::new)
+        };
+        match reopen(&self.csv_path) {
+            Ok(mut csv) => {
+                let _ = writeln!(csv, "{CSV_HEADER}");
+                self.csv = csv;
+            }
+            Err(e) => warn!(error = %e, "tick log not rotated"),
+        }
+        match reopen(&self.lat_path) {
+            Ok(mut lat) => {
+                let _ = writeln!(lat, "seq,t,handed_ns,sent_ns");
+                self.lat = lat;
+            }
+            Err(e) => warn!(error = %e, "latency log not rotated"),
+        }
+        // The .tlog is recreated (with its own header) by its next message.
+        if self.tlog.take().is_some() {
+            let _ = fs::rename(&self.tlog_path, log_budget::rotated(&self.tlog_path));
+        }
+        info!(csv = %self.csv_path.display(), "logs rotated to stay within --log-max-mb");
+    }
+
     fn flush(&mut self) {
         let _ = self.csv.flush();
         let _ = self.lat.flush();
@@ -400,6 +455,7 @@ mod tests {
         let logger = Logger::spawn(LoggerConfig {
             dir: dir.path().join("logs"),
             params_path: Some(params.clone()),
+            max_bytes: 1 << 30,
         })
         .unwrap();
         (dir, params, logger)
@@ -441,6 +497,60 @@ mod tests {
         let mut back = ParamStore::daemon();
         file::load(&params, &mut back).unwrap();
         assert_eq!(back.get("DH_K1"), 2.5);
+    }
+
+    #[test]
+    fn the_log_directory_keeps_to_its_budget() {
+        let dir = tempfile::tempdir().unwrap();
+        let logs = dir.path().join("logs");
+        fs::create_dir_all(&logs).unwrap();
+        let old = logs.join("depthhold-20200101-000000.csv");
+        fs::write(&old, vec![b'x'; 15_000]).unwrap();
+        let budget = 20_000;
+        let logger = Logger::spawn(LoggerConfig {
+            dir: logs.clone(),
+            params_path: None,
+            max_bytes: budget,
+        })
+        .unwrap();
+        let lat = {
+            let csv = logger.csv_path();
+            let stem = csv.file_stem().unwrap().to_string_lossy().into_owned();
+            csv.with_file_name(format!("{stem}-latency.csv"))
+        };
+        let tx = logger.sender();
+        // About 60 kB of latency lines over 3 s: three times the budget.
+        for seq in 0..3000u64 {
+            tx.send(LogMsg::Latency {
+                seq,
+                t: seq as f64,
+                handed_ns: 7_000,
+                sent_ns: 12_345,
+            })
+            .unwrap();
+            if seq % 100 == 99 {
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1300));
+        let total: u64 = fs::read_dir(&logs)
+            .unwrap()
+            .map(|e| e.unwrap().metadata().unwrap().len())
+            .sum();
+        drop(tx);
+        logger.close();
+        assert!(!old.exists(), "the oldest run goes first");
+        // This run's log was rotated (its .1 then removed as the oldest): it started afresh,
+        // with its header, and holds only the newest lines.
+        let text = fs::read_to_string(&lat).unwrap();
+        assert_eq!(text.lines().next(), Some("seq,t,handed_ns,sent_ns"));
+        assert!(
+            text.lines().count() < 1000,
+            "not rotated: {} lines",
+            text.lines().count()
+        );
+        // At most a second of writing past the budget.
+        assert!(total < 2 * budget, "{total} bytes");
     }
 
     #[test]

@@ -8,6 +8,7 @@
 //! - `core`: everything the tick task decides, fed with messages and wall time.
 //! - `clock`, `telemetry`, `identity`, `authority`, `provenance`, `streams`, `outputs`, `setpoint`,
 //!   `gcs_check`, `autopilot_zero`, `report`: its parts, one job each.
+//! - `log_budget`: which old log files go when the log directory is over its budget.
 //!
 //! Impure parts: `run` (the tokio tasks: control, writer, parameters; signals), `logger`
 //! (the thread that writes the CSV, the .tlog, the latency log and the parameter file) and
@@ -19,6 +20,7 @@ pub mod clock;
 pub mod core;
 pub mod gcs_check;
 pub mod identity;
+pub mod log_budget;
 pub mod logger;
 pub mod notify;
 pub mod outputs;

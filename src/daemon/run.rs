@@ -57,6 +57,8 @@ pub struct RunOptions {
     pub params_path: PathBuf,
     pub compid: u8,
     pub log_dir: PathBuf,
+    /// The log directory's size budget (MB, `log_budget`).
+    pub log_max_mb: u64,
     /// Write accepted parameter changes to `params_path`.
     pub save: bool,
     /// Log everything received to a `.tlog` regardless of DH_LOG_TLOG.
@@ -67,6 +69,9 @@ pub struct RunOptions {
     pub signing_key: Option<PathBuf>,
 }
 
+/// `--log-max-mb`'s default: a few days of 50 Hz tick rows and `.tlog`s on an SD card.
+pub const DEFAULT_LOG_MAX_MB: u64 = 2000;
+
 impl RunOptions {
     /// The defaults of the command line for `connect`.
     pub fn new(connect: ConnectUrl) -> Self {
@@ -75,6 +80,7 @@ impl RunOptions {
             params_path: PathBuf::from("depthhold.parm"),
             compid: crate::link::messages::DAEMON_COMPID,
             log_dir: PathBuf::from("logs"),
+            log_max_mb: DEFAULT_LOG_MAX_MB,
             save: true,
             tlog: false,
             link: LinkOptions::default(),
@@ -346,6 +352,7 @@ async fn run_prepared(
     let logger = Logger::spawn(LoggerConfig {
         dir: opts.log_dir.clone(),
         params_path: opts.save.then(|| opts.params_path.clone()),
+        max_bytes: opts.log_max_mb.saturating_mul(1_000_000),
     })?;
     if let Ok(mut c) = stats.csv_path.lock() {
         *c = Some(logger.csv_path().to_path_buf());
