@@ -101,7 +101,7 @@ mod tests {
         let open = file(d, "depthhold-20260103-000000.csv", 300, 0);
         let other = file(d, "depthhold.parm", 5000, 400);
         let done = enforce(d, 800, &[open.as_path()]);
-        assert_eq!(done.removed, [oldest.clone()]);
+        assert_eq!(done.removed, [oldest]);
         assert_eq!((done.total, done.rotate), (700, false));
         assert!(
             older.exists() && open.exists() && other.exists(),
