@@ -91,7 +91,7 @@ fn the_daemon_notifies_ready_pings_the_watchdog_and_says_stopping() {
         .arg("--params")
         .arg(dir.path().join("dh.parm"))
         .env("NOTIFY_SOCKET", &socket_path)
-        .env("WATCHDOG_USEC", "400000")
+        .env("WATCHDOG_USEC", "1000000")
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -125,16 +125,16 @@ fn the_daemon_notifies_ready_pings_the_watchdog_and_says_stopping() {
         .filter(|(_, t)| t == "WATCHDOG=1")
         .map(|(at, _)| *at)
         .collect();
-    // 3 s at one ping per 0.2 s (half of 0.4 s): the loop wakes for them even with no
-    // telemetry at all.
-    assert!(pings.len() >= 8, "{} pings: {texts:?}", pings.len());
+    // 3 s at one ping per 0.5 s (half of 1 s): the loop wakes for them even with no
+    // telemetry at all. The contract is systemd's: no gap as long as the watchdog period.
+    assert!(pings.len() >= 4, "{} pings: {texts:?}", pings.len());
     let worst = pings
         .windows(2)
         .map(|w| w[1] - w[0])
         .max()
         .unwrap_or_default();
     assert!(
-        worst < Duration::from_millis(1000),
+        worst < Duration::from_secs(1),
         "a gap of {worst:?} between pings: systemd would restart a live daemon"
     );
     assert!(stopping, "no STOPPING=1 on SIGTERM");

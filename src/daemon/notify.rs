@@ -10,6 +10,7 @@ use tracing::warn;
 
 /// The service manager's socket and the watchdog's period, from the environment systemd sets.
 pub struct Notifier {
+    /// Dropped at the first failed send: one warning, not one per ping.
     target: Option<(UnixDatagram, SocketAddr)>,
     /// How often to ping: half of WATCHDOG_USEC; `None` without a watchdog.
     ping_every: Option<Duration>,
@@ -52,21 +53,23 @@ impl Notifier {
         self.ping_every
     }
 
-    fn send(&self, text: &str) {
+    fn send(&mut self, text: &str) {
         if let Some((socket, addr)) = &self.target
             && let Err(e) = socket.send_to_addr(text.as_bytes(), addr)
         {
-            warn!(error = %e, "service notification {text:?} not sent");
+            warn!(error = %e, "service notification {text:?} not sent; no more will be tried");
+            self.target = None;
+            self.ping_every = None;
         }
     }
 
     /// The daemon is up.
-    pub fn ready(&self) {
+    pub fn ready(&mut self) {
         self.send("READY=1");
     }
 
     /// The daemon is stopping.
-    pub fn stopping(&self) {
+    pub fn stopping(&mut self) {
         self.send("STOPPING=1");
     }
 
@@ -155,7 +158,11 @@ mod tests {
         assert_eq!(n.watchdog(), None);
         n.ready();
         n.alive(Instant::now());
-        let bad = Notifier::new(Some("relative/not-there"), None);
+        // A socket that is not there: one failed send, then the notifier is off.
+        let mut bad = Notifier::new(Some("relative/not-there"), Some("1000000"));
+        assert!(bad.watchdog().is_some());
         bad.ready();
+        assert_eq!(bad.watchdog(), None);
+        bad.alive(Instant::now());
     }
 }

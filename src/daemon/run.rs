@@ -403,7 +403,7 @@ async fn run_prepared(
         },
         stop_rx.clone(),
     ));
-    let notifier = super::notify::Notifier::from_env();
+    let mut notifier = super::notify::Notifier::from_env();
     if let Some(every) = notifier.watchdog() {
         info!(
             every_s = every.as_secs_f64(),
