@@ -34,6 +34,8 @@ impl SplitMix64 {
 #[derive(Debug, Clone)]
 pub struct Rng {
     s: [u64; 4],
+    /// The Gaussian's tables, looked up once here rather than at every draw.
+    ziggurat: &'static Ziggurat,
 }
 
 impl Rng {
@@ -62,7 +64,10 @@ impl Rng {
         if s == [0; 4] {
             return Self::new(0);
         }
-        Self { s }
+        Self {
+            s,
+            ziggurat: ziggurat(),
+        }
     }
 
     pub fn next_u64(&mut self) -> u64 {
@@ -97,7 +102,7 @@ impl Rng {
     /// signed point across it (its 53 high bits); 98.8 % of draws end there, the rest test the
     /// wedge against the density or draw from the tail beyond [`ZIGGURAT_R`].
     pub fn gaussian(&mut self) -> f64 {
-        let z = ziggurat();
+        let z = self.ziggurat;
         loop {
             let bits = self.next_u64();
             let layer = (bits & 0x7f) as usize;
@@ -145,6 +150,12 @@ const LAYERS: usize = 128;
 struct Ziggurat {
     x: [f64; LAYERS + 1],
     f: [f64; LAYERS + 1],
+}
+
+impl std::fmt::Debug for Ziggurat {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Ziggurat { .. }")
+    }
 }
 
 fn ziggurat() -> &'static Ziggurat {

@@ -274,10 +274,12 @@ impl Backstepping {
         if authority.is_nan() || authority.abs() < MIN_AUTHORITY {
             return Err(Fault::NoFinAuthority { authority });
         }
-        let phi = self.regressor.evaluate(meas)?;
+        let x1 = meas.z - reference.z; // (10)
+        // The instant's trigonometry, shared by Φ (36) and steps 1 and 2.
+        let terms = self.steps.terms(meas.theta, x1);
+        let phi = self.regressor.evaluate_with(meas, terms.sin_cos_theta())?;
 
         // Steps 1 and 2: (14), (24) and their derivatives, with d̂ adapting (if it may).
-        let x1 = meas.z - reference.z; // (10)
         let input = StabilisingInput {
             x1,
             z_d_dot: reference.z_dot,
@@ -288,22 +290,15 @@ impl Backstepping {
             d_hat: self.heave_bias.d_hat(),
             d_hat_gain: 0.0,
         };
-        let trig = self.steps.trig(meas.theta);
-        let s0 = self.steps.evaluate_with(&input, &trig);
-        let free_gain = self
-            .heave_bias
-            .gain(s0.sigma_x1, s0.clipped, 0.0, authority);
-        let s = if free_gain == 0.0 {
-            s0
-        } else {
-            self.steps.evaluate_with(
-                &StabilisingInput {
-                    d_hat_gain: free_gain,
-                    ..input
-                },
-                &trig,
-            )
-        };
+        let (sigma_x1, clipped) = self.steps.sigma_and_clip(&input, &terms);
+        let free_gain = self.heave_bias.gain(sigma_x1, clipped, 0.0, authority);
+        let s = self.steps.evaluate_with(
+            &StabilisingInput {
+                d_hat_gain: free_gain,
+                ..input
+            },
+            &terms,
+        );
 
         let before = Self::command(c, &s, meas.q, &phi, self.adaptation.theta_hat(), authority);
         if !before.is_finite() {
@@ -336,7 +331,7 @@ impl Backstepping {
                     d_hat_gain: self.heave_bias.gain(s.sigma_x1, s.clipped, 0.0, authority),
                     ..input
                 },
-                &trig,
+                &terms,
             )
         };
         let x2 = s.x2;
@@ -359,6 +354,11 @@ impl Backstepping {
             x2,
             x3,
             saturated: raw.abs() > c.fin_max,
+            adaptive_moment: phi
+                .iter()
+                .zip(self.adaptation.theta_hat())
+                .map(|(a, b)| a * b)
+                .sum(),
             fault: None,
         })
     }

@@ -97,6 +97,9 @@ pub struct DepthOutput {
     pub x3: f64,
     /// The law's command was clipped by the fin limit (or slew limit for the PID).
     pub saturated: bool,
+    /// ΦᵀΘ̂ after this step's update (N m): the pitch moment the adaptation attributes to the
+    /// modelled terms of (36). 0 for the PID and in the safe output.
+    pub adaptive_moment: f64,
     /// Set when the inputs make the law meaningless; then `stern` is 0 (neutral) and
     /// adaptation and integrators did not move.
     pub fault: Option<Fault>,

@@ -233,6 +233,7 @@ impl Pid {
             x2: e_theta,
             x3: meas.q - q_cmd,
             saturated,
+            adaptive_moment: 0.0,
             fault: None,
         })
     }

@@ -53,11 +53,20 @@ impl Regressor {
     /// when a heave-speed term is in use at an attitude where `w` cannot be estimated.
     #[inline]
     pub fn evaluate(&self, m: &Measurement) -> Result<[f64; N_PHI], Fault> {
+        self.evaluate_with(m, m.theta.sin_cos())
+    }
+
+    /// [`Self::evaluate`] with `(sin θ, cos θ)` of `m.theta` already computed by the caller.
+    #[inline]
+    pub fn evaluate_with(
+        &self,
+        m: &Measurement,
+        (sin_theta, cos_theta): (f64, f64),
+    ) -> Result<[f64; N_PHI], Fault> {
         let mut phi = [0.0; N_PHI];
         if self.mask == 0 {
             return Ok(phi);
         }
-        let (sin_theta, cos_theta) = m.theta.sin_cos();
         let ctcp = if self.mask & (W_TERMS | (1 << 12)) != 0 {
             cos_theta * m.phi.cos()
         } else {

@@ -125,58 +125,110 @@ impl Stabilising {
     }
 }
 
-/// The sines and cosines one evaluation needs, which depend on the pitch only: a caller that
-/// evaluates the same instant several times (with another d̂) computes them once.
+/// The transcendental functions one evaluation needs, which depend on the instant's pitch and
+/// depth error only: a caller that evaluates the same instant several times (with another d̂)
+/// computes them once.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PitchTrig {
+pub struct InstantTerms {
     sin_theta: f64,
     cos_theta: f64,
     sin_pitch_max: f64,
+    /// tanh(x1/L) of σ(x1) (unused when L = 0).
+    tanh_x1: f64,
+}
+
+impl InstantTerms {
+    /// (sin θ, cos θ) of the instant's pitch.
+    pub fn sin_cos_theta(&self) -> (f64, f64) {
+        (self.sin_theta, self.cos_theta)
+    }
 }
 
 impl StabilisingConfig {
-    /// The trigonometry of pitch `theta` under this configuration.
-    pub fn trig(&self, theta: f64) -> PitchTrig {
+    /// The terms of pitch `theta` and depth error `x1` under this configuration.
+    pub fn terms(&self, theta: f64, x1: f64) -> InstantTerms {
         let (sin_theta, cos_theta) = theta.sin_cos();
-        PitchTrig {
+        InstantTerms {
             sin_theta,
             cos_theta,
             sin_pitch_max: self.pitch_max.sin().min(1.0),
+            tanh_x1: if self.x1_bound > 0.0 {
+                (x1 / self.x1_bound).tanh()
+            } else {
+                0.0
+            },
         }
     }
 
     /// Evaluate steps 1 and 2.
     #[inline]
     pub fn evaluate(&self, i: &StabilisingInput) -> Stabilising {
-        self.evaluate_with(i, &self.trig(i.theta))
+        self.evaluate_with(i, &self.terms(i.theta, i.x1))
     }
 
-    /// Evaluate steps 1 and 2 with `trig` = `self.trig(i.theta)`.
+    /// σ(x1) and whether β reaches the clip — all that the heave-bias gain depends on — without
+    /// the rest of the evaluation (`terms` = `self.terms(i.theta, i.x1)`).
     #[inline]
-    pub fn evaluate_with(&self, i: &StabilisingInput, trig: &PitchTrig) -> Stabilising {
+    pub fn sigma_and_clip(&self, i: &StabilisingInput, terms: &InstantTerms) -> (f64, bool) {
+        (
+            self.sigma(i.x1, terms),
+            self.is_clipped(self.beta(i), terms),
+        )
+    }
+
+    /// β of (14), (14').
+    #[inline]
+    fn beta(&self, i: &StabilisingInput) -> f64 {
+        (self.k1 * i.x1 - i.z_d_dot + i.d_hat) / self.u0
+    }
+
+    /// The bounded cross term σ(x1) = L tanh(x1/L) (x1 itself for L = 0).
+    #[inline]
+    fn sigma(&self, x1: f64, terms: &InstantTerms) -> f64 {
+        if self.x1_bound > 0.0 {
+            self.x1_bound * terms.tanh_x1
+        } else {
+            x1
+        }
+    }
+
+    /// β at or beyond the clip of (45) (θ_max in radians) or of (14) (s = sin θ_max; within
+    /// [`CLIP_MARGIN`] of it counts).
+    #[inline]
+    fn is_clipped(&self, beta: f64, terms: &InstantTerms) -> bool {
+        if self.linearised {
+            beta.abs() >= self.pitch_max
+        } else {
+            let s = terms.sin_pitch_max;
+            let sb = beta.clamp(-s, s);
+            beta.abs() >= s || 1.0 - sb * sb < CLIP_MARGIN
+        }
+    }
+
+    /// Evaluate steps 1 and 2 with `terms` = `self.terms(i.theta, i.x1)`.
+    #[inline]
+    pub fn evaluate_with(&self, i: &StabilisingInput, terms: &InstantTerms) -> Stabilising {
         let u0 = self.u0;
         let x1 = i.x1;
-        let beta = (self.k1 * x1 - i.z_d_dot + i.d_hat) / u0; // (14), (14')
+        let beta = self.beta(i); // (14), (14')
         let x1_dot = if self.linearised {
             -i.z_d_dot - u0 * i.theta + i.d_hat
         } else {
-            -i.z_d_dot - u0 * trig.sin_theta + i.d_hat
+            -i.z_d_dot - u0 * terms.sin_theta + i.d_hat
         };
-        // The bounded cross term σ(x1) = L tanh(x1/L) and σ̇.
-        let (sig, sig_dot) = if self.x1_bound > 0.0 {
-            let l = self.x1_bound;
-            let th = (x1 / l).tanh();
-            // 1/cosh² = 1 − tanh²
-            (l * th, x1_dot * (1.0 - th * th))
+        // The bounded cross term σ(x1) and σ̇ (1/cosh² = 1 − tanh²).
+        let sig = self.sigma(x1, terms);
+        let sig_dot = if self.x1_bound > 0.0 {
+            x1_dot * (1.0 - terms.tanh_x1 * terms.tanh_x1)
         } else {
-            (x1, x1_dot)
+            x1_dot
         };
         // The heave-bias estimate's own motion: d̂̇ = g σ(x1), d̂̈ = g σ̇.
         let (d_hat_dot, d_hat_ddot) = (i.d_hat_gain * sig, i.d_hat_gain * sig_dot);
         let x1_ddot = if self.linearised {
             -i.z_d_ddot - u0 * i.q + d_hat_dot
         } else {
-            -i.z_d_ddot - u0 * i.q * trig.cos_theta + d_hat_dot
+            -i.z_d_ddot - u0 * i.q * terms.cos_theta + d_hat_dot
         };
         let beta_dot = (self.k1 * x1_dot - i.z_d_ddot + d_hat_dot) / u0;
         let beta_ddot = (self.k1 * x1_ddot - i.z_d_dddot + d_hat_ddot) / u0;
@@ -185,7 +237,7 @@ impl StabilisingConfig {
         if self.linearised {
             // (45), clipped to the pitch limit in radians.
             let lim = self.pitch_max;
-            clipped = beta.abs() >= lim;
+            clipped = self.is_clipped(beta, terms);
             alpha1 = beta.clamp(-lim, lim);
             (alpha1_dot, alpha1_ddot) = if clipped {
                 (0.0, 0.0)
@@ -195,10 +247,10 @@ impl StabilisingConfig {
             (c1, c1_dot) = (1.0, 0.0);
         } else {
             // (14), (15) with the clip at s = sin θ_max.
-            let s = trig.sin_pitch_max;
+            let s = terms.sin_pitch_max;
             let sb = beta.clamp(-s, s);
             let one_minus = 1.0 - sb * sb;
-            clipped = beta.abs() >= s || one_minus < CLIP_MARGIN;
+            clipped = self.is_clipped(beta, terms);
             alpha1 = sb.asin();
             c1 = one_minus.max(0.0).sqrt();
             if clipped {

@@ -437,8 +437,6 @@ impl Estimator {
     pub fn state(&self, now: f64) -> Option<VehicleState> {
         let (z, z_dot) = self.depth.at(now)?;
         let (_, att) = self.attitude?;
-        let cp = att.roll.cos();
-        let (st, ct) = att.pitch.sin_cos();
         let fresh = self
             .velocity_ned
             .filter(|(t, _)| now - t <= self.cfg.speed_timeout);
@@ -463,7 +461,8 @@ impl Estimator {
         let u = self
             .speed_model
             .map_or(self.cfg.u0, |m| self.advance(m, now).u);
-        let c = ct * cp;
+        let (st, ct) = att.pitch.sin_cos();
+        let c = ct * att.roll.cos();
         let w_valid = c.abs() >= MIN_COS_FOR_W;
         let w = if w_valid { (z_dot + u * st) / c } else { 0.0 };
         Some(state(u, 0.0, w, false, w_valid))

@@ -52,8 +52,16 @@ pub(crate) struct Dynamics {
     mass: f64,
     mass_matrix: Matrix6<f64>,
     mass_inverse: Matrix6<f64>,
+    /// M⁻¹ couples the longitudinal (u, w, q) and lateral (v, p, r) motions not at all (a hull
+    /// symmetric port–starboard with its CG on the centre plane, like REMUS): ν̇ is then two
+    /// 3 × 3 products, bit for bit the full one's sums without their zero terms.
+    decoupled: bool,
     added_mass: Matrix6<f64>,
 }
+
+/// The longitudinal and the lateral degrees of freedom, in ν's order.
+const LONGITUDINAL: [usize; 3] = [0, 2, 4];
+const LATERAL: [usize; 3] = [1, 3, 5];
 
 fn quaternion_of(x: &StateVector) -> Quaternion<f64> {
     Quaternion::new(
@@ -69,11 +77,17 @@ impl Dynamics {
     pub fn new(model: &Model) -> Option<Self> {
         let mass_matrix = model.mass_matrix();
         let mass_inverse = mass_matrix.lu().try_inverse()?;
+        let decoupled = LONGITUDINAL.iter().all(|&i| {
+            LATERAL
+                .iter()
+                .all(|&j| mass_inverse[(i, j)] == 0.0 && mass_inverse[(j, i)] == 0.0)
+        });
         Some(Self {
             k: *model.coefficients(),
             mass: model.mass(),
             mass_matrix,
             mass_inverse,
+            decoupled,
             added_mass: model.added_mass_matrix(),
         })
     }
@@ -86,10 +100,10 @@ impl Dynamics {
     pub fn evaluate(&self, x: &StateVector, loads: &Loads) -> Evaluation {
         let q = quaternion_of(x);
         let rot = rotation_matrix(&q);
-        let nu = Vector6::from_iterator(x.fixed_rows::<6>(NU).iter().copied());
+        let nu = x.fixed_rows::<6>(NU).into_owned();
         let fraction = submerged_fraction(x[POSITION + 2], 0.5 * self.k.d);
         let forces = self.forces(&nu, &rot.transpose(), fraction, loads);
-        let nu_dot = self.mass_inverse * forces;
+        let nu_dot = self.solve(&forces);
 
         let mut x_dot = StateVector::zeros();
         let velocity_ned = rot * Vector3::new(nu[0], nu[1], nu[2]);
@@ -108,6 +122,25 @@ impl Dynamics {
             nu_dot,
             submerged_fraction: fraction,
         }
+    }
+
+    /// ν̇ = M⁻¹ F. Summed in the full product's order (column by column), so that leaving out
+    /// the zero terms of a decoupled M⁻¹ changes no bit.
+    #[inline]
+    fn solve(&self, forces: &Vector6<f64>) -> Vector6<f64> {
+        if !self.decoupled {
+            return self.mass_inverse * forces;
+        }
+        let a = &self.mass_inverse;
+        let mut nu_dot = Vector6::zeros();
+        for block in [LONGITUDINAL, LATERAL] {
+            for &i in &block {
+                let [j0, j1, j2] = block;
+                nu_dot[i] =
+                    a[(i, j0)] * forces[j0] + a[(i, j1)] * forces[j1] + a[(i, j2)] * forces[j2];
+            }
+        }
+        nu_dot
     }
 
     /// The right-hand side F of M ν̇ = F (forces N, moments N m, body axes, about the CB).
@@ -146,7 +179,13 @@ impl Dynamics {
         );
 
         // Hydrodynamics on ν_r (Table B.1 coefficients, §2.3).
-        let current_body = ned_to_body * loads.current_ned_m_s;
+        // In still water (the common case) the current's terms are exactly zero: skip them.
+        let still_water = loads.current_ned_m_s == Vector3::zeros();
+        let current_body = if still_water {
+            Vector3::zeros()
+        } else {
+            ned_to_body * loads.current_ned_m_s
+        };
         let (ur, vr, wr) = (u - current_body.x, v - current_body.y, w - current_body.z);
         let (ds, dr) = (loads.stern_rad, loads.rudder_rad);
         let uu = ur * ur;
@@ -187,10 +226,13 @@ impl Dynamics {
                 + k.N_uudr * uu * dr,
         );
         // Added-mass inertia on ν̇_r: + M_A [ν̇_c; 0], ν̇_c = −ω × ν_c (constant in NED).
-        let current_dot = -Vector3::new(p, q, r).cross(&current_body);
-        let current_inertia = self.added_mass.fixed_columns::<3>(0) * current_dot;
-
-        let mut forces = rigid + (hydro + current_inertia) * fraction;
+        let mut forces = if still_water {
+            rigid + hydro * fraction
+        } else {
+            let current_dot = -Vector3::new(p, q, r).cross(&current_body);
+            let current_inertia = self.added_mass.fixed_columns::<3>(0) * current_dot;
+            rigid + (hydro + current_inertia) * fraction
+        };
         for axis in 0..3 {
             forces[axis] += restoring_force[axis];
             forces[axis + 3] += restoring_moment[axis] + loads.moment_nm[axis];
@@ -198,5 +240,42 @@ impl Dynamics {
         forces[0] += loads.thrust_n;
         forces[3] += loads.prop_torque_nm;
         forces
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// ν̇ for a spread of force vectors, by `solve` and by the full product.
+    fn both(d: &Dynamics) -> Vec<(Vector6<f64>, Vector6<f64>)> {
+        (0..50)
+            .map(|n| {
+                let f = Vector6::from_fn(|i, _| {
+                    ((n * 7 + i * 13) as f64).sin() * 10f64.powi(i as i32 - 2)
+                });
+                (d.solve(&f), d.mass_inverse * f)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn remus_is_decoupled_and_its_block_solve_is_the_full_product_bit_for_bit() {
+        let d = Dynamics::new(&Model::remus100()).expect("invertible");
+        assert!(d.decoupled);
+        for (block, full) in both(&d) {
+            assert_eq!(block, full);
+        }
+    }
+
+    #[test]
+    fn a_cg_off_the_centre_plane_couples_and_takes_the_full_product() {
+        let mut model = Model::remus100();
+        model.set("yg", 0.01).expect("yg");
+        let d = Dynamics::new(&model).expect("invertible");
+        assert!(!d.decoupled);
+        for (solved, full) in both(&d) {
+            assert_eq!(solved, full);
+        }
     }
 }

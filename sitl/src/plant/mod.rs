@@ -341,7 +341,7 @@ impl Plant {
             self.x[QUATERNION + 3],
         );
         let attitude = UnitQuaternion::new_normalize(q);
-        let nu = Vector6::from_iterator(self.x.fixed_rows::<6>(NU).iter().copied());
+        let nu = self.x.fixed_rows::<6>(NU).into_owned();
         // Specific force at the origin: a − g, a = v̇ + ω × v (body axes), g = g·(down).
         let velocity = Vector3::new(nu[0], nu[1], nu[2]);
         let rates = Vector3::new(nu[3], nu[4], nu[5]);

@@ -26,15 +26,29 @@ impl Euler {
         let r = rotation_matrix(q.quaternion());
         Self {
             roll: r[(2, 1)].atan2(r[(2, 2)]),
-            pitch: (-r[(2, 0)]).clamp(-1.0, 1.0).asin(),
+            pitch: pitch_of(r[(2, 0)]),
             yaw: r[(1, 0)].atan2(r[(0, 0)]),
         }
+    }
+
+    /// The pitch alone of a body-to-NED attitude (what `from_quaternion` gives as `pitch`),
+    /// without the two arctangents of roll and yaw.
+    pub fn pitch_of(q: &UnitQuaternion<f64>) -> f64 {
+        let q = q.quaternion();
+        let n2 = q.norm_squared();
+        let s = if n2 > 0.0 { 2.0 / n2 } else { 0.0 };
+        pitch_of(s * (q.i * q.k - q.w * q.j))
     }
 
     /// The body-to-NED attitude of these angles.
     pub fn to_quaternion(self) -> UnitQuaternion<f64> {
         UnitQuaternion::from_euler_angles(self.roll, self.pitch, self.yaw)
     }
+}
+
+/// θ from the element R₂₀ = −sin θ of the rotation matrix.
+fn pitch_of(r20: f64) -> f64 {
+    (-r20).clamp(-1.0, 1.0).asin()
 }
 
 /// Body-to-NED rotation matrix of a (not necessarily unit) quaternion, normalised on the way.
@@ -84,6 +98,11 @@ pub struct PlantState {
 impl PlantState {
     pub fn euler(&self) -> Euler {
         Euler::from_quaternion(&self.attitude)
+    }
+
+    /// Pitch θ (rad), the same as `euler().pitch`.
+    pub fn pitch(&self) -> f64 {
+        Euler::pitch_of(&self.attitude)
     }
 
     /// Depth of the body origin (m, positive down).
@@ -163,6 +182,14 @@ mod tests {
         );
         assert!((up.pitch - std::f64::consts::FRAC_PI_2).abs() < 1e-7);
         assert!(up.roll.is_finite() && up.yaw.is_finite());
+    }
+
+    #[test]
+    fn pitch_alone_is_the_euler_pitch_bit_for_bit() {
+        for (r, p, y) in [(0.3, -0.7, 2.5), (-2.0, 1.2, -0.4), (0.0, 1.5, 3.0)] {
+            let q = Euler::new(r, p, y).to_quaternion();
+            assert_eq!(Euler::pitch_of(&q), Euler::from_quaternion(&q).pitch);
+        }
     }
 
     #[test]

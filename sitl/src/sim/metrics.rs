@@ -73,18 +73,15 @@ fn rms<I: Iterator<Item = f64>>(values: I) -> f64 {
 }
 
 /// Standard deviation (°) and RMS rate (°/s) of the stern command over `window`.
-fn fin_activity(window: &[&Row]) -> (f64, f64) {
-    let cmds: Vec<f64> = window
-        .iter()
-        .map(|r| r.stern_cmd)
-        .filter(|v| v.is_finite())
-        .collect();
-    if cmds.is_empty() {
+fn fin_activity(window: &[Row]) -> (f64, f64) {
+    let cmds = || window.iter().map(|r| r.stern_cmd).filter(|v| v.is_finite());
+    let n = cmds().count();
+    if n == 0 {
         return (f64::NAN, f64::NAN);
     }
-    let n = cmds.len() as f64;
-    let mean = cmds.iter().sum::<f64>() / n;
-    let var = cmds.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n;
+    let n = n as f64;
+    let mean = cmds().sum::<f64>() / n;
+    let var = cmds().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n;
     let rates = window.windows(2).filter_map(|w| {
         let dt = w[1].t - w[0].t;
         (dt > 0.0).then(|| (w[1].stern_cmd - w[0].stern_cmd) / dt)
@@ -101,21 +98,18 @@ impl Metrics {
         diverged: bool,
         wall_s: f64,
     ) -> Self {
-        let window: Vec<&Row> = rows.iter().filter(|r| r.t >= score_from_s).collect();
+        // The rows are in time order: the scoring window is their tail.
+        let window = &rows[rows.partition_point(|r| r.t < score_from_s)..];
         let last = rows.last();
         let sim_s = last.map_or(0.0, |r| r.t);
         let rms_m = rms(window.iter().map(|r| r.error()));
         let max_abs_err_m = window.iter().map(|r| r.error().abs()).fold(0.0, f64::max);
         let final_err_m = last.map_or(f64::NAN, Row::error);
-        let steady: Vec<f64> = rows
-            .iter()
-            .filter(|r| r.t >= sim_s - STEADY_WINDOW_S)
-            .map(Row::error)
-            .collect();
-        let steady_err_m = steady.iter().sum::<f64>() / steady.len().max(1) as f64;
+        let steady = &rows[rows.partition_point(|r| r.t < sim_s - STEADY_WINDOW_S)..];
+        let steady_err_m = steady.iter().map(Row::error).sum::<f64>() / steady.len().max(1) as f64;
         let fin_sat_pct = 100.0 * window.iter().filter(|r| r.saturated).count() as f64
             / window.len().max(1) as f64;
-        let (fin_std_deg, fin_rate_rms_dps) = fin_activity(&window);
+        let (fin_std_deg, fin_rate_rms_dps) = fin_activity(window);
         let max_pitch_deg = rows
             .iter()
             .map(|r| r.theta.abs().to_degrees())

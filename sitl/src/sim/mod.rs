@@ -29,7 +29,7 @@ pub use sweep::{GridAxis, SORT_KEYS, SweepResult, parse_grid, sort_key, sweep};
 use crate::plant::{ActuatorCommand, PlantError};
 use crate::scenario::{ReferenceSpec, Scenario};
 use crate::sensors::SensorError;
-use depthhold::control::{Law, Regressor, Target};
+use depthhold::control::{Law, Target};
 use depthhold::daemon::pilot::{Pilot, PilotError};
 use depthhold::estimate::Attitude;
 use depthhold::params::ParamStore;
@@ -150,7 +150,6 @@ pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimE
     // Before any sample the new target starts from t = 0 (its phase origin).
     pilot.set_target(0.0, reference.target.clone())?;
     pilot.reference_mut().set_raw(reference.raw);
-    let regressor = Regressor::new(params.get_int("DH_PHI_MASK").max(0) as u32);
 
     let mut due_pressure = Due::new(vehicle.sensor_rates.pressure_hz);
     let mut due_attitude = Due::new(vehicle.sensor_rates.attitude_hz);
@@ -202,7 +201,6 @@ pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimE
             target.z,
             pilot.depth_controller().theta_hat(),
             pilot.depth_controller().d_hat(),
-            &regressor,
         );
         let finite = row.is_finite();
         let error = truth.depth() - target.z;

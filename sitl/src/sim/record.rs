@@ -3,7 +3,7 @@
 //! run gives the same bytes). Owns the column set; computes nothing but the row's own fields.
 
 use crate::plant::PlantState;
-use depthhold::control::{N_PHI, Regressor};
+use depthhold::control::N_PHI;
 use depthhold::daemon::pilot::Tick;
 use std::io::{self, Write};
 
@@ -53,7 +53,8 @@ pub struct Row {
     pub w: f64,
     pub thrust: f64,
     pub saturated: bool,
-    /// ΦᵀΘ̂ (N m): the moment the adaptation attributes to the modelled terms.
+    /// ΦᵀΘ̂ (N m): the moment the adaptation attributes to the modelled terms (0 under the
+    /// PID, which does not use it).
     pub adaptive_moment: f64,
     pub theta_hat: [f64; N_PHI],
     /// The heave-bias estimate d̂ of step 1 (m/s).
@@ -67,27 +68,18 @@ impl Row {
         z_target: f64,
         theta_hat: &[f64; N_PHI],
         d_hat: f64,
-        regressor: &Regressor,
     ) -> Self {
-        let e = truth.euler();
-        let (z_est, adaptive_moment) = match tick.state {
-            Some(s) => {
-                let phi = regressor.evaluate(&s.measurement()).unwrap_or([0.0; N_PHI]);
-                (s.z, phi.iter().zip(theta_hat).map(|(a, b)| a * b).sum())
-            }
-            None => (f64::NAN, 0.0),
-        };
         Self {
             t: tick.t,
             x: truth.position_ned.x,
             z: truth.depth(),
             z_d: tick.reference.z,
             z_target,
-            z_est,
+            z_est: tick.state.map_or(f64::NAN, |s| s.z),
             x1: tick.depth.x1,
             x2: tick.depth.x2,
             x3: tick.depth.x3,
-            theta: e.pitch,
+            theta: truth.pitch(),
             theta_d: tick.depth.theta_cmd,
             q: truth.nu[4],
             stern: truth.stern_rad,
@@ -97,7 +89,7 @@ impl Row {
             w: truth.nu[2],
             thrust: truth.thrust_n,
             saturated: tick.depth.saturated,
-            adaptive_moment,
+            adaptive_moment: tick.depth.adaptive_moment,
             theta_hat: *theta_hat,
             d_hat,
         }

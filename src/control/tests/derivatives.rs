@@ -210,3 +210,41 @@ fn beyond_the_clip_alpha1_is_the_pitch_limit_and_still() {
     });
     assert!(s.alpha2_dot.is_finite() && s.alpha2.is_finite(), "{s:?}");
 }
+
+/// The short cut the law takes to the heave-bias gain (σ and the clip without the rest of the
+/// evaluation) gives what the full evaluation gives, inside and beyond the clip, for both
+/// design models, with and without the bounded cross term.
+#[test]
+fn sigma_and_clip_are_the_full_evaluations() {
+    for linearised in [false, true] {
+        for x1_bound in [0.0, 2.0] {
+            for pitch_max in [30f64.to_radians(), std::f64::consts::FRAC_PI_2] {
+                let cfg = StabilisingConfig {
+                    k1: 2.0,
+                    k2: 8.0,
+                    u0: 1.6,
+                    pitch_max,
+                    x1_bound,
+                    linearised,
+                };
+                for x1 in [-9.0, -0.8, -0.05, 0.0, 0.3, (1.6 - 1e-14) / 2.0, 0.8, 6.0] {
+                    let i = StabilisingInput {
+                        x1,
+                        z_d_dot: 0.1,
+                        theta: 0.2,
+                        q: -0.1,
+                        d_hat: 0.02,
+                        ..StabilisingInput::default()
+                    };
+                    let terms = cfg.terms(i.theta, i.x1);
+                    let full = cfg.evaluate_with(&i, &terms);
+                    assert_eq!(
+                        cfg.sigma_and_clip(&i, &terms),
+                        (full.sigma_x1, full.clipped),
+                        "{cfg:?} x1 {x1}"
+                    );
+                }
+            }
+        }
+    }
+}
