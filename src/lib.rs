@@ -7,5 +7,6 @@
 pub mod control;
 pub mod daemon;
 pub mod estimate;
+pub mod fuzzing;
 pub mod link;
 pub mod params;

@@ -5,6 +5,7 @@
 
 pub mod bench;
 pub mod demo;
+pub mod fuzzing;
 pub mod plant;
 pub mod rng;
 pub mod scenario;

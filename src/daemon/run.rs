@@ -20,7 +20,7 @@
 //! propeller, waits up to 3 × 150 ms for the autopilot to acknowledge them (resending), lets the
 //! writer drain, and the daemon exits cleanly.
 
-use super::core::{Core, Level, Notice, Out, Outgoing, ParamCmd};
+use super::core::{Core, Level, Notice, Out, Outgoing, ParamCmd, Route, route};
 use super::logger::{LogError, LogMsg, Logger, LoggerConfig, save_params_now};
 use super::pilot::PilotError;
 use super::supervisor::State;
@@ -654,18 +654,16 @@ impl Wiring {
                 msg: Box::new(msg.clone()),
             });
         }
-        match msg {
-            MavMessage::PARAM_REQUEST_LIST(_)
-            | MavMessage::PARAM_REQUEST_READ(_)
-            | MavMessage::PARAM_SET(_)
-            | MavMessage::FILE_TRANSFER_PROTOCOL(_) => {
+        match route(&msg) {
+            Route::Params => {
                 if !core.admits(h, &msg, signed, out) {
                     self.dispatch(core, out, None);
                     return true;
                 }
                 return self.params.send(ParamInput::Msg(*h, Box::new(msg))).is_ok();
             }
-            m if Core::wants(&m) => {
+            Route::Core => {
+                let m = msg;
                 core.on_signed_message(now, h, &m, signed, out);
                 if out.tick.is_some() {
                     // The tick's reports share its batch.
@@ -673,8 +671,8 @@ impl Wiring {
                 }
                 self.dispatch(core, out, Some(at));
             }
-            m => {
-                core.on_dropped(now, h, m.message_id(), signed, out);
+            Route::Dropped => {
+                core.on_dropped(now, h, msg.message_id(), signed, out);
                 if !out.send.is_empty() {
                     self.dispatch(core, out, None);
                 }

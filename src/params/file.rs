@@ -79,10 +79,39 @@ fn parse_number(s: &str) -> Option<f32> {
     s.parse::<f32>().ok()
 }
 
+/// Largest text file (`.parm`, scenario, model) read (bytes).
+pub const MAX_TEXT_BYTES: u64 = 4 << 20;
+
+/// The text of a regular file of at most [`MAX_TEXT_BYTES`]: a path to a device, a pipe or a
+/// directory (`/dev/zero`, `/dev/stdin`) is refused instead of being read for ever.
+pub fn read_text(path: &Path) -> std::io::Result<String> {
+    use std::io::{Error, ErrorKind, Read};
+    let file = fs::File::open(path)?;
+    let meta = file.metadata()?;
+    if !meta.is_file() {
+        return Err(Error::new(ErrorKind::InvalidInput, "not a regular file"));
+    }
+    let too_big = || {
+        Error::new(
+            ErrorKind::InvalidData,
+            format!("larger than {MAX_TEXT_BYTES} bytes"),
+        )
+    };
+    if meta.len() > MAX_TEXT_BYTES {
+        return Err(too_big());
+    }
+    let mut text = String::new();
+    file.take(MAX_TEXT_BYTES + 1).read_to_string(&mut text)?;
+    if text.len() as u64 > MAX_TEXT_BYTES {
+        return Err(too_big());
+    }
+    Ok(text)
+}
+
 /// Load a file into `store`, all or nothing. Read-only parameters in the file (a status that a
 /// ground station's `param save` wrote out) are skipped; everything else must be valid.
 pub fn load(path: &Path, store: &mut ParamStore) -> Result<(), FileError> {
-    let text = fs::read_to_string(path).map_err(|source| FileError::Io {
+    let text = read_text(path).map_err(|source| FileError::Io {
         path: path.to_path_buf(),
         source,
     })?;
@@ -234,6 +263,21 @@ mod tests {
 
     fn tmpdir() -> tempfile::TempDir {
         tempfile::tempdir().expect("temp dir")
+    }
+
+    #[test]
+    fn a_device_a_directory_or_a_huge_file_is_refused_not_read_for_ever() {
+        let mut s = ParamStore::daemon();
+        for path in ["/dev/zero", "/dev/null", "/tmp"] {
+            let e = load(Path::new(path), &mut s).unwrap_err().to_string();
+            assert!(e.contains("not a regular file"), "{path}: {e}");
+        }
+        let dir = tmpdir();
+        let big = dir.path().join("big.parm");
+        fs::write(&big, "# x\n".repeat((MAX_TEXT_BYTES / 4 + 1) as usize)).unwrap();
+        let e = load(&big, &mut s).unwrap_err().to_string();
+        assert!(e.contains("larger than"), "{e}");
+        assert_eq!(s.values(), ParamStore::daemon().values(), "nothing changed");
     }
 
     #[test]

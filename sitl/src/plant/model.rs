@@ -99,7 +99,7 @@ pub struct Model {
 impl Model {
     /// Load a model file.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+        let text = depthhold::params::file::read_text(path).map_err(|source| ModelError::Io {
             path: path.to_path_buf(),
             source,
         })?;

@@ -299,7 +299,7 @@ pub enum ScenarioError {
 }
 
 fn read(path: &Path) -> Result<String, ScenarioError> {
-    std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+    depthhold::params::file::read_text(path).map_err(|source| ScenarioError::Io {
         path: path.to_path_buf(),
         source,
     })

@@ -14,7 +14,7 @@
 //! sitl.stop();
 //! ```
 
-mod json;
+pub(crate) mod json;
 pub mod json_control;
 mod json_server;
 mod net;

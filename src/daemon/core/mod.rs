@@ -168,8 +168,31 @@ impl Settings {
     }
 }
 
+/// Where the daemon sends one received message (the rule of `daemon::run`'s receive loop, and of the datagram fuzz harness).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Route {
+    /// PARAM_* and FTP requests: the parameter task, after `Core::admits`.
+    Params,
+    /// Telemetry and commands the core reads.
+    Core,
+    /// Everything else: counted by `Core::on_dropped` (and asked stopped under DH_TLM_TRIM).
+    Dropped,
+}
+
+/// The route of `msg`.
+pub fn route(msg: &MavMessage) -> Route {
+    match msg {
+        MavMessage::PARAM_REQUEST_LIST(_)
+        | MavMessage::PARAM_REQUEST_READ(_)
+        | MavMessage::PARAM_SET(_)
+        | MavMessage::FILE_TRANSFER_PROTOCOL(_) => Route::Params,
+        m if Core::wants(m) => Route::Core,
+        _ => Route::Dropped,
+    }
+}
+
 /// The daemon's state machine. See the module comment.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Core {
     params: ParamStore,
     pending_params: Option<ParamStore>,

@@ -1,0 +1,231 @@
+//! Soak: the real `depthhold` binary, a child process, holds on the in-process SITL for a long
+//! stretch of vehicle time — a hold of 10 m and the sine 10 + 2 sin(0.1 t) — and nothing drifts:
+//! the truth's tracking RMS over the last 10 minutes is within 10 % of the first 10 minutes'
+//! (from a minute after engaging), the daemon's resident memory grows by less than 1 MB between
+//! them. The logs' growth per vehicle hour is reported (what `--log-max-mb` must hold; its rule
+//! is tested in `log_budget`).
+//!
+//! `DEPTHHOLD_SOAK_S` sets the vehicle seconds (default 1 500 in CI: 25 minutes; the issue's
+//! soak is 7 200), `DEPTHHOLD_SOAK_SPEEDUP` the SITL's speed-up (default 50).
+
+mod daemon_support;
+mod serve_support;
+
+use daemon_support::{SURFACE_HPA, depthhold_bin, read_csv, rms, serial, sitl};
+use serve_support::Client;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// The scoring windows (vehicle s): 10 minutes, the first from a minute after engaging.
+const WINDOW_S: f64 = 600.0;
+const SETTLE_S: f64 = 60.0;
+
+fn env_f64(name: &str, default: f64) -> f64 {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// Written past the test harness's capture, so that the figures reach the CI log.
+fn report(line: &str) {
+    let _ = writeln!(std::io::stderr(), "{line}");
+}
+
+fn rss_kb(child: &Child) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{}/status", child.id())).unwrap();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .expect("VmRSS")
+}
+
+fn dir_bytes(dir: &Path) -> u64 {
+    std::fs::read_dir(dir)
+        .map(|d| {
+            d.flatten()
+                .filter_map(|e| e.metadata().ok())
+                .map(|m| m.len())
+                .sum()
+        })
+        .unwrap_or(0)
+}
+
+fn tick_csv(dir: &Path) -> PathBuf {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| {
+            let n = p.file_name().unwrap().to_string_lossy();
+            n.starts_with("depthhold-") && n.ends_with(".csv") && !n.contains("latency")
+        })
+        .expect("the daemon's tick CSV")
+}
+
+struct Soak {
+    first_rms: f64,
+    last_rms: f64,
+    rss_first_kb: u64,
+    rss_last_kb: u64,
+    log_mb_per_h: f64,
+}
+
+fn soak(name: &str, extra: &str) -> Soak {
+    let vehicle_s = env_f64("DEPTHHOLD_SOAK_S", 1500.0).max(2.0 * WINDOW_S + SETTLE_S);
+    let speedup = env_f64("DEPTHHOLD_SOAK_SPEEDUP", 50.0);
+    let bin = depthhold_bin();
+    let sitl = sitl(10.0, speedup, None);
+    let dir = tempfile::tempdir().unwrap();
+    let params = dir.path().join("dh.parm");
+    std::fs::write(
+        &params,
+        format!("DH_ENABLE 1\nDH_DEPTH 10\nDH_SURF_PRESS {SURFACE_HPA}\n{extra}"),
+    )
+    .unwrap();
+    let logs = dir.path().join("logs");
+    let mut child = Command::new(bin)
+        .arg("run")
+        .arg("--connect")
+        .arg(format!("udpout:{}", sitl.local_addr()))
+        .arg("--params")
+        .arg(&params)
+        .arg("--log")
+        .arg(&logs)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut gcs = Client::gcs(sitl.local_addr());
+    daemon_support::arm(&mut gcs, true);
+    let t0 = sitl.true_state().time_s;
+    let first_end = t0 + SETTLE_S + WINDOW_S;
+    let t_end = t0 + vehicle_s;
+    let wall_limit = Instant::now() + Duration::from_secs_f64(3.0 * vehicle_s / speedup + 60.0);
+    let mut truth: Vec<(f64, f64)> = Vec::new();
+    let (mut rss_first, mut log_first) = (None, (0.0, 0));
+    let mut last_beat = Instant::now();
+    loop {
+        let s = sitl.true_state();
+        if truth.last().is_none_or(|&(t, _)| s.time_s > t) {
+            truth.push((s.time_s, s.plant.depth()));
+        }
+        if rss_first.is_none() && s.time_s >= first_end {
+            rss_first = Some(rss_kb(&child));
+            log_first = (s.time_s, dir_bytes(&logs));
+        }
+        if s.time_s >= t_end {
+            break;
+        }
+        assert!(
+            Instant::now() < wall_limit,
+            "{name}: the SITL reached only {:.0} of {vehicle_s} s",
+            s.time_s - t0
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "{name}: the daemon exited"
+        );
+        if last_beat.elapsed() > Duration::from_millis(200) {
+            gcs.heartbeat();
+            last_beat = Instant::now();
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let rss_last = rss_kb(&child);
+    let log_last = (sitl.true_state().time_s, dir_bytes(&logs));
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    let end = Instant::now() + Duration::from_secs(10);
+    while child.try_wait().unwrap().is_none() {
+        assert!(Instant::now() < end, "{name}: no exit after SIGTERM");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let rows = read_csv(&tick_csv(&logs));
+    // The truth's error against the daemon's reference at that time (the last tick's z_d).
+    let mut k = 0;
+    let errors: Vec<(f64, f64)> = truth
+        .iter()
+        .filter_map(|&(t, z)| {
+            while k + 1 < rows.len() && rows[k + 1].t <= t {
+                k += 1;
+            }
+            let r = rows.get(k)?;
+            (r.state == 1 && (t - r.t).abs() < 0.1).then_some((t, z - r.z_d))
+        })
+        .collect();
+    let window = |from: f64, to: f64| {
+        rms(errors
+            .iter()
+            .filter(|(t, _)| (from..to).contains(t))
+            .map(|&(_, e)| e))
+    };
+    assert!(
+        errors.len() > 1000,
+        "{name}: {} engaged samples",
+        errors.len()
+    );
+    let t_engaged = errors[0].0;
+    let t_last = errors.last().unwrap().0;
+    let (mb, hours) = (
+        (log_last.1 - log_first.1) as f64 / 1e6,
+        (log_last.0 - log_first.0) / 3600.0,
+    );
+    Soak {
+        first_rms: window(t_engaged + SETTLE_S, t_engaged + SETTLE_S + WINDOW_S),
+        last_rms: window(t_last - WINDOW_S, t_last + 1.0),
+        rss_first_kb: rss_first.expect("the first window ended"),
+        rss_last_kb: rss_last,
+        log_mb_per_h: mb / hours.max(1e-9),
+    }
+}
+
+fn check(name: &str, s: &Soak) {
+    let vehicle_s = env_f64("DEPTHHOLD_SOAK_S", 1500.0);
+    report(&format!(
+        "soak {name} ({vehicle_s:.0} s of vehicle time): RMS first 10 min {:.2} cm, last 10 min {:.2} cm (ratio {:.3}); RSS {} -> {} kB; logs {:.1} MB per vehicle hour",
+        100.0 * s.first_rms,
+        100.0 * s.last_rms,
+        s.last_rms / s.first_rms,
+        s.rss_first_kb,
+        s.rss_last_kb,
+        s.log_mb_per_h
+    ));
+    assert!(
+        s.first_rms.is_finite() && s.last_rms.is_finite(),
+        "{name}: no error samples"
+    );
+    assert!(
+        (s.last_rms / s.first_rms - 1.0).abs() <= 0.10,
+        "{name}: RMS {:.3} cm in the last 10 min against {:.3} cm in the first",
+        100.0 * s.last_rms,
+        100.0 * s.first_rms
+    );
+    assert!(
+        s.rss_last_kb < s.rss_first_kb + 1024,
+        "{name}: RSS grew {} -> {} kB",
+        s.rss_first_kb,
+        s.rss_last_kb
+    );
+}
+
+#[test]
+fn a_long_hold_does_not_drift_leak_or_fill_the_disk() {
+    let _one = serial();
+    let s = soak("hold 10 m", "");
+    check("hold 10 m", &s);
+}
+
+#[test]
+fn a_long_sine_does_not_drift_leak_or_fill_the_disk() {
+    let _one = serial();
+    let s = soak(
+        "sine 10 + 2 sin 0.1 t",
+        "DH_TRAJ 1\nDH_TRAJ_AMP 2\nDH_TRAJ_OMG 0.1\n",
+    );
+    check("sine 10 + 2 sin 0.1 t", &s);
+}
