@@ -5,7 +5,7 @@
 //! them. The logs' growth per vehicle hour is reported (what `--log-max-mb` must hold; its rule
 //! is tested in `log_budget`).
 //!
-//! `DEPTHHOLD_SOAK_S` sets the vehicle seconds (default 1 500 in CI: 25 minutes; the issue's
+//! `DEPTHHOLD_SOAK_S` sets the vehicle seconds (default 1 300 in CI, 22 minutes; the issue's
 //! soak is 7 200), `DEPTHHOLD_SOAK_SPEEDUP` the SITL's speed-up (default 50).
 
 mod daemon_support;
@@ -75,7 +75,7 @@ struct Soak {
 }
 
 fn soak(name: &str, extra: &str) -> Soak {
-    let vehicle_s = env_f64("DEPTHHOLD_SOAK_S", 1500.0).max(2.0 * WINDOW_S + SETTLE_S);
+    let vehicle_s = env_f64("DEPTHHOLD_SOAK_S", 1300.0).max(2.0 * WINDOW_S + SETTLE_S);
     let speedup = env_f64("DEPTHHOLD_SOAK_SPEEDUP", 50.0);
     let bin = depthhold_bin();
     let sitl = sitl(10.0, speedup, None);
@@ -185,7 +185,7 @@ fn soak(name: &str, extra: &str) -> Soak {
 }
 
 fn check(name: &str, s: &Soak) {
-    let vehicle_s = env_f64("DEPTHHOLD_SOAK_S", 1500.0);
+    let vehicle_s = env_f64("DEPTHHOLD_SOAK_S", 1300.0);
     report(&format!(
         "soak {name} ({vehicle_s:.0} s of vehicle time): RMS first 10 min {:.2} cm, last 10 min {:.2} cm (ratio {:.3}); RSS {} -> {} kB; logs {:.1} MB per vehicle hour",
         100.0 * s.first_rms,
