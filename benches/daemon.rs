@@ -120,3 +120,11 @@ fn encode_and_decode_a_servo_command(bencher: Bencher) {
         decode_datagram(black_box(&bytes)).len()
     });
 }
+
+/// A hostile 64 KB datagram of start bytes (each a candidate frame whose checksum fails): the
+/// decoder's worst case, linear in the datagram.
+#[divan::bench]
+fn decode_a_64_kb_datagram_of_start_bytes(bencher: Bencher) {
+    let dgram = vec![0xFDu8; 65_507];
+    bencher.bench_local(|| decode_datagram(black_box(&dgram)).len());
+}

@@ -46,6 +46,10 @@ pub fn decode_datagram_into(bytes: &[u8], out: &mut Vec<Decoded>) -> usize {
             pos = start + 1;
             continue;
         };
+        if bad_checksum(&rest[..len]) {
+            pos = start + 1;
+            continue;
+        }
         let version = if rest[0] == MAV_STX_V2 {
             MavlinkVersion::V2
         } else {
@@ -70,6 +74,31 @@ pub fn decode_datagram_into(bytes: &[u8], out: &mut Vec<Decoded>) -> usize {
         }
     }
     out.len() - before
+}
+
+/// The candidate `frame` (its claimed length) carries a message id the dialect does not know,
+/// or a checksum that is wrong for the one it names. Such a candidate is not handed to the reader, which would
+/// search the rest of it for another start marker: a datagram full of start bytes then cost
+/// O(n · 280²) (a 31 KB one took a second; found by the `datagram` fuzz target).
+fn bad_checksum(frame: &[u8]) -> bool {
+    let payload = usize::from(frame[consts::PAYLOAD_LEN_OFFSET]);
+    let (id, header) = match frame[0] {
+        MAV_STX => (u32::from(frame[5]), consts::v1::HEADER_SIZE),
+        _ if frame[consts::v2::INCOMPAT_FLAGS_OFFSET] & consts::v2::IFLAG_SYSID32 != 0 => {
+            return false;
+        }
+        _ => (
+            u32::from_le_bytes([frame[7], frame[8], frame[9], 0]),
+            consts::v2::MIN_HEADER_SIZE,
+        ),
+    };
+    if MavMessage::default_message_from_id(id).is_none() {
+        // No frame of ours (the reader could not check its checksum either).
+        return true;
+    }
+    let end = consts::STX_SIZE + header + payload;
+    let sent = u16::from_le_bytes([frame[end], frame[end + 1]]);
+    mavlink::calculate_crc(&frame[1..end], MavMessage::extra_crc(id)) != sent
 }
 
 /// The length a frame starting at `b[0]` (a start marker) claims, from its header;
@@ -300,6 +329,23 @@ mod tests {
             self.0 ^= self.0 << 17;
             self.0
         }
+    }
+
+    #[test]
+    fn frames_among_runs_of_start_bytes_are_found() {
+        // Every start byte is a candidate whose checksum fails; the frames are still found.
+        let mut enc = FrameEncoder::new(MavlinkVersion::V2);
+        let msgs = samples();
+        let mut dgram = vec![MAV_STX_V2; 3000];
+        enc.encode_into(&mut dgram, &header(1, 1), &msgs[0])
+            .unwrap();
+        dgram.extend(std::iter::repeat_n(MAV_STX, 3000));
+        enc.encode_into(&mut dgram, &header(1, 1), &msgs[1])
+            .unwrap();
+        dgram.extend([MAV_STX_V2, 9, 0]);
+        let got = decode_datagram(&dgram);
+        assert_eq!(got.len(), 2);
+        assert_eq!((&got[0].msg, &got[1].msg), (&msgs[0], &msgs[1]));
     }
 
     #[test]

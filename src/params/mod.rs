@@ -171,7 +171,9 @@ impl ParamStore {
                 units,
             });
         }
-        Ok(value)
+        // −0 is the setting 0: stored as +0, so that the echo, the file and a reload agree
+        // (a GCS would otherwise show "-0", and the file's "-0" loads back as +0).
+        Ok(if value == 0.0 { 0.0 } else { value })
     }
 
     /// Set by index through the public rules (read-only refused). On `Err` nothing changes.
@@ -307,6 +309,21 @@ pub fn render_markdown(defs: &[ParamDef]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn minus_zero_is_stored_as_zero() {
+        // Found by the param_messages fuzz target: PARAM_SET DH_LAW −0 was kept as −0, saved
+        // as "-0" and loaded back as +0 (fuzz/regressions/param_messages/).
+        let mut s = ParamStore::daemon();
+        s.set("DH_LAW", -0.0).unwrap();
+        assert_eq!(s.get("DH_LAW").to_bits(), 0.0f32.to_bits());
+        s.set("DH_K1", -0.0).unwrap_or(());
+        assert!(
+            s.values()
+                .iter()
+                .all(|v| v.to_bits() != (-0.0f32).to_bits())
+        );
+    }
 
     #[test]
     fn refuses_non_finite_out_of_range_wrong_kind_and_read_only() {
