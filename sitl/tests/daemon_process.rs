@@ -5,36 +5,22 @@
 mod daemon_support;
 mod serve_support;
 
-use daemon_support::{SURFACE_HPA, depthhold_bin, serial, sitl};
+use daemon_support::{SURFACE_HPA, serial, sitl, spawn_daemon_process};
 use depthhold::link::dialect::{MavMessage, MavResult};
 use serve_support::{Client, servo_outputs};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 #[test]
 fn sigterm_puts_the_fins_neutral_and_exits_zero() {
     let _one = serial();
-    let bin = depthhold_bin();
     let sitl = sitl(10.0, 5.0, None);
     let dir = tempfile::tempdir().unwrap();
-    let params = dir.path().join("dh.parm");
-    std::fs::write(
-        &params,
-        format!("DH_ENABLE 1\nDH_DEPTH 12\nDH_SURF_PRESS {SURFACE_HPA}\n"),
-    )
-    .unwrap();
-    let mut child = Command::new(bin)
-        .arg("run")
-        .arg("--connect")
-        .arg(format!("udpout:{}", sitl.local_addr()))
-        .arg("--params")
-        .arg(&params)
-        .arg("--log")
-        .arg(dir.path().join("logs"))
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_daemon_process(
+        sitl.local_addr(),
+        dir.path(),
+        &format!("DH_ENABLE 1\nDH_DEPTH 12\nDH_SURF_PRESS {SURFACE_HPA}\n"),
+    );
     let mut gcs = Client::gcs(sitl.local_addr());
     assert_eq!(
         gcs.set_interval(36, 50_000.0),

@@ -11,11 +11,11 @@
 mod daemon_support;
 mod serve_support;
 
-use daemon_support::{SURFACE_HPA, depthhold_bin, read_csv, rms, serial, sitl};
+use daemon_support::{SURFACE_HPA, read_csv, rms, serial, sitl, spawn_daemon_process};
 use serve_support::Client;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 /// The scoring windows (vehicle s): 10 minutes, the first from a minute after engaging.
@@ -77,28 +77,14 @@ struct Soak {
 fn soak(name: &str, extra: &str) -> Soak {
     let vehicle_s = env_f64("DEPTHHOLD_SOAK_S", 1300.0).max(2.0 * WINDOW_S + SETTLE_S);
     let speedup = env_f64("DEPTHHOLD_SOAK_SPEEDUP", 50.0);
-    let bin = depthhold_bin();
     let sitl = sitl(10.0, speedup, None);
     let dir = tempfile::tempdir().unwrap();
-    let params = dir.path().join("dh.parm");
-    std::fs::write(
-        &params,
-        format!("DH_ENABLE 1\nDH_DEPTH 10\nDH_SURF_PRESS {SURFACE_HPA}\n{extra}"),
-    )
-    .unwrap();
     let logs = dir.path().join("logs");
-    let mut child = Command::new(bin)
-        .arg("run")
-        .arg("--connect")
-        .arg(format!("udpout:{}", sitl.local_addr()))
-        .arg("--params")
-        .arg(&params)
-        .arg("--log")
-        .arg(&logs)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_daemon_process(
+        sitl.local_addr(),
+        dir.path(),
+        &format!("DH_ENABLE 1\nDH_DEPTH 10\nDH_SURF_PRESS {SURFACE_HPA}\n{extra}"),
+    );
     let mut gcs = Client::gcs(sitl.local_addr());
     daemon_support::arm(&mut gcs, true);
     let t0 = sitl.true_state().time_s;

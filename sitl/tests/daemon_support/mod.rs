@@ -390,3 +390,26 @@ pub fn arm(gcs: &mut Client, armed: bool) {
     }
     panic!("no answer to COMPONENT_ARM_DISARM in 10 tries");
 }
+
+/// The `depthhold` binary as a child process connected to the SITL at `addr`, with a parameter
+/// file in `dir` holding `params` (its text) and its logs in `dir/logs`.
+pub fn spawn_daemon_process(
+    addr: SocketAddr,
+    dir: &std::path::Path,
+    params: &str,
+) -> std::process::Child {
+    let file = dir.join("dh.parm");
+    std::fs::write(&file, params).unwrap();
+    std::process::Command::new(depthhold_bin())
+        .arg("run")
+        .arg("--connect")
+        .arg(format!("udpout:{addr}"))
+        .arg("--params")
+        .arg(&file)
+        .arg("--log")
+        .arg(dir.join("logs"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap()
+}
