@@ -6,7 +6,7 @@
 //! is tested in `log_budget`).
 //!
 //! `DEPTHHOLD_SOAK_S` sets the vehicle seconds (default 1 300 in CI, 22 minutes; the issue's
-//! soak is 7 200), `DEPTHHOLD_SOAK_SPEEDUP` the SITL's speed-up (default 50).
+//! soak is 7 200), `DEPTHHOLD_SOAK_SPEEDUP` the SITL's speed-up (default 20: at ×50 a 10 ms stall of a loaded machine is half a second of stale fins, and the hold measured the machine — 0.73 → 1.83 cm once).
 
 mod daemon_support;
 mod serve_support;
@@ -76,7 +76,7 @@ struct Soak {
 
 fn soak(name: &str, extra: &str) -> Soak {
     let vehicle_s = env_f64("DEPTHHOLD_SOAK_S", 1300.0).max(2.0 * WINDOW_S + SETTLE_S);
-    let speedup = env_f64("DEPTHHOLD_SOAK_SPEEDUP", 50.0);
+    let speedup = env_f64("DEPTHHOLD_SOAK_SPEEDUP", 20.0);
     let sitl = sitl(10.0, speedup, None);
     let dir = tempfile::tempdir().unwrap();
     let logs = dir.path().join("logs");
