@@ -67,6 +67,7 @@ fn a_restarted_sitl_on_the_same_port_is_adopted_and_held() {
         || stats.state() == 1,
     );
     let t0 = second.sim_time();
+    let t0_s = t0.as_secs_f64();
     let mut worst: f64 = 0.0;
     let end = Instant::now() + Duration::from_secs(30);
     while second.sim_time() < t0 + Duration::from_secs(40) {
@@ -81,7 +82,14 @@ fn a_restarted_sitl_on_the_same_port_is_adopted_and_held() {
         worst < 0.1,
         "holding the new vehicle: |error| up to {worst:.3} m"
     );
-    assert_eq!(stats.state(), 1);
+    // Still holding. On a loaded machine the SITL can stall for longer than the watchdog's
+    // wall-clock timeout (0.5 s / ×20 = 25 ms): that is a telemetry FAILSAFE, as it should be,
+    // and the daemon comes back after DH_FS_RECOVER of fresh data — so ENGAGED is waited for.
+    wait(
+        "ENGAGED at the end of the hold",
+        Duration::from_secs(5),
+        || stats.state() == 1,
+    );
     // Its telemetry was asked for again: ATTITUDE at the control rate, not ArduSub's 10 Hz.
     let rows = {
         let csv = stats.csv_path().unwrap();
@@ -99,5 +107,14 @@ fn a_restarted_sitl_on_the_same_port_is_adopted_and_held() {
     assert!(
         late > 400,
         "{late} ticks in the last 10 s of the new vehicle"
+    );
+    // Engaged for the whole hold but for such stalls: at least 90 % of its ticks.
+    let held: Vec<_> = second_rows.iter().filter(|r| r.t > t0_s + 20.0).collect();
+    let engaged = held.iter().filter(|r| r.state == 1).count();
+    assert!(held.len() > 800, "{} ticks after 20 s", held.len());
+    assert!(
+        engaged * 10 >= held.len() * 9,
+        "ENGAGED in {engaged} of the {} ticks after 20 s on the new vehicle",
+        held.len()
     );
 }

@@ -336,9 +336,17 @@ pub fn rms(v: impl IntoIterator<Item = f64>) -> f64 {
     (s / n.max(1) as f64).sqrt()
 }
 
-/// The `depthhold` binary of this build profile, built first if needed (the sitl package's
-/// tests do not build the other package's binary by themselves).
+/// The `depthhold` binary: `DEPTHHOLD_BIN` when set (`tests/run` points it at the one that
+/// `cargo test --workspace` builds before it runs any test), else this build profile's,
+/// built first if needed (the sitl package's tests do not build the other package's binary
+/// by themselves, and a lone `cargo build` of it compiles the shared crates again with other
+/// features).
 pub fn depthhold_bin() -> PathBuf {
+    if let Some(bin) = std::env::var_os("DEPTHHOLD_BIN") {
+        let bin = PathBuf::from(bin);
+        assert!(bin.exists(), "DEPTHHOLD_BIN={} missing", bin.display());
+        return bin;
+    }
     let exe = std::env::current_exe().unwrap();
     // target/<profile>/deps/<test> → target/<profile>/depthhold
     let profile_dir = exe.parent().and_then(|d| d.parent()).unwrap().to_path_buf();
