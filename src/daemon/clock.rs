@@ -30,14 +30,25 @@ impl Source {
 pub enum Stamp {
     /// Vehicle time in seconds.
     Time(f64),
-    /// The stream's time went backwards: the autopilot rebooted. Vehicle time restarts here
-    /// (seconds); every source's history is forgotten.
+    /// The stream's time went back by more than [`REORDER_WINDOW_MS`]: the autopilot
+    /// rebooted. Vehicle time restarts here (seconds); every source's history is forgotten.
     Reboot(f64),
+    /// Older than the stream's newest sample, by up to [`REORDER_WINDOW_MS`]: a datagram the
+    /// network delivered late (reordered). Dropped: a tick never runs backwards.
+    Late,
+    /// The same time as the stream's newest sample: a duplicated datagram. Dropped: the
+    /// estimator never takes one measurement twice.
+    Repeat,
 }
 
-/// Tracks `time_boot_ms` per stream. A stream whose time goes backwards means an autopilot
-/// reboot (the streams are each delivered in order by every transport we support, so a
-/// backwards step within one stream cannot be reordering).
+/// How far back (ms) a stream's time may step and still be a late datagram rather than a
+/// reboot. An autopilot takes seconds to boot and its streams restart near 0, so a reboot
+/// steps back by more than this unless it had run for under a second.
+pub const REORDER_WINDOW_MS: u32 = 1000;
+
+/// Tracks `time_boot_ms` per stream. UDP may reorder and duplicate datagrams: a sample no
+/// newer than its stream's newest is dropped ([`Stamp::Late`], [`Stamp::Repeat`]) unless it
+/// is so far back that the autopilot must have rebooted.
 #[derive(Debug, Clone, Default)]
 pub struct VehicleClock {
     last_ms: [Option<u32>; SOURCES],
@@ -54,11 +65,16 @@ impl VehicleClock {
     pub fn observe(&mut self, source: Source, ms: u32) -> Stamp {
         let t = f64::from(ms) / 1000.0;
         let slot = &mut self.last_ms[source.index()];
-        if slot.is_some_and(|last| ms < last) {
-            self.last_ms = [None; SOURCES];
-            self.last_ms[source.index()] = Some(ms);
-            self.latest = Some(t);
-            return Stamp::Reboot(t);
+        match *slot {
+            Some(last) if ms == last => return Stamp::Repeat,
+            Some(last) if ms < last && last - ms <= REORDER_WINDOW_MS => return Stamp::Late,
+            Some(last) if ms < last => {
+                self.last_ms = [None; SOURCES];
+                self.last_ms[source.index()] = Some(ms);
+                self.latest = Some(t);
+                return Stamp::Reboot(t);
+            }
+            _ => {}
         }
         *slot = Some(ms);
         self.latest = Some(self.latest.map_or(t, |l| l.max(t)));
@@ -268,12 +284,19 @@ mod tests {
         assert_eq!(c.observe(Source::Attitude, 1020), Stamp::Time(1.02));
         assert_eq!(c.observe(Source::Depth, 1000), Stamp::Time(1.0));
         assert_eq!(c.latest(), Some(1.02));
-        // Equal times are not backwards.
-        assert_eq!(c.observe(Source::Attitude, 1020), Stamp::Time(1.02));
-        assert_eq!(c.observe(Source::Attitude, 40), Stamp::Reboot(0.04));
+        // A duplicate, and a datagram overtaken by a newer one: dropped, not a reboot.
+        assert_eq!(c.observe(Source::Attitude, 1020), Stamp::Repeat);
+        assert_eq!(c.observe(Source::Attitude, 1040), Stamp::Time(1.04));
+        assert_eq!(c.observe(Source::Attitude, 1030), Stamp::Late);
+        assert_eq!(c.observe(Source::Attitude, 1040), Stamp::Repeat);
+        assert_eq!(c.observe(Source::Attitude, 1060), Stamp::Time(1.06));
+        // Within the window is late however it came; beyond it the autopilot rebooted.
+        assert_eq!(c.observe(Source::Attitude, 60), Stamp::Late);
+        assert_eq!(c.observe(Source::Attitude, 59), Stamp::Reboot(0.059));
+        assert_eq!(c.observe(Source::Attitude, 80), Stamp::Time(0.08));
         // After the reboot the depth stream starts afresh too.
         assert_eq!(c.observe(Source::Depth, 30), Stamp::Time(0.03));
-        assert_eq!(c.latest(), Some(0.04));
+        assert_eq!(c.latest(), Some(0.08));
     }
 
     #[test]

@@ -157,7 +157,7 @@ impl Provenance {
         let report = due.then(|| {
             self.last_report = Some(wall);
             format!(
-                "second source as the autopilot {}/{}: {} frame(s) out of its sequence or clock dropped, not used",
+                "second source as the autopilot {}/{} (or a link that duplicates or reorders): {} frame(s) out of its sequence or clock dropped, not used",
                 h.system_id,
                 h.component_id,
                 std::mem::take(&mut self.unreported),

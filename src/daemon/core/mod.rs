@@ -223,6 +223,8 @@ pub struct Core {
     /// exceeded DH_FS_TIMEOUT since the last tick (a stall seen only once data returns).
     attitude_t: Option<f64>,
     depth_t: Option<f64>,
+    /// Telemetry samples dropped as late (reordered) or repeated (duplicated) datagrams.
+    dropped_samples: u64,
     gap: Option<f64>,
     attitude_rate: RateMeter,
     depth_rate: RateMeter,
@@ -269,6 +271,7 @@ impl Core {
             pace: Pace::new(),
             attitude_t: None,
             depth_t: None,
+            dropped_samples: 0,
             gap: None,
             attitude_rate: RateMeter::new(RATE_WINDOW),
             depth_rate: RateMeter::new(RATE_WINDOW),
@@ -292,6 +295,11 @@ impl Core {
 
     pub fn state(&self) -> State {
         self.supervisor.state()
+    }
+
+    /// Telemetry samples dropped as late (reordered) or duplicated datagrams.
+    pub fn dropped_samples(&self) -> u64 {
+        self.dropped_samples
     }
 
     pub fn identity(&self) -> &Identity {

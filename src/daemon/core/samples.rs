@@ -135,6 +135,10 @@ impl Core {
                 self.vehicle_restarted(wall, "autopilot rebooted (time_boot_ms went back)", out);
                 Some(t)
             }
+            Stamp::Late | Stamp::Repeat => {
+                self.dropped_samples += 1;
+                None
+            }
         }
     }
 

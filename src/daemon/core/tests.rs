@@ -35,6 +35,8 @@ struct Rig {
     replies: Vec<MavMessage>,
     /// The autopilot's frame counter on this link (ArduPilot numbers them one by one).
     seq: u8,
+    /// Every frame the scripted autopilot delivered, in order.
+    delivered: Vec<(MavHeader, MavMessage)>,
 }
 
 fn ap() -> MavHeader {
@@ -70,6 +72,7 @@ impl Rig {
             baro: Some(((SURFACE_HPA * 100.0) as f32, grav)),
             replies: Vec::new(),
             seq: 0,
+            delivered: Vec::new(),
         }
     }
 
@@ -130,6 +133,7 @@ impl Rig {
         let mut h = ap();
         h.sequence = self.seq;
         self.seq = self.seq.wrapping_add(1);
+        self.delivered.push((h, m.clone()));
         self.msg_from(h, m);
     }
 
@@ -1062,4 +1066,64 @@ fn a_gain_change_is_applied_at_the_next_tick() {
     let after = r.rows.last().unwrap().stern;
     assert!(after.is_finite() && before.is_finite());
     assert_eq!(r.core.state(), State::Engaged);
+}
+
+#[test]
+fn duplicated_and_reordered_datagrams_change_nothing() {
+    // The same hold twice: once clean, once with every datagram of a step delivered twice
+    // and, every 7th step, the step before delivered again after it (overtaken on the way).
+    let fly = |dirty: bool| {
+        let mut r = Rig::new(&[]);
+        r.boot();
+        r.heartbeat(true);
+        let mut previous = Vec::new();
+        for k in 0..400 {
+            let z = 5.0 + 0.3 * (0.05 * f64::from(k)).sin();
+            let pitch = 0.02 * (0.03 * f64::from(k)).cos();
+            let from = r.delivered.len();
+            r.step(z, pitch);
+            if !dirty {
+                continue;
+            }
+            let frames = r.delivered[from..].to_vec();
+            for (h, m) in &frames {
+                r.msg_from(*h, m.clone());
+            }
+            if k % 7 == 3 {
+                for (h, m) in std::mem::take(&mut previous) {
+                    r.msg_from(h, m);
+                }
+            }
+            previous = frames;
+        }
+        r
+    };
+    let clean = fly(false);
+    let dirty = fly(true);
+    assert_eq!(clean.core.dropped_samples(), 0);
+    // Most are dropped by their sequence number (provenance); a run of overtaken frames in
+    // sequence among themselves gets through it, and their streams' clocks drop them.
+    assert!(dirty.core.dropped_samples() > 0);
+    assert!(!dirty.texts().iter().any(|t| t.contains("rebooted")));
+    assert_eq!(dirty.core.state(), State::Engaged);
+    assert!(
+        dirty.rows.windows(2).all(|w| w[1].t > w[0].t),
+        "a tick ran backwards"
+    );
+    // (NaN before engagement: compared bit for bit.)
+    let commands = |r: &Rig| -> Vec<(u64, u64)> {
+        r.rows
+            .iter()
+            .map(|x| (x.t.to_bits(), x.stern.to_bits()))
+            .collect()
+    };
+    assert_eq!(
+        commands(&clean),
+        commands(&dirty),
+        "a repeated sample changed a command"
+    );
+    assert_eq!(
+        clean.core.pilot().depth_controller().theta_hat(),
+        dirty.core.pilot().depth_controller().theta_hat()
+    );
 }
