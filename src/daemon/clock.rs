@@ -1,6 +1,7 @@
 //! Vehicle time: the autopilot's `time_boot_ms` turned into seconds, with reboot detection; the
-//! tick schedule in vehicle time; the measured rate of a telemetry stream in vehicle time; and
-//! the pace of vehicle time against wall time (a SITL's speed-up). Pure: every time is passed in. Owns no message decoding (`telemetry.rs`) and no wall clock.
+//! tick schedule in vehicle time; the measured rate of a telemetry stream in vehicle time; how
+//! long a stream has repeated the very same value (a hung sensor); and the pace of vehicle
+//! time against wall time (a SITL's speed-up). Pure: every time is passed in. Owns no message decoding (`telemetry.rs`) and no wall clock.
 
 /// The telemetry streams whose times are tracked separately (each arrives in order).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -271,9 +272,51 @@ impl Pace {
     }
 }
 
+/// How long (vehicle time) a stream has sent the very same value: a live sensor's noise
+/// changes every sample, a hung one repeats itself (DH_FS_FROZEN).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Repeats<T> {
+    /// The last value and the time it first came.
+    last: Option<(T, f64)>,
+}
+
+impl<T: PartialEq + Copy> Repeats<T> {
+    /// A sample `value` at `t`.
+    pub fn sample(&mut self, t: f64, value: T) {
+        if self.last.is_none_or(|(v, _)| v != value) {
+            self.last = Some((value, t));
+        }
+    }
+
+    /// How long before `t` the current value first came (0 before any sample).
+    pub fn unchanged_for(&self, t: f64) -> f64 {
+        self.last.map_or(0.0, |(_, since)| (t - since).max(0.0))
+    }
+
+    pub fn reset(&mut self) {
+        self.last = None;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn repeats_measure_how_long_a_value_stood_still() {
+        let mut r = Repeats::default();
+        assert_eq!(r.unchanged_for(5.0), 0.0);
+        r.sample(1.0, 2.5);
+        r.sample(1.1, 2.5);
+        r.sample(1.2, 2.5);
+        assert!((r.unchanged_for(1.5) - 0.5).abs() < 1e-12);
+        r.sample(1.6, 2.6);
+        assert!((r.unchanged_for(1.7) - 0.1).abs() < 1e-12);
+        // NaN never equals itself: a NaN stream is not "frozen" (it is not finite instead).
+        r.sample(2.0, f64::NAN);
+        r.sample(3.0, f64::NAN);
+        assert_eq!(r.unchanged_for(3.0), 0.0);
+    }
 
     #[test]
     fn a_backwards_step_in_one_stream_is_a_reboot() {

@@ -74,8 +74,9 @@ pub struct Provenance {
     seq: Option<u8>,
     /// Newest accepted `time_boot_ms` and the wall time it came.
     clock: Option<(f64, f64)>,
-    /// Wall time of the last accepted frame.
+    /// Wall time of the last accepted frame, and of the last accepted timed one.
     accepted_at: Option<f64>,
+    timed_accepted_at: Option<f64>,
     /// A new sequence in the making: the last refused frame that kept the clock, and how
     /// many such frames in a row followed one another.
     candidate: Option<(u8, u32)>,
@@ -109,6 +110,10 @@ impl Provenance {
     ) -> Verdict {
         let ms = time_boot_ms(msg).map(f64::from);
         let silence = self.accepted_at.map_or(f64::INFINITY, |t| wall - t);
+        // The autopilot's untimed frames (HEARTBEAT) may go on being accepted while its
+        // timed ones are all refused: a reboot shorter than REBOOT_SILENCE restarts the
+        // clock behind the last one. Timed silence that long lets a timed frame start afresh.
+        let timed_silence = self.timed_accepted_at.map_or(f64::INFINITY, |t| wall - t);
         let time_ok = |clock: Option<(f64, f64)>| match (ms, clock) {
             (Some(ms), Some((last, at))) => {
                 let factor = pace.map_or(crate::daemon::clock::PACE_MAX, |p| 2.0 * p.max(1.0));
@@ -117,7 +122,9 @@ impl Provenance {
             _ => true,
         };
         let follows = |last: u8| (1..=SEQ_GAP_MAX).contains(&h.sequence.wrapping_sub(last));
-        let accept = if silence >= REBOOT_SILENCE {
+        let restart = silence >= REBOOT_SILENCE
+            || (ms.is_some() && self.clock.is_some() && timed_silence >= REBOOT_SILENCE);
+        let accept = if restart {
             // Nothing accepted for long (or ever): any timed frame starts afresh; an untimed
             // one only when there is no clock to continue.
             ms.is_some() || self.clock.is_none()
@@ -136,8 +143,11 @@ impl Provenance {
         if !accept {
             return self.dropped_frame(wall, h);
         }
-        if silence >= REBOOT_SILENCE {
+        if restart {
             self.clock = None;
+        }
+        if ms.is_some() {
+            self.timed_accepted_at = Some(wall);
         }
         self.seq = Some(h.sequence);
         self.candidate = None;

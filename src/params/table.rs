@@ -192,6 +192,8 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     i(95, "DH_SIGN_TLM", 0, 0, 1, "", "with a signing key: 1 = also use the autopilot's unsigned telemetry (changes must be signed always)"),
     // --- what the autopilot sends on the daemon's link ---
     i(96, "DH_TLM_TRIM", 0, 0, 1, "", "1 = stop, on this link, the autopilot's messages the daemon does not read (only on a link of its own: others behind a router lose them too)"),
+    // --- failsafes, continued ---
+    f(97, "DH_FS_FROZEN", 1.0, 0.0, 60.0, "s", "depth or attitude repeating the very same value this long is stale (a hung sensor); 0 = off"),
 ];
 
 /// Cross-parameter rules of the daemon table.

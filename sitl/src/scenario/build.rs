@@ -2,9 +2,10 @@
 //! the `file:line: key: reason` errors. Owns the rules of the format; reads only the parameter
 //! and model files the scenario names.
 
-use super::repr::{FileRepr, PlantRepr, ReferenceRepr, SensorsRepr};
+use super::repr::{FaultRepr, FileRepr, PlantRepr, ReferenceRepr, SensorsRepr};
 use super::{
-    ControlSetup, PitchDisturbance, ReferenceSpec, ScenarioError, SensorRates, VehicleSetup,
+    ControlSetup, PitchDisturbance, ReferenceSpec, ScenarioError, SensorRates, TimedSet,
+    VehicleSetup,
 };
 use crate::plant::{
     ActuatorLimits, Environment, InitialState, Model, Origin, PlantConfig, RollTorque,
@@ -347,7 +348,30 @@ impl<'a> Ctx<'a> {
             sensor_rates,
             dvl,
             seed,
+            faults: self.faults(&repr.faults)?,
         })
+    }
+
+    /// `[[faults]]`, in time order (names and values are checked against the SITL's table
+    /// where a SITL is set up: this module does not know it).
+    fn faults(&self, r: &[FaultRepr]) -> Result<Vec<TimedSet>, ScenarioError> {
+        let mut out = Vec::new();
+        for f in r {
+            let at_s = self.non_negative("faults.at_s", &f.at_s)?;
+            for (key, value) in &f.set {
+                let name = key.get_ref().clone();
+                let value = self.number(&format!("faults.set.{name}"), value)?;
+                let at = self.at(Some(key.span()));
+                out.push(TimedSet {
+                    at_s,
+                    name,
+                    value,
+                    at,
+                });
+            }
+        }
+        out.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+        Ok(out)
     }
 
     fn sensors(

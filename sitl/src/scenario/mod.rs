@@ -57,6 +57,9 @@
 //! outages_s = [[20.0, 21.0]]     # every sensor silent in these windows (not with *_dropout)
 //! pressure_rate_hz = 10.0        # sample rates; default: every control tick (also attitude_,
 //!                                # dvl_rate_hz)
+//! [[faults]]                     # SITL parameters set at a vehicle time (serve and the
+//! at_s = 30.0                    # in-process SITL; `sim` has no SIM_ parameters and
+//! set = { SIM_DEPTH_GLITCH = 5.0, SIM_GLITCH_S = 1.0 }   # ignores them); repeatable
 //! [reference]                    # omitted: the daemon's own DH_DEPTH / DH_TRAJ* set-point
 //! kind = "sine"                  # "hold" | "sine" | "ramp" | "waypoints"
 //! raw = false                    # true: the target's own signal, no limits (the paper)
@@ -119,6 +122,18 @@ pub struct VehicleSetup {
     pub dvl: bool,
     /// The scenario seed (plant, sensors and disturbance draw from their own streams of it).
     pub seed: u64,
+    /// `[[faults]]`: SITL parameters (`SIM_*`) to set at vehicle times, in time order.
+    pub faults: Vec<TimedSet>,
+}
+
+/// A SITL parameter set at a vehicle time (a scenario's `[[faults]]` entry).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimedSet {
+    pub at_s: f64,
+    pub name: String,
+    pub value: f64,
+    /// Where the file says so.
+    pub at: Origin,
 }
 
 impl VehicleSetup {

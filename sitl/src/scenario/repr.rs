@@ -27,6 +27,16 @@ pub(super) struct FileRepr {
     #[serde(default)]
     pub(super) sensors: SensorsRepr,
     pub(super) reference: Option<Spanned<ReferenceRepr>>,
+    #[serde(default)]
+    pub(super) faults: Vec<FaultRepr>,
+}
+
+/// `[[faults]]`: SITL parameters set at a vehicle time.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct FaultRepr {
+    pub(super) at_s: Spanned<f64>,
+    pub(super) set: Overrides,
 }
 
 #[derive(Deserialize, Default)]

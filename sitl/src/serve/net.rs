@@ -2,8 +2,9 @@
 //! client (dropped after [`super::CLIENT_TIMEOUT`] of silence), routing with ArduPilot's rules
 //! (`link::router`), frames forwarded byte for byte, and the vehicle's messages encoded per
 //! client (each client sees its own gap-free sequence, as ArduPilot numbers per channel) with
-//! the packet-loss fault applied per datagram; MAVLink 2 signing once a ground station has
-//! set a key (`signing.rs`). Owns the socket's I/O; decides nothing about the vehicle.
+//! the link faults applied per datagram (loss both ways, duplication, reordering:
+//! [`LinkFaults`]); MAVLink 2 signing once a ground station has set a key (`signing.rs`). Owns
+//! the socket's I/O; decides nothing about the vehicle.
 
 use super::signing::{self, Judged, SharedSigning};
 use crate::rng::Rng;
@@ -101,8 +102,24 @@ pub fn receive_loop(
     }
 }
 
-/// Seed stream of the packet-loss draws.
+/// Seed streams of the link faults' draws (each its own, so one fault's setting never moves
+/// another's draws).
 const STREAM_PACKET_LOSS: u64 = 301;
+const STREAM_PACKET_LOSS_IN: u64 = 303;
+const STREAM_PACKET_DUP: u64 = 304;
+const STREAM_PACKET_REORDER: u64 = 305;
+
+/// The link faults, as probabilities per datagram (SIM_PKT_LOSS, SIM_PKT_DUP,
+/// SIM_PKT_REORDER; SIM_PKT_LOSS_IN is [`Outbox::lose_incoming`]'s).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LinkFaults {
+    /// Lost.
+    pub loss: f64,
+    /// Sent twice.
+    pub duplicate: f64,
+    /// Held back and sent after the client's next datagram.
+    pub reorder: f64,
+}
 
 /// Sends the vehicle's messages to the clients the router names.
 #[derive(Debug)]
@@ -114,6 +131,11 @@ pub struct Outbox {
     encoders: HashMap<SocketAddr, (FrameEncoder, u64, u8)>,
     next_link_id: u8,
     loss: Rng,
+    loss_in: Rng,
+    duplicate: Rng,
+    reorder: Rng,
+    /// Per client: a datagram held back by the reordering fault.
+    held: HashMap<SocketAddr, Vec<u8>>,
     buf: Vec<u8>,
     sent: u64,
     dropped: u64,
@@ -133,15 +155,24 @@ impl Outbox {
             encoders: HashMap::new(),
             next_link_id: 0,
             loss: Rng::stream(seed, STREAM_PACKET_LOSS),
+            loss_in: Rng::stream(seed, STREAM_PACKET_LOSS_IN),
+            duplicate: Rng::stream(seed, STREAM_PACKET_DUP),
+            reorder: Rng::stream(seed, STREAM_PACKET_REORDER),
+            held: HashMap::new(),
             buf: Vec::with_capacity(300),
             sent: 0,
             dropped: 0,
         }
     }
 
-    /// Send `out` as the vehicle (sysid 1, compid 1) to every client it is for; each datagram
-    /// is lost with probability `loss`.
-    pub fn send(&mut self, out: &Outgoing, loss: f64) {
+    /// Whether a message that arrived is lost, with probability `loss` (SIM_PKT_LOSS_IN).
+    pub fn lose_incoming(&mut self, loss: f64) -> bool {
+        loss > 0.0 && self.loss_in.chance(loss)
+    }
+
+    /// Send `out` as the vehicle (sysid 1, compid 1) to every client it is for, each datagram
+    /// subject to the link `faults`.
+    pub fn send(&mut self, out: &Outgoing, faults: LinkFaults) {
         let msg = &out.msg;
         let destinations = match out.to {
             To::Routed => lock(&self.router).outgoing(msg),
@@ -175,12 +206,30 @@ impl Outbox {
             if encoder.encode_into(&mut self.buf, &from, msg).is_err() {
                 continue;
             }
-            if loss > 0.0 && self.loss.chance(loss) {
+            if faults.loss > 0.0 && self.loss.chance(faults.loss) {
                 self.dropped += 1;
                 continue;
             }
-            let _ = self.socket.send_to(&self.buf, to);
-            self.sent += 1;
+            if faults.reorder > 0.0
+                && !self.held.contains_key(&to)
+                && self.reorder.chance(faults.reorder)
+            {
+                self.held.insert(to, self.buf.clone());
+                continue;
+            }
+            let copies = if faults.duplicate > 0.0 && self.duplicate.chance(faults.duplicate) {
+                2
+            } else {
+                1
+            };
+            for _ in 0..copies {
+                let _ = self.socket.send_to(&self.buf, to);
+                self.sent += 1;
+            }
+            if let Some(late) = self.held.remove(&to) {
+                let _ = self.socket.send_to(&late, to);
+                self.sent += 1;
+            }
         }
     }
 
@@ -189,6 +238,7 @@ impl Outbox {
         let table = lock(&self.router);
         let live: Vec<SocketAddr> = table.clients().collect();
         self.encoders.retain(|addr, _| live.contains(addr));
+        self.held.retain(|addr, _| live.contains(addr));
     }
 
     /// (datagrams sent, datagrams dropped by the loss fault).

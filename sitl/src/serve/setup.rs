@@ -19,6 +19,11 @@ pub enum SetupError {
     Params(#[from] FileError),
     #[error("the world's own values do not fit the vehicle parameters: {0}")]
     WorldParams(#[from] ParamError),
+    #[error("scenario: {at}faults: {source}")]
+    Fault {
+        at: crate::plant::Origin,
+        source: ParamError,
+    },
 }
 
 /// The world and the parameter values a SITL starts with.
@@ -39,6 +44,16 @@ pub fn build_setup(
     store.set_all(&world.param_values())?;
     if let Some(path) = params {
         parm_file::load(path, &mut store)?;
+    }
+    // Every scheduled fault names a SITL parameter and a value its rules accept.
+    for f in &world.faults {
+        let mut scratch = store.clone();
+        scratch
+            .set(&f.name, f.value as f32)
+            .map_err(|source| SetupError::Fault {
+                at: f.at.clone(),
+                source,
+            })?;
     }
     Ok((world, store))
 }

@@ -5,7 +5,7 @@
 //! injection, achieved speed-up, and `stop` (also on drop) that ends and joins both threads.
 
 use super::CLIENT_TIMEOUT;
-use super::net::{self, Inbound, Outbox, SharedRouter};
+use super::net::{self, Inbound, LinkFaults, Outbox, SharedRouter};
 use super::pacer::{Pace, Pacer};
 use super::setup::{SetupError, build_setup};
 use super::signing::SharedSigning;
@@ -262,7 +262,9 @@ fn run_vehicle(
             }
         }
         while let Ok((header, msg)) = inbox.try_recv() {
-            vehicle.handle(&header, &msg);
+            if !outbox.lose_incoming(vehicle.packet_loss_in()) {
+                vehicle.handle(&header, &msg);
+            }
         }
         if vehicle.speedup() != pacer.speedup() {
             pacer.set_speedup(vehicle.speedup(), Instant::now(), vehicle.time_us());
@@ -288,9 +290,14 @@ fn run_vehicle(
         // seen a message never reads an older truth.
         *shared.state.lock().unwrap_or_else(PoisonError::into_inner) = TrueState::of(&vehicle);
         shared.sim_us.store(vehicle.time_us(), Ordering::Relaxed);
-        let loss = vehicle.packet_loss();
+        let (duplicate, reorder) = vehicle.duplication_and_reordering();
+        let faults = LinkFaults {
+            loss: vehicle.packet_loss(),
+            duplicate,
+            reorder,
+        };
         for m in out.drain(..) {
-            outbox.send(&m, loss);
+            outbox.send(&m, faults);
         }
         shared
             .given_up_us

@@ -9,6 +9,7 @@
 
 pub mod actuation;
 mod commands;
+pub mod faults;
 pub mod modes;
 pub mod output;
 pub mod params;
@@ -19,6 +20,7 @@ pub mod telemetry;
 pub mod world;
 
 use crate::plant::InitialState;
+use crate::rng::Rng;
 use actuation::SurfaceMap;
 use depthhold::daemon::outputs::SCRIPT_GROUP;
 use depthhold::link::MavHeader;
@@ -26,6 +28,7 @@ use depthhold::link::dialect::{MavMessage, MavSeverity};
 use depthhold::link::messages::{AUTOPILOT_COMPID, sender_system, statustext};
 use depthhold::link::param_server::{ParamServer, ParamServerError};
 use depthhold::params::{ParamError, ParamStore};
+use faults::SensorFaults;
 use modes::Autopilot;
 use output::{Kind, Outgoing, OutputStage, To};
 use params::{CHANNELS, IDX};
@@ -70,8 +73,20 @@ pub struct Vehicle {
     schedule: Schedule,
     output: OutputStage,
     pending_glitch_m: f64,
+    /// When a glitch of SIM_GLITCH_S ends (`None`: a one-sample glitch, or none).
+    glitch_until_us: Option<u64>,
+    faults: SensorFaults,
+    /// Draws of the latency jitter (SIM_LATENCY_JIT).
+    jitter: Rng,
+    /// Simulated time at which the autopilot (last) booted: `time_boot_ms` counts from it.
+    boot_us: u64,
+    /// A scenario's `[[faults]]` still to come: (simulated time µs, parameter, value).
+    scheduled: std::collections::VecDeque<(u64, String, f32)>,
     unix_boot_us: u64,
 }
+
+/// Seed stream of the latency jitter.
+const STREAM_JITTER: u64 = 302;
 
 impl Vehicle {
     /// A vehicle in `world`, with parameter values `store` (defaults, scenario and file
@@ -108,12 +123,23 @@ impl Vehicle {
             schedule: Schedule::default(),
             output: OutputStage::default(),
             pending_glitch_m: 0.0,
+            glitch_until_us: None,
+            faults: SensorFaults::default(),
+            jitter: Rng::stream(world.seed, STREAM_JITTER),
+            boot_us: 0,
+            scheduled: world
+                .faults
+                .iter()
+                .map(|f| ((f.at_s * 1e6) as u64, f.name.clone(), f.value as f32))
+                .collect(),
             unix_boot_us,
         };
         vehicle.update_outputs();
         let stall = vehicle.param(IDX.tlm_stall);
         vehicle.output.stall(0, stall);
-        vehicle.pending_glitch_m = f64::from(vehicle.param(IDX.depth_glitch));
+        for index in [IDX.depth_glitch, IDX.baro_fault, IDX.att_freeze] {
+            vehicle.param_changed(index);
+        }
         Ok(vehicle)
     }
 
@@ -154,8 +180,32 @@ impl Vehicle {
         self.params.store().values()[index]
     }
 
-    fn latency_us(&self) -> u64 {
-        (f64::from(self.param(IDX.latency_ms)) * 1000.0) as u64
+    /// SIM_LATENCY_MS with a draw of SIM_LATENCY_JIT (never below 0; the output stage keeps
+    /// the order).
+    fn latency_us(&mut self) -> u64 {
+        let (latency, jitter) = (
+            f64::from(self.param(IDX.latency_ms)),
+            f64::from(self.param(IDX.latency_jit)),
+        );
+        let jitter = if jitter > 0.0 {
+            self.jitter.uniform_range(-jitter, jitter)
+        } else {
+            0.0
+        };
+        ((latency + jitter).max(0.0) * 1000.0) as u64
+    }
+
+    /// SIM_PKT_LOSS_IN as a probability.
+    pub fn packet_loss_in(&self) -> f64 {
+        f64::from(self.param(IDX.pkt_loss_in)) / 100.0
+    }
+
+    /// (SIM_PKT_DUP, SIM_PKT_REORDER) as probabilities.
+    pub fn duplication_and_reordering(&self) -> (f64, f64) {
+        (
+            f64::from(self.param(IDX.pkt_dup)) / 100.0,
+            f64::from(self.param(IDX.pkt_reorder)) / 100.0,
+        )
     }
 
     /// Queue messages for the clients the router names (every one, for a broadcast).
@@ -209,6 +259,16 @@ impl Vehicle {
             self.output.stall(self.time_us, value);
         } else if index == IDX.depth_glitch {
             self.pending_glitch_m = f64::from(value);
+            let seconds = f64::from(self.param(IDX.glitch_s));
+            self.glitch_until_us =
+                (value != 0.0 && seconds > 0.0).then(|| self.time_us + (seconds * 1e6) as u64);
+        } else if index == IDX.baro_fault || index == IDX.baro_fault_s {
+            let (kind, seconds) = (self.param(IDX.baro_fault), self.param(IDX.baro_fault_s));
+            self.faults.set_baro(self.time_us, kind, seconds);
+        } else if index == IDX.att_freeze {
+            self.faults.freeze_attitude(self.time_us, value);
+        } else if index == IDX.reboot && value > 0.0 {
+            self.reboot(value);
         } else if index == IDX.fin_stuck {
             self.world.set_fin_stuck(value != 0.0);
         } else if index == IDX.baro_rnd
@@ -218,11 +278,35 @@ impl Vehicle {
         }
     }
 
+    /// The autopilot reboots now (SIM_REBOOT) and boots for `seconds`: silent meanwhile (its
+    /// streams stall, what it is sent is lost), then disarmed in MANUAL with its clock from 0,
+    /// its stream intervals, RC overrides and script commands forgotten; the parameters kept,
+    /// as its EEPROM keeps them. The world goes on.
+    fn reboot(&mut self, seconds: f32) {
+        let boot_us = self.time_us + (f64::from(seconds) * 1e6) as u64;
+        self.unix_boot_us += boot_us - self.boot_us;
+        self.boot_us = boot_us;
+        self.autopilot = Autopilot::default();
+        self.rc = RcInput::default();
+        self.servos = ServoOutputs::default();
+        self.schedule = Schedule::default();
+        self.output = OutputStage::default();
+        self.output.stall(self.time_us, seconds);
+    }
+
+    /// Whether the autopilot is booting (after SIM_REBOOT): it hears nothing.
+    fn booting(&self) -> bool {
+        self.time_us < self.boot_us
+    }
+
     /// Handle one message that the router gave to the vehicle. Replies go out with the next
     /// [`Self::step`]. (SET_MODE and REQUEST_DATA_STREAM are deprecated, and ArduSub serves
     /// them.)
     #[allow(deprecated)]
     pub fn handle(&mut self, from: &MavHeader, msg: &MavMessage) {
+        if self.booting() {
+            return;
+        }
         match msg {
             MavMessage::PARAM_REQUEST_LIST(r)
                 if self
@@ -356,8 +440,37 @@ impl Vehicle {
         self.world
             .step(STEP_US as f64 * 1e-6, command, self.params.store())?;
         self.time_us += STEP_US;
+        while self
+            .scheduled
+            .front()
+            .is_some_and(|(t, _, _)| *t <= self.time_us)
+        {
+            if let Some((_, name, value)) = self.scheduled.pop_front()
+                && let Err(e) = self.set_param(&name, value)
+            {
+                self.text(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("fault {name}: {e}"),
+                );
+            }
+        }
         if self.output.stall_ended(self.time_us) {
             self.set_internal(IDX.tlm_stall, 0.0);
+            if self.param(IDX.reboot) != 0.0 && !self.booting() {
+                self.set_internal(IDX.reboot, 0.0);
+            }
+        }
+        let ended = self.faults.end_due(self.time_us);
+        if ended.baro {
+            self.set_internal(IDX.baro_fault, 0.0);
+        }
+        if ended.attitude {
+            self.set_internal(IDX.att_freeze, 0.0);
+        }
+        if self.glitch_until_us.is_some_and(|end| self.time_us >= end) {
+            self.glitch_until_us = None;
+            self.pending_glitch_m = 0.0;
+            self.set_internal(IDX.depth_glitch, 0.0);
         }
         self.stream_due();
         let listed = self.params.poll(PARAMS_PER_STEP);
@@ -371,22 +484,24 @@ impl Vehicle {
         if due.is_empty() {
             return;
         }
-        let glitch = if due.contains(&Stream::ScaledPressure2) {
+        // A lasting glitch shows on every message; a one-sample glitch on the next pressure.
+        let glitch = if self.glitch_until_us.is_some() || due.contains(&Stream::ScaledPressure2) {
             self.pending_glitch_m
         } else {
             0.0
         };
         let radio_in = self.rc.all(self.time_us, self.param(IDX.rc_override_time));
         let at = self.instant(&radio_in, glitch);
-        let msgs: Vec<MavMessage> = due
+        let mut msgs: Vec<MavMessage> = due
             .iter()
             .filter_map(|&s| telemetry::build(s, &at))
             .collect();
+        self.faults.apply(&mut msgs);
         let (now, latency) = (self.time_us, self.latency_us());
         for m in msgs {
             self.output.push(now, latency, Kind::Stream, m, To::Routed);
         }
-        if glitch != 0.0 {
+        if glitch != 0.0 && self.glitch_until_us.is_none() {
             self.pending_glitch_m = 0.0;
             self.set_internal(IDX.depth_glitch, 0.0);
         }
@@ -395,7 +510,7 @@ impl Vehicle {
     /// The vehicle as the telemetry builders see it now.
     fn instant<'a>(&'a self, radio_in: &'a [u16; CHANNELS], depth_glitch_m: f64) -> Instant<'a> {
         Instant {
-            time_us: self.time_us,
+            time_us: self.time_us - self.boot_us.min(self.time_us),
             world: &self.world,
             autopilot: &self.autopilot,
             servo_pwm: &self.servo_pwm,

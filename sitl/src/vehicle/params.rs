@@ -117,7 +117,7 @@ const REST: usize = CHANNELS * SERVO_ROWS;
 
 /// The rows after the SERVOn groups, in index order.
 #[rustfmt::skip]
-const OTHER_DEFS: [ParamDef; 24] = [
+const OTHER_DEFS: [ParamDef; 33] = [
     row(REST, "RC_OVERRIDE_TIME", ParamKind::Float, (3.0, -1.0, 120.0), "s", "RC overrides lapse this long after their last refresh; 0 disables them, -1 never lapses"),
     row(REST + 1, "MAV_GCS_SYSID", ParamKind::Int, (255.0, 1.0, 255.0), "", "the ground station's system id: RC_CHANNELS_OVERRIDE is accepted only from it"),
     row(REST + 2, "BARO_SPEC_GRAV", ParamKind::Float, (1.0, 0.9, 1.1), "", "water specific gravity: depth = (ground - p) / (9800 Pa/m * this) (VFR_HUD.alt)"),
@@ -142,6 +142,15 @@ const OTHER_DEFS: [ParamDef; 24] = [
     read_only(row(REST + 21, "SYSID_THISMAV", ParamKind::Int, (1.0, 1.0, 255.0), "", "this vehicle's system id")),
     row(REST + 22, "SIM_DVL_ENABLE", ParamKind::Int, (1.0, 0.0, 1.0), "", "1 = DVL fitted: LOCAL_POSITION_NED is sent"),
     row(REST + 23, "SIM_WATER_TEMP", ParamKind::Float, (15.0, -2.0, 40.0), "degC", "water temperature the water-pressure sensor reports"),
+    row(REST + 24, "SIM_GLITCH_S", ParamKind::Float, (0.0, 0.0, 60.0), "s", "fault: SIM_DEPTH_GLITCH lasts this long (every sample); 0 = one sample"),
+    row(REST + 25, "SIM_BARO_FAULT", ParamKind::Int, (0.0, 0.0, 3.0), "", "fault of the water-pressure sensor (SCALED_PRESSURE2): 1 frozen at its last value, 2 NaN, 3 absent; returns to 0 after SIM_BARO_FAULT_S"),
+    row(REST + 26, "SIM_BARO_FAULT_S", ParamKind::Float, (0.0, 0.0, 3600.0), "s", "length of SIM_BARO_FAULT from when it is set; 0 = until cleared"),
+    row(REST + 27, "SIM_ATT_FREEZE", ParamKind::Float, (0.0, 0.0, 3600.0), "s", "fault: ATTITUDE repeats its last values (its time still running) for this long from now; returns to 0 when over"),
+    row(REST + 28, "SIM_PKT_LOSS_IN", ParamKind::Float, (0.0, 0.0, 100.0), "%", "fault: share of incoming messages dropped (seeded)"),
+    row(REST + 29, "SIM_PKT_DUP", ParamKind::Float, (0.0, 0.0, 100.0), "%", "fault: share of outgoing datagrams sent twice (seeded)"),
+    row(REST + 30, "SIM_PKT_REORDER", ParamKind::Float, (0.0, 0.0, 100.0), "%", "fault: share of outgoing datagrams held back and sent after the client's next one (seeded)"),
+    row(REST + 31, "SIM_LATENCY_JIT", ParamKind::Float, (0.0, 0.0, 10_000.0), "ms", "fault: uniform jitter (+/-) on SIM_LATENCY_MS, order kept (seeded)"),
+    row(REST + 32, "SIM_REBOOT", ParamKind::Float, (0.0, 0.0, 60.0), "s", "fault: the autopilot reboots now (a watchdog reset), silent this long while it boots, then disarmed with its clock from 0; returns to 0"),
 ];
 
 const DEF_COUNT: usize = REST + OTHER_DEFS.len();
@@ -226,6 +235,15 @@ pub struct Indices {
     pub speedup: usize,
     pub dvl_enable: usize,
     pub water_temp: usize,
+    pub glitch_s: usize,
+    pub baro_fault: usize,
+    pub baro_fault_s: usize,
+    pub att_freeze: usize,
+    pub pkt_loss_in: usize,
+    pub pkt_dup: usize,
+    pub pkt_reorder: usize,
+    pub latency_jit: usize,
+    pub reboot: usize,
 }
 
 impl Indices {
@@ -262,6 +280,15 @@ impl Indices {
             speedup: REST + 20,
             dvl_enable: REST + 22,
             water_temp: REST + 23,
+            glitch_s: REST + 24,
+            baro_fault: REST + 25,
+            baro_fault_s: REST + 26,
+            att_freeze: REST + 27,
+            pkt_loss_in: REST + 28,
+            pkt_dup: REST + 29,
+            pkt_reorder: REST + 30,
+            latency_jit: REST + 31,
+            reboot: REST + 32,
         }
     }
 }
@@ -332,6 +359,15 @@ mod tests {
             (IDX.speedup, "SIM_SPEEDUP"),
             (IDX.dvl_enable, "SIM_DVL_ENABLE"),
             (IDX.water_temp, "SIM_WATER_TEMP"),
+            (IDX.glitch_s, "SIM_GLITCH_S"),
+            (IDX.baro_fault, "SIM_BARO_FAULT"),
+            (IDX.baro_fault_s, "SIM_BARO_FAULT_S"),
+            (IDX.att_freeze, "SIM_ATT_FREEZE"),
+            (IDX.pkt_loss_in, "SIM_PKT_LOSS_IN"),
+            (IDX.pkt_dup, "SIM_PKT_DUP"),
+            (IDX.pkt_reorder, "SIM_PKT_REORDER"),
+            (IDX.latency_jit, "SIM_LATENCY_JIT"),
+            (IDX.reboot, "SIM_REBOOT"),
         ];
         for (i, name) in pairs {
             assert_eq!(i, by_name(name), "{name}");

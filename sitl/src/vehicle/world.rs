@@ -14,7 +14,7 @@ use crate::plant::{
     ActuatorCommand, Disturbance, Environment, Euler, InitialState, Model, Plant, PlantConfig,
     PlantError, PlantState,
 };
-use crate::scenario::{PitchDisturbance, SensorRates, VehicleSetup};
+use crate::scenario::{PitchDisturbance, SensorRates, TimedSet, VehicleSetup};
 use crate::sensors::{DvlFrame, SensorConfig, SensorError, SensorReadings, Sensors};
 use depthhold::params::ParamStore;
 use nalgebra::Vector3;
@@ -40,6 +40,8 @@ pub struct WorldConfig {
     pub dvl: bool,
     /// Seed of the pitch disturbance (the plant and sensors carry their own).
     pub seed: u64,
+    /// SITL parameters to set at vehicle times (a scenario's `[[faults]]`), in time order.
+    pub faults: Vec<TimedSet>,
 }
 
 impl From<VehicleSetup> for WorldConfig {
@@ -54,6 +56,7 @@ impl From<VehicleSetup> for WorldConfig {
             sensor_rates: v.sensor_rates,
             dvl: v.dvl,
             seed: v.seed,
+            faults: v.faults,
         }
     }
 }
@@ -72,6 +75,7 @@ impl WorldConfig {
             sensor_rates: SensorRates::default(),
             dvl: true,
             seed: 0,
+            faults: Vec::new(),
             model,
         }
     }

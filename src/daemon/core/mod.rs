@@ -21,7 +21,7 @@
 
 use super::authority::{Authority, Rule, Verdict as Authorised, change_to_us};
 use super::autopilot_zero::{AutopilotZero, ZeroEvent};
-use super::clock::{Pace, RateMeter, Source, Stamp, TickClock, VehicleClock};
+use super::clock::{Pace, RateMeter, Repeats, Source, Stamp, TickClock, VehicleClock};
 use super::gcs_check::{GcsCheck, Verdict};
 use super::identity::{HeartbeatEvent, Identity, is_autopilot_heartbeat};
 use super::outputs::{OutMode, OutputConfig, Outputs, Refusal, RefusedBy, Role};
@@ -32,7 +32,7 @@ use super::setpoint::{self, SetPoint};
 use super::streams::StreamRequester;
 use super::supervisor::{Cause, Failsafe, Inputs, Limits, Output, State, Step, Supervisor};
 use super::telemetry::{self, DepthSource, Sample};
-use crate::estimate::{PA_PER_M_FRESH, VehicleState, ZeroSource};
+use crate::estimate::{Attitude, PA_PER_M_FRESH, VehicleState, ZeroSource};
 use crate::link::messages::{
     command_ack, companion_heartbeat, field_text, header, sender_system, statustext_continued,
 };
@@ -137,6 +137,8 @@ struct Settings {
     enabled: bool,
     rate_hz: f64,
     fs_timeout: f64,
+    /// DH_FS_FROZEN (s; 0 = off).
+    fs_frozen: f64,
     depth_src: DepthSource,
     nv_period: Option<f64>,
     /// DH_BARO_AP: the depth zero comes from the autopilot.
@@ -157,6 +159,7 @@ impl Settings {
             enabled: p.get_int("DH_ENABLE") == 1,
             rate_hz: f64::from(p.get("DH_RATE_HZ")),
             fs_timeout: f64::from(p.get("DH_FS_TIMEOUT")),
+            fs_frozen: f64::from(p.get("DH_FS_FROZEN")),
             depth_src: DepthSource::from_param(p.get_int("DH_DEPTH_SRC")),
             nv_period: (nv > 0.0).then(|| 1.0 / nv),
             baro_ap: p.get_int("DH_BARO_AP") == 1,
@@ -227,6 +230,11 @@ pub struct Core {
     dropped_samples: u64,
     gap: Option<f64>,
     attitude_rate: RateMeter,
+    /// How long depth and attitude have repeated themselves (a hung sensor), and whether
+    /// the log has said so since they last moved.
+    depth_repeats: Repeats<f64>,
+    attitude_repeats: Repeats<Attitude>,
+    frozen_said: bool,
     depth_rate: RateMeter,
     rate_low: [bool; 2],
     next_heartbeat: f64,
@@ -274,6 +282,9 @@ impl Core {
             dropped_samples: 0,
             gap: None,
             attitude_rate: RateMeter::new(RATE_WINDOW),
+            depth_repeats: Repeats::default(),
+            attitude_repeats: Repeats::default(),
+            frozen_said: false,
             depth_rate: RateMeter::new(RATE_WINDOW),
             rate_low: [false; 2],
             next_heartbeat: 0.0,

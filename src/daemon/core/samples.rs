@@ -15,6 +15,7 @@ impl Core {
                 self.pace.sample(wall, t);
                 self.note_gap(self.attitude_t, t);
                 self.attitude_t = Some(t);
+                self.attitude_repeats.sample(t, attitude);
                 self.pilot.estimator_mut().on_attitude(t, attitude);
                 if let Some(rate) = self.attitude_rate.sample(t) {
                     self.check_rate(wall, 0, "ATTITUDE", rate, out);
@@ -29,6 +30,7 @@ impl Core {
                 };
                 self.depth_wall = Some(wall);
                 self.count_depth(wall, t, out);
+                self.depth_repeats.sample(t, hpa);
                 if self.pilot.estimator().surface_hpa().is_none() {
                     if self.zero.as_ref().is_some_and(AutopilotZero::is_pending) {
                         // The autopilot's zero is on its way: an own calibration would only
@@ -74,6 +76,7 @@ impl Core {
                 };
                 self.depth_wall = Some(wall);
                 self.count_depth(wall, t, out);
+                self.depth_repeats.sample(t, z);
                 self.pilot.estimator_mut().on_depth(t, z);
             }
             Sample::VelocityNed { ms, v } => {
@@ -152,6 +155,8 @@ impl Core {
         self.ticks.reset();
         self.supervisor.reset_clock();
         self.attitude_rate.reset();
+        self.depth_repeats.reset();
+        self.attitude_repeats.reset();
         self.depth_rate.reset();
         self.note(
             Level::Warn,

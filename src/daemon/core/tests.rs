@@ -48,6 +48,8 @@ impl Rig {
         let mut store = ParamStore::daemon();
         store.set("DH_ENABLE", 1.0).unwrap();
         store.set("DH_DEPTH", 10.0).unwrap();
+        // The script's readings have no noise: they would stand still like a hung sensor's.
+        store.set("DH_FS_FROZEN", 0.0).unwrap();
         for (n, v) in set {
             store.set(n, *v).unwrap();
         }
@@ -1125,5 +1127,61 @@ fn duplicated_and_reordered_datagrams_change_nothing() {
     assert_eq!(
         clean.core.pilot().depth_controller().theta_hat(),
         dirty.core.pilot().depth_controller().theta_hat()
+    );
+}
+
+#[test]
+fn a_reading_that_stands_still_is_stale_and_comes_back_when_it_moves() {
+    let mut r = Rig::new(&[("DH_FS_FROZEN", 1.0)]);
+    r.boot();
+    r.heartbeat(true);
+    // Live readings: depth and pitch change every sample.
+    let live = |k: u32| (5.0 + 1e-3 * f64::from(k % 7), 1e-4 * f64::from(k % 5));
+    for k in 0..100 {
+        let (z, p) = live(k);
+        r.step(z, p);
+    }
+    assert_eq!(r.core.state(), State::Engaged);
+    // The pressure sensor hangs (the same value, new stamps) while attitude goes on.
+    for k in 0..60 {
+        r.step(5.0, live(k).1);
+    }
+    assert_eq!(
+        r.core.state(),
+        State::Failsafe(Failsafe::Stale),
+        "1.2 s frozen"
+    );
+    assert!(
+        r.texts()
+            .iter()
+            .any(|t| t.contains("depth has not changed"))
+    );
+    for k in 0..30 {
+        let (z, p) = live(k);
+        r.step(z, p);
+    }
+    assert_eq!(
+        r.core.state(),
+        State::Failsafe(Failsafe::Stale),
+        "0.6 s < DH_FS_RECOVER"
+    );
+    for k in 0..30 {
+        let (z, p) = live(k);
+        r.step(z, p);
+    }
+    assert_eq!(r.core.state(), State::Engaged, "recovered");
+    // Attitude hangs while depth moves: stale as well.
+    for k in 0..45 {
+        r.step(live(k).0, 0.0);
+    }
+    assert_eq!(r.core.state(), State::Engaged, "0.9 s frozen: not yet");
+    for k in 0..15 {
+        r.step(live(k).0, 0.0);
+    }
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::Stale));
+    assert!(
+        r.texts()
+            .iter()
+            .any(|t| t.contains("attitude has not changed"))
     );
 }

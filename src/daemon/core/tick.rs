@@ -16,8 +16,12 @@ impl Core {
         let timeout = self.settings.fs_timeout;
         let wall_fresh = self.wall_fresh(wall);
         let gap = self.gap.take();
-        let fresh =
-            ages.attitude <= timeout && ages.depth <= timeout && wall_fresh && gap.is_none();
+        let frozen = self.frozen(t, out);
+        let fresh = ages.attitude <= timeout
+            && ages.depth <= timeout
+            && wall_fresh
+            && gap.is_none()
+            && !frozen;
         let inputs = Inputs {
             armed: self.identity.armed(),
             enabled: self.settings.enabled,
@@ -185,6 +189,36 @@ impl Core {
     }
 
     /// Have attitude and depth been received within the watchdog's timeout?
+    /// Whether depth or attitude has repeated the very same value for longer than
+    /// DH_FS_FROZEN (a hung sensor: its data is stale however new its stamps); said once per
+    /// episode.
+    fn frozen(&mut self, t: f64, out: &mut Out) -> bool {
+        let limit = self.settings.fs_frozen;
+        if limit <= 0.0 {
+            return false;
+        }
+        let depth = self.depth_repeats.unchanged_for(t);
+        let attitude = self.attitude_repeats.unchanged_for(t);
+        let frozen = depth > limit || attitude > limit;
+        if frozen && !self.frozen_said {
+            self.frozen_said = true;
+            let (what, s) = if depth > limit {
+                ("depth", depth)
+            } else {
+                ("attitude", attitude)
+            };
+            self.note(
+                Level::Warn,
+                &format!("{what} has not changed for {s:.1} s (a hung sensor?): stale"),
+                true,
+                out,
+            );
+        } else if !frozen {
+            self.frozen_said = false;
+        }
+        frozen
+    }
+
     pub(super) fn wall_fresh(&self, wall: f64) -> bool {
         let timeout = self.wall_timeout();
         let fresh = |w: Option<f64>| w.is_some_and(|w| wall - w <= timeout);

@@ -1,0 +1,279 @@
+//! The fault matrix: each SITL fault (`SIM_*`, vehicle time) against the daemon holding 10 m,
+//! with the reaction the daemon defines for it and the figures the README's Reliability table
+//! quotes (printed). A depth glitch of +5 m lasting 1 s (SIM_GLITCH_S) is not here: the
+//! depth filter follows a level after 10 rejected samples (0.2 s at 50 Hz) and the hold is
+//! driven ~45 cm off — measured, not yet fixed. At ×10: at ×20 the 0.5 s telemetry timeout is 25 ms of wall time, which a
+//! scheduling stall on a loaded machine exceeds now and then. The telemetry stall, the depth
+//! limit and the pitch limit are `daemon_failsafe.rs`; the SITL restarted on the same port is
+//! `daemon_reconnect.rs`.
+
+mod daemon_support;
+mod serve_support;
+
+use daemon_support::{CsvRow, Rig, SURFACE_HPA, serial};
+use depthhold_sitl::serve::TrueState;
+use std::time::Duration;
+
+const STERN: usize = 8;
+const WAIT: Duration = Duration::from_secs(20);
+
+/// Engaged and settled at 10 m at ×10, the daemon with `extra` parameters.
+fn holding(extra: &[(&str, f32)]) -> Rig {
+    let mut params = vec![("DH_DEPTH", 10.0), ("DH_SURF_PRESS", SURFACE_HPA)];
+    params.extend_from_slice(extra);
+    let mut rig = Rig::start(10.0, 10.0, &params);
+    rig.arm(true);
+    rig.wait_until("ENGAGED", WAIT, |r| r.state() == 1);
+    let t = rig.sim_time();
+    rig.record_until(t + 20.0);
+    assert_eq!(rig.state(), 1);
+    rig
+}
+
+fn worst_error(trace: &[TrueState]) -> f64 {
+    trace
+        .iter()
+        .map(|s| (s.plant.depth() - 10.0).abs())
+        .fold(0.0, f64::max)
+}
+
+/// Whether the daemon's STATUSTEXTs (chunks joined) say `what`.
+fn said(rig: &Rig, what: &str) -> bool {
+    rig.all_texts().replace(" DH: ", " ").contains(what)
+}
+
+fn report(line: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "fault matrix: {line}");
+}
+
+/// The CSV rows from vehicle time `from` on.
+fn rows_after(rows: &[CsvRow], from: f64) -> Vec<CsvRow> {
+    rows.iter().filter(|r| r.t >= from).copied().collect()
+}
+
+/// A sensor fault that makes the data stale: FAILSAFE with the fins neutral while it lasts,
+/// ENGAGED again DH_FS_RECOVER after it ends. Returns (seconds to FAILSAFE, seconds from the
+/// fault's end to ENGAGED, the worst depth error).
+fn stale_and_back(rig: &mut Rig, set: &[(&str, f32)], length: f64) -> (f64, f64, f64) {
+    let t0 = rig.sim_time();
+    for (name, value) in set {
+        rig.sitl.set_param(name, *value).unwrap();
+    }
+    let mut trace = Vec::new();
+    let mut failsafe_at = None;
+    let mut engaged_at = None;
+    while rig.sim_time() < t0 + length + 10.0 {
+        let t = rig.sim_time();
+        trace.extend(rig.record_until(t + 0.05));
+        let now = rig.sim_time() - t0;
+        if failsafe_at.is_none() && rig.state() == 2 {
+            failsafe_at = Some(now);
+        }
+        if let Some(at) = failsafe_at
+            && now < length
+        {
+            let s = rig.truth().servo_pwm;
+            // The fins go neutral (a command or two may still be on their way).
+            if now > at + 0.3 {
+                assert_eq!(
+                    s[STERN], 1500,
+                    "stern plane neutral in FAILSAFE at {now:.2} s"
+                );
+            }
+        }
+        if failsafe_at.is_some() && engaged_at.is_none() && now > length && rig.state() == 1 {
+            engaged_at = Some(now - length);
+        }
+    }
+    let failsafe_at = failsafe_at.expect("FAILSAFE during the fault");
+    let back = engaged_at.expect("ENGAGED again after the fault");
+    (failsafe_at, back, worst_error(&trace))
+}
+
+#[test]
+fn a_frozen_pressure_sensor_is_stale_and_the_hold_resumes() {
+    let _one = serial();
+    let mut rig = holding(&[]);
+    let (to_failsafe, back, worst) = stale_and_back(
+        &mut rig,
+        &[("SIM_BARO_FAULT_S", 5.0), ("SIM_BARO_FAULT", 1.0)],
+        5.0,
+    );
+    report(&format!(
+        "pressure frozen 5 s: FAILSAFE after {to_failsafe:.2} s, ENGAGED {back:.2} s after, worst error {:.1} cm",
+        100.0 * worst
+    ));
+    assert!(to_failsafe < 1.5, "DH_FS_FROZEN 1 s: {to_failsafe:.2} s");
+    // The text is the core's unit test (a datagram to the ground station may be lost).
+    report(&format!("told: {}", said(&rig, "depth has not changed")));
+    assert!(worst < 0.1, "{worst:.3} m");
+}
+
+#[test]
+fn a_nan_pressure_is_stale_and_the_hold_resumes() {
+    let _one = serial();
+    let mut rig = holding(&[]);
+    let (to_failsafe, back, worst) = stale_and_back(
+        &mut rig,
+        &[("SIM_BARO_FAULT_S", 3.0), ("SIM_BARO_FAULT", 2.0)],
+        3.0,
+    );
+    report(&format!(
+        "pressure NaN 3 s: FAILSAFE after {to_failsafe:.2} s, ENGAGED {back:.2} s after, worst error {:.1} cm",
+        100.0 * worst
+    ));
+    assert!(to_failsafe < 1.0, "{to_failsafe:.2} s");
+    assert!(back >= 0.9, "DH_FS_RECOVER 1 s: back after {back:.2} s");
+    assert!(worst < 0.5, "{worst:.3} m");
+}
+
+#[test]
+fn an_absent_pressure_is_stale_and_the_hold_resumes() {
+    let _one = serial();
+    let mut rig = holding(&[]);
+    let (to_failsafe, back, worst) = stale_and_back(
+        &mut rig,
+        &[("SIM_BARO_FAULT_S", 3.0), ("SIM_BARO_FAULT", 3.0)],
+        3.0,
+    );
+    report(&format!(
+        "pressure absent 3 s: FAILSAFE after {to_failsafe:.2} s, ENGAGED {back:.2} s after, worst error {:.1} cm",
+        100.0 * worst
+    ));
+    assert!(to_failsafe < 1.0, "DH_FS_TIMEOUT 0.5 s: {to_failsafe:.2} s");
+    assert!(back >= 0.9, "DH_FS_RECOVER 1 s: back after {back:.2} s");
+    assert!(worst < 0.5, "{worst:.3} m");
+}
+
+#[test]
+fn a_frozen_attitude_is_stale_and_the_hold_resumes() {
+    let _one = serial();
+    let mut rig = holding(&[]);
+    let (to_failsafe, back, worst) = stale_and_back(&mut rig, &[("SIM_ATT_FREEZE", 2.0)], 2.0);
+    report(&format!(
+        "attitude frozen 2 s: FAILSAFE after {to_failsafe:.2} s, ENGAGED {back:.2} s after, worst error {:.1} cm",
+        100.0 * worst
+    ));
+    assert!(to_failsafe < 1.5, "DH_FS_FROZEN 1 s: {to_failsafe:.2} s");
+    // The text is the core's unit test (a datagram to the ground station may be lost).
+    report(&format!("told: {}", said(&rig, "attitude has not changed")));
+    assert!(worst < 0.5, "{worst:.3} m");
+}
+
+#[test]
+fn thirty_percent_loss_both_ways_holds_without_a_failsafe() {
+    let _one = serial();
+    let mut rig = holding(&[]);
+    rig.sitl.set_param("SIM_PKT_LOSS", 30.0).unwrap();
+    rig.sitl.set_param("SIM_PKT_LOSS_IN", 30.0).unwrap();
+    let t = rig.sim_time();
+    let trace = rig.record_until(t + 60.0);
+    let worst = worst_error(&trace[trace.len() / 6..]);
+    let rms = daemon_support::rms(trace.iter().map(|s| s.plant.depth() - 10.0));
+    let rows = rig.stop_daemon();
+    let not_engaged = rows_after(&rows, t).iter().filter(|r| r.state != 1).count();
+    report(&format!(
+        "30 % loss both ways, 60 s: RMS {:.2} cm, worst {:.2} cm, {not_engaged} ticks not ENGAGED",
+        100.0 * rms,
+        100.0 * worst
+    ));
+    assert!(worst < 0.02, "{worst:.3} m");
+    assert_eq!(not_engaged, 0, "a false failsafe");
+}
+
+fn hold_with_latency(rate_hz: f32) -> (f64, f64) {
+    let mut rig = holding(&[("DH_RATE_HZ", rate_hz)]);
+    rig.sitl.set_param("SIM_LATENCY_MS", 200.0).unwrap();
+    rig.sitl.set_param("SIM_LATENCY_JIT", 50.0).unwrap();
+    let t = rig.sim_time();
+    let trace = rig.record_until(t + 60.0);
+    let settled = &trace[trace.len() / 3..];
+    let rms = daemon_support::rms(settled.iter().map(|s| s.plant.depth() - 10.0));
+    let rows = rig.stop_daemon();
+    let not_engaged = rows_after(&rows, t).iter().filter(|r| r.state != 1).count();
+    assert_eq!(
+        not_engaged, 0,
+        "{rate_hz} Hz: a failsafe under 200 ms latency"
+    );
+    (rms, worst_error(settled))
+}
+
+#[test]
+fn two_hundred_ms_latency_with_jitter_holds_at_50_and_10_hz() {
+    let _one = serial();
+    let (rms50, worst50) = hold_with_latency(50.0);
+    let (rms10, worst10) = hold_with_latency(10.0);
+    report(&format!(
+        "200 +/- 50 ms latency: 50 Hz RMS {:.2} cm worst {:.2} cm; 10 Hz RMS {:.2} cm worst {:.2} cm",
+        100.0 * rms50,
+        100.0 * worst50,
+        100.0 * rms10,
+        100.0 * worst10
+    ));
+    assert!(worst50 < 0.05, "50 Hz: {worst50:.3} m");
+    // At 10 Hz the delay costs more (measured 8 cm worst): stable, not within 5 cm.
+    assert!(worst10 < 0.15, "10 Hz: {worst10:.3} m");
+}
+
+#[test]
+fn duplicated_and_reordered_datagrams_never_run_a_tick_backwards() {
+    let _one = serial();
+    let mut rig = holding(&[]);
+    rig.sitl.set_param("SIM_PKT_DUP", 20.0).unwrap();
+    rig.sitl.set_param("SIM_PKT_REORDER", 20.0).unwrap();
+    let t = rig.sim_time();
+    let trace = rig.record_until(t + 30.0);
+    let worst = worst_error(&trace);
+    let rows = rig.stop_daemon();
+    let during = rows_after(&rows, t);
+    assert!(
+        during.windows(2).all(|w| w[1].t > w[0].t),
+        "a tick ran backwards or twice"
+    );
+    let not_engaged = during.iter().filter(|r| r.state != 1).count();
+    let ticks_per_s = during.len() as f64 / 30.0;
+    report(&format!(
+        "20 % duplicated + 20 % reordered, 30 s: worst {:.2} cm, {ticks_per_s:.1} ticks/s, {not_engaged} not ENGAGED",
+        100.0 * worst
+    ));
+    assert!(!said(&rig, "rebooted"), "{:?}", rig.texts);
+    assert_eq!(not_engaged, 0);
+    assert!(ticks_per_s > 45.0, "{ticks_per_s} ticks/s");
+    assert!(worst < 0.02, "{worst:.3} m");
+}
+
+#[test]
+fn an_autopilot_reboot_mid_hold_commands_nothing_until_re_armed() {
+    let _one = serial();
+    let mut rig = holding(&[]);
+    rig.sitl.set_param("SIM_REBOOT", 2.0).unwrap();
+    let t = rig.sim_time();
+    rig.wait_until("IDLE after the reboot", WAIT, |r| r.state() == 0);
+    let idle_after = rig.sim_time() - t;
+    // Disarmed after its boot: nothing moves the stern plane for 10 s.
+    let t_idle = rig.sim_time();
+    let idle = rig.record_until(t_idle + 10.0);
+    assert_eq!(rig.state(), 0);
+    assert!(!rig.truth().armed, "the autopilot boots disarmed");
+    let stern: std::collections::BTreeSet<u16> = idle.iter().map(|s| s.servo_pwm[STERN]).collect();
+    assert_eq!(
+        stern.len(),
+        1,
+        "the stern output moved while IDLE: {stern:?}"
+    );
+    rig.arm(true);
+    rig.wait_until("ENGAGED after re-arming", WAIT, |r| r.state() == 1);
+    let t_armed = rig.sim_time();
+    let trace = rig.record_until(t_armed + 20.0);
+    let worst = worst_error(&trace[trace.len() / 2..]);
+    let rows = rig.stop_daemon();
+    // IDLE never commands (a row's PWM is 0 when nothing was sent).
+    let commanded_while_idle = rows.iter().filter(|r| r.state == 0 && r.pwm_s != 0).count();
+    report(&format!(
+        "autopilot reboot (2 s boot): IDLE {idle_after:.2} s after, {commanded_while_idle} commands while IDLE, stern output {stern:?} meanwhile, holding again within {:.2} cm",
+        100.0 * worst
+    ));
+    assert_eq!(commanded_while_idle, 0);
+    assert!(worst < 0.05, "{worst:.3} m");
+}
