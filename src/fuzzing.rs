@@ -125,8 +125,9 @@ fn live() -> &'static Live {
             for m in timer(&mut live, &mut out) {
                 feed(&mut live, &mut out, m);
             }
-            // At the surface, then armed (from tick 100) and settled on 10 m, pitching a little.
-            let z = if k < 100 { 0.0 } else { 10.0 };
+            // At the surface, then armed (from tick 100) and settled on 10 m, pitching a little;
+            // the pressure with a live sensor's noise (a still reading is a hung sensor).
+            let z = if k < 100 { 0.0 } else { 10.0 } + 1e-4 * f64::from(k % 3);
             let pitch = 0.01 * (f64::from(k) * 0.05).sin();
             let pressure = MavMessage::SCALED_PRESSURE2(apm::SCALED_PRESSURE2_DATA {
                 time_boot_ms: live.ms,

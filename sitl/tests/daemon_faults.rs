@@ -107,7 +107,8 @@ fn a_frozen_pressure_sensor_is_stale_and_the_hold_resumes() {
     assert!(to_failsafe < 1.5, "DH_FS_FROZEN 1 s: {to_failsafe:.2} s");
     // The text is the core's unit test (a datagram to the ground station may be lost).
     report(&format!("told: {}", said(&rig, "depth has not changed")));
-    assert!(worst < 0.1, "{worst:.3} m");
+    // Neutral fins for 6 s: the vehicle drifts (reported), it is not driven.
+    assert!(worst < 1.0, "{worst:.3} m");
 }
 
 #[test]
@@ -256,10 +257,11 @@ fn an_autopilot_reboot_mid_hold_commands_nothing_until_re_armed() {
     let idle = rig.record_until(t_idle + 10.0);
     assert_eq!(rig.state(), 0);
     assert!(!rig.truth().armed, "the autopilot boots disarmed");
+    // Nothing but neutral reaches the stern output (the daemon neutralises once on leaving
+    // FAILSAFE; the rebooted autopilot outputs its trim).
     let stern: std::collections::BTreeSet<u16> = idle.iter().map(|s| s.servo_pwm[STERN]).collect();
-    assert_eq!(
-        stern.len(),
-        1,
+    assert!(
+        stern.iter().all(|&p| p == 1500 || p == 0),
         "the stern output moved while IDLE: {stern:?}"
     );
     rig.arm(true);

@@ -124,7 +124,10 @@ impl FakeVehicle {
                             if !st.silent {
                                 msgs.push(MavMessage::SCALED_PRESSURE2(apm::SCALED_PRESSURE2_DATA {
                                     time_boot_ms: ms,
-                                    press_abs: (SURFACE_HPA + st.depth * 9800.0 * 1.0307 / 100.0) as f32,
+                                    // A live sensor's noise (0.1 mm of water): a reading
+                                    // that never changes is a hung sensor (DH_FS_FROZEN).
+                                    press_abs: (SURFACE_HPA + st.depth * 9800.0 * 1.0307 / 100.0
+                                        + 0.01 * (n % 3) as f64) as f32,
                                     press_diff: 0.0,
                                     temperature: 1500,
                                     ..apm::SCALED_PRESSURE2_DATA::DEFAULT
@@ -132,6 +135,7 @@ impl FakeVehicle {
                                 msgs.push(MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
                                     time_boot_ms: ms,
                                     pitch: st.pitch as f32,
+                                    yaw: 1e-5 * (n % 3) as f32,
                                     ..apm::ATTITUDE_DATA::DEFAULT
                                 }));
                             }

@@ -94,4 +94,72 @@ mod tests {
         assert_eq!(store.get("SIM_BUOYANCY"), 2.0);
         assert!((store.get("SIM_FIN_MAX") - 20.0).abs() < 1e-4);
     }
+
+    #[test]
+    fn a_scenarios_faults_are_set_at_their_time_and_a_bad_one_names_its_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("f.toml");
+        std::fs::write(
+            &path,
+            "duration_s = 10.0\n[[faults]]\nat_s = 0.5\nset = { SIM_BARO_FAULT_S = 2.0, SIM_BARO_FAULT = 1 }\n\
+             [[faults]]\nat_s = 0.2\nset = { SIM_PKT_LOSS = 30 }\n",
+        )
+        .unwrap();
+        let (world, store) =
+            build_setup(Some(&path), &WorldConfig::remus100(), None, None).unwrap();
+        let at: Vec<(f64, &str)> = world
+            .faults
+            .iter()
+            .map(|f| (f.at_s, f.name.as_str()))
+            .collect();
+        assert_eq!(
+            at,
+            vec![
+                (0.2, "SIM_PKT_LOSS"),
+                (0.5, "SIM_BARO_FAULT"),
+                (0.5, "SIM_BARO_FAULT_S")
+            ]
+        );
+        // Flown: each is set when its time comes, and the pressure fault ends after 2 s.
+        let mut v = crate::vehicle::Vehicle::new(&world, store, 0).unwrap();
+        let mut out = Vec::new();
+        let param = |v: &crate::vehicle::Vehicle, n: &str| v.params().get(n);
+        while v.time_us() < 400_000 {
+            v.step(&mut out).unwrap();
+        }
+        assert_eq!(
+            (param(&v, "SIM_PKT_LOSS"), param(&v, "SIM_BARO_FAULT")),
+            (30.0, 0.0)
+        );
+        while v.time_us() < 600_000 {
+            v.step(&mut out).unwrap();
+        }
+        assert_eq!(param(&v, "SIM_BARO_FAULT"), 1.0);
+        while v.time_us() < 2_600_000 {
+            v.step(&mut out).unwrap();
+        }
+        assert_eq!(
+            param(&v, "SIM_BARO_FAULT"),
+            0.0,
+            "over after SIM_BARO_FAULT_S"
+        );
+
+        std::fs::write(
+            &path,
+            "duration_s = 10.0\n[[faults]]\nat_s = 1.0\nset = { SIM_NOPE = 1 }\n",
+        )
+        .unwrap();
+        let e = build_setup(Some(&path), &WorldConfig::remus100(), None, None).unwrap_err();
+        assert!(
+            e.to_string().contains(":4:") && e.to_string().contains("SIM_NOPE"),
+            "{e}"
+        );
+        std::fs::write(
+            &path,
+            "duration_s = 10.0\n[[faults]]\nat_s = 1.0\nset = { SIM_BARO_FAULT = 7 }\n",
+        )
+        .unwrap();
+        let e = build_setup(Some(&path), &WorldConfig::remus100(), None, None).unwrap_err();
+        assert!(e.to_string().contains("SIM_BARO_FAULT"), "{e}");
+    }
 }
