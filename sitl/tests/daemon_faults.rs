@@ -1,8 +1,6 @@
 //! The fault matrix: each SITL fault (`SIM_*`, vehicle time) against the daemon holding 10 m,
 //! with the reaction the daemon defines for it and the figures the README's Reliability table
-//! quotes (printed). A depth glitch of +5 m lasting 1 s (SIM_GLITCH_S) is not here: the
-//! depth filter follows a level after 10 rejected samples (0.2 s at 50 Hz) and the hold is
-//! driven ~45 cm off — measured, not yet fixed. At ×10: at ×20 the 0.5 s telemetry timeout is 25 ms of wall time, which a
+//! quotes (printed). At ×10: at ×20 the 0.5 s telemetry timeout is 25 ms of wall time, which a
 //! scheduling stall on a loaded machine exceeds now and then. The telemetry stall, the depth
 //! limit and the pitch limit are `daemon_failsafe.rs`; the SITL restarted on the same port is
 //! `daemon_reconnect.rs`.
@@ -89,6 +87,41 @@ fn stale_and_back(rig: &mut Rig, set: &[(&str, f32)], length: f64) -> (f64, f64,
     let failsafe_at = failsafe_at.expect("FAILSAFE during the fault");
     let back = engaged_at.expect("ENGAGED again after the fault");
     (failsafe_at, back, worst_error(&trace))
+}
+
+#[test]
+fn a_lasting_depth_glitch_is_rejected_and_the_fins_go_neutral_meanwhile() {
+    let _one = serial();
+    let mut rig = holding(&[]);
+    rig.sitl.set_param("SIM_GLITCH_S", 1.0).unwrap();
+    rig.sitl.set_param("SIM_DEPTH_GLITCH", 5.0).unwrap();
+    let t = rig.sim_time();
+    let trace = rig.record_until(t + 10.0);
+    assert_eq!(
+        rig.sitl.param("SIM_DEPTH_GLITCH").unwrap(),
+        Some(0.0),
+        "over"
+    );
+    let worst = worst_error(&trace);
+    let rows = rig.stop_daemon();
+    let during = rows_after(&rows, t);
+    let glitches = rows.last().unwrap().glitches;
+    let failsafe = during.iter().filter(|r| r.state == 2).count();
+    report(&format!(
+        "depth +5 m for 1 s: worst error {:.1} cm, {glitches} samples rejected, FAILSAFE {:.2} s",
+        100.0 * worst,
+        failsafe as f64 / 50.0
+    ));
+    // Every glitched sample is rejected (a level is followed only after DH_EST_JUMP, 1.5 s);
+    // the depth ages past DH_FS_TIMEOUT meanwhile, so the fins go neutral until
+    // DH_FS_RECOVER after the glitch.
+    assert!(
+        glitches >= 45,
+        "{glitches} samples rejected of a 1 s glitch at 50 Hz"
+    );
+    assert!(failsafe > 0 && failsafe < 150, "{failsafe} FAILSAFE ticks");
+    assert_eq!(during.last().unwrap().state, 1, "ENGAGED again");
+    assert!(worst < 0.05, "the glitch moved the vehicle {worst:.3} m");
 }
 
 #[test]

@@ -19,8 +19,11 @@ pub struct DepthFilterConfig {
     pub accel_noise: f64,
     /// A sample whose innovation exceeds this many standard deviations (and 0.25 m) is rejected.
     pub gate_sigma: f64,
-    /// After this many consecutive rejections the filter accepts the new level (a real jump).
-    pub max_rejects: u32,
+    /// After rejecting every sample for this long (s) the filter accepts the new level (a
+    /// real jump). Longer than a telemetry timeout: meanwhile the depth ages, so a daemon
+    /// goes neutral (FAILSAFE) rather than steer on a level it cannot trust either way; a
+    /// glitch shorter than this is never followed.
+    pub max_reject_s: f64,
 }
 
 impl Default for DepthFilterConfig {
@@ -29,7 +32,7 @@ impl Default for DepthFilterConfig {
             noise_m: 0.02,
             accel_noise: 0.3,
             gate_sigma: 6.0,
-            max_rejects: 10,
+            max_reject_s: 1.5,
         }
     }
 }
@@ -55,13 +58,34 @@ pub struct DepthFilter {
     /// Time of the last accepted depth sample (rate samples do not make depth fresh).
     t_depth: f64,
     initialised: bool,
-    rejects: u32,
+    /// The consecutive rejections so far.
+    rejecting_since: Option<RejectRun>,
     /// Measured variance of one depth sample (m²); kept across restarts.
     r_measured: f64,
 }
 
 /// The smallest innovation that may ever be rejected (m): normal noise never is.
 const MIN_GATE_M: f64 = 0.25;
+
+/// Rejected samples after which the filter restarts on the newest when they do not look
+/// like a glitch: they scatter on both sides of the prediction, or they stay within twice the
+/// gate of the last accepted depth (the prediction's rate ran away, not the depth). A glitch — every
+/// rejected sample on one side, away from the last depth — waits for DH_EST_JUMP.
+const SCATTERED_REJECTS: u32 = 10;
+
+/// A run of consecutive rejections.
+#[derive(Debug, Clone, Copy)]
+struct RejectRun {
+    /// Time of the first and the gate then.
+    since: f64,
+    gate: f64,
+    /// The first one's side of the prediction (±1), whether another fell on the other side,
+    /// whether any was away from the last accepted depth, and how many so far.
+    side: f64,
+    both_sides: bool,
+    away: bool,
+    count: u32,
+}
 
 /// A rate sample this far from the filter's time (s) is not fused.
 pub const RATE_WINDOW: f64 = 0.25;
@@ -79,7 +103,7 @@ impl DepthFilter {
             p: [[0.0; 2]; 2],
             t_depth: 0.0,
             initialised: false,
-            rejects: 0,
+            rejecting_since: None,
             r_measured: 0.0,
         }
     }
@@ -135,7 +159,7 @@ impl DepthFilter {
         self.zdot = 0.0;
         self.p = [[r, 0.0], [0.0, 0.25]];
         self.initialised = true;
-        self.rejects = 0;
+        self.rejecting_since = None;
     }
 
     /// Feed one measurement of the depth rate (m/s, e.g. a DVL's vertical velocity over ground)
@@ -192,19 +216,38 @@ impl DepthFilter {
         let r = self.r();
         let s = pp00 + r;
         let innovation = z - z_pred;
-        let gate = (self.cfg.gate_sigma * s.sqrt()).max(MIN_GATE_M);
+        // During a run of rejections the gate widens with the prediction's uncertainty up to
+        // twice what it was at the run's start, no further: a far level must not get in bit
+        // by bit as the prediction ages (one that persists is taken whole after DH_EST_JUMP).
+        let widened = (self.cfg.gate_sigma * s.sqrt()).max(MIN_GATE_M);
+        let gate = match self.rejecting_since {
+            Some(run) => widened.min(2.0 * run.gate),
+            None => widened,
+        };
         let seen = innovation.abs().min(gate);
         let sample = (seen * seen - pp00).max(0.0);
         self.r_measured += (sample - self.r_measured) / NOISE_SAMPLES;
         if innovation.abs() > gate {
-            self.rejects += 1;
-            if self.rejects >= self.cfg.max_rejects {
+            let away = (z - self.z).abs() > 2.0 * gate;
+            let run = self.rejecting_since.get_or_insert(RejectRun {
+                since: t,
+                gate,
+                side: innovation.signum(),
+                both_sides: false,
+                away: false,
+                count: 0,
+            });
+            run.count += 1;
+            run.both_sides |= innovation.signum() != run.side;
+            run.away |= away;
+            let not_a_glitch = (run.both_sides || !run.away) && run.count >= SCATTERED_REJECTS;
+            if not_a_glitch || t - run.since >= self.cfg.max_reject_s {
                 self.start(t, z);
                 return SampleOutcome::Accepted;
             }
             return SampleOutcome::Rejected;
         }
-        self.rejects = 0;
+        self.rejecting_since = None;
         // Update.
         let k0 = pp00 / s;
         let k1 = pp01 / s;
@@ -257,13 +300,17 @@ mod tests {
         assert_eq!(f.update(4.0, 60.0), SampleOutcome::Rejected);
         assert!((f.at(4.0).unwrap().0 - 10.0).abs() < 1e-6);
         f.update(4.02, 10.0);
-        // A level that persists is real.
-        let mut last = SampleOutcome::Rejected;
-        for i in 0..10 {
-            last = f.update(4.04 + i as f64 * 0.02, 20.0);
-        }
-        assert_eq!(last, SampleOutcome::Accepted);
-        assert!((f.at(4.3).unwrap().0 - 20.0).abs() < 1e-6);
+        // A level that persists for DH_EST_JUMP (1.5 s) is real: taken whole then.
+        let outcomes: Vec<_> = (0..=80)
+            .map(|i| f.update(4.04 + i as f64 * 0.02, 20.0))
+            .collect();
+        let first = outcomes.iter().position(|o| *o == SampleOutcome::Accepted);
+        assert!(
+            first.is_some_and(|k| (74..=76).contains(&k)),
+            "accepted at sample {first:?}"
+        );
+        let z = f.at(5.64).unwrap().0;
+        assert!((z - 20.0).abs() < 0.01, "{z}");
     }
 
     #[test]

@@ -68,7 +68,7 @@ impl EstimatorConfig {
                 noise_m: f64::from(p.get("DH_EST_ZNOISE")),
                 accel_noise: f64::from(p.get("DH_EST_ACC")),
                 gate_sigma: f64::from(p.get("DH_EST_GATE")),
-                ..DepthFilterConfig::default()
+                max_reject_s: f64::from(p.get("DH_EST_JUMP")),
             },
         }
     }

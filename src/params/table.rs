@@ -194,6 +194,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     i(96, "DH_TLM_TRIM", 0, 0, 1, "", "1 = stop, on this link, the autopilot's messages the daemon does not read (only on a link of its own: others behind a router lose them too)"),
     // --- failsafes, continued ---
     f(97, "DH_FS_FROZEN", 1.0, 0.0, 60.0, "s", "depth or attitude repeating the very same value this long is stale (a hung sensor); 0 = off"),
+    f(98, "DH_EST_JUMP", 1.5, 0.02, 60.0, "s", "depth samples beyond the gate for this long are a real jump, not a glitch (meanwhile the depth is stale)"),
 ];
 
 /// Cross-parameter rules of the daemon table.

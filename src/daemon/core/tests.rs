@@ -48,8 +48,10 @@ impl Rig {
         let mut store = ParamStore::daemon();
         store.set("DH_ENABLE", 1.0).unwrap();
         store.set("DH_DEPTH", 10.0).unwrap();
-        // The script's readings have no noise: they would stand still like a hung sensor's.
+        // The script's readings have no noise: they would stand still like a hung sensor's;
+        // and its depth jumps as no vehicle's does, to be followed at the 10th sample.
         store.set("DH_FS_FROZEN", 0.0).unwrap();
+        store.set("DH_EST_JUMP", 0.15).unwrap();
         for (n, v) in set {
             store.set(n, *v).unwrap();
         }
