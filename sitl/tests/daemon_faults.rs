@@ -312,3 +312,41 @@ fn an_autopilot_reboot_mid_hold_commands_nothing_until_re_armed() {
     assert_eq!(commanded_while_idle, 0);
     assert!(worst < 0.05, "{worst:.3} m");
 }
+
+#[test]
+fn a_stern_plane_jammed_at_five_degrees_latches_a_surfacing_failsafe() {
+    let _one = serial();
+    let mut rig = holding(&[]);
+    rig.sitl.set_param("SIM_FIN_JAM_DEG", 5.0).unwrap();
+    rig.sitl.set_param("SIM_FIN_STUCK", 2.0).unwrap();
+    let t = rig.sim_time();
+    let mut trace = Vec::new();
+    let mut latched_at = None;
+    while rig.sim_time() < t + 60.0 && latched_at.is_none() {
+        let now = rig.sim_time();
+        trace.extend(rig.record_until(now + 0.1));
+        if rig.state() == 2 {
+            latched_at = Some(rig.sim_time() - t);
+        }
+    }
+    let latched_at = latched_at.expect("a FAILSAFE within 60 s of the jam");
+    let worst = worst_error(&trace);
+    // Latched: it stays (surfacing) while armed and enabled.
+    let now = rig.sim_time();
+    rig.record_until(now + 5.0);
+    assert_eq!(rig.state(), 2, "latched");
+    let why = if said(&rig, "DH_FS_TRACK") {
+        "off its reference (DH_FS_TRACK)"
+    } else if said(&rig, "DH_DEPTH_MAX") {
+        "DH_DEPTH_MAX"
+    } else if said(&rig, "DH_FS_PITCH") {
+        "DH_FS_PITCH"
+    } else {
+        "(the STATUSTEXT was not received)"
+    };
+    report(&format!(
+        "stern plane jammed at +5 deg: FAILSAFE latched after {latched_at:.1} s ({why}), depth off by {:.2} m by then",
+        worst
+    ));
+    assert!(latched_at < 15.0, "{latched_at:.1} s");
+}

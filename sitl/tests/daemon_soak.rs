@@ -185,8 +185,11 @@ fn check(name: &str, s: &Soak) {
         s.first_rms.is_finite() && s.last_rms.is_finite(),
         "{name}: no error samples"
     );
+    // No worse at the end than at the start, within 10 %. (Better is no drift: at RMS of a
+    // few millimetres a 10-minute window's RMS varies by ~5 % by chance alone, and the first
+    // window still holds some adaptation.)
     assert!(
-        (s.last_rms / s.first_rms - 1.0).abs() <= 0.10,
+        s.last_rms / s.first_rms <= 1.10,
         "{name}: RMS {:.3} cm in the last 10 min against {:.3} cm in the first",
         100.0 * s.last_rms,
         100.0 * s.first_rms

@@ -46,8 +46,6 @@ use tracing::{debug, error, info, warn};
 pub const LIST_PERIOD: Duration = Duration::from_millis(20);
 /// PARAM_VALUEs per list period (≈ 250 per second).
 pub const LIST_BURST: usize = 5;
-/// Latency samples kept in memory for [`Stats`] (the log file has all of them).
-const LATENCY_KEEP: usize = 1 << 20;
 
 /// Everything `depthhold run` is told on its command line.
 #[derive(Debug, Clone)]
@@ -118,7 +116,6 @@ pub struct Stats {
     ticks: AtomicU64,
     state: AtomicU8,
     send_failures: AtomicU64,
-    latency_ns: Mutex<Vec<u64>>,
     csv_path: Mutex<Option<PathBuf>>,
 }
 
@@ -138,25 +135,9 @@ impl Stats {
         self.send_failures.load(Ordering::Relaxed)
     }
 
-    /// Per tick: receipt of the closing ATTITUDE → its servo commands sent (ns).
-    pub fn latencies_ns(&self) -> Vec<u64> {
-        self.latency_ns
-            .lock()
-            .map(|v| v.clone())
-            .unwrap_or_default()
-    }
-
     /// The CSV of this run.
     pub fn csv_path(&self) -> Option<PathBuf> {
         self.csv_path.lock().ok().and_then(|p| p.clone())
-    }
-
-    fn record_latency(&self, ns: u64) {
-        if let Ok(mut v) = self.latency_ns.lock()
-            && v.len() < LATENCY_KEEP
-        {
-            v.push(ns);
-        }
     }
 }
 
@@ -464,7 +445,7 @@ async fn writer_task(
             Ok(_) => {
                 let sent = Instant::now();
                 for s in &ticks {
-                    record_latency(&stats, &log, s, handed, sent);
+                    record_latency(&log, s, handed, sent);
                 }
             }
             Err(e) => {
@@ -477,18 +458,11 @@ async fn writer_task(
 }
 
 /// A tick's batch went out: receipt of its ATTITUDE → handed to the socket, → the call returned.
-fn record_latency(
-    stats: &Stats,
-    log: &std_mpsc::Sender<LogMsg>,
-    s: &TickStamp,
-    handed: Instant,
-    sent: Instant,
-) {
+fn record_latency(log: &std_mpsc::Sender<LogMsg>, s: &TickStamp, handed: Instant, sent: Instant) {
     let ns = |at: Instant| {
         u64::try_from(at.saturating_duration_since(s.received).as_nanos()).unwrap_or(u64::MAX)
     };
     let (call_ns, sent_ns) = (ns(handed), ns(sent));
-    stats.record_latency(sent_ns);
     let _ = log.send(LogMsg::Latency {
         seq: s.seq,
         t: s.t,
@@ -702,7 +676,7 @@ impl Wiring {
             match self.link.try_send_now(&msgs) {
                 Some(Ok(_)) => {
                     if let Some(s) = &tick {
-                        record_latency(&self.stats, &self.log, s, handed, Instant::now());
+                        record_latency(&self.log, s, handed, Instant::now());
                     }
                 }
                 Some(Err(e)) => {

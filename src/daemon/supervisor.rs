@@ -12,6 +12,9 @@
 //! 5. The estimate is not finite → FAILSAFE(NonFinite): neutral.
 //! 6. Depth beyond DH_DEPTH_MAX → latch FAILSAFE(DepthLimit): surface.
 //! 7. |pitch| beyond DH_FS_PITCH → latch FAILSAFE(PitchLimit): surface.
+//! 7b. ENGAGED with the depth off its reference by more than DH_FS_TRACK for DH_FS_TRACK_S
+//!    → latch FAILSAFE(Tracking): surface (the hold has lost its authority: a stern plane
+//!    that does not answer its servo, a vehicle far too heavy).
 //! 8. Otherwise all is well: IDLE engages at once; a recoverable FAILSAFE engages only after
 //!    DH_FS_RECOVER seconds (vehicle time) of uninterrupted good data; ENGAGED stays.
 
@@ -28,12 +31,14 @@ pub enum Failsafe {
     DepthLimit,
     /// |pitch| beyond DH_FS_PITCH. Latched.
     PitchLimit,
+    /// Depth off its reference by more than DH_FS_TRACK for DH_FS_TRACK_S. Latched.
+    Tracking,
 }
 
 impl Failsafe {
     /// A latched failsafe holds until DH_ENABLE is toggled.
     pub fn latched(self) -> bool {
-        matches!(self, Self::DepthLimit | Self::PitchLimit)
+        matches!(self, Self::DepthLimit | Self::PitchLimit | Self::Tracking)
     }
 }
 
@@ -133,6 +138,9 @@ pub struct Limits {
     pub pitch_max: f64,
     /// DH_FS_RECOVER (s of vehicle time).
     pub recover: f64,
+    /// DH_FS_TRACK (m; 0 = off) and DH_FS_TRACK_S (s of vehicle time).
+    pub track: f64,
+    pub track_s: f64,
 }
 
 impl Limits {
@@ -141,6 +149,8 @@ impl Limits {
             depth_max: f64::from(p.get("DH_DEPTH_MAX")),
             pitch_max: f64::from(p.get("DH_FS_PITCH")).to_radians(),
             recover: f64::from(p.get("DH_FS_RECOVER")),
+            track: f64::from(p.get("DH_FS_TRACK")),
+            track_s: f64::from(p.get("DH_FS_TRACK_S")),
         }
     }
 }
@@ -158,6 +168,8 @@ pub struct Inputs {
     pub depth: f64,
     /// Pitch (rad); read only when `fresh && finite`.
     pub pitch: f64,
+    /// Depth minus its reference at the last tick (m); NaN when unknown.
+    pub depth_error: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -167,6 +179,8 @@ pub struct Supervisor {
     latch: Option<Failsafe>,
     /// Vehicle time since which all inputs have been good (recoverable failsafe only).
     good_since: Option<f64>,
+    /// Vehicle time since which the depth has been off its reference beyond DH_FS_TRACK.
+    off_track_since: Option<f64>,
 }
 
 impl Supervisor {
@@ -176,6 +190,7 @@ impl Supervisor {
             state: State::Idle,
             latch: None,
             good_since: None,
+            off_track_since: None,
         }
     }
 
@@ -248,6 +263,8 @@ impl Supervisor {
             Some(Failsafe::DepthLimit)
         } else if i.pitch.abs() > self.limits.pitch_max {
             Some(Failsafe::PitchLimit)
+        } else if self.off_track(t, i) {
+            Some(Failsafe::Tracking)
         } else {
             None
         };
@@ -274,6 +291,23 @@ impl Supervisor {
                 }
             }
         }
+    }
+
+    /// Whether an engaged hold has been off its reference beyond DH_FS_TRACK for
+    /// DH_FS_TRACK_S (judged at ticks only).
+    fn off_track(&mut self, t: Option<f64>, i: &Inputs) -> bool {
+        let Some(t) = t else {
+            return false;
+        };
+        let off = self.state == State::Engaged
+            && self.limits.track > 0.0
+            && i.depth_error.abs() > self.limits.track;
+        if !off {
+            self.off_track_since = None;
+            return false;
+        }
+        let since = *self.off_track_since.get_or_insert(t);
+        t - since >= self.limits.track_s
     }
 
     fn finish(&mut self, next: State, cause: Cause) -> Step {
@@ -311,6 +345,8 @@ mod tests {
             depth_max: 50.0,
             pitch_max: 60f64.to_radians(),
             recover: 1.0,
+            track: 2.0,
+            track_s: 5.0,
         }
     }
 
@@ -322,6 +358,7 @@ mod tests {
             finite: true,
             depth: 10.0,
             pitch: 0.05,
+            depth_error: 0.0,
         }
     }
 
@@ -600,5 +637,53 @@ mod tests {
         }
         assert_eq!(transitions, 5);
         assert_eq!(State::Failsafe(Failsafe::Stale).param_value(), 2.0);
+    }
+
+    #[test]
+    fn a_hold_off_its_reference_too_long_latches_tracking() {
+        let mut s = Supervisor::new(limits());
+        s.step(Some(0.0), &good());
+        let off = |e: f64| Inputs {
+            depth_error: e,
+            ..good()
+        };
+        // Off by 2.5 m for 4.9 s, back for a tick: the timer restarts.
+        for k in 0..=49 {
+            assert_eq!(
+                s.step(Some(1.0 + 0.1 * f64::from(k)), &off(-2.5)).state,
+                State::Engaged
+            );
+        }
+        s.step(Some(6.0), &off(0.5));
+        for k in 0..50 {
+            assert_eq!(
+                s.step(Some(6.1 + 0.1 * f64::from(k)), &off(2.5)).state,
+                State::Engaged
+            );
+        }
+        let step = s.step(Some(11.2), &off(2.5));
+        assert_eq!(step.state, State::Failsafe(Failsafe::Tracking));
+        assert_eq!(step.output, Output::Surface);
+        // Latched: back on track changes nothing until DH_ENABLE is toggled.
+        assert_eq!(
+            s.step(Some(12.0), &good()).state,
+            State::Failsafe(Failsafe::Tracking)
+        );
+        s.step(
+            Some(12.1),
+            &Inputs {
+                enabled: false,
+                ..good()
+            },
+        );
+        assert_eq!(s.step(Some(12.2), &good()).state, State::Engaged);
+        // NaN (no controlling tick) never counts; 0 turns the check off.
+        let mut quiet = Supervisor::new(Limits {
+            track: 0.0,
+            ..limits()
+        });
+        quiet.step(Some(0.0), &good());
+        assert_eq!(quiet.step(Some(100.0), &off(50.0)).state, State::Engaged);
+        assert_eq!(s.step(Some(200.0), &off(f64::NAN)).state, State::Engaged);
     }
 }

@@ -195,6 +195,8 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     // --- failsafes, continued ---
     f(97, "DH_FS_FROZEN", 1.0, 0.0, 60.0, "s", "depth or attitude repeating the very same value this long is stale (a hung sensor); 0 = off"),
     f(98, "DH_EST_JUMP", 1.5, 0.02, 60.0, "s", "depth samples beyond the gate for this long are a real jump, not a glitch (meanwhile the depth is stale)"),
+    f(99, "DH_FS_TRACK", 2.0, 0.0, 100.0, "m", "engaged with the depth this far off its reference for DH_FS_TRACK_S latches FAILSAFE (surfacing); 0 = off"),
+    f(100, "DH_FS_TRACK_S", 3.0, 0.1, 600.0, "s", "how long the depth may be off its reference by DH_FS_TRACK"),
 ];
 
 /// Cross-parameter rules of the daemon table.

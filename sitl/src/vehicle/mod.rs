@@ -109,9 +109,7 @@ impl Vehicle {
         let _ = store.set_internal("BARO1_GND_PRESS", air_pa as f32);
         let _ = store.set_internal("BARO2_GND_PRESS", water_pa as f32);
         world_now.set_baro_noise(f64::from(store.values()[IDX.baro_rnd]))?;
-        if store.values()[IDX.fin_stuck] != 0.0 {
-            world_now.set_fin_stuck(true);
-        }
+
         let mut vehicle = Self {
             time_us: 0,
             world: world_now,
@@ -137,7 +135,12 @@ impl Vehicle {
         vehicle.update_outputs();
         let stall = vehicle.param(IDX.tlm_stall);
         vehicle.output.stall(0, stall);
-        for index in [IDX.depth_glitch, IDX.baro_fault, IDX.att_freeze] {
+        for index in [
+            IDX.depth_glitch,
+            IDX.baro_fault,
+            IDX.att_freeze,
+            IDX.fin_stuck,
+        ] {
             vehicle.param_changed(index);
         }
         Ok(vehicle)
@@ -269,8 +272,15 @@ impl Vehicle {
             self.faults.freeze_attitude(self.time_us, value);
         } else if index == IDX.reboot && value > 0.0 {
             self.reboot(value);
-        } else if index == IDX.fin_stuck {
-            self.world.set_fin_stuck(value != 0.0);
+        } else if index == IDX.fin_stuck || index == IDX.fin_stuck_deg {
+            match self.param(IDX.fin_stuck) as i32 {
+                0 => self.world.set_fin_stuck(false),
+                1 if index == IDX.fin_stuck => self.world.set_fin_stuck(true),
+                2 => self
+                    .world
+                    .set_fin_stuck_at(f64::from(self.param(IDX.fin_stuck_deg)).to_radians()),
+                _ => {}
+            }
         } else if index == IDX.baro_rnd
             && let Err(e) = self.world.set_baro_noise(f64::from(value))
         {

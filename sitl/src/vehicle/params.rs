@@ -117,7 +117,7 @@ const REST: usize = CHANNELS * SERVO_ROWS;
 
 /// The rows after the SERVOn groups, in index order.
 #[rustfmt::skip]
-const OTHER_DEFS: [ParamDef; 33] = [
+const OTHER_DEFS: [ParamDef; 34] = [
     row(REST, "RC_OVERRIDE_TIME", ParamKind::Float, (3.0, -1.0, 120.0), "s", "RC overrides lapse this long after their last refresh; 0 disables them, -1 never lapses"),
     row(REST + 1, "MAV_GCS_SYSID", ParamKind::Int, (255.0, 1.0, 255.0), "", "the ground station's system id: RC_CHANNELS_OVERRIDE is accepted only from it"),
     row(REST + 2, "BARO_SPEC_GRAV", ParamKind::Float, (1.0, 0.9, 1.1), "", "water specific gravity: depth = (ground - p) / (9800 Pa/m * this) (VFR_HUD.alt)"),
@@ -135,7 +135,7 @@ const OTHER_DEFS: [ParamDef; 33] = [
     row(REST + 14, "SIM_CURRENT_D", ParamKind::Float, (0.0, -10.0, 10.0), "m/s", "water current, down component"),
     row(REST + 15, "SIM_TLM_STALL", ParamKind::Float, (0.0, 0.0, 3600.0), "s", "fault: silence every telemetry stream for this long from now; returns to 0 when over"),
     row(REST + 16, "SIM_DEPTH_GLITCH", ParamKind::Float, (0.0, -1000.0, 1000.0), "m", "fault: one water-pressure sample this many metres deeper; returns to 0 once sent"),
-    row(REST + 17, "SIM_FIN_STUCK", ParamKind::Int, (0.0, 0.0, 1.0), "", "fault: 1 freezes the stern plane where it is"),
+    row(REST + 17, "SIM_FIN_STUCK", ParamKind::Int, (0.0, 0.0, 2.0), "", "fault: 1 freezes the stern plane where it is, 2 jams it at SIM_FIN_JAM_DEG"),
     row(REST + 18, "SIM_PKT_LOSS", ParamKind::Float, (0.0, 0.0, 100.0), "%", "fault: share of outgoing packets dropped (seeded)"),
     row(REST + 19, "SIM_LATENCY_MS", ParamKind::Float, (0.0, 0.0, 10_000.0), "ms", "fault: delay of every outgoing vehicle message, in simulated time"),
     row(REST + 20, "SIM_SPEEDUP", ParamKind::Float, (1.0, 0.01, 1000.0), "", "simulated time per wall-clock time (serve only)"),
@@ -151,6 +151,7 @@ const OTHER_DEFS: [ParamDef; 33] = [
     row(REST + 30, "SIM_PKT_REORDER", ParamKind::Float, (0.0, 0.0, 100.0), "%", "fault: share of outgoing datagrams held back and sent after the client's next one (seeded)"),
     row(REST + 31, "SIM_LATENCY_JIT", ParamKind::Float, (0.0, 0.0, 10_000.0), "ms", "fault: uniform jitter (+/-) on SIM_LATENCY_MS, order kept (seeded)"),
     row(REST + 32, "SIM_REBOOT", ParamKind::Float, (0.0, 0.0, 60.0), "s", "fault: the autopilot reboots now (a watchdog reset), silent this long while it boots, then disarmed with its clock from 0; returns to 0"),
+    row(REST + 33, "SIM_FIN_JAM_DEG", ParamKind::Float, (5.0, -90.0, 90.0), "deg", "where SIM_FIN_STUCK 2 jams the stern plane (the plant's sign: + is where PWM > 1500 moves it)"),
 ];
 
 const DEF_COUNT: usize = REST + OTHER_DEFS.len();
@@ -244,6 +245,7 @@ pub struct Indices {
     pub pkt_reorder: usize,
     pub latency_jit: usize,
     pub reboot: usize,
+    pub fin_stuck_deg: usize,
 }
 
 impl Indices {
@@ -289,6 +291,7 @@ impl Indices {
             pkt_reorder: REST + 30,
             latency_jit: REST + 31,
             reboot: REST + 32,
+            fin_stuck_deg: REST + 33,
         }
     }
 }
@@ -368,6 +371,7 @@ mod tests {
             (IDX.pkt_reorder, "SIM_PKT_REORDER"),
             (IDX.latency_jit, "SIM_LATENCY_JIT"),
             (IDX.reboot, "SIM_REBOOT"),
+            (IDX.fin_stuck_deg, "SIM_FIN_JAM_DEG"),
         ];
         for (i, name) in pairs {
             assert_eq!(i, by_name(name), "{name}");

@@ -252,6 +252,11 @@ impl World {
         self.stern_stuck_rad = stuck.then(|| self.plant.state().stern_rad);
     }
 
+    /// Jam the stern plane at `rad` (the plant's sign), whatever its servo says.
+    pub fn set_fin_stuck_at(&mut self, rad: f64) {
+        self.stern_stuck_rad = Some(rad);
+    }
+
     /// Change the water-pressure sensor's noise (m of water). The sensors are rebuilt with
     /// the same seed, so their streams restart.
     pub fn set_baro_noise(&mut self, std_m: f64) -> Result<(), WorldError> {

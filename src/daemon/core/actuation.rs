@@ -30,6 +30,7 @@ impl Core {
             finite: s.is_some_and(|s| state_is_finite(&s)),
             depth: s.map_or(f64::NAN, |s| s.z),
             pitch: s.map_or(f64::NAN, |s| s.attitude.pitch),
+            depth_error: self.last_z_err,
         };
         let step = self.supervisor.step(None, &inputs);
         self.act_on_step(step, None, wall, out);

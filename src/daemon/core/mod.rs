@@ -228,6 +228,8 @@ pub struct Core {
     depth_t: Option<f64>,
     /// Telemetry samples dropped as late (reordered) or repeated (duplicated) datagrams.
     dropped_samples: u64,
+    /// Depth minus reference at the last tick that controlled (NaN otherwise).
+    last_z_err: f64,
     gap: Option<f64>,
     attitude_rate: RateMeter,
     /// How long depth and attitude have repeated themselves (a hung sensor), and whether
@@ -280,6 +282,7 @@ impl Core {
             attitude_t: None,
             depth_t: None,
             dropped_samples: 0,
+            last_z_err: f64::NAN,
             gap: None,
             attitude_rate: RateMeter::new(RATE_WINDOW),
             depth_repeats: Repeats::default(),

@@ -172,6 +172,7 @@ impl Core {
                 finite: true,
                 depth: f64::NAN,
                 pitch: f64::NAN,
+                depth_error: f64::NAN,
             };
             let step = self.supervisor.step(None, &inputs);
             self.act_on_step(step, None, wall, out);

@@ -29,6 +29,7 @@ impl Core {
             finite: state.is_some_and(|s| state_is_finite(&s)),
             depth: state.map_or(f64::NAN, |s| s.z),
             pitch: state.map_or(f64::NAN, |s| s.attitude.pitch),
+            depth_error: self.last_z_err,
         };
         self.last_state = state;
         let step = self.supervisor.step(Some(t), &inputs);
@@ -79,6 +80,11 @@ impl Core {
         });
         let s = state;
         let z_err = s.map_or(f64::NAN, |s| s.z - reference.z);
+        self.last_z_err = if output == Output::Control {
+            z_err
+        } else {
+            f64::NAN
+        };
         let row = TickRow {
             seq: self.seq,
             t,
@@ -179,6 +185,11 @@ impl Core {
                 "FAILSAFE latched: depth {:.1} m beyond DH_DEPTH_MAX {} m: surfacing until DH_ENABLE is toggled",
                 s.map_or(f64::NAN, |s| s.z),
                 self.supervisor.limits().depth_max
+            ),
+            Failsafe::Tracking => format!(
+                "FAILSAFE latched: depth off its reference by {:.1} m for {} s (DH_FS_TRACK): surfacing until DH_ENABLE is toggled",
+                self.last_z_err.abs(),
+                self.supervisor.limits().track_s
             ),
             Failsafe::PitchLimit => format!(
                 "FAILSAFE latched: pitch {:.0} deg beyond DH_FS_PITCH {:.0} deg: surfacing until DH_ENABLE is toggled",
