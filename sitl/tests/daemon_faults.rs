@@ -345,8 +345,7 @@ fn a_stern_plane_jammed_at_five_degrees_latches_a_surfacing_failsafe() {
         "(the STATUSTEXT was not received)"
     };
     report(&format!(
-        "stern plane jammed at +5 deg: FAILSAFE latched after {latched_at:.1} s ({why}), depth off by {:.2} m by then",
-        worst
+        "stern plane jammed at +5 deg: FAILSAFE latched after {latched_at:.1} s ({why}), depth off by {worst:.2} m by then"
     ));
     assert!(latched_at < 15.0, "{latched_at:.1} s");
 }

@@ -12,10 +12,10 @@
 //! 5. The estimate is not finite → FAILSAFE(NonFinite): neutral.
 //! 6. Depth beyond DH_DEPTH_MAX → latch FAILSAFE(DepthLimit): surface.
 //! 7. |pitch| beyond DH_FS_PITCH → latch FAILSAFE(PitchLimit): surface.
-//! 7b. ENGAGED with the depth off its reference by more than DH_FS_TRACK for DH_FS_TRACK_S
+//! 8. ENGAGED with the depth off its reference by more than DH_FS_TRACK for DH_FS_TRACK_S
 //!    → latch FAILSAFE(Tracking): surface (the hold has lost its authority: a stern plane
 //!    that does not answer its servo, a vehicle far too heavy).
-//! 8. Otherwise all is well: IDLE engages at once; a recoverable FAILSAFE engages only after
+//! 9. Otherwise all is well: IDLE engages at once; a recoverable FAILSAFE engages only after
 //!    DH_FS_RECOVER seconds (vehicle time) of uninterrupted good data; ENGAGED stays.
 
 use std::fmt;
