@@ -8,13 +8,13 @@
 mod daemon_support;
 mod serve_support;
 
-use daemon_support::{Rig, SURFACE_HPA, serial};
+use daemon_support::{Rig, serial};
 use depthhold::daemon::clock::PACE_WINDOW;
 use std::time::{Duration, Instant};
 
 const STERN: usize = 8;
 const PROP: usize = 10;
-const WAIT: Duration = Duration::from_secs(20);
+const WAIT: Duration = daemon_support::ENGAGE_WAIT;
 
 /// Engaged and settled at 10 m, at ×20.
 fn holding(extra: &[(&str, f32)]) -> Rig {
@@ -23,15 +23,7 @@ fn holding(extra: &[(&str, f32)]) -> Rig {
 
 /// Holding 10 m at `speedup`.
 fn holding_at(speedup: f64, extra: &[(&str, f32)]) -> Rig {
-    let mut params = vec![("DH_DEPTH", 10.0), ("DH_SURF_PRESS", SURFACE_HPA)];
-    params.extend_from_slice(extra);
-    let mut rig = Rig::start(10.0, speedup, &params);
-    rig.arm(true);
-    rig.wait_until("ENGAGED", WAIT, |r| r.state() == 1);
-    let t = rig.sim_time();
-    rig.record_until(t + 20.0);
-    assert_eq!(rig.state(), 1);
-    rig
+    daemon_support::holding_at(speedup, extra)
 }
 
 fn neutral(r: &Rig) -> bool {

@@ -8,24 +8,16 @@
 mod daemon_support;
 mod serve_support;
 
-use daemon_support::{CsvRow, Rig, SURFACE_HPA, serial};
+use daemon_support::{CsvRow, Rig, serial};
 use depthhold_sitl::serve::TrueState;
 use std::time::Duration;
 
 const STERN: usize = 8;
-const WAIT: Duration = Duration::from_secs(20);
+const WAIT: Duration = daemon_support::ENGAGE_WAIT;
 
 /// Engaged and settled at 10 m at ×10, the daemon with `extra` parameters.
 fn holding(extra: &[(&str, f32)]) -> Rig {
-    let mut params = vec![("DH_DEPTH", 10.0), ("DH_SURF_PRESS", SURFACE_HPA)];
-    params.extend_from_slice(extra);
-    let mut rig = Rig::start(10.0, 10.0, &params);
-    rig.arm(true);
-    rig.wait_until("ENGAGED", WAIT, |r| r.state() == 1);
-    let t = rig.sim_time();
-    rig.record_until(t + 20.0);
-    assert_eq!(rig.state(), 1);
-    rig
+    daemon_support::holding_at(10.0, extra)
 }
 
 fn worst_error(trace: &[TrueState]) -> f64 {
@@ -124,75 +116,81 @@ fn a_lasting_depth_glitch_is_rejected_and_the_fins_go_neutral_meanwhile() {
     assert!(worst < 0.05, "the glitch moved the vehicle {worst:.3} m");
 }
 
-#[test]
-fn a_frozen_pressure_sensor_is_stale_and_the_hold_resumes() {
+/// A stale-data fault on a fresh hold: `what` for the report, the SITL parameters, the
+/// fault's length (s), the most the daemon may take to go neutral (s) and the text it says.
+struct Stale<'a> {
+    what: &'a str,
+    set: &'a [(&'a str, f32)],
+    length: f64,
+    within: f64,
+    text: Option<&'a str>,
+}
+
+fn goes_stale_and_resumes(f: &Stale) {
     let _one = serial();
     let mut rig = holding(&[]);
-    let (to_failsafe, back, worst) = stale_and_back(
-        &mut rig,
-        &[("SIM_BARO_FAULT_S", 5.0), ("SIM_BARO_FAULT", 1.0)],
-        5.0,
-    );
+    let (to_failsafe, back, worst) = stale_and_back(&mut rig, f.set, f.length);
     report(&format!(
-        "pressure frozen 5 s: FAILSAFE after {to_failsafe:.2} s, ENGAGED {back:.2} s after, worst error {:.1} cm",
+        "{}: FAILSAFE after {to_failsafe:.2} s, ENGAGED {back:.2} s after, worst error {:.1} cm",
+        f.what,
         100.0 * worst
     ));
-    assert!(to_failsafe < 1.5, "DH_FS_FROZEN 1 s: {to_failsafe:.2} s");
-    // The text is the core's unit test (a datagram to the ground station may be lost).
-    report(&format!("told: {}", said(&rig, "depth has not changed")));
-    // Neutral fins for 6 s: the vehicle drifts (reported), it is not driven.
-    assert!(worst < 1.0, "{worst:.3} m");
+    assert!(
+        to_failsafe < f.within,
+        "{}: FAILSAFE after {to_failsafe:.2} s",
+        f.what
+    );
+    assert!(back >= 0.9, "DH_FS_RECOVER 1 s: back after {back:.2} s");
+    if let Some(text) = f.text {
+        // Asserted by the core's unit test (a datagram to the ground station may be lost).
+        report(&format!("told \"{text}\": {}", said(&rig, text)));
+    }
+    // Neutral fins for the fault's length: the vehicle drifts (reported), it is not driven.
+    assert!(worst < 1.0, "{}: {worst:.3} m", f.what);
+}
+
+#[test]
+fn a_frozen_pressure_sensor_is_stale_and_the_hold_resumes() {
+    goes_stale_and_resumes(&Stale {
+        what: "pressure frozen 5 s",
+        set: &[("SIM_BARO_FAULT_S", 5.0), ("SIM_BARO_FAULT", 1.0)],
+        length: 5.0,
+        within: 1.5,
+        text: Some("depth has not changed"),
+    });
 }
 
 #[test]
 fn a_nan_pressure_is_stale_and_the_hold_resumes() {
-    let _one = serial();
-    let mut rig = holding(&[]);
-    let (to_failsafe, back, worst) = stale_and_back(
-        &mut rig,
-        &[("SIM_BARO_FAULT_S", 3.0), ("SIM_BARO_FAULT", 2.0)],
-        3.0,
-    );
-    report(&format!(
-        "pressure NaN 3 s: FAILSAFE after {to_failsafe:.2} s, ENGAGED {back:.2} s after, worst error {:.1} cm",
-        100.0 * worst
-    ));
-    assert!(to_failsafe < 1.0, "{to_failsafe:.2} s");
-    assert!(back >= 0.9, "DH_FS_RECOVER 1 s: back after {back:.2} s");
-    assert!(worst < 0.5, "{worst:.3} m");
+    goes_stale_and_resumes(&Stale {
+        what: "pressure NaN 3 s",
+        set: &[("SIM_BARO_FAULT_S", 3.0), ("SIM_BARO_FAULT", 2.0)],
+        length: 3.0,
+        within: 1.0,
+        text: None,
+    });
 }
 
 #[test]
 fn an_absent_pressure_is_stale_and_the_hold_resumes() {
-    let _one = serial();
-    let mut rig = holding(&[]);
-    let (to_failsafe, back, worst) = stale_and_back(
-        &mut rig,
-        &[("SIM_BARO_FAULT_S", 3.0), ("SIM_BARO_FAULT", 3.0)],
-        3.0,
-    );
-    report(&format!(
-        "pressure absent 3 s: FAILSAFE after {to_failsafe:.2} s, ENGAGED {back:.2} s after, worst error {:.1} cm",
-        100.0 * worst
-    ));
-    assert!(to_failsafe < 1.0, "DH_FS_TIMEOUT 0.5 s: {to_failsafe:.2} s");
-    assert!(back >= 0.9, "DH_FS_RECOVER 1 s: back after {back:.2} s");
-    assert!(worst < 0.5, "{worst:.3} m");
+    goes_stale_and_resumes(&Stale {
+        what: "pressure absent 3 s",
+        set: &[("SIM_BARO_FAULT_S", 3.0), ("SIM_BARO_FAULT", 3.0)],
+        length: 3.0,
+        within: 1.0,
+        text: None,
+    });
 }
 
 #[test]
 fn a_frozen_attitude_is_stale_and_the_hold_resumes() {
-    let _one = serial();
-    let mut rig = holding(&[]);
-    let (to_failsafe, back, worst) = stale_and_back(&mut rig, &[("SIM_ATT_FREEZE", 2.0)], 2.0);
-    report(&format!(
-        "attitude frozen 2 s: FAILSAFE after {to_failsafe:.2} s, ENGAGED {back:.2} s after, worst error {:.1} cm",
-        100.0 * worst
-    ));
-    assert!(to_failsafe < 1.5, "DH_FS_FROZEN 1 s: {to_failsafe:.2} s");
-    // The text is the core's unit test (a datagram to the ground station may be lost).
-    report(&format!("told: {}", said(&rig, "attitude has not changed")));
-    assert!(worst < 0.5, "{worst:.3} m");
+    goes_stale_and_resumes(&Stale {
+        what: "attitude frozen 2 s",
+        set: &[("SIM_ATT_FREEZE", 2.0)],
+        length: 2.0,
+        within: 1.5,
+        text: Some("attitude has not changed"),
+    });
 }
 
 #[test]

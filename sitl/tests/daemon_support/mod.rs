@@ -47,6 +47,23 @@ pub fn sitl(depth: f64, speedup: f64, listen: Option<SocketAddr>) -> SitlHandle 
     .expect("SITL starts")
 }
 
+/// How long a test waits for the daemon to engage.
+pub const ENGAGE_WAIT: Duration = Duration::from_secs(20);
+
+/// A SITL at 10 m and `speedup`, the daemon holding 10 m with `extra` parameters, engaged and
+/// settled for 20 s of vehicle time.
+pub fn holding_at(speedup: f64, extra: &[(&str, f32)]) -> Rig {
+    let mut params = vec![("DH_DEPTH", 10.0), ("DH_SURF_PRESS", SURFACE_HPA)];
+    params.extend_from_slice(extra);
+    let mut rig = Rig::start(10.0, speedup, &params);
+    rig.arm(true);
+    rig.wait_until("ENGAGED", ENGAGE_WAIT, |r| r.state() == 1);
+    let t = rig.sim_time();
+    rig.record_until(t + 20.0);
+    assert_eq!(rig.state(), 1);
+    rig
+}
+
 /// Daemon options for the SITL at `addr`, its parameter file holding `params` (plus
 /// DH_ENABLE 1), logs in `dir`.
 pub fn daemon_options(
