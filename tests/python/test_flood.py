@@ -69,7 +69,7 @@ def test_every_kind_flood_at_20000_a_second_leaves_the_hold_and_the_reader_alone
                       "every-kind", FLOOD_HZ, FLOOD_S], rig.dir / "every-kind.stderr",
                      stdout=subprocess.PIPE)
     t_f0, cpu_f0, wall_f0 = g.t, cpu_s(pid), time.monotonic()
-    [sent] = finish(rig, [attacker])
+    [sent] = finish(rig, [attacker], FLOOD_S)
     t_f1, cpu_f1, wall_f1 = g.t, cpu_s(pid), time.monotonic()
     rss_flood = rss_kb(pid)
     flood = rms(g, t_f0, t_f1)

@@ -41,11 +41,12 @@ def start_attack(rig, port, kind, rate, name):
                  stdout=subprocess.PIPE)
 
 
-def finish(rig, attackers):
-    """Pump the ground station until every attacker is done; the datagrams each sent."""
+def finish(rig, attackers, attack_s=None):
+    """Pump the ground station until every attacker (of `attack_s` wall seconds, ATTACK_S by
+    default) is done; the datagrams each sent."""
     g = rig.gcs
     g.wait("the attack to end", lambda: all(a.poll() is not None for a in attackers),
-           limit_s=ATTACK_S + 30)
+           limit_s=(ATTACK_S if attack_s is None else attack_s) + 30)
     sent = []
     for a in attackers:
         out = a.stdout.read().decode().split()
