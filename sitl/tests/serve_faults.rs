@@ -147,3 +147,90 @@ fn packet_loss_drops_about_its_share_and_latency_delays_in_vehicle_time() {
         "latency {mean} ms: {lags:?}"
     );
 }
+
+/// `n` ATTITUDE messages as they arrive: (header sequence, time_boot_ms).
+fn attitudes(gcs: &mut Client, n: usize) -> Vec<(u8, u32)> {
+    let mut out = Vec::new();
+    while out.len() < n {
+        if let Some(d) = gcs.next(serve_support::LIMIT)
+            && let MavMessage::ATTITUDE(a) = &d.msg
+        {
+            out.push((d.header.sequence, a.time_boot_ms));
+        }
+    }
+    out
+}
+
+#[test]
+fn duplication_reordering_incoming_loss_and_jitter_do_what_they_say() {
+    let sitl = sitl_at(4.0, 10.0);
+    let mut gcs = Client::gcs(sitl.local_addr());
+    assert_eq!(
+        gcs.set_interval(ATTITUDE, 20_000.0),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    // Every datagram twice: each ATTITUDE comes twice, with its own sequence number.
+    sitl.set_param("SIM_PKT_DUP", 100.0).unwrap();
+    let t = gcs.vehicle_ms();
+    gcs.wait_vehicle_ms(t + 200);
+    gcs.drain();
+    let got = attitudes(&mut gcs, 200);
+    let twice = got.windows(2).filter(|w| w[0] == w[1]).count();
+    assert!(twice >= 90, "{twice} of 100 ATTITUDEs came twice");
+    sitl.set_param("SIM_PKT_DUP", 0.0).unwrap();
+
+    // Reordering: some datagrams arrive after a later one (their sequence number steps back).
+    sitl.set_param("SIM_PKT_REORDER", 30.0).unwrap();
+    let t = gcs.vehicle_ms();
+    gcs.wait_vehicle_ms(t + 200);
+    gcs.drain();
+    let mut seqs = Vec::new();
+    while seqs.len() < 500 {
+        if let Some(d) = gcs.next(serve_support::LIMIT)
+            && d.header.system_id == 1
+        {
+            seqs.push(d.header.sequence);
+        }
+    }
+    let back = seqs
+        .windows(2)
+        .filter(|w| (129..=255).contains(&w[1].wrapping_sub(w[0])))
+        .count();
+    assert!((50..=250).contains(&back), "{back} of 500 frames overtaken");
+    sitl.set_param("SIM_PKT_REORDER", 0.0).unwrap();
+
+    // Incoming loss: what the ground station sends never reaches the vehicle.
+    sitl.set_param("SIM_PKT_LOSS_IN", 100.0).unwrap();
+    gcs.param_set_send("SIM_BUOYANCY", 3.0);
+    let t = gcs.vehicle_ms();
+    gcs.wait_vehicle_ms(t + 1_000);
+    assert_eq!(sitl.param("SIM_BUOYANCY").unwrap(), Some(0.0));
+    sitl.set_param("SIM_PKT_LOSS_IN", 0.0).unwrap();
+    assert_eq!(gcs.param_set("SIM_BUOYANCY", 3.0), 3.0);
+
+    // Jitter: 100 ± 50 ms, never out of order.
+    sitl.set_param("SIM_LATENCY_MS", 100.0).unwrap();
+    sitl.set_param("SIM_LATENCY_JIT", 50.0).unwrap();
+    let t = gcs.vehicle_ms();
+    gcs.wait_vehicle_ms(t + 500);
+    gcs.drain();
+    let mut lags = Vec::new();
+    let mut last = 0;
+    while lags.len() < 200 {
+        if let Some(d) = gcs.next(serve_support::LIMIT)
+            && let MavMessage::ATTITUDE(a) = &d.msg
+        {
+            assert!(a.time_boot_ms > last, "out of order");
+            last = a.time_boot_ms;
+            lags.push(sitl.sim_time().as_millis() as f64 - f64::from(a.time_boot_ms));
+        }
+    }
+    let (lo, hi) = lags
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+    // (In-order release pushes a short draw behind a long one: the spread skews late.)
+    assert!(
+        hi - lo > 40.0 && lo >= 40.0 && hi <= 260.0,
+        "lags {lo}..{hi} ms"
+    );
+}
