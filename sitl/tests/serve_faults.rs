@@ -1,6 +1,9 @@
 //! Fault injection through the SIM_ parameters, measured the way a companion would notice it:
 //! a telemetry stall (silence for that long in vehicle time, then SIM_TLM_STALL back to 0), a
-//! one-off depth glitch on the water sensor, a stuck stern plane, packet loss and latency.
+//! one-off depth glitch on the water sensor, a stuck stern plane, packet loss and latency,
+//! duplication, reordering, incoming loss and latency jitter. (The sensor faults' effect on
+//! the messages is `vehicle::faults`' unit tests; the daemon's reaction to each fault is
+//! `daemon_faults.rs`.)
 
 mod serve_support;
 
