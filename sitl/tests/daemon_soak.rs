@@ -1,7 +1,9 @@
 //! Soak: the real `depthhold` binary, a child process, holds on the in-process SITL for a long
 //! stretch of vehicle time — a hold of 10 m and the sine 10 + 2 sin(0.1 t) — and nothing drifts:
 //! the truth's tracking RMS over the last 10 minutes is within 10 % of the first 10 minutes'
-//! (from a minute after engaging), the daemon's resident memory grows by less than 1 MB between
+//! (from a minute after engaging; the truth against the reference interpolated between ticks;
+//! the seconds after a stall of the machine not scored, and counted), the daemon's resident
+//! memory grows by less than 1 MB between
 //! them. The logs' growth per vehicle hour is reported (what `--log-max-mb` must hold; its rule
 //! is tested in `log_budget`).
 //!
@@ -21,6 +23,12 @@ use std::time::{Duration, Instant};
 /// The scoring windows (vehicle s): 10 minutes, the first from a minute after engaging.
 const WINDOW_S: f64 = 600.0;
 const SETTLE_S: f64 = 60.0;
+/// A daemon tick this long (wall s) after the one before is a stall of the machine: at ×20,
+/// 20 ms is 0.4 vehicle s of stale fins. (A quiet machine: none or a few an hour; one core
+/// busy: ~9 in 22 minutes, 99.9 % of gaps under 12 ms.)
+const STALL_WALL_S: f64 = 0.020;
+/// Vehicle seconds after a stall not scored (the error it causes settles within ~2 s).
+const STALL_SCORE_S: f64 = 5.0;
 
 fn env_f64(name: &str, default: f64) -> f64 {
     std::env::var(name)
@@ -69,6 +77,8 @@ fn tick_csv(dir: &Path) -> PathBuf {
 struct Soak {
     first_rms: f64,
     last_rms: f64,
+    /// Daemon stalls in the first and the last window (their aftermath not scored).
+    stalls: (usize, usize),
     rss_first_kb: u64,
     rss_last_kb: u64,
     log_mb_per_h: f64,
@@ -132,7 +142,9 @@ fn soak(name: &str, extra: &str) -> Soak {
         std::thread::sleep(Duration::from_millis(10));
     }
     let rows = read_csv(&tick_csv(&logs));
-    // The truth's error against the daemon's reference at that time (the last tick's z_d).
+    // The truth's error against the daemon's reference at that time: z_d interpolated between
+    // the two ticks around it (the last tick's z_d alone would add the reference's motion since
+    // that tick — up to 4 mm on the sine at 50 Hz — and measure the sampling phase).
     let mut k = 0;
     let errors: Vec<(f64, f64)> = truth
         .iter()
@@ -140,30 +152,54 @@ fn soak(name: &str, extra: &str) -> Soak {
             while k + 1 < rows.len() && rows[k + 1].t <= t {
                 k += 1;
             }
-            let r = rows.get(k)?;
-            (r.state == 1 && (t - r.t).abs() < 0.1).then_some((t, z - r.z_d))
+            let (a, b) = (rows.get(k)?, rows.get(k + 1)?);
+            let engaged = a.state == 1 && b.state == 1 && a.t <= t && b.t - a.t < 0.1;
+            let z_d = a.z_d + (b.z_d - a.z_d) * (t - a.t) / (b.t - a.t);
+            engaged.then_some((t, z - z_d))
         })
         .collect();
-    let window = |from: f64, to: f64| {
-        rms(errors
-            .iter()
-            .filter(|(t, _)| (from..to).contains(t))
-            .map(|&(_, e)| e))
-    };
     assert!(
         errors.len() > 1000,
         "{name}: {} engaged samples",
         errors.len()
     );
+    // A loaded machine that stalls the daemon's process (a tick's wall gap over STALL_WALL_S)
+    // leaves the fins stale for the stall × the speed-up: what follows measures the machine.
+    // The STALL_SCORE_S after each stall are left out of both windows, and counted.
+    let stalls: Vec<f64> = rows
+        .windows(2)
+        .filter(|w| w[1].wall - w[0].wall > STALL_WALL_S)
+        .map(|w| w[1].t)
+        .collect();
+    let stalled = |t: f64| stalls.iter().any(|&s| (s..s + STALL_SCORE_S).contains(&t));
+    let window = |from: f64, to: f64| {
+        rms(errors
+            .iter()
+            .filter(|(t, _)| (from..to).contains(t) && !stalled(*t))
+            .map(|&(_, e)| e))
+    };
+    let minutes: Vec<String> = (0..)
+        .map(|m| errors[0].0 + 60.0 * m as f64)
+        .take_while(|&from| from < errors.last().unwrap().0)
+        .map(|from| format!("{:.2}", 100.0 * window(from, from + 60.0)))
+        .collect();
+    report(&format!(
+        "soak {name}: RMS per minute, stalls not scored (cm): {}",
+        minutes.join(" ")
+    ));
+    let stalls_in = |from: f64, to: f64| stalls.iter().filter(|t| (from..to).contains(*t)).count();
     let t_engaged = errors[0].0;
     let t_last = errors.last().unwrap().0;
     let (mb, hours) = (
         (log_last.1 - log_first.1) as f64 / 1e6,
         (log_last.0 - log_first.0) / 3600.0,
     );
+    let first = (t_engaged + SETTLE_S, t_engaged + SETTLE_S + WINDOW_S);
+    let last = (t_last - WINDOW_S, t_last + 1.0);
     Soak {
-        first_rms: window(t_engaged + SETTLE_S, t_engaged + SETTLE_S + WINDOW_S),
-        last_rms: window(t_last - WINDOW_S, t_last + 1.0),
+        first_rms: window(first.0, first.1),
+        last_rms: window(last.0, last.1),
+        stalls: (stalls_in(first.0, first.1), stalls_in(last.0, last.1)),
         rss_first_kb: rss_first.expect("the first window ended"),
         rss_last_kb: rss_last,
         log_mb_per_h: mb / hours.max(1e-9),
@@ -173,10 +209,12 @@ fn soak(name: &str, extra: &str) -> Soak {
 fn check(name: &str, s: &Soak) {
     let vehicle_s = env_f64("DEPTHHOLD_SOAK_S", 1300.0);
     report(&format!(
-        "soak {name} ({vehicle_s:.0} s of vehicle time): RMS first 10 min {:.2} cm, last 10 min {:.2} cm (ratio {:.3}); RSS {} -> {} kB; logs {:.1} MB per vehicle hour",
+        "soak {name} ({vehicle_s:.0} s of vehicle time): RMS first 10 min {:.2} cm, last 10 min {:.2} cm (ratio {:.3}; machine stalls not scored: {} / {}); RSS {} -> {} kB; logs {:.1} MB per vehicle hour",
         100.0 * s.first_rms,
         100.0 * s.last_rms,
         s.last_rms / s.first_rms,
+        s.stalls.0,
+        s.stalls.1,
         s.rss_first_kb,
         s.rss_last_kb,
         s.log_mb_per_h
