@@ -261,9 +261,11 @@ pub fn param_messages(data: &[u8]) {
                 "{} stored as {v}, which its own rule refuses",
                 def.name
             );
-            round_trip(store);
         }
     }
+    // Once per sequence (it renders and reloads the whole table: per change it was most of
+    // the harness's time): whatever the messages did, the saved file loads back identical.
+    round_trip(server.store());
 }
 
 /// The file a save writes of `store` loads back to the same values.

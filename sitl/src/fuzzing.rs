@@ -3,7 +3,7 @@
 //! path, with what must hold whatever they are. A panic is the finding; returning is a pass.
 //!
 //! - [`scenario`]: scenario text into `Scenario::parse` (relative paths anchored in a directory
-//!   that does not exist); a scenario that parses is flown for at most 2 s of vehicle time.
+//!   that does not exist); a scenario that parses is flown for at most 0.5 s of vehicle time.
 //! - [`json_packets`]: a sequence of datagrams — each a length byte, then that many bytes — into
 //!   the JSON-physics backend as ArduPilot's SITL sends them (servo packets, repeats, gaps,
 //!   restarts). Every reply is one line of JSON framed by newlines with finite numbers.
@@ -16,8 +16,9 @@ use crate::vehicle::world::WorldConfig;
 use std::path::Path;
 use std::sync::OnceLock;
 
-/// Vehicle time a parsed scenario is flown for (s): enough to step every part once.
-const FLY_S: f64 = 2.0;
+/// Vehicle time a parsed scenario is flown for (s): enough to step every part (25 ticks at
+/// the default 50 Hz; a fault or an event must come within it to be reached).
+const FLY_S: f64 = 0.5;
 
 /// Scenario text into the parser, and a short flight of what parses.
 pub fn scenario(data: &[u8]) {

@@ -134,6 +134,22 @@ fn values_outside_their_rules_are_refused() {
         2,
         &["pressure_dropout", "probability"],
     );
+    // A rate beyond any vehicle's would fly for hours: refused, not a hang.
+    error_at(
+        "duration_s = 10.0\ncontrol_rate_hz = 1e9\n",
+        2,
+        &["control_rate_hz", "1000 Hz"],
+    );
+    error_at(
+        "duration_s = 10.0\n[plant]\nphysics_rate_hz = 1e7\n",
+        3,
+        &["physics_rate_hz", "10000 Hz"],
+    );
+    error_at(
+        "duration_s = 10.0\n[sensors]\npressure_rate_hz = 5e6\n",
+        2,
+        &["pressure_rate_hz", "1000 Hz"],
+    );
 }
 
 #[test]

@@ -52,6 +52,10 @@ pub enum RollTorque {
     Propeller,
 }
 
+/// The fastest physics rate a plant accepts (Hz): an RK4 step of 0.1 ms. Beyond it a second of
+/// vehicle time costs minutes, and a mistyped rate would look like a hang.
+pub const MAX_PHYSICS_RATE_HZ: f64 = 10_000.0;
+
 /// Everything about a plant run that is not the vehicle's hydrodynamics.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantConfig {
@@ -106,8 +110,13 @@ impl PlantConfig {
     }
 
     pub(crate) fn problem(&self) -> Option<String> {
-        if !(self.physics_rate_hz.is_finite() && self.physics_rate_hz > 0.0) {
-            return Some("physics_rate_hz must be a positive number".into());
+        if !(self.physics_rate_hz.is_finite()
+            && self.physics_rate_hz > 0.0
+            && self.physics_rate_hz <= MAX_PHYSICS_RATE_HZ)
+        {
+            return Some(format!(
+                "physics_rate_hz must be a positive number up to {MAX_PHYSICS_RATE_HZ}"
+            ));
         }
         if !(self.moment_noise_interval_s.is_finite() && self.moment_noise_interval_s > 0.0) {
             return Some("moment_noise_interval_s must be a positive number".into());

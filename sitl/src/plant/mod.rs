@@ -21,7 +21,7 @@ mod trim;
 
 pub use actuators::ActuatorLimits;
 pub use coefficients::Coefficients;
-pub use config::{ActuatorCommand, PlantConfig, Propulsion, RollTorque};
+pub use config::{ActuatorCommand, MAX_PHYSICS_RATE_HZ, PlantConfig, Propulsion, RollTorque};
 pub use environment::{Disturbance, Environment};
 pub use integrate::rk4_step;
 pub use linearise::{InputVar, Linearisation, StateVar, linearise};

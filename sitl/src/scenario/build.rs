@@ -8,7 +8,8 @@ use super::{
     VehicleSetup,
 };
 use crate::plant::{
-    ActuatorLimits, Environment, InitialState, Model, Origin, PlantConfig, RollTorque,
+    ActuatorLimits, Environment, InitialState, MAX_PHYSICS_RATE_HZ, Model, Origin, PlantConfig,
+    RollTorque,
 };
 use crate::sensors::{Dropout, DvlFrame, SensorConfig, Sensors, Timing};
 use depthhold::control::Target;
@@ -18,6 +19,11 @@ use nalgebra::Vector3;
 use std::ops::Range;
 use std::path::Path;
 use toml::Spanned;
+
+/// The fastest control loop a scenario flies (Hz; the daemon's DH_RATE_HZ stops at 400).
+const MAX_CONTROL_RATE_HZ: f64 = 1000.0;
+/// The fastest sensor stream a scenario asks for (Hz).
+const MAX_SENSOR_RATE_HZ: f64 = 1000.0;
 /// The file being read: its path and text, for `file:line` in errors.
 pub(super) struct Ctx<'a> {
     path: &'a Path,
@@ -113,6 +119,21 @@ impl<'a> Ctx<'a> {
         }
     }
 
+    /// A rate (Hz): positive and at most `max` (a mistyped 1e9 would fly for hours).
+    pub(super) fn rate(
+        &self,
+        key: &str,
+        v: &Spanned<f64>,
+        max: f64,
+    ) -> Result<f64, ScenarioError> {
+        let x = self.positive(key, v)?;
+        if x <= max {
+            Ok(x)
+        } else {
+            Err(self.value(v.span(), key, format!("{x} is above the {max} Hz this accepts")))
+        }
+    }
+
     fn non_negative(&self, key: &str, v: &Spanned<f64>) -> Result<f64, ScenarioError> {
         let x = *v.get_ref();
         if x.is_finite() && x >= 0.0 {
@@ -198,7 +219,7 @@ impl<'a> Ctx<'a> {
             ..PlantConfig::default()
         };
         if let Some(v) = &p.physics_rate_hz {
-            plant.physics_rate_hz = self.positive("plant.physics_rate_hz", v)?;
+            plant.physics_rate_hz = self.rate("plant.physics_rate_hz", v, MAX_PHYSICS_RATE_HZ)?;
         }
         let fin_max = match &p.fin_max_deg {
             Some(v) => {
@@ -480,9 +501,10 @@ impl<'a> Ctx<'a> {
             dropout: outages.clone().map_or(Dropout::Never, Dropout::Intervals),
         };
         let rate = |key: &str, v: Option<f64>| match v {
-            Some(x) if !(x.is_finite() && x > 0.0) => {
-                Err(fail(key, format!("{x} must be a positive number")))
-            }
+            Some(x) if !(x.is_finite() && x > 0.0 && x <= MAX_SENSOR_RATE_HZ) => Err(fail(
+                key,
+                format!("{x} must be a positive number up to {MAX_SENSOR_RATE_HZ} Hz"),
+            )),
             other => Ok(other),
         };
         let rates = SensorRates {
@@ -563,7 +585,7 @@ impl<'a> Ctx<'a> {
             })?;
 
         let control_rate_hz = match &repr.control_rate_hz {
-            Some(v) => Some(self.positive("control_rate_hz", v)?),
+            Some(v) => Some(self.rate("control_rate_hz", v, MAX_CONTROL_RATE_HZ)?),
             None => None,
         };
         let reference = match &repr.reference {
