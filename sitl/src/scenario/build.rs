@@ -120,17 +120,16 @@ impl<'a> Ctx<'a> {
     }
 
     /// A rate (Hz): positive and at most `max` (a mistyped 1e9 would fly for hours).
-    pub(super) fn rate(
-        &self,
-        key: &str,
-        v: &Spanned<f64>,
-        max: f64,
-    ) -> Result<f64, ScenarioError> {
+    pub(super) fn rate(&self, key: &str, v: &Spanned<f64>, max: f64) -> Result<f64, ScenarioError> {
         let x = self.positive(key, v)?;
         if x <= max {
             Ok(x)
         } else {
-            Err(self.value(v.span(), key, format!("{x} is above the {max} Hz this accepts")))
+            Err(self.value(
+                v.span(),
+                key,
+                format!("{x} is above the {max} Hz this accepts"),
+            ))
         }
     }
 
