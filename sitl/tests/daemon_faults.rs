@@ -312,9 +312,15 @@ fn an_autopilot_reboot_mid_hold_commands_nothing_until_re_armed() {
 }
 
 #[test]
-fn a_stern_plane_jammed_at_five_degrees_latches_a_surfacing_failsafe() {
+fn a_stern_plane_jammed_at_five_degrees_latches_a_failsafe_that_rises_on_buoyancy() {
     let _one = serial();
     let mut rig = holding(&[]);
+    // Trimmed slightly positive as a vehicle is (DSTO's B − W = 3.34 N, auv-model.md 2.5):
+    // with fins that do not answer, its buoyancy is the way up.
+    rig.sitl.set_param("SIM_BUOYANCY", 3.34).unwrap();
+    let now = rig.sim_time();
+    rig.record_until(now + 30.0);
+    assert_eq!(rig.state(), 1);
     rig.sitl.set_param("SIM_FIN_JAM_DEG", 5.0).unwrap();
     rig.sitl.set_param("SIM_FIN_STUCK", 2.0).unwrap();
     let t = rig.sim_time();
@@ -331,9 +337,23 @@ fn a_stern_plane_jammed_at_five_degrees_latches_a_surfacing_failsafe() {
     let worst = worst_error(&trace);
     // Latched: it stays (surfacing) while armed and enabled.
     let now = rig.sim_time();
-    rig.record_until(now + 5.0);
+    let after = rig.record_until(now + 60.0);
     assert_eq!(rig.state(), 2, "latched");
-    let why = if said(&rig, "DH_FS_TRACK") {
+    let z_latch = trace.last().map_or(f64::NAN, |s| s.plant.depth());
+    let z_end = after.last().map_or(f64::NAN, |s| s.plant.depth());
+    let z_max = after
+        .iter()
+        .map(|s| s.plant.depth())
+        .fold(z_latch, f64::max);
+    let pitch_end = after
+        .last()
+        .map_or(f64::NAN, |s| s.plant.pitch().to_degrees());
+    report(&format!(
+        "stern plane jammed at +5 deg, after the latch: depth {z_latch:.2} m at the latch, deepest {z_max:.2} m, {z_end:.2} m 60 s later, pitch {pitch_end:.1} deg"
+    ));
+    let why = if said(&rig, "DH_FS_FIN_S") {
+        "the stern plane does not answer (DH_FS_FIN_S)"
+    } else if said(&rig, "DH_FS_TRACK") {
         "off its reference (DH_FS_TRACK)"
     } else if said(&rig, "DH_DEPTH_MAX") {
         "DH_DEPTH_MAX"
@@ -345,5 +365,16 @@ fn a_stern_plane_jammed_at_five_degrees_latches_a_surfacing_failsafe() {
     report(&format!(
         "stern plane jammed at +5 deg: FAILSAFE latched after {latched_at:.1} s ({why}), depth off by {worst:.2} m by then"
     ));
-    assert!(latched_at < 15.0, "{latched_at:.1} s");
+    assert!(latched_at < 5.0, "{latched_at:.1} s");
+    assert!(said(&rig, "DH_FS_FIN_S"), "{}", rig.all_texts());
+    // Coasting a few metres along the jam while the propeller winds down (measured 3.0 m;
+    // with the propeller on it was 43 m in 60 s), then rising on buoyancy.
+    assert!(
+        z_max < z_latch + 5.0,
+        "deepest {z_max:.2} m after {z_latch:.2} m"
+    );
+    assert!(
+        z_end < z_latch - 2.0,
+        "{z_end:.2} m 60 s after {z_latch:.2} m"
+    );
 }

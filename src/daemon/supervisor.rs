@@ -15,7 +15,14 @@
 //! 8. ENGAGED with the depth off its reference by more than DH_FS_TRACK for DH_FS_TRACK_S
 //!    → latch FAILSAFE(Tracking): surface (the hold has lost its authority: a stern plane
 //!    that does not answer its servo, a vehicle far too heavy).
-//! 9. Otherwise all is well: IDLE engages at once; a recoverable FAILSAFE engages only after
+//! 9. ENGAGED with the stern plane commanded at its limit on one side for DH_FS_FIN_S while
+//!    the pitch rate never turned that way by FIN_TOWARD → latch FAILSAFE(FinResponse):
+//!    fins neutral and the propeller stopped, to rise on the vehicle's buoyancy (a stern plane
+//!    jammed or disconnected: a healthy one at its limit turns the pitch its way within a
+//!    second, so this sees it before the depth is far off; the fins cannot surface it, and
+//!    the propeller would drive it along the jam — 53 m down in 60 s behind a plane jammed
+//!    5° nose-down).
+//! 10. Otherwise all is well: IDLE engages at once; a recoverable FAILSAFE engages only after
 //!    DH_FS_RECOVER seconds (vehicle time) of uninterrupted good data; ENGAGED stays.
 
 use std::fmt;
@@ -33,12 +40,18 @@ pub enum Failsafe {
     PitchLimit,
     /// Depth off its reference by more than DH_FS_TRACK for DH_FS_TRACK_S. Latched.
     Tracking,
+    /// The stern plane at its limit for DH_FS_FIN_S and the pitch not turning its way. Latched;
+    /// neutral (rise on buoyancy), not the fin-driven surfacing.
+    FinResponse,
 }
 
 impl Failsafe {
     /// A latched failsafe holds until DH_ENABLE is toggled.
     pub fn latched(self) -> bool {
-        matches!(self, Self::DepthLimit | Self::PitchLimit | Self::Tracking)
+        matches!(
+            self,
+            Self::DepthLimit | Self::PitchLimit | Self::Tracking | Self::FinResponse
+        )
     }
 }
 
@@ -141,6 +154,8 @@ pub struct Limits {
     /// DH_FS_TRACK (m; 0 = off) and DH_FS_TRACK_S (s of vehicle time).
     pub track: f64,
     pub track_s: f64,
+    /// DH_FS_FIN_S (s of vehicle time; 0 = off).
+    pub fin_s: f64,
 }
 
 impl Limits {
@@ -151,6 +166,7 @@ impl Limits {
             recover: f64::from(p.get("DH_FS_RECOVER")),
             track: f64::from(p.get("DH_FS_TRACK")),
             track_s: f64::from(p.get("DH_FS_TRACK_S")),
+            fin_s: f64::from(p.get("DH_FS_FIN_S")),
         }
     }
 }
@@ -170,7 +186,15 @@ pub struct Inputs {
     pub pitch: f64,
     /// Depth minus its reference at the last tick (m); NaN when unknown.
     pub depth_error: f64,
+    /// The stern plane's command in effect: the sign of the pitch acceleration it asks for
+    /// (+1 or −1, in the law's frame, the sign of F_s·δs) when at its limit, else 0.
+    pub fin_push: f64,
+    /// Pitch rate q (rad/s, the law's frame); read only when `fresh && finite`.
+    pub pitch_rate: f64,
 }
+
+/// The pitch rate (rad/s) toward its command that shows a stern plane at its limit answers.
+pub const FIN_TOWARD: f64 = 0.5 * std::f64::consts::PI / 180.0;
 
 #[derive(Debug, Clone)]
 pub struct Supervisor {
@@ -181,6 +205,9 @@ pub struct Supervisor {
     good_since: Option<f64>,
     /// Vehicle time since which the depth has been off its reference beyond DH_FS_TRACK.
     off_track_since: Option<f64>,
+    /// Since when (vehicle time) and on which side the stern plane has been at its limit
+    /// with the pitch rate never turning that way.
+    fin_unanswered: Option<(f64, f64)>,
 }
 
 impl Supervisor {
@@ -191,6 +218,7 @@ impl Supervisor {
             latch: None,
             good_since: None,
             off_track_since: None,
+            fin_unanswered: None,
         }
     }
 
@@ -265,6 +293,8 @@ impl Supervisor {
             Some(Failsafe::PitchLimit)
         } else if self.off_track(t, i) {
             Some(Failsafe::Tracking)
+        } else if self.fin_unanswered(t, i) {
+            Some(Failsafe::FinResponse)
         } else {
             None
         };
@@ -310,6 +340,29 @@ impl Supervisor {
         t - since >= self.limits.track_s
     }
 
+    /// Whether an engaged hold has had its stern plane at its limit on one side for
+    /// DH_FS_FIN_S without the pitch rate once turning that way by FIN_TOWARD (judged at ticks
+    /// only).
+    fn fin_unanswered(&mut self, t: Option<f64>, i: &Inputs) -> bool {
+        let Some(t) = t else {
+            return false;
+        };
+        let side = i.fin_push;
+        let pushing = self.state == State::Engaged && self.limits.fin_s > 0.0 && side != 0.0;
+        let answered = i.pitch_rate * side >= FIN_TOWARD;
+        if !pushing || answered {
+            self.fin_unanswered = None;
+            return false;
+        }
+        match self.fin_unanswered {
+            Some((since, s)) if s == side => t - since >= self.limits.fin_s,
+            _ => {
+                self.fin_unanswered = Some((t, side));
+                false
+            }
+        }
+    }
+
     fn finish(&mut self, next: State, cause: Cause) -> Step {
         let from = self.state;
         self.state = next;
@@ -331,6 +384,7 @@ fn output_of(s: State) -> Output {
     match s {
         State::Idle => Output::Off,
         State::Engaged => Output::Control,
+        State::Failsafe(Failsafe::FinResponse) => Output::Neutral,
         State::Failsafe(f) if f.latched() => Output::Surface,
         State::Failsafe(_) => Output::Neutral,
     }
@@ -347,6 +401,7 @@ mod tests {
             recover: 1.0,
             track: 2.0,
             track_s: 5.0,
+            fin_s: 2.0,
         }
     }
 
@@ -359,6 +414,8 @@ mod tests {
             depth: 10.0,
             pitch: 0.05,
             depth_error: 0.0,
+            fin_push: 0.0,
+            pitch_rate: 0.0,
         }
     }
 
@@ -685,5 +742,68 @@ mod tests {
         quiet.step(Some(0.0), &good());
         assert_eq!(quiet.step(Some(100.0), &off(50.0)).state, State::Engaged);
         assert_eq!(s.step(Some(200.0), &off(f64::NAN)).state, State::Engaged);
+    }
+
+    #[test]
+    fn a_stern_plane_at_its_limit_that_does_not_turn_the_pitch_latches_fin_response() {
+        let deg = std::f64::consts::PI / 180.0;
+        let pushing = |side: f64, q_deg: f64| Inputs {
+            fin_push: side,
+            pitch_rate: q_deg * deg,
+            ..good()
+        };
+        let mut s = Supervisor::new(limits());
+        s.step(Some(0.0), &good());
+        // A healthy plane: at its limit nose-up while the nose still falls, then the pitch
+        // turns its way within the span — never a failsafe, however often.
+        for round in 0..5 {
+            let t0 = 1.0 + 3.0 * f64::from(round);
+            for k in 0..15 {
+                let q = -3.0 + 0.4 * f64::from(k);
+                let st = s.step(Some(t0 + 0.1 * f64::from(k)), &pushing(1.0, q));
+                assert_eq!(st.state, State::Engaged, "round {round}, q {q}");
+            }
+        }
+        // Switching sides restarts the span.
+        for k in 0..15 {
+            s.step(Some(20.0 + 0.1 * f64::from(k)), &pushing(1.0, 0.0));
+        }
+        for k in 0..15 {
+            let st = s.step(Some(21.5 + 0.1 * f64::from(k)), &pushing(-1.0, 0.0));
+            assert_eq!(st.state, State::Engaged);
+        }
+        s.step(Some(25.0), &good());
+        // Jammed: at its limit nose-down for 2 s while the pitch rate stays nose-up.
+        let mut latched = None;
+        for k in 0..30 {
+            let t = 30.0 + 0.1 * f64::from(k);
+            if s.step(Some(t), &pushing(-1.0, 1.0)).state != State::Engaged {
+                latched = Some(t - 30.0);
+                break;
+            }
+        }
+        let after = latched.expect("latched");
+        assert!((after - 2.0).abs() < 0.15, "{after}");
+        assert_eq!(
+            s.output(),
+            Output::Neutral,
+            "the propeller stopped, fins neutral"
+        );
+        assert_eq!(
+            s.step(Some(40.0), &good()).state,
+            State::Failsafe(Failsafe::FinResponse),
+            "latched"
+        );
+        // Off with 0; the watchdog (no vehicle time) never judges it.
+        let mut off = Supervisor::new(Limits {
+            fin_s: 0.0,
+            ..limits()
+        });
+        off.step(Some(0.0), &good());
+        for k in 0..100 {
+            let st = off.step(Some(0.1 * f64::from(k)), &pushing(1.0, -2.0));
+            assert_eq!(st.state, State::Engaged);
+            assert_eq!(off.step(None, &pushing(1.0, -2.0)).state, State::Engaged);
+        }
     }
 }

@@ -31,6 +31,8 @@ impl Core {
             depth: s.map_or(f64::NAN, |s| s.z),
             pitch: s.map_or(f64::NAN, |s| s.attitude.pitch),
             depth_error: self.last_z_err,
+            fin_push: 0.0,
+            pitch_rate: f64::NAN,
         };
         let step = self.supervisor.step(None, &inputs);
         self.act_on_step(step, None, wall, out);

@@ -173,6 +173,8 @@ impl Core {
                 depth: f64::NAN,
                 pitch: f64::NAN,
                 depth_error: f64::NAN,
+                fin_push: 0.0,
+                pitch_rate: f64::NAN,
             };
             let step = self.supervisor.step(None, &inputs);
             self.act_on_step(step, None, wall, out);

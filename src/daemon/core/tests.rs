@@ -52,6 +52,8 @@ impl Rig {
         // and its depth jumps as no vehicle's does, to be followed at the 10th sample.
         store.set("DH_FS_FROZEN", 0.0).unwrap();
         store.set("DH_EST_JUMP", 0.15).unwrap();
+        // Nor does its pitch answer the fins (the stern-plane check has its own tests).
+        store.set("DH_FS_FIN_S", 0.0).unwrap();
         for (n, v) in set {
             store.set(n, *v).unwrap();
         }
@@ -1186,4 +1188,79 @@ fn a_reading_that_stands_still_is_stale_and_comes_back_when_it_moves() {
             .iter()
             .any(|t| t.contains("attitude has not changed"))
     );
+}
+
+/// Engaged at 10 m, level, with a 1° fin limit; then 4 s of the script's pitch `pitch_deg(t)`.
+/// The law asks for level pitch: a pitch off level puts the plane at its limit.
+fn a_plane_at_its_limit(pitch_deg: impl Fn(f64) -> f64) -> Rig {
+    let mut r = Rig::new(&[("DH_FS_FIN_S", 2.0), ("DH_FIN_MAX", 1.0)]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(100, 10.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    r.take_sent();
+    for k in 0..200 {
+        r.step(10.0, pitch_deg(0.02 * f64::from(k + 1)).to_radians());
+    }
+    r
+}
+
+#[test]
+fn a_stern_plane_that_turns_the_pitch_its_way_is_left_alone() {
+    // Nose up 10° in a second, then falling back at 2°/s as the plane at its limit asks.
+    let r = a_plane_at_its_limit(|t| {
+        if t < 1.0 {
+            10.0 * t
+        } else {
+            10.0 - 2.0 * (t - 1.0)
+        }
+    });
+    // The longest run of ticks at the limit: longer than DH_FS_FIN_S, so the pitch's answer
+    // is what kept it engaged.
+    let (mut run, mut longest) = (0, 0);
+    for row in &r.rows[r.rows.len() - 200..] {
+        run = if row.stern.abs() >= 0.95_f64.to_radians() {
+            run + 1
+        } else {
+            0
+        };
+        longest = longest.max(run);
+    }
+    assert!(longest > 125, "at the limit for {longest} ticks in a row");
+    assert_eq!(r.core.state(), State::Engaged, "{:?}", r.texts());
+}
+
+#[test]
+fn a_stern_plane_that_does_not_answer_latches_neutral_with_the_propeller_stopped() {
+    // The plane at its limit nose-down, the pitch rising on at 0.7°/s all the same.
+    let mut r = a_plane_at_its_limit(|t| 0.7 * t);
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::FinResponse));
+    let latched = r
+        .rows
+        .iter()
+        .position(|row| row.state == State::Failsafe(Failsafe::FinResponse))
+        .unwrap();
+    let pushing = r.rows[..latched]
+        .iter()
+        .rev()
+        .take_while(|row| row.stern.abs() >= 0.95_f64.to_radians())
+        .count();
+    assert!(
+        (95..=105).contains(&pushing),
+        "latched after {pushing} ticks at the limit (DH_FS_FIN_S 2 s = 100)"
+    );
+    assert!(
+        r.texts()
+            .iter()
+            .any(|t| t.contains("DH_FS_FIN_S") && t.contains("propeller stopped")),
+        "{:?}",
+        r.texts()
+    );
+    // Neutral on every channel it drives, and it stays so (latched) whatever the pitch does.
+    r.steps(100, 10.0, 0.0);
+    let cmds = servos(&r.take_sent());
+    assert!(!cmds.is_empty());
+    let last: std::collections::BTreeMap<u8, u16> = cmds.into_iter().collect();
+    assert!(last.values().all(|&p| p == 1500), "{last:?}");
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::FinResponse));
 }

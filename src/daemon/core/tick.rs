@@ -30,6 +30,8 @@ impl Core {
             depth: state.map_or(f64::NAN, |s| s.z),
             pitch: state.map_or(f64::NAN, |s| s.attitude.pitch),
             depth_error: self.last_z_err,
+            fin_push: self.fin_push(),
+            pitch_rate: state.map_or(f64::NAN, |s| s.attitude.q),
         };
         self.last_state = state;
         let step = self.supervisor.step(Some(t), &inputs);
@@ -191,11 +193,28 @@ impl Core {
                 self.last_z_err.abs(),
                 self.supervisor.limits().track_s
             ),
+            Failsafe::FinResponse => format!(
+                "FAILSAFE latched: stern plane at its limit for {} s and the pitch not turning its way (DH_FS_FIN_S: jammed?): fins neutral, propeller stopped, rising on buoyancy until DH_ENABLE is toggled",
+                self.supervisor.limits().fin_s
+            ),
             Failsafe::PitchLimit => format!(
                 "FAILSAFE latched: pitch {:.0} deg beyond DH_FS_PITCH {:.0} deg: surfacing until DH_ENABLE is toggled",
                 s.map_or(f64::NAN, |s| s.attitude.pitch.to_degrees()),
                 self.supervisor.limits().pitch_max.to_degrees()
             ),
+        }
+    }
+
+    /// The stern-plane command in effect (the last tick's) as the supervisor's `fin_push`: the
+    /// sign of the pitch acceleration it asks for, sign(F_s·δs), when within 5 % of DH_FIN_MAX.
+    fn fin_push(&self) -> f64 {
+        let stern = self.last_row.map_or(f64::NAN, |r| r.stern);
+        let limit = f64::from(self.params.get("DH_FIN_MAX")).to_radians();
+        let push = f64::from(self.params.get("DH_FS")) * stern;
+        if stern.abs() >= 0.95 * limit && push != 0.0 {
+            push.signum()
+        } else {
+            0.0
         }
     }
 
