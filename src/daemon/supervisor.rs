@@ -20,10 +20,10 @@
 //!    fins neutral and the propeller stopped, to rise on the vehicle's buoyancy (a stern plane
 //!    jammed or disconnected: a healthy one at its limit turns the pitch its way within a
 //!    second, so this sees it before the depth is far off; the fins cannot surface it, and
-//!    the propeller would drive it along the jam — 53 m down in 60 s behind a plane jammed
+//!    the propeller would drive it along the jam — 43 m deeper in 60 s behind a plane jammed
 //!    5° nose-down).
 //! 10. Otherwise all is well: IDLE engages at once; a recoverable FAILSAFE engages only after
-//!    DH_FS_RECOVER seconds (vehicle time) of uninterrupted good data; ENGAGED stays.
+//!     DH_FS_RECOVER seconds (vehicle time) of uninterrupted good data; ENGAGED stays.
 
 use std::fmt;
 
