@@ -204,13 +204,18 @@ fn check_servos(out: &Out) {
     }
 }
 
+/// Messages of one [`param_messages`] input.
+const MAX_MESSAGES: usize = 64;
+
 /// A sequence of PARAM_* requests into the parameter server (see the module comment). Each
 /// request takes 22 bytes: kind, a name selector, 16 name bytes, the f32 value.
 pub fn param_messages(data: &[u8]) {
     let mut server = ParamServer::new(ParamStore::daemon(), 1, DAEMON_COMPID).expect("table");
     let gcs = messages::header(255, 190);
     let names: Vec<&'static str> = server.store().defs().iter().map(|d| d.name).collect();
-    for chunk in data.chunks(22) {
+    // At most MAX_MESSAGES a sequence: the fuzzer grows inputs to tens of KB, and a longer
+    // sequence reaches no new state while it costs its length in every execution.
+    for chunk in data.chunks(22).take(MAX_MESSAGES) {
         let [kind, select, rest @ ..] = chunk else {
             break;
         };

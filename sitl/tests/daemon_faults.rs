@@ -37,9 +37,15 @@ fn report(line: &str) {
     let _ = writeln!(std::io::stderr(), "fault matrix: {line}");
 }
 
-/// The CSV rows from vehicle time `from` on.
-fn rows_after(rows: &[CsvRow], from: f64) -> Vec<CsvRow> {
-    rows.iter().filter(|r| r.t >= from).copied().collect()
+/// Stop the daemon; its CSV rows from vehicle time `from` to the stop. Not its shutdown's: from
+/// the stop on it ticks with its outputs neutral (the plane no longer answers, so the
+/// stern-plane check latches there, rightly).
+fn stop_rows_from(rig: &mut Rig, from: f64) -> Vec<CsvRow> {
+    let stop = rig.sim_time();
+    let rows = rig.stop_daemon();
+    rows.into_iter()
+        .filter(|r| (from..=stop).contains(&r.t))
+        .collect()
 }
 
 /// A sensor fault that makes the data stale: FAILSAFE with the fins neutral while it lasts,
@@ -95,9 +101,8 @@ fn a_lasting_depth_glitch_is_rejected_and_the_fins_go_neutral_meanwhile() {
         "over"
     );
     let worst = worst_error(&trace);
-    let rows = rig.stop_daemon();
-    let during = rows_after(&rows, t);
-    let glitches = rows.last().unwrap().glitches;
+    let during = stop_rows_from(&mut rig, t);
+    let glitches = during.last().unwrap().glitches;
     let failsafe = during.iter().filter(|r| r.state == 2).count();
     report(&format!(
         "depth +5 m for 1 s: worst error {:.1} cm, {glitches} samples rejected, FAILSAFE {:.2} s",
@@ -203,8 +208,10 @@ fn thirty_percent_loss_both_ways_holds_without_a_failsafe() {
     let trace = rig.record_until(t + 60.0);
     let worst = worst_error(&trace[trace.len() / 6..]);
     let rms = daemon_support::rms(trace.iter().map(|s| s.plant.depth() - 10.0));
-    let rows = rig.stop_daemon();
-    let not_engaged = rows_after(&rows, t).iter().filter(|r| r.state != 1).count();
+    let not_engaged = stop_rows_from(&mut rig, t)
+        .iter()
+        .filter(|r| r.state != 1)
+        .count();
     report(&format!(
         "30 % loss both ways, 60 s: RMS {:.2} cm, worst {:.2} cm, {not_engaged} ticks not ENGAGED",
         100.0 * rms,
@@ -222,8 +229,10 @@ fn hold_with_latency(rate_hz: f32) -> (f64, f64) {
     let trace = rig.record_until(t + 60.0);
     let settled = &trace[trace.len() / 3..];
     let rms = daemon_support::rms(settled.iter().map(|s| s.plant.depth() - 10.0));
-    let rows = rig.stop_daemon();
-    let not_engaged = rows_after(&rows, t).iter().filter(|r| r.state != 1).count();
+    let not_engaged = stop_rows_from(&mut rig, t)
+        .iter()
+        .filter(|r| r.state != 1)
+        .count();
     assert_eq!(
         not_engaged, 0,
         "{rate_hz} Hz: a failsafe under 200 ms latency"
@@ -257,8 +266,7 @@ fn duplicated_and_reordered_datagrams_never_run_a_tick_backwards() {
     let t = rig.sim_time();
     let trace = rig.record_until(t + 30.0);
     let worst = worst_error(&trace);
-    let rows = rig.stop_daemon();
-    let during = rows_after(&rows, t);
+    let during = stop_rows_from(&mut rig, t);
     assert!(
         during.windows(2).all(|w| w[1].t > w[0].t),
         "a tick ran backwards or twice"
@@ -270,8 +278,20 @@ fn duplicated_and_reordered_datagrams_never_run_a_tick_backwards() {
         100.0 * worst
     ));
     assert!(!said(&rig, "rebooted"), "{:?}", rig.texts);
-    assert_eq!(not_engaged, 0);
-    assert!(ticks_per_s > 45.0, "{ticks_per_s} ticks/s");
+    assert_eq!(
+        not_engaged,
+        0,
+        "{:?} {}",
+        during
+            .iter()
+            .filter(|r| r.state != 1)
+            .map(|r| (r.t, r.state))
+            .collect::<Vec<_>>(),
+        rig.all_texts()
+    );
+    // An overtaken ATTITUDE (it closes a tick) is older than its stream's newest: dropped,
+    // its tick not run. 20 % reordered: ~40 ticks a second.
+    assert!(ticks_per_s > 35.0, "{ticks_per_s} ticks/s");
     assert!(worst < 0.02, "{worst:.3} m");
 }
 

@@ -250,6 +250,37 @@ def test_ardusub_telemetry_stall_goes_neutral_and_the_hold_resumes(ardusub_rigs)
     assert worst < 0.05
 
 
+def test_ardusub_a_jammed_stern_plane_latches_the_fins_at_trim_and_the_propeller_off(ardusub_rigs):
+    """The stern plane jams at +5 degrees (json-physics' SIM_FIN_STUCK 2) in a 5 m hold of a
+    vehicle trimmed 3.34 N light: within DH_FS_FIN_S and a few ticks the daemon says why and
+    latches FAILSAFE; ArduSub's outputs go to trim, the propeller's too, and the vehicle rises
+    on its buoyancy."""
+    rig = ardusub_rigs()
+    g = rig.gcs
+    servos = request_servo_outputs(g)
+    t0 = rig.engage()
+    assert rig.physics.set("SIM_BUOYANCY", 3.34) == pytest.approx(3.34)
+    g.run_until(t0 + 60)
+    assert rig.physics.set("SIM_FIN_JAM_DEG", 5) == 5
+    assert rig.physics.set("SIM_FIN_STUCK", 2) == 2
+    jam = rig.physics.truth()["t"]
+    t_latch, _, text = g.text("DH_FS_FIN_S", since=jam - 0.5)
+    z_latch = rig.physics.depth_at(t_latch)
+    g.run_until(t_latch + 60)
+    z_end = rig.physics.depth_at(t_latch + 59)
+    deepest = max(rig.physics.depth_at(t_latch + 0.5 * k) for k in range(118))
+    after = [r for r in servos if r[0] >= t_latch + 0.5]
+    print(f"\njammed at +5 deg: latched {t_latch - jam:.1f} s after ({text!r}); depth "
+          f"{z_latch:.2f} m then, deepest {deepest:.2f} m, {z_end:.2f} m 59 s later; "
+          f"{len(after)} SERVO_OUTPUT_RAW after, all at trim: "
+          f"{all(r[1:] == (TRIM, TRIM, TRIM) for r in after)}")
+    assert t_latch - jam < 5.0
+    assert "FAILSAFE latched" in text
+    assert len(after) > 100 and all(r[1:] == (TRIM, TRIM, TRIM) for r in after), after[:3]
+    assert deepest < z_latch + 5.0
+    assert z_end < z_latch - 1.0
+
+
 @pytest.mark.parametrize("mode", [0, 2], ids=["do_set_servo", "script"])
 def test_ardusub_watchdog_puts_the_fins_at_trim_when_the_daemon_is_killed(ardusub_rigs, mode):
     """depthhold-watchdog.lua on ArduSub: the daemon is killed (SIGKILL: no neutral from it)

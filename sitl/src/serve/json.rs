@@ -150,7 +150,7 @@ impl JsonBackend {
     /// A backend for `config` with the SITL table's values `params` (the SIM_ channel map).
     pub fn new(config: WorldConfig, params: ParamStore) -> Result<Self, WorldError> {
         let mut world = World::new(&config)?;
-        world.set_fin_stuck(params.get("SIM_FIN_STUCK") != 0.0);
+        fin_fault(&mut world, &params, true);
         Ok(Self {
             world,
             config,
@@ -176,12 +176,12 @@ impl JsonBackend {
         &self.params
     }
 
-    /// Change one SITL parameter (validated; on `Err` nothing changes). SIM_FIN_STUCK
-    /// freezes or frees the stern plane at once.
+    /// Change one SITL parameter (validated; on `Err` nothing changes). SIM_FIN_STUCK and
+    /// SIM_FIN_JAM_DEG act on the stern plane at once.
     pub fn set_param(&mut self, name: &str, value: f32) -> Result<(), ParamError> {
         self.params.set(name, value)?;
-        if name == "SIM_FIN_STUCK" {
-            self.world.set_fin_stuck(value != 0.0);
+        if name == "SIM_FIN_STUCK" || name == "SIM_FIN_JAM_DEG" {
+            fin_fault(&mut self.world, &self.params, name == "SIM_FIN_STUCK");
         }
         Ok(())
     }
@@ -205,8 +205,7 @@ impl JsonBackend {
             Some(last) if packet.frame_count == last => 0,
             Some(last) if packet.frame_count < last => {
                 self.world = World::new(&self.config)?;
-                self.world
-                    .set_fin_stuck(self.params.get("SIM_FIN_STUCK") != 0.0);
+                fin_fault(&mut self.world, &self.params, true);
                 self.resets += 1;
                 1
             }
@@ -222,6 +221,15 @@ impl JsonBackend {
         let dt = f64::from(frames) / f64::from(packet.frame_rate);
         self.world.step(dt, command, &self.params)
     }
+}
+
+/// The SITL table's SIM_FIN_STUCK / SIM_FIN_JAM_DEG applied to `world`.
+fn fin_fault(world: &mut World, params: &ParamStore, mode_changed: bool) {
+    world.apply_fin_fault(
+        params.get("SIM_FIN_STUCK"),
+        params.get("SIM_FIN_JAM_DEG"),
+        mode_changed,
+    );
 }
 
 #[cfg(test)]

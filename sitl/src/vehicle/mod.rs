@@ -273,14 +273,11 @@ impl Vehicle {
         } else if index == IDX.reboot && value > 0.0 {
             self.reboot(value);
         } else if index == IDX.fin_stuck || index == IDX.fin_stuck_deg {
-            match self.param(IDX.fin_stuck) as i32 {
-                0 => self.world.set_fin_stuck(false),
-                1 if index == IDX.fin_stuck => self.world.set_fin_stuck(true),
-                2 => self
-                    .world
-                    .set_fin_stuck_at(f64::from(self.param(IDX.fin_stuck_deg)).to_radians()),
-                _ => {}
-            }
+            self.world.apply_fin_fault(
+                self.param(IDX.fin_stuck),
+                self.param(IDX.fin_stuck_deg),
+                index == IDX.fin_stuck,
+            );
         } else if index == IDX.baro_rnd
             && let Err(e) = self.world.set_baro_noise(f64::from(value))
         {

@@ -257,6 +257,19 @@ impl World {
         self.stern_stuck_rad = Some(rad);
     }
 
+    /// SIM_FIN_STUCK `mode` with SIM_FIN_JAM_DEG `jam_deg`, as both the MAVLink vehicle and the
+    /// JSON backend apply them: 0 frees the stern plane, 1 freezes it where it is (only when
+    /// the mode itself is set: `mode_changed`; a new jam angle leaves it), 2 jams it at
+    /// `jam_deg`.
+    pub fn apply_fin_fault(&mut self, mode: f32, jam_deg: f32, mode_changed: bool) {
+        match mode as i32 {
+            0 => self.set_fin_stuck(false),
+            1 if mode_changed => self.set_fin_stuck(true),
+            2 => self.set_fin_stuck_at(f64::from(jam_deg).to_radians()),
+            _ => {}
+        }
+    }
+
     /// Change the water-pressure sensor's noise (m of water). The sensors are rebuilt with
     /// the same seed, so their streams restart.
     pub fn set_baro_noise(&mut self, std_m: f64) -> Result<(), WorldError> {
