@@ -264,18 +264,19 @@ def test_ardusub_a_jammed_stern_plane_latches_the_fins_at_trim_and_the_propeller
     assert rig.physics.set("SIM_FIN_JAM_DEG", 5) == 5
     assert rig.physics.set("SIM_FIN_STUCK", 2) == 2
     jam = rig.physics.truth()["t"]
-    t_latch, _, text = g.text("DH_FS_FIN_S", since=jam - 0.5)
+    # The STATUSTEXT comes in chunks: its first names the failsafe, a later one the parameter.
+    t_latch, _, text = g.text("FAILSAFE latched: stern plane", since=jam - 0.5)
+    _, _, why = g.text("DH_FS_FIN_S", since=t_latch)
     z_latch = rig.physics.depth_at(t_latch)
     g.run_until(t_latch + 60)
     z_end = rig.physics.depth_at(t_latch + 59)
     deepest = max(rig.physics.depth_at(t_latch + 0.5 * k) for k in range(118))
     after = [r for r in servos if r[0] >= t_latch + 0.5]
-    print(f"\njammed at +5 deg: latched {t_latch - jam:.1f} s after ({text!r}); depth "
+    print(f"\njammed at +5 deg: latched {t_latch - jam:.1f} s after ({text!r} {why!r}); depth "
           f"{z_latch:.2f} m then, deepest {deepest:.2f} m, {z_end:.2f} m 59 s later; "
           f"{len(after)} SERVO_OUTPUT_RAW after, all at trim: "
           f"{all(r[1:] == (TRIM, TRIM, TRIM) for r in after)}")
     assert t_latch - jam < 5.0
-    assert "FAILSAFE latched" in text
     assert len(after) > 100 and all(r[1:] == (TRIM, TRIM, TRIM) for r in after), after[:3]
     assert deepest < z_latch + 5.0
     assert z_end < z_latch - 1.0
