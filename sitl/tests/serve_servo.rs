@@ -36,9 +36,11 @@ fn the_scripts_message_drives_the_outputs_until_it_lapses_to_trim() {
     };
     // Another group is somebody else's normalised controls: ignored.
     companion.send(&target(0));
+    companion.sync();
     gcs.drain();
     assert_eq!(&outputs(&mut gcs)[8..11], &[0, 0, 0]);
     companion.send(&target(SCRIPT_GROUP));
+    companion.sync();
     gcs.drain();
     assert_eq!(&outputs(&mut gcs)[8..11], &[1700, 1450, 1600]);
     // A NaN or an impossible pulse moves nothing: the last good command stands.
@@ -51,6 +53,7 @@ fn the_scripts_message_drives_the_outputs_until_it_lapses_to_trim() {
             target_component: 1,
         },
     ));
+    companion.sync();
     gcs.drain();
     assert_eq!(&outputs(&mut gcs)[8..11], &[1700, 1450, 1600]);
     // Silence: 1.5 s of vehicle time later the outputs are at SERVOn_TRIM.
@@ -190,6 +193,7 @@ fn rc_override_drives_an_rcin_output_only_from_the_gcs_and_lapses() {
 
     // From sysid 1 (not MAV_GCS_SYSID): ignored.
     override_ch12(&mut companion, 1900);
+    companion.sync();
     let t = gcs.vehicle_ms();
     gcs.wait_vehicle_ms(t + 500);
     gcs.drain();
@@ -198,6 +202,7 @@ fn rc_override_drives_an_rcin_output_only_from_the_gcs_and_lapses() {
 
     // From 255: followed, and the fin moves (1300 µs: half travel the other way).
     override_ch12(&mut gcs, 1300);
+    gcs.sync();
     let t0 = gcs.vehicle_ms();
     gcs.drain();
     assert_eq!(outputs(&mut gcs)[8], 1300);

@@ -182,6 +182,20 @@ impl Client {
         })
     }
 
+    /// Return once the vehicle has handled every datagram this client sent before: it answers
+    /// in order, so the PARAM_VALUE of a PARAM_REQUEST_READ comes after all of them.
+    pub fn sync(&mut self) {
+        self.send(&MavMessage::PARAM_REQUEST_READ(
+            apm::PARAM_REQUEST_READ_DATA {
+                param_index: -1,
+                target_system: 1,
+                target_component: 1,
+                param_id: CharArray::from("SERVO9_TRIM"),
+            },
+        ));
+        self.param_value("SERVO9_TRIM");
+    }
+
     /// MAV_CMD_SET_MESSAGE_INTERVAL for message `id` at `interval_us`.
     pub fn set_interval(&mut self, id: u32, interval_us: f32) -> MavResult {
         self.command(
