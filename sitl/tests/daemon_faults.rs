@@ -221,14 +221,23 @@ fn thirty_percent_loss_both_ways_holds_without_a_failsafe() {
     assert_eq!(not_engaged, 0, "a false failsafe");
 }
 
-fn hold_with_latency(rate_hz: f32) -> (f64, f64) {
-    let mut rig = holding(&[("DH_RATE_HZ", rate_hz)]);
+/// A 60 s hold under 200 ± 50 ms latency at `rate_hz` with DH_LAG_S `lag`: RMS and worst
+/// error of the last two thirds, and the loop delay the daemon said it measured (ms).
+fn hold_with_latency(rate_hz: f32, lag: f32) -> (f64, f64, Option<f64>) {
+    let mut rig = holding(&[("DH_RATE_HZ", rate_hz), ("DH_LAG_S", lag)]);
     rig.sitl.set_param("SIM_LATENCY_MS", 200.0).unwrap();
     rig.sitl.set_param("SIM_LATENCY_JIT", 50.0).unwrap();
     let t = rig.sim_time();
     let trace = rig.record_until(t + 60.0);
     let settled = &trace[trace.len() / 3..];
     let rms = daemon_support::rms(settled.iter().map(|s| s.plant.depth() - 10.0));
+    let texts = rig.all_texts();
+    let measured = texts
+        .rsplit("loop delay ")
+        .next()
+        .filter(|_| texts.contains("loop delay "))
+        .and_then(|rest| rest.split(" ms").next())
+        .and_then(|ms| ms.trim().parse().ok());
     let not_engaged = stop_rows_from(&mut rig, t)
         .iter()
         .filter(|r| r.state != 1)
@@ -237,24 +246,35 @@ fn hold_with_latency(rate_hz: f32) -> (f64, f64) {
         not_engaged, 0,
         "{rate_hz} Hz: a failsafe under 200 ms latency"
     );
-    (rms, worst_error(settled))
+    (rms, worst_error(settled), measured)
 }
 
 #[test]
 fn two_hundred_ms_latency_with_jitter_holds_at_50_and_10_hz() {
     let _one = serial();
-    let (rms50, worst50) = hold_with_latency(50.0);
-    let (rms10, worst10) = hold_with_latency(10.0);
-    report(&format!(
-        "200 +/- 50 ms latency: 50 Hz RMS {:.2} cm worst {:.2} cm; 10 Hz RMS {:.2} cm worst {:.2} cm",
-        100.0 * rms50,
-        100.0 * worst50,
-        100.0 * rms10,
-        100.0 * worst10
-    ));
-    assert!(worst50 < 0.05, "50 Hz: {worst50:.3} m");
-    // At 10 Hz the delay costs more (measured 8 cm worst): stable, not within 5 cm.
-    assert!(worst10 < 0.15, "10 Hz: {worst10:.3} m");
+    for rate in [50.0, 10.0] {
+        let (rms0, worst0, said0) = hold_with_latency(rate, 0.0);
+        let (rms, worst, said) = hold_with_latency(rate, -1.0);
+        report(&format!(
+            "200 +/- 50 ms latency, {rate} Hz: no prediction RMS {:.2} cm worst {:.2} cm; \
+             DH_LAG_S -1 (measured {said:?} ms) RMS {:.2} cm worst {:.2} cm",
+            100.0 * rms0,
+            100.0 * worst0,
+            100.0 * rms,
+            100.0 * worst
+        ));
+        assert_eq!(said0, None, "no TIMESYNC without DH_LAG_S -1");
+        let said = said.expect("the measured loop delay is logged");
+        // The telemetry's 200 ± 50 ms, the commands' way and the daemon's own time.
+        assert!((180.0..300.0).contains(&said), "measured {said} ms");
+        assert!(worst < 0.05, "{rate} Hz with the predictor: {worst:.3} m");
+        assert!(
+            worst < worst0,
+            "{rate} Hz: the predictor {worst:.3} m, none {worst0:.3} m"
+        );
+        // Without the predictor it holds, worse (measured up to 8 cm at 10 Hz).
+        assert!(worst0 < 0.15, "{rate} Hz without: {worst0:.3} m");
+    }
 }
 
 #[test]

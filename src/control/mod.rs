@@ -19,6 +19,7 @@ mod controller;
 pub mod heading;
 mod heave_bias;
 pub mod pid;
+pub mod predictor;
 pub mod reference;
 pub mod regressor;
 pub mod stabilising;

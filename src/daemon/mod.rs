@@ -9,6 +9,7 @@
 //! - `clock`, `telemetry`, `identity`, `authority`, `provenance`, `streams`, `outputs`, `setpoint`,
 //!   `gcs_check`, `autopilot_zero`, `report`: its parts, one job each.
 //! - `log_budget`: which old log files go when the log directory is over its budget.
+//! - `loop_delay`: the sample-to-fin delay measured with TIMESYNC (DH_LAG_S −1).
 //!
 //! Impure parts: `run` (the tokio tasks: control, writer, parameters; signals), `logger`
 //! (the thread that writes the CSV, the .tlog, the latency log and the parameter file) and
@@ -22,6 +23,7 @@ pub mod gcs_check;
 pub mod identity;
 pub mod log_budget;
 pub mod logger;
+pub mod loop_delay;
 pub mod notify;
 pub mod outputs;
 pub mod pilot;

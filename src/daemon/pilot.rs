@@ -16,9 +16,10 @@
 //! ([`Pilot::surfacing`]): which state the daemon is in is the supervisor's business, not the
 //! pilot's, so the offline simulator keeps flying the laws alone.
 
+use crate::control::predictor::{PitchModel, predict};
 use crate::control::{
-    DepthController, DepthOutput, Fault, HeadingController, HeadingOutput, Law, RefError,
-    RefSample, ReferenceGenerator, SurgeController, SurgeOutput, Target,
+    DepthController, DepthOutput, Fault, HeadingController, HeadingOutput, Law, Measurement,
+    RefError, RefSample, ReferenceGenerator, Regressor, SurgeController, SurgeOutput, Target,
 };
 use crate::estimate::{Attitude, Estimator, EstimatorConfig, VehicleState};
 use crate::params::ParamStore;
@@ -123,6 +124,14 @@ pub struct Pilot {
     surfacing: SurfacingConfig,
     /// DH_SPD_GATE · DH_U0 (m/s); 0 = off.
     speed_gate: f64,
+    /// DH_LAG_S (s): the laws run this far ahead of the tick's sample; −1: `measured_lag`.
+    lag_param: f64,
+    /// The loop delay the daemon measured (s), for DH_LAG_S −1.
+    measured_lag: Option<f64>,
+    /// The lag in use (s).
+    lead: f64,
+    /// The stern commands of the last DH_LAG_S, by the sample time of their tick.
+    in_flight: InFlight,
     /// The target as the parameters define it (DH_DEPTH, DH_TRAJ*), to notice a change.
     param_target: Target,
     engaged: bool,
@@ -130,6 +139,10 @@ pub struct Pilot {
 
 fn speed_gate(p: &ParamStore) -> f64 {
     f64::from(p.get("DH_SPD_GATE")) * f64::from(p.get("DH_U0"))
+}
+
+fn lag_param(p: &ParamStore) -> f64 {
+    f64::from(p.get("DH_LAG_S"))
 }
 
 impl Pilot {
@@ -142,6 +155,10 @@ impl Pilot {
             heading: HeadingController::from_params(p),
             surfacing: SurfacingConfig::from_params(p),
             speed_gate: speed_gate(p),
+            lag_param: lag_param(p),
+            measured_lag: None,
+            lead: lag_param(p).max(0.0),
+            in_flight: InFlight::default(),
             param_target: Target::from_params(p),
             engaged: false,
         })
@@ -165,6 +182,8 @@ impl Pilot {
         self.heading.set_params(p);
         self.surfacing = SurfacingConfig::from_params(p);
         self.speed_gate = speed_gate(p);
+        self.lag_param = lag_param(p);
+        self.update_lead();
         Ok(())
     }
 
@@ -269,6 +288,43 @@ impl Pilot {
         &self.surfacing
     }
 
+    /// The loop delay measured by the daemon (used under DH_LAG_S −1); `None`: unknown.
+    pub fn set_measured_lag(&mut self, lag: Option<f64>) {
+        self.measured_lag = lag;
+        self.update_lead();
+    }
+
+    /// The lag the laws run ahead by (s).
+    pub fn lead(&self) -> f64 {
+        self.lead
+    }
+
+    fn update_lead(&mut self) {
+        self.lead = if self.lag_param < 0.0 {
+            self.measured_lag.unwrap_or(0.0)
+        } else {
+            self.lag_param
+        };
+    }
+
+    /// `meas` (sampled at `t`) carried DH_LAG_S forward on the law's pitch model, driven by
+    /// the commands in flight: the one of the tick `lag` before each instant.
+    fn predicted(&self, t: f64, meas: &Measurement) -> Measurement {
+        if self.lead <= 0.0 {
+            return *meas;
+        }
+        let cfg = self.depth.backstepping_config();
+        let model = PitchModel {
+            mq: cfg.mq,
+            fs: cfg.fs,
+            theta_hat: self.depth.theta_hat(),
+            regressor: Regressor::new(cfg.phi_mask),
+        };
+        predict(meas, &model, self.lead, |s| {
+            self.in_flight.at(t + s - self.lead)
+        })
+    }
+
     /// One control tick at vehicle time `t`. Not engaged, or no state yet: neutral fins and
     /// no thrust, with the reason in `depth.fault`.
     pub fn tick(&mut self, t: f64) -> Tick {
@@ -282,8 +338,12 @@ impl Pilot {
             }
             _ => false,
         };
-        let reference = self.reference.step(t);
+        // The fins act DH_LAG_S after the sample: the laws run for that instant, on the
+        // state predicted over the commands still in flight.
+        let t_act = t + self.lead;
+        let reference = self.reference.step(t_act);
         let (Some(s), true) = (state, self.engaged) else {
+            self.in_flight.push(t, 0.0, self.lead);
             let fault = if state.is_none() {
                 Fault::NoState
             } else {
@@ -306,7 +366,9 @@ impl Pilot {
             };
         };
         let meas = s.measurement();
-        let depth = self.depth.step(t, &meas, &reference);
+        let ahead = self.predicted(t, &meas);
+        let depth = self.depth.step(t_act, &ahead, &reference);
+        self.in_flight.push(t, depth.stern, self.lead);
         let surge = self.surge.step(&meas);
         let heading = self.heading.step(&meas);
         let commands = Commands {
@@ -327,6 +389,45 @@ impl Pilot {
     }
 }
 
+/// Stern commands by the sample time of their tick, the last DH_LAG_S of them (and the one
+/// before, still acting at its start). Bounded: a tick a millisecond for a second of lag.
+#[derive(Debug, Clone, Default)]
+struct InFlight {
+    commands: std::collections::VecDeque<(f64, f64)>,
+}
+
+/// At most this many commands are kept.
+const IN_FLIGHT_MAX: usize = 1024;
+
+impl InFlight {
+    fn push(&mut self, t: f64, stern: f64, lag: f64) {
+        if lag <= 0.0 {
+            self.commands.clear();
+            return;
+        }
+        if self.commands.back().is_some_and(|&(t0, _)| t < t0) {
+            self.commands.clear();
+        }
+        self.commands.push_back((t, stern));
+        // Keep the newest command at or before t − lag: it acts at the prediction's start.
+        while self.commands.len() > IN_FLIGHT_MAX
+            || self.commands.get(1).is_some_and(|&(t1, _)| t1 <= t - lag)
+        {
+            self.commands.pop_front();
+        }
+    }
+
+    /// The stern command of the newest tick at or before sample time `t` (neutral before any).
+    fn at(&self, t: f64) -> f64 {
+        self.commands
+            .iter()
+            .rev()
+            .find(|&&(tk, _)| tk <= t)
+            .map_or(0.0, |&(_, stern)| stern)
+    }
+}
+
+#[cfg(test)]
 #[cfg(test)]
 mod tests {
     use super::*;

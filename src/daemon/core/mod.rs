@@ -23,7 +23,8 @@ use super::authority::{Authority, Rule, Verdict as Authorised, change_to_us};
 use super::autopilot_zero::{AutopilotZero, ZeroEvent};
 use super::clock::{Pace, RateMeter, Repeats, Source, Stamp, TickClock, VehicleClock};
 use super::gcs_check::{GcsCheck, Verdict};
-use super::identity::{HeartbeatEvent, Identity, is_autopilot_heartbeat};
+use super::identity::{Autopilot, HeartbeatEvent, Identity, is_autopilot_heartbeat};
+use super::loop_delay::LoopDelay;
 use super::outputs::{OutMode, OutputConfig, Outputs, Refusal, RefusedBy, Role};
 use super::pilot::{Commands, Pilot, PilotError};
 use super::provenance::{self, Provenance};
@@ -38,7 +39,9 @@ use crate::link::messages::{
 };
 use crate::params::ParamStore;
 use mavlink::MavHeader;
-use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult, MavSeverity, MavState};
+use mavlink::dialects::ardupilotmega::{
+    MavCmd, MavMessage, MavResult, MavSeverity, MavState, TIMESYNC_DATA,
+};
 
 /// A measured telemetry rate below this fraction of DH_RATE_HZ is reported.
 pub const RATE_WARN_FRACTION: f64 = 0.5;
@@ -150,6 +153,8 @@ struct Settings {
     sign_tlm: bool,
     /// DH_TLM_TRIM: stop what the daemon does not read.
     tlm_trim: bool,
+    /// DH_LAG_S −1: the loop delay is measured (TIMESYNC).
+    lag_measured: bool,
 }
 
 impl Settings {
@@ -167,6 +172,7 @@ impl Settings {
             gcs_sysid: u8::try_from(p.get_int("DH_GCS_SYSID")).unwrap_or(255),
             sign_tlm: p.get_int("DH_SIGN_TLM") == 1,
             tlm_trim: p.get_int("DH_TLM_TRIM") == 1,
+            lag_measured: p.get("DH_LAG_S") < 0.0,
         }
     }
 }
@@ -242,6 +248,9 @@ pub struct Core {
     next_heartbeat: f64,
     next_nv: f64,
     last_row: Option<TickRow>,
+    /// The loop delay measured with TIMESYNC (DH_LAG_S −1), and the last figure logged.
+    loop_delay: LoopDelay,
+    lag_said: Option<f64>,
     /// The newest estimate (from the last tick), for the watchdog's decisions.
     last_state: Option<VehicleState>,
     seq: u64,
@@ -293,6 +302,8 @@ impl Core {
             next_heartbeat: 0.0,
             next_nv: 0.0,
             last_row: None,
+            loop_delay: LoopDelay::default(),
+            lag_said: None,
             last_state: None,
             seq: 0,
             calibration_blocked_said: false,
@@ -363,6 +374,7 @@ impl Core {
                 | MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)
                 | MavMessage::COMMAND_LONG(_)
                 | MavMessage::COMMAND_INT(_)
+                | MavMessage::TIMESYNC(_)
         )
     }
 
@@ -529,6 +541,7 @@ impl Core {
                     self.report_refusal(r, out);
                 }
             }
+            MavMessage::TIMESYNC(t) if t.tc1 != 0 => self.on_timesync(t.tc1, t.ts1, out),
             MavMessage::PARAM_VALUE(p) => {
                 if let Some(c) = self.gcs_check.as_mut() {
                     c.on_param_value(p);

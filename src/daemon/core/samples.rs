@@ -149,6 +149,7 @@ impl Core {
     /// again, Θ̂ is kept; an engaged hold becomes a telemetry failsafe until data is good.
     pub(super) fn vehicle_restarted(&mut self, wall: f64, why: &str, out: &mut Out) {
         self.pilot.reboot();
+        self.loop_delay.reset();
         self.attitude_t = None;
         self.depth_t = None;
         self.gap = None;

@@ -1264,3 +1264,66 @@ fn a_stern_plane_that_does_not_answer_latches_neutral_with_the_propeller_stopped
     assert!(last.values().all(|&p| p == 1500), "{last:?}");
     assert_eq!(r.core.state(), State::Failsafe(Failsafe::FinResponse));
 }
+
+/// The TIMESYNC requests the daemon sent: (ts1, target system, target component).
+fn timesync_requests(sent: &[Outgoing]) -> Vec<(i64, u8, u8)> {
+    sent.iter()
+        .filter_map(|o| match &o.msg {
+            MavMessage::TIMESYNC(t) if t.tc1 == 0 => {
+                Some((t.ts1, t.target_system, t.target_component))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn a_measured_loop_delay_is_asked_with_timesync_and_predicted_over() {
+    let mut r = Rig::new(&[]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(50, 10.0, 0.0);
+    assert!(
+        timesync_requests(&r.take_sent()).is_empty(),
+        "DH_LAG_S 0: no TIMESYNC"
+    );
+
+    r.set_param("DH_LAG_S", -1.0);
+    let mut request = None;
+    for _ in 0..50 {
+        r.step(10.0, 0.0);
+        if let Some(&q) = timesync_requests(&r.take_sent()).first() {
+            request = Some((q, r.ms));
+            break;
+        }
+    }
+    let ((ts1, sys, comp), sample_ms) = request.expect("a TIMESYNC request with the commands");
+    assert_eq!((sys, comp), (1, 1), "addressed to the autopilot");
+    let reply = |tc1_ms: u32, ts1| {
+        MavMessage::TIMESYNC(apm::TIMESYNC_DATA {
+            tc1: i64::from(tc1_ms) * 1_000_000,
+            ts1,
+            target_system: 1,
+            target_component: DAEMON_COMPID,
+        })
+    };
+    // Another system's answer, or one to another request, is not ours.
+    r.msg_from(messages::header(7, 1), reply(sample_ms + 180, ts1));
+    r.msg(reply(sample_ms + 180, ts1 + 1));
+    assert_eq!(r.core.pilot().lead(), 0.0);
+    // The autopilot read it 180 ms after the sample its tick ran on.
+    r.msg(reply(sample_ms + 180, ts1));
+    assert!((r.core.pilot().lead() - 0.18).abs() < 1e-9, "{}", r.core.pilot().lead());
+    assert!(
+        r.texts().iter().any(|t| t.contains("loop delay 180 ms")),
+        "{:?}",
+        r.texts()
+    );
+    // Still holding with the predictor on.
+    r.steps(50, 10.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    // A fixed DH_LAG_S wins over the measurement.
+    r.set_param("DH_LAG_S", 0.05);
+    r.step(10.0, 0.0);
+    assert!((r.core.pilot().lead() - 0.05).abs() < 1e-6);
+}

@@ -70,6 +70,7 @@ impl Core {
         let pwm = commands.map(|c| self.outputs.config().pwm(&c));
         if let Some(p) = pwm {
             self.drive(wall, p, false, true, out);
+            self.ask_loop_delay(t, wall, out);
         }
         let (reference, depth) = match tick {
             Some(k) => (k.reference, Some(k.depth)),
@@ -316,4 +317,45 @@ pub(super) fn state_is_finite(s: &VehicleState) -> bool {
 
 fn commands_finite(c: &Commands) -> bool {
     c.stern.is_finite() && c.rudder.is_finite() && c.thrust.is_finite()
+}
+
+impl Core {
+    /// DH_LAG_S −1: a TIMESYNC request with this tick's commands (one in flight at a time).
+    fn ask_loop_delay(&mut self, t: f64, wall: f64, out: &mut Out) {
+        if !self.settings.lag_measured {
+            return;
+        }
+        let Some(&Autopilot { sysid, compid, .. }) = self.identity.autopilot() else {
+            return;
+        };
+        if let Some(ts1) = self.loop_delay.request(wall, t) {
+            let msg = MavMessage::TIMESYNC(TIMESYNC_DATA {
+                tc1: 0,
+                ts1,
+                target_system: sysid,
+                target_component: compid,
+            });
+            self.send(msg, false, out);
+        }
+    }
+
+    /// The autopilot's answer to a TIMESYNC request: a new loop-delay measurement for the
+    /// predictor (DH_LAG_S −1), logged when it first comes and when it moves by 20 ms.
+    pub(super) fn on_timesync(&mut self, tc1: i64, ts1: i64, out: &mut Out) {
+        let Some(lag) = self.loop_delay.on_reply(tc1, ts1) else {
+            return;
+        };
+        if !self.settings.lag_measured {
+            return;
+        }
+        self.pilot.set_measured_lag(Some(lag));
+        if self.lag_said.is_none_or(|said| (said - lag).abs() >= 0.02) {
+            self.lag_said = Some(lag);
+            let text = format!(
+                "loop delay {:.0} ms (TIMESYNC): the laws predict over it (DH_LAG_S -1)",
+                1000.0 * lag
+            );
+            self.note(Level::Info, &text, true, out);
+        }
+    }
 }
