@@ -28,7 +28,10 @@ impl LoopDelay {
     /// The ts1 of a request to send now, with a tick on the sample of vehicle time `sample_t`,
     /// if one is due (none in flight, or the last given up).
     pub fn request(&mut self, wall: f64, sample_t: f64) -> Option<i64> {
-        if self.pending.is_some_and(|(_, _, sent)| wall - sent < GIVE_UP) {
+        if self
+            .pending
+            .is_some_and(|(_, _, sent)| wall - sent < GIVE_UP)
+        {
             return None;
         }
         if self.last_request.is_some_and(|w| wall - w < PERIOD) {

@@ -195,6 +195,25 @@ def test_ardusub_rides_out_a_buoyancy_step(ardusub_rigs):
     assert late < 0.02
 
 
+def test_ardusub_answers_timesync_and_the_measured_loop_delay_keeps_the_hold(ardusub_rigs):
+    """DH_LAG_S -1: the daemon measures its loop delay with TIMESYNC (ArduSub stamps the
+    request when it reads it) and runs the laws on the state predicted over it. On this
+    local link the delay is small, and the hold is as good as without the predictor."""
+    rig = ardusub_rigs(params={"DH_LAG_S": -1})
+    g = rig.gcs
+    t0 = rig.engage()
+    _, _, text = g.text("loop delay", since=t0 - 5)
+    lag_ms = float(text.split("loop delay ")[1].split(" ms")[0])
+    g.run_until(t0 + 70)
+    zero = rig.zero(t0 + 50, t0 + 70)
+    errors = rig.hold_errors(t0 + 30, t0 + 70, zero)
+    print(f"\nDH_LAG_S -1 on ArduSub: {text!r}; 5 m hold RMS {100 * rms(errors):.2f} cm "
+          f"over {len(errors)} ticks")
+    assert 0.0 <= lag_ms < 200.0, text
+    assert len(errors) > 1000
+    assert rms(errors) < 0.01
+
+
 def test_ardusub_telemetry_stall_goes_neutral_and_the_hold_resumes(ardusub_rigs):
     """The link from ArduSub to the daemon goes silent for 3 s (a relay on SERIAL1 drops
     it; the daemon's commands still get through): the fins and propeller are at trim within

@@ -1313,7 +1313,11 @@ fn a_measured_loop_delay_is_asked_with_timesync_and_predicted_over() {
     assert_eq!(r.core.pilot().lead(), 0.0);
     // The autopilot read it 180 ms after the sample its tick ran on.
     r.msg(reply(sample_ms + 180, ts1));
-    assert!((r.core.pilot().lead() - 0.18).abs() < 1e-9, "{}", r.core.pilot().lead());
+    assert!(
+        (r.core.pilot().lead() - 0.18).abs() < 1e-9,
+        "{}",
+        r.core.pilot().lead()
+    );
     assert!(
         r.texts().iter().any(|t| t.contains("loop delay 180 ms")),
         "{:?}",

@@ -351,10 +351,8 @@ impl Core {
         self.pilot.set_measured_lag(Some(lag));
         if self.lag_said.is_none_or(|said| (said - lag).abs() >= 0.02) {
             self.lag_said = Some(lag);
-            let text = format!(
-                "loop delay {:.0} ms (TIMESYNC): the laws predict over it (DH_LAG_S -1)",
-                1000.0 * lag
-            );
+            // One STATUSTEXT chunk (50 characters with the "DH: " prefix).
+            let text = format!("loop delay {:.0} ms measured (DH_LAG_S -1)", 1000.0 * lag);
             self.note(Level::Info, &text, true, out);
         }
     }
