@@ -1,6 +1,6 @@
 //! The control core: the depth laws (Li & Lee's adaptive backstepping, its linearised variant,
 //! a cascaded PID peer baseline), the depth reference generator, and the surge and heading
-//! loops of the paper's Sec. 4.1.
+//! loops of the paper's Sec. 4.1, and the predictor that carries the state over the loop's delay.
 //!
 //! Owns pure math only. Nothing here touches a socket, a file, a thread or the wall clock, and
 //! no step allocates: every law is `step(&mut self, t, …)` with `t` in seconds of *vehicle*

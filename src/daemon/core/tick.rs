@@ -210,8 +210,9 @@ impl Core {
     /// sign of the pitch acceleration it asks for, sign(F_s·δs), when within 5 % of DH_FIN_MAX.
     fn fin_push(&self) -> f64 {
         let stern = self.last_row.map_or(f64::NAN, |r| r.stern);
-        let limit = f64::from(self.params.get("DH_FIN_MAX")).to_radians();
-        let push = f64::from(self.params.get("DH_FS")) * stern;
+        // The law's own limit and F_s, as it applies them.
+        let law = self.pilot.depth_controller().backstepping_config();
+        let (limit, push) = (law.fin_max, law.fs * stern);
         if stern.abs() >= 0.95 * limit && push != 0.0 {
             push.signum()
         } else {
