@@ -81,15 +81,23 @@ mod tests {
         }
     }
 
+    /// m_q 10, F_s −5 and no regressor term: only the fins turn the pitch.
+    fn fins_only(theta: &[f64; N_PHI]) -> PitchModel<'_> {
+        PitchModel {
+            mq: MQ,
+            fs: FS,
+            theta_hat: theta,
+            regressor: Regressor::new(0),
+        }
+    }
+
+    const MQ: f64 = 10.0;
+    const FS: f64 = -5.0;
+
     #[test]
     fn no_lag_is_the_measurement_itself() {
         let theta = [0.0; N_PHI];
-        let model = PitchModel {
-            mq: 10.0,
-            fs: -5.0,
-            theta_hat: &theta,
-            regressor: Regressor::new(0),
-        };
+        let model = fins_only(&theta);
         assert_eq!(predict(&level(0.1), &model, 0.0, |_| 0.3), level(0.1));
     }
 
@@ -97,13 +105,8 @@ mod tests {
     fn the_fins_in_flight_turn_the_pitch_and_the_depth_follows() {
         // No moment but the fins': m_q q̇ = F_s u² δs, a constant δs over 0.4 s.
         let theta = [0.0; N_PHI];
-        let (mq, fs, u, ds) = (10.0, -5.0, 1.5, 0.1);
-        let model = PitchModel {
-            mq,
-            fs,
-            theta_hat: &theta,
-            regressor: Regressor::new(0),
-        };
+        let (mq, fs, u, ds) = (MQ, FS, 1.5, 0.1);
+        let model = fins_only(&theta);
         let p = predict(&level(0.0), &model, 0.4, |_| ds);
         let q_dot = fs * u * u * ds / mq;
         assert!((p.q - q_dot * 0.4).abs() < 1e-9, "q {}", p.q);
@@ -121,12 +124,7 @@ mod tests {
     #[test]
     fn a_command_reversed_in_flight_cancels_its_own_turn() {
         let theta = [0.0; N_PHI];
-        let model = PitchModel {
-            mq: 10.0,
-            fs: -5.0,
-            theta_hat: &theta,
-            regressor: Regressor::new(0),
-        };
+        let model = fins_only(&theta);
         let p = predict(
             &level(0.0),
             &model,
