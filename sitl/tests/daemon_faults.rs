@@ -265,8 +265,9 @@ fn two_hundred_ms_latency_with_jitter_holds_at_50_and_10_hz() {
         ));
         assert_eq!(said0, None, "no TIMESYNC without DH_LAG_S -1");
         let said = said.expect("the measured loop delay is logged");
-        // The telemetry's 200 ± 50 ms, the commands' way and the daemon's own time.
-        assert!((180.0..300.0).contains(&said), "measured {said} ms");
+        // The telemetry's 200 ± 50 ms, the commands' way and the daemon's own time (×10:
+        // a millisecond of the machine's is ten of the vehicle's).
+        assert!((180.0..400.0).contains(&said), "measured {said} ms");
         assert!(worst < 0.05, "{rate} Hz with the predictor: {worst:.3} m");
         assert!(
             worst < worst0,
