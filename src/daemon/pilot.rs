@@ -130,7 +130,7 @@ pub struct Pilot {
     measured_lag: Option<f64>,
     /// The lag in use (s).
     lead: f64,
-    /// The stern commands of the last DH_LAG_S, by the sample time of their tick.
+    /// The stern commands sent, by the sample time of their tick.
     in_flight: InFlight,
     /// The target as the parameters define it (DH_DEPTH, DH_TRAJ*), to notice a change.
     param_target: Target,
@@ -343,7 +343,7 @@ impl Pilot {
         let t_act = t + self.lead;
         let reference = self.reference.step(t_act);
         let (Some(s), true) = (state, self.engaged) else {
-            self.in_flight.push(t, 0.0, self.lead);
+            self.in_flight.push(t, 0.0);
             let fault = if state.is_none() {
                 Fault::NoState
             } else {
@@ -368,7 +368,7 @@ impl Pilot {
         let meas = s.measurement();
         let ahead = self.predicted(t, &meas);
         let depth = self.depth.step(t_act, &ahead, &reference);
-        self.in_flight.push(t, depth.stern, self.lead);
+        self.in_flight.push(t, depth.stern);
         let surge = self.surge.step(&meas);
         let heading = self.heading.step(&meas);
         let commands = Commands {
@@ -389,45 +389,49 @@ impl Pilot {
     }
 }
 
-/// Stern commands by the sample time of their tick, the last DH_LAG_S of them (and the one
-/// before, still acting at its start). Bounded: a tick a millisecond for a second of lag.
+/// Stern commands by the sample time of their tick, over the longest DH_LAG_S (and the one
+/// before, still acting at its start) whatever the lag in use, so a lag that changes — the
+/// first measurement under DH_LAG_S −1 — finds the commands already sent. Bounded: a tick a
+/// millisecond over that second.
 #[derive(Debug, Clone, Default)]
 struct InFlight {
     commands: std::collections::VecDeque<(f64, f64)>,
 }
 
+/// The longest lag (s): DH_LAG_S's maximum.
+const LAG_MAX: f64 = 1.0;
 /// At most this many commands are kept.
 const IN_FLIGHT_MAX: usize = 1024;
 
 impl InFlight {
-    fn push(&mut self, t: f64, stern: f64, lag: f64) {
-        if lag <= 0.0 {
-            self.commands.clear();
-            return;
-        }
+    fn push(&mut self, t: f64, stern: f64) {
         if self.commands.back().is_some_and(|&(t0, _)| t < t0) {
+            // Vehicle time went back (a reboot): those commands are of another clock.
             self.commands.clear();
         }
         self.commands.push_back((t, stern));
-        // Keep the newest command at or before t − lag: it acts at the prediction's start.
         while self.commands.len() > IN_FLIGHT_MAX
-            || self.commands.get(1).is_some_and(|&(t1, _)| t1 <= t - lag)
+            || self
+                .commands
+                .get(1)
+                .is_some_and(|&(t1, _)| t1 <= t - LAG_MAX)
         {
             self.commands.pop_front();
         }
     }
 
-    /// The stern command of the newest tick at or before sample time `t` (neutral before any).
+    /// The stern command of the newest tick at or before sample time `t`; before the oldest
+    /// kept, the oldest (neutral before any).
     fn at(&self, t: f64) -> f64 {
         self.commands
             .iter()
             .rev()
             .find(|&&(tk, _)| tk <= t)
+            .or(self.commands.front())
             .map_or(0.0, |&(_, stern)| stern)
     }
 }
 
-#[cfg(test)]
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -580,5 +584,23 @@ mod tests {
         p.set_params(1.0, &params).unwrap();
         assert_eq!(p.depth_controller().theta_hat(), &before);
         assert!(p.is_engaged());
+    }
+
+    #[test]
+    fn the_commands_in_flight_are_kept_over_the_longest_lag_and_forgotten_on_a_reboot() {
+        let mut f = InFlight::default();
+        assert_eq!(f.at(5.0), 0.0, "neutral before any");
+        for k in 0..200 {
+            f.push(f64::from(k) * 0.02, f64::from(k));
+        }
+        // 4 s of ticks at 50 Hz: the last second and the one before it are kept.
+        assert_eq!(f.at(3.99), 199.0);
+        assert_eq!(f.at(3.5), 175.0);
+        assert_eq!(f.at(3.0), 150.0);
+        assert_eq!(f.at(0.5), f.at(2.9), "before the oldest kept: the oldest");
+        assert!(f.commands.len() <= 52, "{}", f.commands.len());
+        // Vehicle time restarts: the old clock's commands go.
+        f.push(0.1, -1.0);
+        assert_eq!((f.at(0.1), f.at(0.0), f.commands.len()), (-1.0, -1.0, 1));
     }
 }

@@ -286,8 +286,9 @@ def test_ardusub_a_jammed_stern_plane_latches_the_fins_at_trim_and_the_propeller
     # The STATUSTEXT comes in chunks: its first names the failsafe, a later one the parameter.
     t_latch, _, text = g.text("FAILSAFE latched: stern plane", since=jam - 0.5)
     _, _, why = g.text("DH_FS_FIN_S", since=t_latch)
-    z_latch = rig.physics.depth_at(t_latch)
     g.run_until(t_latch + 60)
+    # Read after the run: the physics' truth log may not have reached the latch yet.
+    z_latch = rig.physics.depth_at(t_latch)
     z_end = rig.physics.depth_at(t_latch + 59)
     deepest = max(rig.physics.depth_at(t_latch + 0.5 * k) for k in range(118))
     after = [r for r in servos if r[0] >= t_latch + 0.5]
