@@ -27,7 +27,7 @@ pub struct TickRow {
     pub q: f64,
     pub u: f64,
     pub w: f64,
-    /// Reference.
+    /// Reference: the one the law aimed at, for t + DH_LAG_S (t itself without prediction).
     pub z_d: f64,
     pub z_d_dot: f64,
     /// Errors of (10).

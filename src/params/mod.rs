@@ -390,6 +390,17 @@ mod tests {
     }
 
     #[test]
+    fn a_loop_delay_is_minus_one_or_a_time_nothing_between() {
+        let mut s = ParamStore::daemon();
+        let e = s.set("DH_LAG_S", -0.5).unwrap_err();
+        assert!(e.to_string().contains("must be -1"), "{e}");
+        assert_eq!(s.get("DH_LAG_S"), 0.0, "refused: the old value stands");
+        s.set("DH_LAG_S", -1.0).unwrap();
+        s.set("DH_LAG_S", 0.25).unwrap();
+        assert!(s.set("DH_LAG_S", 1.5).is_err());
+    }
+
+    #[test]
     fn markdown_has_one_row_per_parameter() {
         let md = render_markdown(ParamStore::daemon().defs());
         assert_eq!(md.lines().count(), 2 + table::DAEMON.defs.len());

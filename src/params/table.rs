@@ -198,7 +198,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(99, "DH_FS_TRACK", 2.0, 0.0, 100.0, "m", "engaged with the depth this far off its reference for DH_FS_TRACK_S latches FAILSAFE (surfacing); 0 = off"),
     f(100, "DH_FS_TRACK_S", 3.0, 0.1, 600.0, "s", "how long the depth may be off its reference by DH_FS_TRACK"),
     f(101, "DH_FS_FIN_S", 2.0, 0.0, 60.0, "s", "the stern plane at its limit this long with the pitch never turning its way latches FAILSAFE (jammed or disconnected: fins neutral, propeller stopped, rise on buoyancy); 0 = off"),
-    f(102, "DH_LAG_S", 0.0, -1.0, 1.0, "s", "the loop's delay from a telemetry sample to the fins acting on it: the laws run on the state and reference predicted that far ahead, over the commands still in flight; 0 = none, -1 = measured with TIMESYNC"),
+    f(102, "DH_LAG_S", 0.0, -1.0, 1.0, "s", "the loop's delay from a telemetry sample to the fins acting on it: the laws run on the state and reference predicted that far ahead, over the commands still in flight; 0 = none, -1 = measured with TIMESYNC (no other negative value)"),
 ];
 
 /// Cross-parameter rules of the daemon table.
@@ -223,6 +223,12 @@ fn daemon_check(s: &ParamStore) -> Result<(), String> {
             "DH_DZ_MAX + DH_DBIAS_MAX ({:.3} m/s) must stay below DH_U0 * sin(DH_PITCH_MAX) = {:.3} m/s",
             dz + bias,
             u0 * smax
+        ));
+    }
+    let lag = s.get("DH_LAG_S");
+    if lag < 0.0 && lag != -1.0 {
+        return Err(format!(
+            "DH_LAG_S ({lag} s) must be -1 (measured with TIMESYNC) or a delay of 0 to 1 s"
         ));
     }
     let (depth, max) = (s.get("DH_DEPTH"), s.get("DH_DEPTH_MAX"));
