@@ -250,6 +250,33 @@ fn hold_with_latency(rate_hz: f32, lag: f32) -> (f64, f64, Option<f64>) {
 }
 
 #[test]
+fn the_predictor_on_a_quick_link_holds_as_well_as_none() {
+    let _one = serial();
+    let hold = |lag: f32| {
+        let mut rig = holding(&[("DH_LAG_S", lag)]);
+        let t = rig.sim_time();
+        let trace = rig.record_until(t + 40.0);
+        let rms = daemon_support::rms(trace.iter().map(|s| s.plant.depth() - 10.0));
+        (rms, worst_error(&trace), rig.all_texts())
+    };
+    let (rms0, worst0, _) = hold(0.0);
+    let (rms, worst, texts) = hold(-1.0);
+    let said = texts
+        .split("loop delay ")
+        .nth(1)
+        .and_then(|r| r.split(" ms").next());
+    report(&format!(
+        "no added latency, 40 s: DH_LAG_S 0 RMS {:.2} cm worst {:.2} cm; -1 (measured {said:?} ms) RMS {:.2} cm worst {:.2} cm",
+        100.0 * rms0,
+        100.0 * worst0,
+        100.0 * rms,
+        100.0 * worst
+    ));
+    assert!(said.is_some(), "the delay is measured: {texts}");
+    assert!(worst < 0.02, "{worst:.3} m");
+}
+
+#[test]
 fn two_hundred_ms_latency_with_jitter_holds_at_50_and_10_hz() {
     let _one = serial();
     for rate in [50.0, 10.0] {
