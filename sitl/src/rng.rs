@@ -101,21 +101,37 @@ impl Rng {
     /// (2000) in Doornik's form (2005): one 64-bit draw picks a layer (its 7 low bits) and a
     /// signed point across it (its 53 high bits); 98.8 % of draws end there, the rest test the
     /// wedge against the density or draw from the tail beyond [`ZIGGURAT_R`].
+    #[inline]
     pub fn gaussian(&mut self) -> f64 {
+        let bits = self.next_u64();
+        let layer = (bits & 0x7f) as usize;
+        let u = (bits >> 11) as f64 * (2.0 / (1u64 << 53) as f64) - 1.0; // [−1, 1)
+        let x = u * self.ziggurat.x[layer];
+        if x.abs() < self.ziggurat.x[layer + 1] {
+            return x;
+        }
+        self.gaussian_edge(layer, u, x)
+    }
+
+    /// The 1.2 % of draws that land outside a layer's rectangle: the base layer's tail, or a
+    /// wedge tested against the density (rejected points draw again from the start).
+    #[cold]
+    #[inline(never)]
+    fn gaussian_edge(&mut self, mut layer: usize, mut u: f64, mut x: f64) -> f64 {
         let z = self.ziggurat;
         loop {
-            let bits = self.next_u64();
-            let layer = (bits & 0x7f) as usize;
-            let u = (bits >> 11) as f64 * (2.0 / (1u64 << 53) as f64) - 1.0; // [−1, 1)
-            let x = u * z.x[layer];
-            if x.abs() < z.x[layer + 1] {
-                return x;
-            }
             if layer == 0 {
                 return self.gaussian_tail(u < 0.0);
             }
             let y = z.f[layer] + self.uniform() * (z.f[layer + 1] - z.f[layer]);
             if y < exp(-0.5 * x * x) {
+                return x;
+            }
+            let bits = self.next_u64();
+            layer = (bits & 0x7f) as usize;
+            u = (bits >> 11) as f64 * (2.0 / (1u64 << 53) as f64) - 1.0;
+            x = u * z.x[layer];
+            if x.abs() < z.x[layer + 1] {
                 return x;
             }
         }
@@ -134,6 +150,7 @@ impl Rng {
     }
 
     /// Normal deviate with standard deviation `std` (0 gives exactly 0, still consuming a draw).
+    #[inline]
     pub fn normal(&mut self, std: f64) -> f64 {
         std * self.gaussian()
     }

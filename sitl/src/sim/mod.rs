@@ -27,6 +27,7 @@ mod sweep;
 pub use metrics::{Metrics, STEADY_WINDOW_S};
 pub(crate) use plot::{BLUE_, GREEN_, GREY, ORANGE, Panel, RED_, draw_page, line};
 pub use plot::{PlotError, plot_compare, plot_run};
+use record::Recorder;
 pub use record::{CSV_HEADER, Row, write_csv};
 pub use sweep::{GridAxis, SORT_KEYS, SweepResult, parse_grid, sort_key, sweep};
 
@@ -174,7 +175,7 @@ pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimE
     let hold_alt = (params.get_int("DH_MODE") == 1).then(|| f64::from(params.get("DH_ALT")));
 
     let ticks = (scenario.duration_s * rate).round() as u64;
-    let mut rows = Vec::with_capacity(ticks as usize + 1);
+    let mut record = Recorder::new(ticks as usize + 1);
     let mut diverged = false;
     let z0 = plant.state().depth();
     for k in 0..=ticks {
@@ -230,7 +231,7 @@ pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimE
         );
         let finite = row.is_finite();
         let error = truth.depth() - target;
-        rows.push(row);
+        record.push(row);
         if !finite || error.abs() > DIVERGED_M {
             diverged = true;
             break;
@@ -249,6 +250,7 @@ pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimE
             &environment,
         )?;
     }
+    let rows = record.into_rows();
     let wall_s = wall.elapsed().as_secs_f64();
     let metrics = Metrics::compute(
         &rows,

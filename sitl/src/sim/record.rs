@@ -6,6 +6,7 @@ use crate::plant::PlantState;
 use depthhold::control::N_PHI;
 use depthhold::daemon::pilot::Tick;
 use std::io::{self, Write};
+use std::sync::mpsc;
 
 /// Column names with units (angles in degrees, the rest SI). The Θ̂ columns follow (36):
 /// u̇, ẇ, uq, vp, vr, w, w|w|, wq, q, q|q|, rp, sin θ, cos θ cos φ; the last is the heave-bias
@@ -64,6 +65,33 @@ pub struct Row {
 }
 
 impl Row {
+    /// Every field zero (false): what a record's memory is touched with before it is filled.
+    const BLANK: Self = Self {
+        t: 0.0,
+        x: 0.0,
+        z: 0.0,
+        z_d: 0.0,
+        z_target: 0.0,
+        z_est: 0.0,
+        x1: 0.0,
+        x2: 0.0,
+        x3: 0.0,
+        theta: 0.0,
+        theta_d: 0.0,
+        q: 0.0,
+        stern: 0.0,
+        stern_cmd: 0.0,
+        rudder: 0.0,
+        u: 0.0,
+        w: 0.0,
+        thrust: 0.0,
+        saturated: false,
+        adaptive_moment: 0.0,
+        theta_hat: [0.0; N_PHI],
+        d_hat: 0.0,
+        seafloor: 0.0,
+    };
+
     pub(crate) fn new(
         tick: &Tick,
         truth: &PlantState,
@@ -112,6 +140,75 @@ impl Row {
     }
 }
 
+/// A run's record as the loop fills it, a row per tick.
+///
+/// A long run's record is large (a 600 s run at 50 Hz: 30 001 rows of 296 bytes, 8.9 MB), and
+/// memory the process has not used before costs a page fault on the first write to each 4 KB
+/// (about 1.6 µs each on the development VM: 3.5 ms a run, a tenth of the loop). So for a
+/// record over [`HELPER_BYTES`] a helper thread allocates the whole record and writes it
+/// through once, on the other core, while the loop fills a small first buffer; the loop moves
+/// its rows over when the record arrives (checked every [`CHECK_EVERY`] rows) and goes on in
+/// it. The rows are the same either way; without the helper (short runs, a failed spawn, a
+/// helper that has not finished by the end) the first buffer simply grows.
+pub(crate) struct Recorder {
+    rows: Vec<Row>,
+    arriving: Option<mpsc::Receiver<Vec<Row>>>,
+}
+
+/// Records smaller than this are filled directly.
+const HELPER_BYTES: usize = 1 << 20;
+/// Rows of the first buffer while the helper works (1.2 MB).
+const FIRST_ROWS: usize = 4096;
+/// How often the loop looks for the helper's record.
+const CHECK_EVERY: usize = 256;
+
+impl Recorder {
+    /// A recorder for up to `capacity` rows.
+    pub(crate) fn new(capacity: usize) -> Self {
+        if capacity.saturating_mul(size_of::<Row>()) < HELPER_BYTES {
+            return Self {
+                rows: Vec::with_capacity(capacity),
+                arriving: None,
+            };
+        }
+        let (sender, arriving) = mpsc::sync_channel(1);
+        let spawned = std::thread::Builder::new()
+            .name("sim-record".into())
+            .spawn(move || {
+                let mut record = Vec::with_capacity(capacity);
+                record.resize(capacity, Row::BLANK);
+                record.clear();
+                // The loop may have finished without it: then the record is dropped here.
+                let _ = sender.send(record);
+            });
+        Self {
+            rows: Vec::with_capacity(FIRST_ROWS.min(capacity)),
+            arriving: spawned.ok().map(|_| arriving),
+        }
+    }
+
+    pub(crate) fn push(&mut self, row: Row) {
+        if self.rows.len().is_multiple_of(CHECK_EVERY)
+            && let Some(arriving) = &self.arriving
+        {
+            match arriving.try_recv() {
+                Ok(mut record) => {
+                    record.extend_from_slice(&self.rows);
+                    self.rows = record;
+                    self.arriving = None;
+                }
+                Err(mpsc::TryRecvError::Empty) => {}
+                Err(mpsc::TryRecvError::Disconnected) => self.arriving = None,
+            }
+        }
+        self.rows.push(row);
+    }
+
+    pub(crate) fn into_rows(self) -> Vec<Row> {
+        self.rows
+    }
+}
+
 /// Write the header and every row; six decimals (micro-units), deterministic.
 pub fn write_csv(out: &mut impl Write, rows: &[Row]) -> io::Result<()> {
     writeln!(out, "{CSV_HEADER}")?;
@@ -150,4 +247,42 @@ pub fn write_csv(out: &mut impl Write, rows: &[Row]) -> io::Result<()> {
         writeln!(out)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(k: usize) -> Row {
+        Row {
+            t: k as f64 * 0.02,
+            z: k as f64,
+            theta_hat: [k as f64; N_PHI],
+            saturated: k.is_multiple_of(3),
+            ..Row::BLANK
+        }
+    }
+
+    /// The record holds every row in order whether the helper's memory arrives early, late or
+    /// not at all.
+    #[test]
+    fn a_record_holds_every_row_in_order_wherever_the_helper_is() {
+        for (capacity, pushed, pause_after) in [
+            (10, 10, None),                // small: no helper
+            (20_000, 20_000, Some(300)),   // the helper arrives during the run
+            (20_000, 20_000, None),        // it may arrive at any point, or after the end
+            (20_000, 25_000, Some(5_000)), // more rows than announced
+        ] {
+            let mut recorder = Recorder::new(capacity);
+            for k in 0..pushed {
+                if Some(k) == pause_after {
+                    std::thread::sleep(std::time::Duration::from_millis(200));
+                }
+                recorder.push(row(k));
+            }
+            let rows = recorder.into_rows();
+            assert_eq!(rows.len(), pushed);
+            assert!(rows.iter().enumerate().all(|(k, r)| *r == row(k)));
+        }
+    }
 }
