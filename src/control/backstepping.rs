@@ -151,6 +151,8 @@ impl BacksteppingConfig {
 pub struct Backstepping {
     cfg: BacksteppingConfig,
     steps: StabilisingConfig,
+    /// `steps.sin_pitch_max()`, kept with `steps`.
+    sin_pitch_max: f64,
     regressor: Regressor,
     adaptation: Adaptation,
     heave_bias: HeaveBias,
@@ -162,8 +164,10 @@ pub struct Backstepping {
 impl Backstepping {
     /// A law at rest with Θ̂ = Θ0 and d̂ = 0.
     pub fn new(cfg: BacksteppingConfig) -> Self {
+        let steps = cfg.stabilising();
         Self {
-            steps: cfg.stabilising(),
+            steps,
+            sin_pitch_max: steps.sin_pitch_max(),
             regressor: Regressor::new(cfg.phi_mask),
             adaptation: Adaptation::new(cfg.adaptation),
             heave_bias: HeaveBias::new(cfg.heave_bias),
@@ -186,6 +190,7 @@ impl Backstepping {
         let new_model = cfg.mq != self.cfg.mq || cfg.fs != self.cfg.fs;
         self.cfg = cfg;
         self.steps = cfg.stabilising();
+        self.sin_pitch_max = self.steps.sin_pitch_max();
         self.regressor = Regressor::new(cfg.phi_mask);
         self.adaptation.cfg = cfg.adaptation;
         self.heave_bias.set_config(cfg.heave_bias);
@@ -282,7 +287,7 @@ impl Backstepping {
         }
         let x1 = meas.z - reference.z; // (10)
         // The instant's trigonometry, shared by Φ (36) and steps 1 and 2.
-        let terms = self.steps.terms(meas.theta, x1);
+        let terms = self.steps.terms_given(self.sin_pitch_max, meas.theta, x1);
         let phi = self.regressor.evaluate_with(meas, terms.sin_cos_theta())?;
 
         // Steps 1 and 2: (14), (24) and their derivatives, with d̂ adapting (if it may).

@@ -147,11 +147,23 @@ impl InstantTerms {
 impl StabilisingConfig {
     /// The terms of pitch `theta` and depth error `x1` under this configuration.
     pub fn terms(&self, theta: f64, x1: f64) -> InstantTerms {
+        self.terms_given(self.sin_pitch_max(), theta, x1)
+    }
+
+    /// sin θ_max (at most 1), which [`Self::terms`] needs: a caller that steps the same
+    /// configuration many times computes it once and passes it to [`Self::terms_given`].
+    pub fn sin_pitch_max(&self) -> f64 {
+        self.pitch_max.sin().min(1.0)
+    }
+
+    /// [`Self::terms`] with `sin_pitch_max` = [`Self::sin_pitch_max`] given.
+    #[inline]
+    pub fn terms_given(&self, sin_pitch_max: f64, theta: f64, x1: f64) -> InstantTerms {
         let (sin_theta, cos_theta) = theta.sin_cos();
         InstantTerms {
             sin_theta,
             cos_theta,
-            sin_pitch_max: self.pitch_max.sin().min(1.0),
+            sin_pitch_max,
             tanh_x1: if self.x1_bound > 0.0 {
                 (x1 / self.x1_bound).tanh()
             } else {
