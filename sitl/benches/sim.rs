@@ -40,8 +40,12 @@ fn run_600_s_pid() -> f64 {
         .rms_m
 }
 
-#[divan::bench(sample_count = 20)]
-fn run_600_s_dive() -> f64 {
-    let s = scenario_named("realistic-dive");
-    sim::run(divan::black_box(&s)).expect("run").metrics.rms_m
+/// The 600 s dive, timed alone: the scenario is read outside the timed run, so the
+/// figure is the closed loop and its record (what `sim --json` reports as `wall_s`) plus the
+/// metrics. 20 000× real time is 30 ms.
+#[divan::bench(sample_count = 30)]
+fn run_600_s_dive(bencher: divan::Bencher) {
+    bencher
+        .with_inputs(|| scenario_named("realistic-dive"))
+        .bench_local_refs(|s| sim::run(divan::black_box(s)).expect("run").metrics.rms_m);
 }
