@@ -113,15 +113,45 @@ fn fly_manoeuvre(rig: &mut Rig, phase_s: f64) -> bool {
         ended(r) || r.sim_time() > t1 + 3.0 * phase_s + 20.0
     });
     let texts = rig.all_texts().replace(" DH: ", " ");
+    // 15 s more (1.5 s of wall at x10): the daemon's log, flushed every wall second, then
+    // holds the manoeuvre's end.
+    let t2 = rig.sim_time();
+    rig.record_until(t2 + 15.0);
     let last = texts
         .rsplit("identification")
         .next()
         .unwrap_or("")
         .to_string();
     report(&format!(
-        "identify: manoeuvre from t = {t1:.0} s: identification{last}"
+        "identify: manoeuvre from t = {t1:.0} s: identification{last} (longest wall gap \
+         between ticks {:.1} ms)",
+        longest_gap(rig.dir.path(), t1) * 1e3
     ));
     last.starts_with(" done")
+}
+
+/// The longest wall-clock gap (s) between two ticks of the daemon's CSV in `dir` from vehicle
+/// time `from` on (the CSV read while the daemon writes it: a part-written last line is
+/// skipped).
+fn longest_gap(dir: &Path, from: f64) -> f64 {
+    let text = std::fs::read_to_string(csv_of(dir)).unwrap_or_default();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name);
+    let (Some(t), Some(wall)) = (col("t"), col("wall")) else {
+        return f64::NAN;
+    };
+    let ticks: Vec<(f64, f64)> = lines
+        .filter_map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            Some((f.get(t)?.parse().ok()?, f.get(wall)?.parse().ok()?))
+        })
+        .filter(|&(tick, _)| tick >= from)
+        .collect();
+    ticks
+        .windows(2)
+        .map(|w| w[1].1 - w[0].1)
+        .fold(0.0, f64::max)
 }
 
 /// The NPS AUV II's fit options: its restoring moment z_g W (the model file's 0.061 m ×
@@ -139,18 +169,43 @@ fn identified(
     dir: &Path,
     name: &str,
     opts: &depthhold::ident::Options,
-) -> depthhold::ident::Identified {
+) -> Result<depthhold::ident::Identified, depthhold::ident::IdentError> {
     let csv = csv_of(dir);
     if let Ok(keep) = std::env::var("DEPTHHOLD_IDENT_KEEP") {
         std::fs::copy(&csv, Path::new(&keep).join(format!("{name}.csv"))).unwrap();
     }
     let samples = depthhold::ident::log::read(&csv).expect("log");
-    let id = depthhold::ident::identify(&samples, opts).expect("identified");
+    let id = depthhold::ident::identify(&samples, opts)?;
     report(&format!(
         "identify, {name}:\n{}",
         depthhold::ident::report(&id)
     ));
-    id
+    Ok(id)
+}
+
+/// A fresh SITL and daemon on the wrong model, engaged, the manoeuvre flown and its log
+/// fitted: the rig, whether the manoeuvre completed, and the fit. A fit that fails is said and
+/// flown once more from the start: on a loaded machine a stall at x10 is seconds of vehicle
+/// time with the fins late (CI once: m_q's restoring term came out of the wrong sign), and
+/// the longest wall gap of each manoeuvre is printed to tell.
+fn identified_afresh(start: &[(String, f32)]) -> (Rig, bool, depthhold::ident::Identified) {
+    let mut failed = None;
+    for attempt in 1..=2 {
+        let mut rig = engaged(nps_sitl(), start);
+        // With a pitch model 6000 times off the hold of the yaw and surge phases may leave
+        // the band; the pitch phase is in the log whatever comes after it.
+        let completed = fly_manoeuvre(&mut rig, 60.0);
+        match identified(rig.dir.path(), "ident", &nps_options()) {
+            Ok(id) => return (rig, completed, id),
+            Err(e) => {
+                report(&format!(
+                    "identify: attempt {attempt}: the manoeuvre's log does not fit: {e:?}"
+                ));
+                failed = Some(e);
+            }
+        }
+    }
+    panic!("two manoeuvres on fresh rigs did not fit: {failed:?}");
 }
 
 /// Load what was identified into the running daemon (as `param load` of the written .parm
@@ -255,21 +310,17 @@ fn engaged(config: SitlConfig, params: &[(String, f32)]) -> Rig {
 fn identified_on_the_nps_auv2_from_remus_parameters_it_holds_as_the_true_ones_do() {
     let _one = serial();
     let start = wrong_vehicle();
-    let mut rig = engaged(nps_sitl(), &start);
-    // With a pitch model 6000 times off the hold of the yaw and surge phases may leave the
-    // band; the pitch phase is in the log whatever comes after it.
-    let first = fly_manoeuvre(&mut rig, 60.0);
+    let (mut rig, first, id) = identified_afresh(&start);
     let mut current = ParamStore::daemon();
     let text: String = start.iter().map(|(n, v)| format!("{n} {v}\n")).collect();
     depthhold::params::file::load_str(Path::new("start.parm"), &text, &mut current)
         .expect("start parameters");
-    let id = identified(rig.dir.path(), "ident", &nps_options());
     load(&mut rig, &id, &mut current);
     settle(&mut rig);
     if !first || id.yaw.is_none() || id.surge.is_none() {
         // Again, now holding with the identified pitch model.
         assert!(fly_manoeuvre(&mut rig, 60.0), "{}", rig.all_texts());
-        let id = identified(rig.dir.path(), "ident", &nps_options());
+        let id = identified(rig.dir.path(), "ident", &nps_options()).expect("identified");
         assert!(id.yaw.is_some() && id.surge.is_some(), "{:?}", id.skipped);
         load(&mut rig, &id, &mut current);
         settle(&mut rig);
