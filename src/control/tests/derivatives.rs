@@ -161,18 +161,97 @@ proptest! {
 
     #[test]
     fn analytic_derivatives_match_finite_differences(tr in trajectories()) {
-        let h = 1e-5;
-        let (m, p, c) = (tr.at(1.0 - h), tr.at(1.0 + h), tr.at(1.0));
-        // Away from the clip: all three samples strictly inside, with margin.
-        let s = if tr.cfg.linearised { tr.cfg.pitch_max } else { tr.cfg.pitch_max.sin() };
-        prop_assume!([m.beta, p.beta, c.beta].iter().all(|b| b.abs() < 0.98 * s));
-        let fd = |f: fn(&Stabilising) -> f64| (f(&p) - f(&m)) / (2.0 * h);
-        let a1 = fd(|s| s.alpha1);
-        let a1d = fd(|s| s.alpha1_dot);
-        let a2 = fd(|s| s.alpha2);
-        prop_assert!(close(c.alpha1_dot, a1), "α̇1 {} vs FD {}", c.alpha1_dot, a1);
-        prop_assert!(close(c.alpha1_ddot, a1d), "α̈1 {} vs FD {}", c.alpha1_ddot, a1d);
-        prop_assert!(close(c.alpha2_dot, a2), "α̇2 {} vs FD {}", c.alpha2_dot, a2);
+        let Some(checked) = derivative_mismatch(&tr) else {
+            prop_assume!(false);
+            unreachable!("rejected")
+        };
+        prop_assert!(checked.is_ok(), "{}", checked.unwrap_err());
+    }
+}
+
+/// α̇1, α̈1 and α̇2 of `tr` at t = 1 against its numerical derivatives, when all the samples
+/// are inside the clip with margin (`None` otherwise): `Err` names the first mismatch.
+///
+/// Central differences at h and h/2, extrapolated (Richardson): an O(h⁴) error, so h can be
+/// 1e-4, where rounding (z ≈ 10 integrated, over h) stays near 1e-9. The plain O(h²)
+/// difference at h = 1e-5 reached 2.4e-6 of α̇2 near the clip (asin's steep higher derivatives
+/// at β = 0.977 sin θmax), over the 1e-6 asked, and Richardson at 1e-5 met the rounding
+/// (1.3e-8 on an α̇2 of 0.009): the two cases of [`derivatives_match_where_plain_differences_fell_short`].
+fn derivative_mismatch(tr: &Trajectory) -> Option<Result<(), String>> {
+    let h = 1e-4;
+    let (m, p, c) = (tr.at(1.0 - h), tr.at(1.0 + h), tr.at(1.0));
+    let (m2, p2) = (tr.at(1.0 - h / 2.0), tr.at(1.0 + h / 2.0));
+    let s = if tr.cfg.linearised {
+        tr.cfg.pitch_max
+    } else {
+        tr.cfg.pitch_max.sin()
+    };
+    if ![m.beta, m2.beta, c.beta, p2.beta, p.beta]
+        .iter()
+        .all(|b| b.abs() < 0.98 * s)
+    {
+        return None;
+    }
+    let fd = |f: fn(&Stabilising) -> f64| {
+        let coarse = (f(&p) - f(&m)) / (2.0 * h);
+        let fine = (f(&p2) - f(&m2)) / h;
+        (4.0 * fine - coarse) / 3.0
+    };
+    let checks = [
+        ("α̇1", c.alpha1_dot, fd(|s| s.alpha1)),
+        ("α̈1", c.alpha1_ddot, fd(|s| s.alpha1_dot)),
+        ("α̇2", c.alpha2_dot, fd(|s| s.alpha2)),
+    ];
+    Some(match checks.iter().find(|(_, a, n)| !close(*a, *n)) {
+        Some((what, a, n)) => Err(format!("{what} {a} vs FD {n}")),
+        None => Ok(()),
+    })
+}
+
+#[test]
+fn derivatives_match_where_plain_differences_fell_short() {
+    let near_the_clip = Trajectory {
+        cfg: StabilisingConfig {
+            k1: 4.332691960870066,
+            k2: 9.787147711435974,
+            u0: 2.4077622648597408,
+            pitch_max: 1.4883419479597784,
+            x1_bound: 0.0,
+            linearised: false,
+        },
+        theta0: -0.3539033077842562,
+        amp: 0.17400131075296102,
+        omega: 1.4842844123276608,
+        phase: 4.318508457777196,
+        z0: 9.546626859557282,
+        ref_mean: 10.0,
+        ref_amp: 0.1245772752067509,
+        ref_omega: 0.33310217589345315,
+        d_hat0: 0.01747446783129615,
+        gamma_z: 0.7418446445537916,
+    };
+    let small_rate = Trajectory {
+        cfg: StabilisingConfig {
+            k1: 1.9244924883426175,
+            k2: 5.147944382491973,
+            u0: 2.170458112927418,
+            pitch_max: 1.0728925343304916,
+            x1_bound: 0.0,
+            linearised: false,
+        },
+        theta0: -0.292864779746633,
+        amp: 0.11743693310542222,
+        omega: 0.9092481512310888,
+        phase: 1.6721347988003037,
+        z0: 10.387951691509071,
+        ref_mean: 10.0,
+        ref_amp: 1.4438395891479303,
+        ref_omega: 0.26427358483994146,
+        d_hat0: -0.23545286842828486,
+        gamma_z: 0.8103868803443198,
+    };
+    for tr in [near_the_clip, small_rate] {
+        assert_eq!(derivative_mismatch(&tr), Some(Ok(())), "{tr:?}");
     }
 }
 
