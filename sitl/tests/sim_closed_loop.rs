@@ -30,6 +30,19 @@ fn csv_bytes(run: &SimRun) -> Vec<u8> {
 }
 
 #[test]
+fn a_run_longer_than_its_record_can_hold_is_refused_by_name_before_it_flies() {
+    let mut s = load("realistic-dive");
+    s.duration_s = 1e9; // 32 years at 50 Hz: 1.5e13 bytes of record
+    let err = sim::run(&s).expect_err("refused").to_string();
+    assert!(
+        err.contains("control ticks") && err.contains("a day at 50 Hz"),
+        "{err}"
+    );
+    s.duration_s = f64::INFINITY;
+    assert!(sim::run(&s).is_err());
+}
+
+#[test]
 fn every_shipped_scenario_loads() {
     let mut names = Vec::new();
     for entry in std::fs::read_dir(scenarios_dir()).unwrap() {

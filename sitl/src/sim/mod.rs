@@ -54,7 +54,16 @@ pub enum SimError {
     Pilot(#[from] PilotError),
     #[error("control rate {0} Hz must be a positive number")]
     Rate(f64),
+    #[error(
+        "{ticks} control ticks (duration_s × the control rate) are more than a run records \
+         ({max}, a day at 50 Hz)",
+        max = MAX_TICKS
+    )]
+    TooLong { ticks: f64 },
 }
+
+/// The most ticks a run records: 4.32 M rows (1.3 GB), a day at 50 Hz.
+pub const MAX_TICKS: u64 = 50 * 86_400;
 
 /// One finished run: every tick's record and the metrics.
 #[derive(Debug, Clone)]
@@ -174,7 +183,11 @@ pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimE
     let mut due_range = Due::new(sensors.config().rangefinder.as_ref().map(|r| r.rate_hz));
     let hold_alt = (params.get_int("DH_MODE") == 1).then(|| f64::from(params.get("DH_ALT")));
 
-    let ticks = (scenario.duration_s * rate).round() as u64;
+    let ticks = (scenario.duration_s * rate).round();
+    if ticks.is_nan() || ticks > MAX_TICKS as f64 {
+        return Err(SimError::TooLong { ticks });
+    }
+    let ticks = ticks as u64;
     let mut record = Recorder::new(ticks as usize + 1);
     let mut diverged = false;
     let z0 = plant.state().depth();

@@ -175,7 +175,10 @@ impl Recorder {
         let spawned = std::thread::Builder::new()
             .name("sim-record".into())
             .spawn(move || {
-                let mut record = Vec::with_capacity(capacity);
+                let mut record = Vec::new();
+                if record.try_reserve_exact(capacity).is_err() {
+                    return; // the loop's buffer grows instead
+                }
                 record.resize(capacity, Row::BLANK);
                 record.clear();
                 // The loop may have finished without it: then the record is dropped here.
