@@ -15,9 +15,11 @@ cd "$(dirname "$0")/.."
 rev=${1:-88c21503}
 pairs=${2:-21}
 other_dir=target/side-by-side/$rev
-if [[ ! -x $other_dir/target/release/depthhold-sitl ]]; then
+if [[ ! -d $other_dir ]]; then
     mkdir -p target/side-by-side
     git worktree add -f --detach "$other_dir" "$rev" >/dev/null
+fi
+if [[ ! -x $other_dir/target/release/depthhold-sitl ]]; then
     (cd "$other_dir" && cargo build --release -q -j2 -p depthhold-sitl)
 fi
 cargo build --release -q -j2 -p depthhold-sitl

@@ -101,16 +101,22 @@ impl Rng {
     /// (2000) in Doornik's form (2005): one 64-bit draw picks a layer (its 7 low bits) and a
     /// signed point across it (its 53 high bits); 98.8 % of draws end there, the rest test the
     /// wedge against the density or draw from the tail beyond [`ZIGGURAT_R`].
-    #[inline]
+    #[inline(always)]
     pub fn gaussian(&mut self) -> f64 {
-        let bits = self.next_u64();
-        let layer = (bits & 0x7f) as usize;
-        let u = (bits >> 11) as f64 * (2.0 / (1u64 << 53) as f64) - 1.0; // [−1, 1)
-        let x = u * self.ziggurat.x[layer];
+        let (layer, u, x) = self.ziggurat_point();
         if x.abs() < self.ziggurat.x[layer + 1] {
             return x;
         }
         self.gaussian_edge(layer, u, x)
+    }
+
+    /// One draw's layer, its signed point u ∈ [−1, 1) and x = u · the layer's edge.
+    #[inline(always)]
+    fn ziggurat_point(&mut self) -> (usize, f64, f64) {
+        let bits = self.next_u64();
+        let layer = (bits & 0x7f) as usize;
+        let u = (bits >> 11) as f64 * (2.0 / (1u64 << 53) as f64) - 1.0;
+        (layer, u, u * self.ziggurat.x[layer])
     }
 
     /// The 1.2 % of draws that land outside a layer's rectangle: the base layer's tail, or a
@@ -127,10 +133,7 @@ impl Rng {
             if y < exp(-0.5 * x * x) {
                 return x;
             }
-            let bits = self.next_u64();
-            layer = (bits & 0x7f) as usize;
-            u = (bits >> 11) as f64 * (2.0 / (1u64 << 53) as f64) - 1.0;
-            x = u * z.x[layer];
+            (layer, u, x) = self.ziggurat_point();
             if x.abs() < z.x[layer + 1] {
                 return x;
             }

@@ -19,8 +19,8 @@ thhat_udot_kgm,thhat_wdot_kgm,thhat_uq_kgm,thhat_vp_kgm,thhat_vr_kgm,thhat_w_kgm
 thhat_wabsw_kg,thhat_wq_kgm,thhat_q_kgm2_per_s,thhat_qabsq_kgm2,thhat_rp_kgm2,\
 thhat_sint_nm,thhat_ctcp_nm,d_hat_mps,x_m,seafloor_m";
 
-/// What one control tick did (SI, radians).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// What one control tick did (SI, radians). `Default` is every field zero (false).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Row {
     pub t: f64,
     /// True north position (m).
@@ -65,33 +65,6 @@ pub struct Row {
 }
 
 impl Row {
-    /// Every field zero (false): what a record's memory is touched with before it is filled.
-    const BLANK: Self = Self {
-        t: 0.0,
-        x: 0.0,
-        z: 0.0,
-        z_d: 0.0,
-        z_target: 0.0,
-        z_est: 0.0,
-        x1: 0.0,
-        x2: 0.0,
-        x3: 0.0,
-        theta: 0.0,
-        theta_d: 0.0,
-        q: 0.0,
-        stern: 0.0,
-        stern_cmd: 0.0,
-        rudder: 0.0,
-        u: 0.0,
-        w: 0.0,
-        thrust: 0.0,
-        saturated: false,
-        adaptive_moment: 0.0,
-        theta_hat: [0.0; N_PHI],
-        d_hat: 0.0,
-        seafloor: 0.0,
-    };
-
     pub(crate) fn new(
         tick: &Tick,
         truth: &PlantState,
@@ -179,7 +152,7 @@ impl Recorder {
                 if record.try_reserve_exact(capacity).is_err() {
                     return; // the loop's buffer grows instead
                 }
-                record.resize(capacity, Row::BLANK);
+                record.resize(capacity, Row::default());
                 record.clear();
                 // The loop may have finished without it: then the record is dropped here.
                 let _ = sender.send(record);
@@ -262,7 +235,7 @@ mod tests {
             z: k as f64,
             theta_hat: [k as f64; N_PHI],
             saturated: k.is_multiple_of(3),
-            ..Row::BLANK
+            ..Row::default()
         }
     }
 
