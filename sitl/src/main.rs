@@ -43,6 +43,24 @@ enum Command {
     /// Regenerate the report docs/reproduction.md: the Monte-Carlo robustness study (500
     /// perturbed vehicles per law), its figures, its worst draws as scenario files, a ramp's end.
     Reproduce(ReproduceArgs),
+    /// The backstepping loop linearised about level flight at each speed: its modes (pole,
+    /// damping ratio, natural frequency), the least damped first.
+    Modes(ModesArgs),
+}
+
+#[derive(Args)]
+struct ModesArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Speeds (m/s) to linearise at: DH_U0 is set to each (default: the scenario's DH_U0).
+    #[arg(long, value_delimiter = ',')]
+    speed: Vec<f64>,
+    /// Depth held (m).
+    #[arg(long, default_value_t = 10.0)]
+    depth: f64,
+    /// Print every mode, not only the oscillating ones below 5 rad/s.
+    #[arg(long)]
+    all: bool,
 }
 
 #[derive(Args)]
@@ -185,6 +203,54 @@ fn write_outputs(run: &SimRun, out: &Path, stem: &str, plot: bool) -> Result<Vec
         written.push(png);
     }
     Ok(written)
+}
+
+fn cmd_modes(a: &ModesArgs) -> Result<()> {
+    let scenario = prepare(&a.common)?;
+    let base = &scenario.control.params;
+    let speeds = if a.speed.is_empty() {
+        vec![f64::from(base.get("DH_U0"))]
+    } else {
+        a.speed.clone()
+    };
+    for speed in speeds {
+        let mut params = base.clone();
+        let _ = params.set("DH_DZ_MAX", 0.05);
+        params
+            .set("DH_U0", speed as f32)
+            .map_err(|e| anyhow::anyhow!("DH_U0 {speed}: {e}"))?;
+        let an = depthhold_sitl::study::stability::analyse(&scenario.vehicle, &params, a.depth)?;
+        println!(
+            "u0 {speed:.2} m/s: trim pitch {:.2}°, stern {:.2}° (at the operating point {:.2}°{}), d̂ {:+.4} m/s, depth error {:.2e} m, residual {:.1e}; slowest decay {:.3} 1/s",
+            an.trim.pitch_rad.to_degrees(),
+            an.trim.stern_rad.to_degrees(),
+            an.state.stern_rad.to_degrees(),
+            if an.fin_within_limit {
+                ""
+            } else {
+                ", AT THE LIMIT"
+            },
+            an.d_hat,
+            an.depth_error,
+            an.residual,
+            an.decay_rate()
+        );
+        let mut modes = an.modes.clone();
+        modes.sort_by(|x, y| x.zeta().total_cmp(&y.zeta()));
+        for m in modes
+            .iter()
+            .filter(|m| a.all || (m.oscillates() && m.im > 0.0 && m.omega_n() < 5.0))
+        {
+            println!(
+                "    s = {:+.4} {:+.4}i   ζ {:.3}   ω_n {:.3} rad/s",
+                m.re,
+                m.im,
+                m.zeta(),
+                m.omega_n()
+            );
+        }
+    }
+    Ok(())
 }
 
 fn cmd_sim(a: &SimArgs) -> Result<()> {
@@ -475,6 +541,7 @@ fn main() -> Result<ExitCode> {
         Command::Bench(a) => cmd_bench(&a).map(|()| ExitCode::SUCCESS),
         Command::Demo(a) => cmd_demo(&a),
         Command::Reproduce(a) => cmd_reproduce(&a).map(|()| ExitCode::SUCCESS),
+        Command::Modes(a) => cmd_modes(&a).map(|()| ExitCode::SUCCESS),
     }
 }
 

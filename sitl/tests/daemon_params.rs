@@ -49,17 +49,17 @@ fn list_set_and_refuse_through_the_vehicle() {
     assert!(autopilot > 0, "the autopilot answered the same request");
 
     assert_eq!(rig.set_daemon_param("DH_K1", 1.5), 1.5);
-    // DH_DZ_MAX must stay below DH_U0 · sin(DH_PITCH_MAX) = 0.77 m/s.
+    // DH_ALT_MIN must stay below DH_ALT (5 m).
     assert_eq!(
-        rig.set_daemon_param("DH_DZ_MAX", 2.0),
-        0.5,
+        rig.set_daemon_param("DH_ALT_MIN", 10.0),
+        1.5,
         "refused: the old value"
     );
-    let why = rig.wait_text("DH_DZ_MAX");
-    assert!(why.contains("DH_DZ_MAX"), "{why}");
+    let why = rig.wait_text("DH_ALT_MIN");
+    assert!(why.contains("DH_ALT"), "{why}");
     let path = rig.dir.path().join("depthhold.parm");
     rig.stop_daemon();
     let mut saved = ParamStore::daemon();
     file::load(&path, &mut saved).unwrap();
-    assert_eq!((saved.get("DH_K1"), saved.get("DH_DZ_MAX")), (1.5, 0.5));
+    assert_eq!((saved.get("DH_K1"), saved.get("DH_ALT_MIN")), (1.5, 1.5));
 }

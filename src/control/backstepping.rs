@@ -26,6 +26,7 @@
 
 use super::adaptation::{Adaptation, AdaptationConfig};
 use super::heave_bias::{HeaveBias, HeaveBiasConfig};
+use super::reference::LemmaLimits;
 use super::regressor::{N_PHI, Regressor, dot};
 use super::stabilising::{Stabilising, StabilisingConfig, StabilisingInput};
 use super::{
@@ -93,6 +94,25 @@ pub const THETA0_PARAMS: [&str; N_PHI] = [
     "DH_TH0_CTCP",
 ];
 
+/// The heave-bias gain in force at speed `u0`: `γ_z min(1, (u0/u_t)²)` with `u_t` =
+/// DH_GZ_SPD, the speed the gain was tuned at (0: γ_z at every speed).
+///
+/// Why u²: the depth loop that d̂'s integral closes around is only as fast as the vehicle's
+/// flight path follows its pitch, and that lag — the angle of attack settling, `(m − Z_ẇ)/(−Z_uw u)`,
+/// 1.5 s on REMUS at 1.54 m/s — and the fin's authority `F_s u²` both shrink with speed. With
+/// a fixed γ_z the integral's zero `γ_z/k1` stays where it is while the loop around it slows, so
+/// the loop's damping falls with speed: linearised about level flight on REMUS with the realistic
+/// gains, ζ 0.46 at 1.54 m/s, 0.22 at 1.0 and 0.17 at 0.8 m/s (`depthhold-sitl modes`), and the
+/// saturated fin turns that into a limit cycle (43 cm at 1.0 m/s on the paper's pitch moment).
+/// Scaled with u², ζ stays at 0.50–0.60 from 0.8 to 1.54 m/s.
+pub fn scheduled_gamma_z(gamma_z: f64, u0: f64, tuned_at: f64) -> f64 {
+    if tuned_at > 0.0 && u0 < tuned_at {
+        gamma_z * (u0 / tuned_at).powi(2)
+    } else {
+        gamma_z
+    }
+}
+
 impl BacksteppingConfig {
     /// Read the law's parameters (DH_LAW = 1 selects the linearised variant; any other value
     /// the paper's law).
@@ -127,8 +147,8 @@ impl BacksteppingConfig {
                 radius: g("DH_TH_RADIUS"),
             },
             heave_bias: HeaveBiasConfig {
-                gamma: g("DH_GAMMA_Z"),
-                max: g("DH_DBIAS_MAX"),
+                gamma: scheduled_gamma_z(g("DH_GAMMA_Z"), g("DH_U0"), g("DH_GZ_SPD")),
+                max: LemmaLimits::from_params(p).bias_max,
             },
             fin_tau: g("DH_FIN_TAU"),
         }
@@ -243,6 +263,16 @@ impl Backstepping {
 
     pub fn adaptation_frozen(&self) -> bool {
         self.adaptation.frozen()
+    }
+
+    /// The stern-command low-pass's state (rad; `None`: it passes the next command through).
+    pub fn command_filter(&self) -> Option<f64> {
+        self.fin_filter
+    }
+
+    /// Overwrite the stern-command low-pass's state (a linearisation perturbs it).
+    pub fn set_command_filter(&mut self, state: Option<f64>) {
+        self.fin_filter = state;
     }
 
     /// Forget the time base (an autopilot reboot) and the command filter's memory; Θ̂ and d̂

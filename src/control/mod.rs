@@ -31,13 +31,13 @@ pub mod surge;
 mod tests;
 
 pub use adaptation::AdaptationConfig;
-pub use backstepping::{Backstepping, BacksteppingConfig, Variant};
+pub use backstepping::{Backstepping, BacksteppingConfig, Variant, scheduled_gamma_z};
 pub use controller::{DepthController, Law, SWITCH_BLEND_TAU};
 pub use excitation::{Excitation, ExcitationConfig};
 pub use heading::{HeadingConfig, HeadingController, HeadingOutput};
 pub use heave_bias::HeaveBiasConfig;
 pub use pid::{Pid, PidConfig};
-pub use reference::{RefError, RefLimits, ReferenceGenerator, Target};
+pub use reference::{LemmaLimits, RefError, RefLimits, ReferenceGenerator, Target};
 pub use regressor::{N_PHI, Regressor};
 pub use surge::{SurgeConfig, SurgeController, SurgeOutput};
 

@@ -81,11 +81,55 @@ pub struct RefLimits {
     pub pitch_max: f64,
 }
 
+/// Lemma 1's room at the present speed: `|ż_d| + |d̂| < u0 sin θ_max`. d̂'s bound in force is
+/// DH_DBIAS_MAX, at most [`BIAS_SHARE`] of `u0 sin θ_max`; the dive rate in force is DH_DZ_MAX
+/// (the operator's ceiling), at most [`RATE_SHARE`] of what d̂'s bound leaves. So any DH_U0
+/// works alone, in any order with the other two: a slower vehicle dives slower.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LemmaLimits {
+    /// The dive-rate limit in force (m/s).
+    pub dz_max: f64,
+    /// d̂'s bound in force (m/s).
+    pub bias_max: f64,
+}
+
+/// The share of `u0 sin θ_max` d̂'s bound may take.
+pub const BIAS_SHARE: f64 = 0.5;
+/// The share of what d̂'s bound leaves that the reference's rate may take.
+pub const RATE_SHARE: f64 = 0.97;
+
+impl LemmaLimits {
+    /// For speed `u0`, pitch limit `pitch_max` (rad), the operator's DH_DZ_MAX and
+    /// DH_DBIAS_MAX, with the heave-bias estimate on or off (its gain > 0).
+    pub fn at(u0: f64, pitch_max: f64, dz_ceiling: f64, bias_ceiling: f64, bias_on: bool) -> Self {
+        let room = u0 * pitch_max.sin().min(1.0);
+        let bias_max = bias_ceiling.min(BIAS_SHARE * room).max(0.0);
+        let used = if bias_on { bias_max } else { 0.0 };
+        Self {
+            dz_max: dz_ceiling.min(RATE_SHARE * (room - used)),
+            bias_max,
+        }
+    }
+
+    pub fn from_params(p: &ParamStore) -> Self {
+        let g = |n: &str| f64::from(p.get(n));
+        Self::at(
+            g("DH_U0"),
+            g("DH_PITCH_MAX").to_radians(),
+            g("DH_DZ_MAX"),
+            g("DH_DBIAS_MAX"),
+            g("DH_GAMMA_Z") > 0.0,
+        )
+    }
+}
+
 impl RefLimits {
+    /// The limits in force: DH_DZ_MAX is a ceiling, lowered to what Lemma 1 leaves at DH_U0
+    /// ([`LemmaLimits`]).
     pub fn from_params(p: &ParamStore) -> Self {
         let g = |n: &str| f64::from(p.get(n));
         Self {
-            dz_max: g("DH_DZ_MAX"),
+            dz_max: LemmaLimits::from_params(p).dz_max,
             acc_max: g("DH_DZ_ACC"),
             jerk_max: g("DH_DZ_JERK"),
             u0: g("DH_U0"),

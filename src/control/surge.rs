@@ -1,17 +1,24 @@
 //! The surge (forward-speed) loop of the paper's Sec. 4.1: (37)–(39) with the drag model as
-//! the known `f_u`. Owns only its gains; memoryless and pure.
+//! the known `f_u`, and (beyond the paper) integral action. Owns its gains and the integral;
+//! pure (vehicle time is passed in).
 //!
 //! ```text
 //! u̇ = f_u + τ_u / m_u,   f_u = X_u|u| u|u| / m_u                                      (37)
-//! τ_u = m_u [−f_u − k_u (u − u0)]                                                    (39)
+//! τ_u = m_u [−f_u − k_u (u − u0) − k_i ∫(u − u0) dt]                                 (39')
 //! ```
+//! (39) alone leaves the speed short wherever the drag model is (a current, a fouled hull, a
+//! weaker propeller: 10–20 % slow against a 0.3 m/s current), and the depth law's authority goes
+//! with u². The integral (DH_KU_I = k_i; 0 = the paper's (39)) removes that. Anti-wind-up
+//! (conditional integration): the integral learns only within [`INTEGRAL_BAND`] of u0 and not
+//! while the thrust is clamped the way the error pushes it, and, as ArduPilot's AC_PID bounds
+//! its I term, its share of the command stays within half the propeller's range.
 //! On REMUS m_u = m − X_u̇ = 31.41 kg, X_u|u| = −1.62 kg/m (auv-model.md §5.3); the paper's
 //! ASUM numbers are 1/0.048 = 20.8 (it prints 20.665). The thrust is clamped to
 //! `0 ..= DH_THR_MAX` (the propeller does not reverse). With a non-finite speed the loop gives
 //! the trim thrust at u0 (`−X_u|u| u0²`) and a fault: it keeps the vehicle moving, and so keeps
 //! fin authority, until the supervisor decides otherwise.
 
-use super::{Fault, Measurement};
+use super::{Fault, Measurement, StepClock};
 use crate::params::ParamStore;
 
 /// Gains of (39).
@@ -23,6 +30,8 @@ pub struct SurgeConfig {
     pub xuu: f64,
     /// k_u (1/s).
     pub ku: f64,
+    /// k_i of the integral (1/s²); 0 = none.
+    pub ki: f64,
     /// u0 (m/s).
     pub u0: f64,
     /// Thrust limit (N).
@@ -36,11 +45,15 @@ impl SurgeConfig {
             mu: g("DH_MU"),
             xuu: g("DH_XUU"),
             ku: g("DH_KU"),
+            ki: g("DH_KU_I"),
             u0: g("DH_U0"),
             thrust_max: g("DH_THR_MAX"),
         }
     }
 }
+
+/// The integral learns only while |u − u0| is within this share of u0.
+pub const INTEGRAL_BAND: f64 = 0.1;
 
 /// One step of the surge loop.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -54,15 +67,38 @@ pub struct SurgeOutput {
     pub fault: Option<Fault>,
 }
 
-/// The surge law (39).
+/// The surge law (39') with its integral.
 #[derive(Debug, Clone)]
 pub struct SurgeController {
     cfg: SurgeConfig,
+    /// ∫(u − u0) dt (m).
+    integral: f64,
+    clock: StepClock,
 }
 
 impl SurgeController {
     pub fn new(cfg: SurgeConfig) -> Self {
-        Self { cfg }
+        Self {
+            cfg,
+            integral: 0.0,
+            clock: StepClock::default(),
+        }
+    }
+
+    /// ∫(u − u0) dt (m).
+    pub fn integral(&self) -> f64 {
+        self.integral
+    }
+
+    /// Overwrite the integral (a linearisation perturbs it); a non-finite value is 0.
+    pub fn set_integral(&mut self, integral: f64) {
+        self.integral = if integral.is_finite() { integral } else { 0.0 };
+    }
+
+    /// Forget the integral and the time base (disengaged, or an autopilot reboot).
+    pub fn reset(&mut self) {
+        self.integral = 0.0;
+        self.clock.reset();
     }
 
     pub fn from_params(p: &ParamStore) -> Self {
@@ -81,9 +117,14 @@ impl SurgeController {
         &self.cfg
     }
 
-    /// Thrust for the measured speed `meas.u`.
-    pub fn step(&self, meas: &Measurement) -> SurgeOutput {
-        let c = &self.cfg;
+    /// Thrust at vehicle time `t` for the measured speed `meas.u`.
+    pub fn step(&mut self, t: f64, meas: &Measurement) -> SurgeOutput {
+        let h = if t.is_finite() {
+            self.clock.advance(t)
+        } else {
+            0.0
+        };
+        let c = self.cfg;
         let clamp = |tau: f64| tau.clamp(0.0, c.thrust_max);
         if !meas.u.is_finite() {
             let trim = -c.xuu * c.u0 * c.u0;
@@ -97,7 +138,23 @@ impl SurgeController {
         let u = meas.u;
         let f_u = c.xuu * u * u.abs() / c.mu; // (37)
         let error = u - c.u0;
-        let tau = c.mu * (-f_u - c.ku * error); // (39)
+        let command = |integral: f64| c.mu * (-f_u - c.ku * error - c.ki * integral); // (39')
+        if c.ki > 0.0 && h > 0.0 {
+            let tau = command(self.integral);
+            // Conditional integration: only near u0 (accelerating from rest, or a propeller
+            // that cannot make the speed, is not an offset to learn), and not while the thrust
+            // is clamped the way the error pushes it.
+            let near = error.abs() <= INTEGRAL_BAND * c.u0;
+            let winding = (tau > c.thrust_max && error < 0.0) || (tau < 0.0 && error > 0.0);
+            if near && !winding {
+                // The integral's share of the command within half the propeller's range.
+                let bound = 0.5 * c.thrust_max / (c.mu * c.ki);
+                self.integral = (self.integral + h * error).clamp(-bound, bound);
+            }
+        } else if c.ki <= 0.0 {
+            self.integral = 0.0;
+        }
+        let tau = command(self.integral);
         let thrust = clamp(tau);
         SurgeOutput {
             thrust,

@@ -287,6 +287,7 @@ impl Pilot {
         }
         self.heading.engage(s.attitude.yaw);
         self.depth.reset();
+        self.surge.reset();
         self.engaged = true;
         Ok(())
     }
@@ -495,7 +496,7 @@ impl Pilot {
         self.depth.freeze_adaptation(self.frozen || stern_taken);
         let ahead = self.predicted(t, &meas);
         let depth = self.depth.step(t_act, &ahead, &reference);
-        let surge = self.surge.step(&meas);
+        let surge = self.surge.step(t, &meas);
         let heading = self.heading.step(&meas);
         let mut commands = Commands {
             stern: depth.stern,

@@ -648,18 +648,18 @@ mod tests {
     #[test]
     fn long_refusal_is_split_legibly() {
         let mut s = ParamServer::new(ParamStore::daemon(), SYS, COMP).unwrap();
-        let r = s.handle(&gcs(), &set("DH_DZ_MAX", 5.0, REAL));
+        let r = s.handle(&gcs(), &set("DH_ALT_MIN", 20.0, REAL));
         let t = texts(&r.send);
         assert!(t.len() >= 2, "{t:?}");
         for (_, line) in &t {
             assert!(
-                line.len() <= 50 && line.starts_with("DH_DZ_MAX: "),
+                line.len() <= 50 && line.starts_with("DH_ALT_MIN: "),
                 "{line:?}"
             );
         }
-        let all = rejoined(&t, "DH_DZ_MAX");
+        let all = rejoined(&t, "DH_ALT_MIN");
         assert!(
-            all.contains("must stay below DH_U0 * sin(DH_PITCH_MAX)"),
+            all.contains("must stay below DH_ALT (5 m): the floor would pull up"),
             "{all}"
         );
     }

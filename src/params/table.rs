@@ -97,7 +97,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(11, "DH_FIN_MAX", 15.0, 1.0, 60.0, "deg", "stern-plane and rudder limit"),
     i(12, "DH_LAW", 0, 0, 2, "", "0 backstepping (sin), 1 linearised backstepping (44)-(46), 2 cascaded PID"),
     f(13, "DH_DEPTH", 5.0, 0.0, 6000.0, "m", "depth set-point, positive down"),
-    f(14, "DH_DZ_MAX", 0.5, 0.01, 10.0, "m/s", "max dive/climb rate of the reference (< u0 sin pitch_max)"),
+    f(14, "DH_DZ_MAX", 0.5, 0.01, 10.0, "m/s", "ceiling of the reference's dive/climb rate: the rate in force is at most 0.97 of what DH_U0 sin(DH_PITCH_MAX) leaves beside the heave-bias bound (Lemma 1), so a slower vehicle dives slower"),
     f(15, "DH_X1_BOUND", 0.5, 0.0, 100.0, "m", "L of the bounded cross term L tanh(x1/L); 0 = unbounded"),
     f(16, "DH_DZ_ACC", 0.1, 0.001, 10.0, "m/s^2", "max vertical acceleration of the reference"),
     f(17, "DH_DZ_JERK", 0.1, 0.001, 100.0, "m/s^3", "max vertical jerk of the reference"),
@@ -181,7 +181,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(87, "DH_EST_VNOISE", 0.02, 0.0, 10.0, "m/s", "noise of the measured vertical velocity fused into depth; 0 = not fused"),
     // --- the heave-bias estimate of step 1 (beyond the paper) ---
     f(88, "DH_GAMMA_Z", 0.4, 0.0, 100.0, "1/s^2", "heave-bias gain gamma_z of d_hat' = gamma_z sigma(x1) in step 1; 0 = the paper's step 1"),
-    f(89, "DH_DBIAS_MAX", 0.25, 0.0, 2.0, "m/s", "bound of |d_hat|; DH_DZ_MAX + this must stay below DH_U0 sin DH_PITCH_MAX"),
+    f(89, "DH_DBIAS_MAX", 0.25, 0.0, 2.0, "m/s", "ceiling of |d_hat|: the bound in force is at most half of DH_U0 sin(DH_PITCH_MAX)"),
     f(90, "DH_FIN_TAU", 0.02, 0.0, 1.0, "s", "backstepping: low-pass time constant of the stern-plane command; 0 = off"),
     // --- the depth zero ---
     i(91, "DH_BARO_AP", 1, 0, 1, "", "1 = depth zero and water density from the autopilot's BAROn_GND_PRESS and BARO_SPEC_GRAV"),
@@ -214,32 +214,13 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(113, "DH_ALT_TAU", 1.0, 0.0, 30.0, "s", "altitude hold: time constant of the seafloor estimate's low-pass"),
     f(114, "DH_ALT_GATE", 1.0, 0.05, 100.0, "m", "altitude hold: a reading putting the seafloor deeper than its estimate by more than this is an outlier until it persists DH_ALT_CONFIRM"),
     f(115, "DH_ALT_CONFIRM", 3.0, 0.0, 60.0, "s", "altitude hold: how long a deeper seafloor must persist to be believed (a run of long readings shorter than this is ignored)"),
+    // --- the surge loop, continued ---
+    f(116, "DH_KU_I", 0.1, 0.0, 10.0, "1/s^2", "surge integral gain k_i (learns only within 10 % of DH_U0 and while the thrust is not at a limit; at most half the thrust); 0 = the paper's (39)"),
+    f(117, "DH_GZ_SPD", 1.54, 0.0, 10.0, "m/s", "the speed DH_GAMMA_Z was tuned at: below it the heave-bias gain is DH_GAMMA_Z (DH_U0/DH_GZ_SPD)^2, so the depth loop keeps its damping as it slows with the speed; 0 = DH_GAMMA_Z at every speed"),
 ];
 
 /// Cross-parameter rules of the daemon table.
 fn daemon_check(s: &ParamStore) -> Result<(), String> {
-    let u0 = s.get("DH_U0");
-    let smax = s.get("DH_PITCH_MAX").to_radians().sin();
-    let dz = s.get("DH_DZ_MAX");
-    if dz >= u0 * smax {
-        return Err(format!(
-            "DH_DZ_MAX ({dz} m/s) must stay below DH_U0 * sin(DH_PITCH_MAX) = {:.3} m/s",
-            u0 * smax
-        ));
-    }
-    // Lemma 1 with the heave-bias estimate: |ż_d − d̂| must stay below u0 sin θ_max.
-    let bias = if s.get("DH_GAMMA_Z") > 0.0 {
-        s.get("DH_DBIAS_MAX")
-    } else {
-        0.0
-    };
-    if dz + bias >= u0 * smax {
-        return Err(format!(
-            "DH_DZ_MAX + DH_DBIAS_MAX ({:.3} m/s) must stay below DH_U0 * sin(DH_PITCH_MAX) = {:.3} m/s",
-            dz + bias,
-            u0 * smax
-        ));
-    }
     let lag = s.get("DH_LAG_S");
     if lag < 0.0 && lag != -1.0 {
         return Err(format!(

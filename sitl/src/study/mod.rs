@@ -15,6 +15,7 @@ pub mod montecarlo;
 pub mod paper;
 mod progress;
 mod report;
+pub mod stability;
 pub mod trajmap;
 
 use crate::plant::Coefficients;

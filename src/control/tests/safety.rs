@@ -380,36 +380,113 @@ fn freeze_and_reset_keep_or_restore_theta_hat() {
 
 #[test]
 fn surge_law_holds_speed_and_clamps_thrust() {
-    let p = ParamStore::daemon();
-    let surge = SurgeController::from_params(&p);
+    let mut p = ParamStore::daemon();
+    p.set("DH_KU_I", 0.0).unwrap();
+    let mut surge = SurgeController::from_params(&p);
     let c = *surge.config();
     // At u0 the thrust is the drag −X_u|u| u0².
-    let at = surge.step(&Measurement {
-        u: c.u0,
-        ..Measurement::default()
-    });
+    let at = surge.step(
+        0.0,
+        &Measurement {
+            u: c.u0,
+            ..Measurement::default()
+        },
+    );
     assert!((at.thrust + c.xuu * c.u0 * c.u0).abs() < 1e-9 && !at.saturated);
     // Closed loop on u̇ = f_u + τ/m_u from rest: reaches u0, thrust within 0..max.
     let mut u = 0.3;
-    for _ in 0..3000 {
-        let out = surge.step(&Measurement {
-            u,
-            ..Measurement::default()
-        });
+    for k in 0..3000 {
+        let out = surge.step(
+            f64::from(k) * 0.02,
+            &Measurement {
+                u,
+                ..Measurement::default()
+            },
+        );
         assert!((0.0..=c.thrust_max).contains(&out.thrust));
         u += 0.02 * (c.xuu * u * u.abs() / c.mu + out.thrust / c.mu);
     }
     assert!((u - c.u0).abs() < 1e-3, "u = {u}");
-    let fast = surge.step(&Measurement {
-        u: 3.0,
-        ..Measurement::default()
-    });
+    let fast = surge.step(
+        60.0,
+        &Measurement {
+            u: 3.0,
+            ..Measurement::default()
+        },
+    );
     assert_eq!(fast.thrust, 0.0);
-    let bad = surge.step(&Measurement {
-        u: f64::NAN,
-        ..Measurement::default()
-    });
+    let bad = surge.step(
+        60.02,
+        &Measurement {
+            u: f64::NAN,
+            ..Measurement::default()
+        },
+    );
     assert!(bad.fault.is_some() && bad.thrust.is_finite());
+}
+
+/// The surge speed over `seconds` on a hull with `drag` × the model's drag and `thrust_scale` ×
+/// the propeller's thrust, from `u`; returns the final speed and the fastest speed seen.
+fn fly_surge(
+    surge: &mut SurgeController,
+    drag: f64,
+    thrust_scale: f64,
+    u: f64,
+    seconds: f64,
+) -> (f64, f64) {
+    let c = *surge.config();
+    let (mut u, mut peak) = (u, u);
+    let t0 = 0.0;
+    let ticks = (seconds * 50.0) as i32;
+    for k in 0..ticks {
+        let out = surge.step(
+            t0 + f64::from(k) * 0.02,
+            &Measurement {
+                u,
+                ..Measurement::default()
+            },
+        );
+        u += 0.02 * (drag * c.xuu * u * u.abs() / c.mu + thrust_scale * out.thrust / c.mu);
+        peak = peak.max(u);
+    }
+    (u, peak)
+}
+
+#[test]
+fn the_surge_integral_removes_the_speed_a_heavier_drag_takes_and_does_not_wind_up() {
+    let p = ParamStore::daemon();
+    let u0 = f64::from(p.get("DH_U0"));
+    // 40 % more drag than the model: (39) alone settles short of u0; with the integral, at u0.
+    let mut plain = p.clone();
+    plain.set("DH_KU_I", 0.0).unwrap();
+    let (short, _) = fly_surge(
+        &mut SurgeController::from_params(&plain),
+        1.4,
+        1.0,
+        u0,
+        200.0,
+    );
+    assert!(u0 - short > 0.05, "(39) alone: {short} m/s");
+    let mut pi = SurgeController::from_params(&p);
+    let (held, _) = fly_surge(&mut pi, 1.4, 1.0, u0, 200.0);
+    assert!(
+        (held - u0).abs() < 0.005,
+        "with the integral: {held} m/s for {u0}"
+    );
+    // A propeller that cannot reach u0 (15 % of its thrust) for 300 s: the thrust is at its
+    // limit and the integral does not grow past what the propeller's range needs, so when
+    // the full thrust comes back the speed does not overshoot u0 by more than 4 % (without the band and the bound: 14 %).
+    let mut pi = SurgeController::from_params(&p);
+    let (slow, _) = fly_surge(&mut pi, 1.0, 0.15, u0, 300.0);
+    assert!(slow < 0.9 * u0, "{slow}");
+    let c = *pi.config();
+    assert!(pi.integral().abs() <= 0.5 * c.thrust_max / (c.mu * c.ki) + 1e-12);
+    let mut resumed = pi.clone();
+    resumed.reset();
+    resumed.set_integral(pi.integral());
+    let (back, peak) = fly_surge(&mut resumed, 1.0, 1.0, slow, 200.0);
+    assert!((back - u0).abs() < 0.01, "{back}");
+    assert!(peak < 1.04 * u0, "overshoot to {peak} m/s for {u0}");
 }
 
 #[test]

@@ -1,0 +1,317 @@
+//! The depth hold's linearised closed loop: the plant of a scenario's vehicle (noise and
+//! disturbances off, roll torque off so straight flight is an equilibrium), the daemon's
+//! backstepping depth law and surge loop fed the plant's true state, one tick at the control
+//! rate. Owns the operating point (the loop settled from the plant's level-flight trim), the
+//! Jacobian of one tick by central differences, and its modes (`s = ln λ / h`, damping ratio ζ,
+//! natural frequency ω_n). The sensors and the estimator are not in it (the law reads the
+//! truth); the fin lag, the fin's travel, the stern-command low-pass, Θ̂ and d̂ are.
+//!
+//! The state of one tick, in order: depth z, pitch θ, surge u, heave w, pitch rate q, the stern
+//! plane's position (when it has a lag), the surge loop's integral, d̂, the 13 Θ̂ and the
+//! stern-command low-pass (when DH_FIN_TAU > 0). Lateral states stay zero: a symmetric hull in
+//! straight flight does not couple them into the vertical plane to first order.
+
+use crate::plant::{ActuatorCommand, Environment, Euler, Plant, PlantError, PlantState, Trim};
+use crate::plant::{TrimError, trim_level_flight};
+use crate::scenario::VehicleSetup;
+use depthhold::control::{Backstepping, Measurement, N_PHI, RefSample, SurgeController};
+use depthhold::params::ParamStore;
+use nalgebra::DMatrix;
+
+/// How long the loop flies from trim to find its operating point (s).
+const SETTLE_S: f64 = 600.0;
+
+/// One mode of the closed loop: a pole `s` (1/s) of the continuous-time equivalent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mode {
+    pub re: f64,
+    pub im: f64,
+}
+
+impl Mode {
+    /// Natural frequency |s| (rad/s).
+    pub fn omega_n(&self) -> f64 {
+        self.re.hypot(self.im)
+    }
+
+    /// Damping ratio −Re s / |s| (1 for a real stable pole, negative when unstable).
+    pub fn zeta(&self) -> f64 {
+        let w = self.omega_n();
+        if w == 0.0 { 1.0 } else { -self.re / w }
+    }
+
+    /// Whether it oscillates (a complex pair; one of its two members).
+    pub fn oscillates(&self) -> bool {
+        self.im.abs() > 1e-9
+    }
+}
+
+/// The loop at one operating point.
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    /// The plant's level-flight trim the loop started from.
+    pub trim: Trim,
+    /// The operating point: the plant's state after [`SETTLE_S`] of flight.
+    pub state: PlantState,
+    /// d̂ there (m/s).
+    pub d_hat: f64,
+    /// |depth error| there (m).
+    pub depth_error: f64,
+    /// Whether the stern plane was within its travel there (else the loop is on a limit).
+    pub fin_within_limit: bool,
+    /// The tick's largest change of any state at the operating point (0 at an equilibrium).
+    pub residual: f64,
+    /// The modes with a finite pole, by natural frequency.
+    pub modes: Vec<Mode>,
+}
+
+impl Analysis {
+    /// The least damped oscillating mode with ω_n at most `omega_max` (`None`: none oscillates).
+    pub fn least_damped(&self, omega_max: f64) -> Option<Mode> {
+        self.modes
+            .iter()
+            .filter(|m| m.oscillates() && m.omega_n() <= omega_max)
+            .copied()
+            .min_by(|a, b| a.zeta().total_cmp(&b.zeta()))
+    }
+
+    /// The slowest decay rate of any mode (−max Re s, 1/s; negative when unstable).
+    pub fn decay_rate(&self) -> f64 {
+        self.modes
+            .iter()
+            .map(|m| -m.re)
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum StabilityError {
+    #[error("plant: {0}")]
+    Plant(#[from] PlantError),
+    #[error("{0}")]
+    Trim(#[from] TrimError),
+    #[error("control rate {0} Hz must be a positive number")]
+    Rate(f64),
+    #[error("the eigenvalues of the linearised loop did not converge")]
+    Eigenvalues,
+    #[error("the law faulted at the operating point: {0}")]
+    Fault(String),
+}
+
+/// The closed loop's controller state and the plant it flies.
+#[derive(Clone)]
+struct Loop {
+    plant: Plant,
+    law: Backstepping,
+    surge: SurgeController,
+    environment: Environment,
+    reference: RefSample,
+    t: f64,
+    h: f64,
+}
+
+/// The law's measurement of the plant's true state (u, v, w over ground, as a DVL gives them).
+fn measurement(s: &PlantState) -> Measurement {
+    let e = s.euler();
+    let v = s.velocity_ned();
+    Measurement {
+        z: s.depth(),
+        z_dot: v.z,
+        theta: e.pitch,
+        phi: e.roll,
+        psi: e.yaw,
+        p: s.nu[3],
+        q: s.nu[4],
+        r: s.nu[5],
+        u: s.nu[0],
+        v: s.nu[1],
+        w: s.nu[2],
+        u_dot: 0.0,
+        w_dot: 0.0,
+    }
+}
+
+impl Loop {
+    /// One control tick: the law and the surge loop on the present state, then the plant over
+    /// the tick with those commands held.
+    fn tick(&mut self) -> Result<(), StabilityError> {
+        let meas = measurement(self.plant.state());
+        let out = self.law.step(self.t, &meas, &self.reference);
+        if let Some(fault) = out.fault {
+            return Err(StabilityError::Fault(format!("{fault:?}")));
+        }
+        let thrust = self.surge.step(self.t, &meas).thrust;
+        self.plant.step(
+            self.h,
+            &ActuatorCommand::thrust(out.stern, 0.0, thrust),
+            &self.environment,
+        )?;
+        self.t += self.h;
+        Ok(())
+    }
+
+    fn stern_lagged(&self) -> bool {
+        self.plant.config().stern.time_constant_s > 0.0
+    }
+
+    fn filtered(&self) -> bool {
+        self.law.config().fin_tau > 0.0
+    }
+
+    /// The state vector of the module comment.
+    fn vector(&self) -> Vec<f64> {
+        let s = self.plant.state();
+        let mut x = vec![s.depth(), s.pitch(), s.nu[0], s.nu[2], s.nu[4]];
+        if self.stern_lagged() {
+            x.push(s.stern_rad);
+        }
+        x.push(self.surge.integral());
+        x.push(self.law.d_hat());
+        x.extend_from_slice(self.law.theta_hat());
+        if self.filtered() {
+            x.push(self.law.command_filter().unwrap_or(0.0));
+        }
+        x
+    }
+
+    /// This loop with its state set from `x` (laid out as [`Self::vector`]).
+    fn with_vector(&self, x: &[f64]) -> Result<Self, StabilityError> {
+        let mut l = self.clone();
+        let mut s = *self.plant.state();
+        let mut it = x.iter().copied();
+        let mut next = || it.next().unwrap_or(0.0);
+        s.position_ned.z = next();
+        s.attitude = Euler::new(0.0, next(), 0.0).to_quaternion();
+        s.nu = nalgebra::Vector6::new(next(), 0.0, next(), 0.0, next(), 0.0);
+        if self.stern_lagged() {
+            s.stern_rad = next();
+        }
+        s.rudder_rad = 0.0;
+        l.surge.set_integral(next());
+        l.law.set_d_hat(next());
+        let mut theta = [0.0; N_PHI];
+        for t in &mut theta {
+            *t = next();
+        }
+        l.law.set_theta_hat(theta);
+        if self.filtered() {
+            l.law.set_command_filter(Some(next()));
+        }
+        l.plant.set_state(&s)?;
+        Ok(l)
+    }
+}
+
+/// Perturbation of each coordinate for the central differences.
+fn step_size(x: f64) -> f64 {
+    1e-6 * x.abs().max(1.0)
+}
+
+/// The loop of `vehicle` under the daemon parameters `params` (the backstepping law whatever
+/// DH_LAW says), holding `depth_m` at the speed DH_U0 asks for: settled from trim, linearised
+/// over one control tick.
+pub fn analyse(
+    vehicle: &VehicleSetup,
+    params: &ParamStore,
+    depth_m: f64,
+) -> Result<Analysis, StabilityError> {
+    let rate = f64::from(params.get("DH_RATE_HZ"));
+    if !(rate.is_finite() && rate > 0.0) {
+        return Err(StabilityError::Rate(rate));
+    }
+    let h = 1.0 / rate;
+    let mut config = vehicle.plant;
+    config.roll_torque = crate::plant::RollTorque::Off;
+    let mut plant = Plant::new(vehicle.model.clone(), config, vehicle.initial)?;
+    let mut environment = vehicle.environment;
+    environment.moment_noise_std_nm = nalgebra::Vector3::zeros();
+    environment.external_moment_nm = nalgebra::Vector3::zeros();
+    let speed = f64::from(params.get("DH_U0"));
+    let trim = trim_level_flight(&plant, speed, depth_m, &environment)?;
+    plant.set_state(&trim.state)?;
+    let mut l = Loop {
+        plant,
+        law: Backstepping::from_params(params),
+        surge: SurgeController::from_params(params),
+        environment,
+        reference: RefSample {
+            z: depth_m,
+            ..RefSample::default()
+        },
+        t: 0.0,
+        h,
+    };
+    let ticks = (SETTLE_S * rate).round() as usize;
+    for _ in 0..ticks {
+        l.tick()?;
+    }
+    // The map of one tick, X_k → X_{k+1}, and its Jacobian.
+    let x0 = l.vector();
+    let mut next = l.clone();
+    next.tick()?;
+    let x1 = next.vector();
+    let residual = x0
+        .iter()
+        .zip(&x1)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let n = x0.len();
+    let mut jacobian = DMatrix::zeros(n, n);
+    for j in 0..n {
+        let d = step_size(x0[j]);
+        let mut plus = x0.clone();
+        let mut minus = x0.clone();
+        plus[j] += d;
+        minus[j] -= d;
+        let mut lp = l.with_vector(&plus)?;
+        let mut lm = l.with_vector(&minus)?;
+        lp.tick()?;
+        lm.tick()?;
+        for (i, (a, b)) in lp.vector().iter().zip(lm.vector()).enumerate() {
+            jacobian[(i, j)] = (a - b) / (2.0 * d);
+        }
+    }
+    let mut modes = modes_of(&jacobian, h)?;
+    modes.sort_by(|a, b| a.omega_n().total_cmp(&b.omega_n()));
+    let s = *l.plant.state();
+    let fin = l.plant.config().stern;
+    Ok(Analysis {
+        trim,
+        fin_within_limit: s.stern_rad > fin.min && s.stern_rad < fin.max,
+        depth_error: (s.depth() - depth_m).abs(),
+        d_hat: l.law.d_hat(),
+        state: s,
+        residual,
+        modes,
+    })
+}
+
+/// The poles `ln λ / h` of the tick map `jacobian`, with those of λ = 0 (an instant state)
+/// left out. Coordinates that neither act on nor are acted on by any other (a Θ̂ whose term
+/// is off, d̂ with γ_z = 0) are their own eigenvalue and are taken out first: the repeated
+/// eigenvalues they add can keep the Schur iteration from converging.
+fn modes_of(jacobian: &DMatrix<f64>, h: f64) -> Result<Vec<Mode>, StabilityError> {
+    let n = jacobian.nrows();
+    let decoupled = |i: usize| {
+        (0..n).all(|j| j == i || (jacobian[(i, j)].abs() < 1e-12 && jacobian[(j, i)].abs() < 1e-12))
+    };
+    let (alone, coupled): (Vec<usize>, Vec<usize>) = (0..n).partition(|&i| decoupled(i));
+    let mut lambdas: Vec<nalgebra::Complex<f64>> = alone
+        .iter()
+        .map(|&i| nalgebra::Complex::new(jacobian[(i, i)], 0.0))
+        .collect();
+    let m = coupled.len();
+    let reduced = DMatrix::from_fn(m, m, |i, j| jacobian[(coupled[i], coupled[j])]);
+    // Bounded iterations: an unbounded Schur iteration can cycle.
+    let schur = nalgebra::linalg::Schur::try_new(reduced, 1e-13, 100_000)
+        .ok_or(StabilityError::Eigenvalues)?;
+    lambdas.extend(schur.complex_eigenvalues().iter().copied());
+    Ok(lambdas
+        .iter()
+        .filter(|l| l.norm() > 1e-12)
+        .map(|l| {
+            let s = l.ln() / h;
+            Mode { re: s.re, im: s.im }
+        })
+        .collect())
+}
