@@ -215,7 +215,6 @@ fn cmd_modes(a: &ModesArgs) -> Result<()> {
     };
     for speed in speeds {
         let mut params = base.clone();
-        let _ = params.set("DH_DZ_MAX", 0.05);
         params
             .set("DH_U0", speed as f32)
             .map_err(|e| anyhow::anyhow!("DH_U0 {speed}: {e}"))?;

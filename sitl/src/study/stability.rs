@@ -315,3 +315,74 @@ fn modes_of(jacobian: &DMatrix<f64>, h: f64) -> Result<Vec<Mode>, StabilityError
         })
         .collect())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+    use std::path::Path;
+
+    fn realistic() -> Scenario {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/realistic-traj1.toml");
+        Scenario::load(&path).unwrap()
+    }
+
+    fn at(scenario: &Scenario, sets: &[(&str, f32)]) -> Analysis {
+        let mut params = scenario.control.params.clone();
+        for (name, value) in sets {
+            params.set(name, *value).unwrap();
+        }
+        analyse(&scenario.vehicle, &params, 10.0).unwrap()
+    }
+
+    /// The slowest oscillating mode's damping among those under 3 rad/s (the depth loop,
+    /// d̂ and the surge loop; the pitch-rate loop with the fin lag is faster).
+    fn depth_damping(a: &Analysis) -> f64 {
+        a.least_damped(3.0).map_or(1.0, |m| m.zeta())
+    }
+
+    #[test]
+    fn the_linearisation_finds_the_surge_loops_own_poles() {
+        // With the drag model exact, (39') closes u̇ = −k_u e − k_i ∫e: s² + k_u s + k_i = 0.
+        let s = realistic();
+        let a = at(&s, &[("DH_KU_I", 0.1)]);
+        let (ku, ki) = (0.5, 0.1);
+        let (re, im) = (-ku / 2.0, (ki - ku * ku / 4.0f64).sqrt());
+        let found = a
+            .modes
+            .iter()
+            .any(|m| (m.re - re).abs() < 0.01 * re.abs() && (m.im.abs() - im).abs() < 0.01 * im);
+        assert!(found, "no pole near {re} ± {im}i in {:?}", a.modes);
+        assert!(a.residual < 1e-9 && a.depth_error < 1e-9, "{a:?}");
+    }
+
+    #[test]
+    fn the_heave_bias_gain_scaled_with_speed_keeps_the_depth_loops_damping_below_the_tuning_speed()
+    {
+        let s = realistic();
+        let tuned = depth_damping(&at(&s, &[("DH_U0", 1.54)]));
+        for u0 in [0.8f32, 1.0, 1.2] {
+            let scheduled = at(&s, &[("DH_U0", u0)]);
+            let fixed = at(&s, &[("DH_U0", u0), ("DH_GZ_SPD", 0.0)]);
+            let (z, z_fixed) = (depth_damping(&scheduled), depth_damping(&fixed));
+            assert!(
+                z >= tuned - 0.01 && z > z_fixed + 0.15,
+                "{u0} m/s: ζ {z:.3} scheduled, {z_fixed:.3} fixed, {tuned:.3} at 1.54 m/s"
+            );
+            assert!(
+                scheduled.decay_rate() > 0.0,
+                "{u0} m/s: {:?}",
+                scheduled.modes
+            );
+        }
+        // Above the tuning speed the gain is the operator's and the loop is stable to 2.2 m/s.
+        for u0 in [1.8f32, 2.2] {
+            let a = at(&s, &[("DH_U0", u0)]);
+            assert!(
+                a.decay_rate() > 0.0 && depth_damping(&a) >= tuned - 0.01,
+                "{u0}: {:?}",
+                a.modes
+            );
+        }
+    }
+}

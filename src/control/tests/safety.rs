@@ -454,7 +454,8 @@ fn fly_surge(
 
 #[test]
 fn the_surge_integral_removes_the_speed_a_heavier_drag_takes_and_does_not_wind_up() {
-    let p = ParamStore::daemon();
+    let mut p = ParamStore::daemon();
+    p.set("DH_KU_I", 0.1).unwrap();
     let u0 = f64::from(p.get("DH_U0"));
     // 40 % more drag than the model: (39) alone settles short of u0; with the integral, at u0.
     let mut plain = p.clone();
