@@ -319,3 +319,36 @@ fn bad_command_lines_are_refused_with_the_reason() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("fuzzy"));
 }
+
+/// Below the speed the preset was tuned at, with only DH_U0 changed: the adaptive law holds
+/// within 3 cm (holds) / 5 cm (sines) and no worse than the PID peer. Before the heave-bias
+/// gain followed the speed, the 1.0 m/s sine limit-cycled at 45 cm with the fin saturated 64 %
+/// of the time (the PID: 1.6 cm); with the gain fixed it still does.
+#[test]
+fn a_slower_vehicle_holds_with_only_its_speed_changed() {
+    for (name, bound) in [
+        ("realistic-slow-step", 0.03),
+        ("realistic-slow-sine", 0.05),
+        ("realistic-slow-current", 0.05),
+    ] {
+        let s = load(name);
+        let ours = fly(&s, Law::Backstepping).metrics;
+        let pid = fly(&s, Law::Pid).metrics;
+        assert!(!ours.diverged && ours.rms_m < bound, "{name}: {ours:?}");
+        assert!(
+            ours.rms_m <= 1.0 * pid.rms_m.max(0.005),
+            "{name}: {:.2} cm against the PID's {:.2} cm",
+            100.0 * ours.rms_m,
+            100.0 * pid.rms_m
+        );
+    }
+    let s = load("realistic-slow-sine");
+    let mut fixed = s.control.params.clone();
+    fixed.set("DH_GZ_SPD", 0.0).unwrap();
+    let run = sim::run_with(&s, &fixed).unwrap();
+    assert!(
+        run.metrics.rms_m > 0.2 && run.metrics.fin_sat_pct > 30.0,
+        "the fixed gain no longer limit-cycles: {:?}",
+        run.metrics
+    );
+}
