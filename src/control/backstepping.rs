@@ -25,6 +25,7 @@
 //! are evaluated once; with τ = 0 too, the command is the paper's law's, bit for bit.
 
 use super::adaptation::{Adaptation, AdaptationConfig};
+use super::dive_speed::{DiveSpeed, DiveSpeedConfig};
 use super::heave_bias::{HeaveBias, HeaveBiasConfig};
 use super::reference::LemmaLimits;
 use super::regressor::{N_PHI, Regressor, dot};
@@ -73,6 +74,8 @@ pub struct BacksteppingConfig {
     pub adaptation: AdaptationConfig,
     /// γ_z and the bound of the heave-bias estimate d̂ (beyond the paper).
     pub heave_bias: HeaveBiasConfig,
+    /// γ_u of the dive-speed estimate û (beyond the paper).
+    pub dive_speed: DiveSpeedConfig,
     /// Time constant of the first-order low-pass on the stern command (s); 0 = off.
     pub fin_tau: f64,
 }
@@ -150,6 +153,9 @@ impl BacksteppingConfig {
                 gamma: scheduled_gamma_z(g("DH_GAMMA_Z"), g("DH_U0"), g("DH_GZ_SPD")),
                 max: LemmaLimits::from_params(p).bias_max,
             },
+            dive_speed: DiveSpeedConfig {
+                gamma: g("DH_GAMMA_U"),
+            },
             fin_tau: g("DH_FIN_TAU"),
         }
     }
@@ -176,6 +182,7 @@ pub struct Backstepping {
     regressor: Regressor,
     adaptation: Adaptation,
     heave_bias: HeaveBias,
+    dive_speed: DiveSpeed,
     clock: StepClock,
     /// State of the stern-command low-pass (`None`: passes the next command through).
     fin_filter: Option<f64>,
@@ -191,6 +198,7 @@ impl Backstepping {
             regressor: Regressor::new(cfg.phi_mask),
             adaptation: Adaptation::new(cfg.adaptation),
             heave_bias: HeaveBias::new(cfg.heave_bias),
+            dive_speed: DiveSpeed::new(cfg.dive_speed),
             clock: StepClock::default(),
             fin_filter: None,
             cfg,
@@ -214,6 +222,7 @@ impl Backstepping {
         self.regressor = Regressor::new(cfg.phi_mask);
         self.adaptation.cfg = cfg.adaptation;
         self.heave_bias.set_config(cfg.heave_bias);
+        self.dive_speed.cfg = cfg.dive_speed;
         if new_model {
             self.reset_adaptation();
         }
@@ -248,10 +257,21 @@ impl Backstepping {
         self.heave_bias.set_d_hat(d_hat);
     }
 
-    /// Θ̂ back to Θ0 and d̂ back to 0.
+    /// The dive-speed factor κ̂ = û/u0 of step 1 (1 while γ_u = 0).
+    pub fn dive_speed_factor(&self) -> f64 {
+        self.dive_speed.factor()
+    }
+
+    /// Overwrite κ̂ (restoring a logged estimate, a linearisation); projected onto its bounds.
+    pub fn set_dive_speed_factor(&mut self, factor: f64) {
+        self.dive_speed.set_factor(factor);
+    }
+
+    /// Θ̂ back to Θ0, d̂ back to 0, κ̂ back to 1.
     pub fn reset_adaptation(&mut self) {
         self.adaptation.reset_to_prior();
         self.heave_bias.reset();
+        self.dive_speed.reset();
     }
 
     /// Stop (true) or resume (false) the adaptation of Θ̂ and d̂; the law keeps running on the
@@ -259,6 +279,7 @@ impl Backstepping {
     pub fn freeze_adaptation(&mut self, frozen: bool) {
         self.adaptation.freeze(frozen);
         self.heave_bias.freeze(frozen);
+        self.dive_speed.freeze(frozen);
     }
 
     pub fn adaptation_frozen(&self) -> bool {
@@ -316,8 +337,13 @@ impl Backstepping {
             return Err(Fault::NoFinAuthority { authority });
         }
         let x1 = meas.z - reference.z; // (10)
+        // Steps 1 and 2 at the dive speed û = κ̂ u0 (u0 itself while γ_u = 0).
+        let steps = StabilisingConfig {
+            u0: self.dive_speed.factor() * c.u0,
+            ..self.steps
+        };
         // The instant's trigonometry, shared by Φ (36) and steps 1 and 2.
-        let terms = self.steps.terms_given(self.sin_pitch_max, meas.theta, x1);
+        let terms = steps.terms_given(self.sin_pitch_max, meas.theta, x1);
         let phi = self.regressor.evaluate_with(meas, terms.sin_cos_theta())?;
 
         // Steps 1 and 2: (14), (24) and their derivatives, with d̂ adapting (if it may).
@@ -331,9 +357,9 @@ impl Backstepping {
             d_hat: self.heave_bias.d_hat(),
             d_hat_gain: 0.0,
         };
-        let (sigma_x1, clipped) = self.steps.sigma_and_clip(&input, &terms);
+        let (sigma_x1, clipped) = steps.sigma_and_clip(&input, &terms);
         let free_gain = self.heave_bias.gain(sigma_x1, clipped, 0.0, authority);
-        let s = self.steps.evaluate_with(
+        let s = steps.evaluate_with(
             &StabilisingInput {
                 d_hat_gain: free_gain,
                 ..input
@@ -362,11 +388,22 @@ impl Backstepping {
             .heave_bias
             .gain(s.sigma_x1, s.clipped, fin_direction, authority);
         self.heave_bias.update(h, gain, s.sigma_x1);
+        // û over the same interval (dive_speed.rs); steps 1–2 take it as held this tick.
+        self.dive_speed.update(
+            h,
+            c.u0,
+            s.sigma_x1,
+            terms.sin_cos_theta().0,
+            s.beta,
+            s.clipped,
+            fin_direction,
+            authority,
+        );
         let s = if self.heave_bias.d_hat() == input.d_hat {
             s
         } else {
             // With the new d̂ (rule 3 of heave_bias.rs may now hold it at the bound).
-            self.steps.evaluate_with(
+            steps.evaluate_with(
                 &StabilisingInput {
                     d_hat: self.heave_bias.d_hat(),
                     d_hat_gain: self.heave_bias.gain(s.sigma_x1, s.clipped, 0.0, authority),

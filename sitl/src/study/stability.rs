@@ -7,7 +7,7 @@
 //! truth); the fin lag, the fin's travel, the stern-command low-pass, Θ̂ and d̂ are.
 //!
 //! The state of one tick, in order: depth z, pitch θ, surge u, heave w, pitch rate q, the stern
-//! plane's position (when it has a lag), the surge loop's integral, d̂, the 13 Θ̂ and the
+//! plane's position (when it has a lag), the surge loop's integral, d̂, the dive-speed factor κ̂, the 13 Θ̂ and the
 //! stern-command low-pass (when DH_FIN_TAU > 0). Lateral states stay zero: a symmetric hull in
 //! straight flight does not couple them into the vertical plane to first order.
 
@@ -167,6 +167,7 @@ impl Loop {
         }
         x.push(self.surge.integral());
         x.push(self.law.d_hat());
+        x.push(self.law.dive_speed_factor());
         x.extend_from_slice(self.law.theta_hat());
         if self.filtered() {
             x.push(self.law.command_filter().unwrap_or(0.0));
@@ -189,6 +190,7 @@ impl Loop {
         s.rudder_rad = 0.0;
         l.surge.set_integral(next());
         l.law.set_d_hat(next());
+        l.law.set_dive_speed_factor(next());
         let mut theta = [0.0; N_PHI];
         for t in &mut theta {
             *t = next();

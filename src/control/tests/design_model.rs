@@ -17,8 +17,10 @@ pub struct DesignModel {
     pub regressor: Regressor,
     /// Use the linearised kinematics `ż = −u0 θ`.
     pub linear: bool,
-    /// Constant depth-rate bias d of `ż = −u0 sin θ + d` (m/s).
+    /// Constant depth-rate bias d of `ż = −κ u0 sin θ + d` (m/s).
     pub bias: f64,
+    /// κ of `ż = −κ u0 sin θ + d`: the share of u0 the pitch dives at (1: the paper's model).
+    pub dive_factor: f64,
     pub z: f64,
     pub theta: f64,
     pub q: f64,
@@ -39,6 +41,7 @@ impl DesignModel {
             regressor: Regressor::new(MASK_3),
             linear: false,
             bias: 0.0,
+            dive_factor: 1.0,
             z: 0.0,
             theta: 0.0,
             q: 0.0,
@@ -64,10 +67,11 @@ impl DesignModel {
     }
 
     pub fn z_dot_of(&self, theta: f64) -> f64 {
+        let u = self.dive_factor * self.u0;
         let pitch_part = if self.linear {
-            -self.u0 * theta
+            -u * theta
         } else {
-            -self.u0 * theta.sin()
+            -u * theta.sin()
         };
         pitch_part + self.bias
     }
@@ -156,7 +160,7 @@ impl Noise {
 }
 
 use crate::control::backstepping::{Backstepping, BacksteppingConfig, Variant};
-use crate::control::{AdaptationConfig, DepthOutput, HeaveBiasConfig};
+use crate::control::{AdaptationConfig, DepthOutput, DiveSpeedConfig, HeaveBiasConfig};
 
 /// The paper's gains (k1, k2, k3) = (2, 8, 120) on `model`, no pitch limit, no fin limit,
 /// no bounded cross term, Θ̂ fixed at the true Θ.
@@ -182,6 +186,7 @@ pub fn paper_config(model: &DesignModel) -> BacksteppingConfig {
             radius: 0.0,
         },
         heave_bias: HeaveBiasConfig::OFF,
+        dive_speed: DiveSpeedConfig { gamma: 0.0 },
         fin_tau: 0.0,
     }
 }

@@ -382,3 +382,52 @@ fn the_saturation_hold_does_not_make_the_command_jump() {
         "the command jumped {biased} rad in one tick (the paper's law: {paper})"
     );
 }
+
+/// Fly the paper's trajectory 2 (10 + 5 sin 0.1 t) on a design model whose pitch dives at
+/// `factor` × u0, with the dive-speed gain `gamma_u`; the RMS of x1 over the last 100 s of
+/// 300 and the last κ̂.
+fn sine_at_dive_factor(factor: f64, gamma_u: f64, frozen: bool) -> (f64, f64) {
+    let r = trajectory(2, 0.0);
+    let mut model = DesignModel::paper().at(r.z, 0.0, 0.0);
+    model.dive_factor = factor;
+    let mut cfg = paper_config(&model);
+    cfg.dive_speed.gamma = gamma_u;
+    let mut law = Backstepping::new(cfg);
+    law.freeze_adaptation(frozen);
+    let (mut sum, mut n) = (0.0, 0.0);
+    run(
+        &mut law,
+        &mut model,
+        |t| trajectory(2, t),
+        |_| 0.0,
+        DT,
+        300.0,
+        |t, out, _, _| {
+            if t >= 200.0 {
+                sum += out.x1 * out.x1;
+                n += 1.0;
+            }
+        },
+    );
+    ((sum / n).sqrt(), law.dive_speed_factor())
+}
+
+/// A vehicle whose pitch dives at 85 % of u0 (its angle of attack, a slower speed over
+/// ground): the paper's law tracks the sine with an error that the dive-speed estimate
+/// removes — κ̂ goes to 0.85 — while held (frozen) it stays at 1 and changes nothing.
+#[test]
+fn the_dive_speed_estimate_learns_the_speed_the_pitch_dives_at() {
+    let (plain, k_plain) = sine_at_dive_factor(0.85, 0.0, false);
+    let (learned, k) = sine_at_dive_factor(0.85, 1.0, false);
+    let (frozen, k_frozen) = sine_at_dive_factor(0.85, 1.0, true);
+    assert_eq!((k_plain, k_frozen), (1.0, 1.0));
+    assert_eq!(plain, frozen, "a frozen estimate is no estimate");
+    assert!((k - 0.85).abs() < 0.02, "κ̂ = {k}");
+    assert!(
+        learned < plain / 5.0,
+        "x1 RMS {learned} m learned, {plain} m without"
+    );
+    // On the paper's own model (κ = 1) it stays where it is.
+    let (_, k_one) = sine_at_dive_factor(1.0, 1.0, false);
+    assert!((k_one - 1.0).abs() < 0.005, "κ̂ = {k_one}");
+}

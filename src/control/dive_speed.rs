@@ -1,0 +1,113 @@
+//! The dive speed û of step 1's model `ż = −u_e sin θ + d` (beyond the paper): the speed at
+//! which the pitch actually moves the vehicle up or down, as a factor `κ̂ = û/u0` of the nominal
+//! speed, and its update law with the practical modifications (projection onto
+//! [`FACTOR_MIN`]..[`FACTOR_MAX`], no wind-up, the daemon's freeze). Owns κ̂ only; the law that
+//! uses it is `backstepping.rs`, which runs steps 1–2 (`stabilising.rs`) at u0 = û.
+//!
+//! Why: the heave bias d̂ of `heave_bias.rs` is a constant. Along a sine the depth rate the
+//! pitch does not explain is mostly proportional to sin θ — the angle of attack a pitched hull
+//! flies at, and a speed over ground that is not DH_U0 (a current, a slow propeller): on
+//! realistic-traj2 d̂ follows 0.105 sin θ, which explains 96 % of its variance; in
+//! realistic-current −0.17 sin θ. A constant d̂ can only follow that with a fast integral,
+//! and a fast integral is a lightly damped depth loop. The factor is that term's own estimate.
+//!
+//! With `ũ = u_e − û` and β = (k1 x1 − ż_d + d̂)/û inside the clip,
+//! `ẋ1 = −k1 x1 + d̃ − ũ sin θ − û (sin θ − sin α1)`, and with
+//! `V1'' = V1 + d̃²/(2γ_z) + ũ²/(2γ_u)` the update
+//! ```text
+//! dû/dt = −γ_u σ(x1) sin θ          (κ̂ = û/u0, γ_u = DH_GAMMA_U; 0 = û ≡ u0)
+//! ```
+//! cancels the cross term `−σ ũ sin θ` as d̂'s update cancels `σ d̃`: certainty equivalence, the
+//! same argument and the same caveat (`stabilising.rs`). Steps 1–2 take û as held (û̇ is not in
+//! their derivatives: it is γ_u σ sin θ, small and slow, as Θ̂̇ is not in step 3's).
+//!
+//! Held (not integrated) when β is at the pitch clip, when the fin is saturated and the change
+//! would push the stern command further past its limit (a change Δû moves β by −β Δû/û, so
+//! the command the way of `−β Δû · sgn(F_s u0²)`), at a bound pushing outward, or frozen.
+
+/// Lower bound of κ̂ = û/u0.
+pub const FACTOR_MIN: f64 = 0.5;
+/// Upper bound of κ̂ = û/u0.
+pub const FACTOR_MAX: f64 = 1.5;
+
+/// Gain of the dive-speed update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiveSpeedConfig {
+    /// γ_u of `û̇ = −γ_u σ(x1) sin θ` (1/s²); 0 = û ≡ u0 (the paper's step 1).
+    pub gamma: f64,
+}
+
+/// κ̂ and its update.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct DiveSpeed {
+    pub(crate) cfg: DiveSpeedConfig,
+    factor: f64,
+    frozen: bool,
+}
+
+impl DiveSpeed {
+    pub(crate) fn new(cfg: DiveSpeedConfig) -> Self {
+        Self {
+            cfg,
+            factor: 1.0,
+            frozen: false,
+        }
+    }
+
+    /// κ̂ = û/u0.
+    pub(crate) fn factor(&self) -> f64 {
+        self.factor
+    }
+
+    /// Overwrite κ̂ (restoring a logged estimate); projected onto its bounds, 1 if not finite.
+    pub(crate) fn set_factor(&mut self, factor: f64) {
+        self.factor = if factor.is_finite() {
+            factor.clamp(FACTOR_MIN, FACTOR_MAX)
+        } else {
+            1.0
+        };
+    }
+
+    pub(crate) fn reset(&mut self) {
+        self.factor = 1.0;
+    }
+
+    pub(crate) fn freeze(&mut self, frozen: bool) {
+        self.frozen = frozen;
+    }
+
+    /// Integrate `û̇ = −γ_u σ(x1) sin θ` over `h` seconds at nominal speed `u0`, with β of
+    /// (14') and whether it is clipped, `fin_direction` the sign of the unsaturated stern
+    /// command beyond the fin limit (0 when not saturated) and `authority` = F_s u0².
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn update(
+        &mut self,
+        h: f64,
+        u0: f64,
+        sigma_x1: f64,
+        sin_theta: f64,
+        beta: f64,
+        clipped: bool,
+        fin_direction: f64,
+        authority: f64,
+    ) {
+        let gamma = self.cfg.gamma;
+        // False for NaN too.
+        let enabled = gamma > 0.0 && u0 > 0.0 && h > 0.0;
+        if self.frozen || clipped || !enabled {
+            return;
+        }
+        let rate = -gamma * sigma_x1 * sin_theta; // dû/dt
+        if !rate.is_finite() || rate == 0.0 {
+            return;
+        }
+        // Pushing a saturated fin further: Δû moves the command as −β Δû sgn(F_s u0²).
+        if fin_direction != 0.0 && -beta * rate * authority.signum() * fin_direction > 0.0 {
+            return;
+        }
+        if (self.factor >= FACTOR_MAX && rate > 0.0) || (self.factor <= FACTOR_MIN && rate < 0.0) {
+            return;
+        }
+        self.factor = (self.factor + h * rate / u0).clamp(FACTOR_MIN, FACTOR_MAX);
+    }
+}
