@@ -1,0 +1,63 @@
+"""The flight envelope as a user meets it over MAVLink: a vehicle flown slower than the
+1.54 m/s the preset was tuned at, and the speed changed in mid-hold from QGroundControl's
+parameter editor (DH_U0 alone, nothing else). The truth is the SITL's GLOBAL_POSITION_INT
+(its true depth and ground velocity); every duration is vehicle time."""
+
+import math
+
+from helpers import rms
+
+
+def speed_recorder(g):
+    """Record the true ground speed (GLOBAL_POSITION_INT vx, vy) as (t, m/s)."""
+    speeds = []
+
+    def hook(m):
+        if m.get_type() == "GLOBAL_POSITION_INT" and m.get_srcComponent() == 1:
+            speeds.append((m.time_boot_ms / 1000.0, math.hypot(m.vx, m.vy) / 100.0))
+
+    g.hooks.append(hook)
+    return speeds
+
+
+def mean_between(samples, t0, t1):
+    values = [v for t, v in samples if t0 <= t <= t1]
+    assert values, f"no samples from {t0:.1f} to {t1:.1f} s"
+    return sum(values) / len(values)
+
+
+def test_a_slow_vehicle_holds_with_only_its_speed_changed(rigs):
+    rig = rigs(depth=10.0, params={"DH_U0": 0.9})
+    g = rig.gcs
+    speeds = speed_recorder(g)
+    t0 = rig.engage()
+    g.run_until(t0 + 150)
+    held = [d for _, d in g.depths(t0 + 60, t0 + 150)]
+    speed = mean_between(speeds, t0 + 60, t0 + 150)
+    print(f"\n0.9 m/s: RMS {100 * rms([d - 10 for d in held]):.2f} cm, worst "
+          f"{100 * max(abs(d - 10) for d in held):.2f} cm at {speed:.3f} m/s")
+    assert abs(speed - 0.9) < 0.03, f"flying at {speed:.3f} m/s"
+    assert rms([d - 10 for d in held]) < 0.03
+    assert not [x for x in g.texts if x[0] >= t0 and "FAILSAFE" in x[2]], g.texts
+
+
+def test_the_speed_changed_in_mid_hold_keeps_the_depth(rigs):
+    rig = rigs(depth=10.0)
+    g = rig.gcs
+    speeds = speed_recorder(g)
+    t0 = rig.engage()
+    g.run_until(t0 + 40)
+    assert g.set_param("DH_U0", 1.0) == 1.0
+    t1 = g.t
+    g.run_until(t1 + 100)
+    assert g.set_param("DH_U0", 2.0) == 2.0
+    t2 = g.t
+    g.run_until(t2 + 100)
+    worst = max(abs(d - 10) for _, d in g.depths(t0 + 20, g.t))
+    slow = mean_between(speeds, t1 + 60, t1 + 100)
+    fast = mean_between(speeds, t2 + 60, t2 + 100)
+    print(f"\n1.54 -> 1.0 -> 2.0 m/s: worst |depth - 10 m| {100 * worst:.2f} cm from 20 s after "
+          f"engaging; speeds {slow:.3f}, {fast:.3f} m/s")
+    assert abs(slow - 1.0) < 0.03 and abs(fast - 2.0) < 0.05, (slow, fast)
+    assert worst < 0.03
+    assert not [x for x in g.texts if x[0] >= t0 and "FAILSAFE" in x[2]], g.texts
