@@ -215,9 +215,9 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(114, "DH_ALT_GATE", 1.0, 0.05, 100.0, "m", "altitude hold: a reading putting the seafloor deeper than its estimate by more than this is an outlier until it persists DH_ALT_CONFIRM"),
     f(115, "DH_ALT_CONFIRM", 3.0, 0.0, 60.0, "s", "altitude hold: how long a deeper seafloor must persist to be believed (a run of long readings shorter than this is ignored)"),
     // --- the surge loop, continued ---
-    f(116, "DH_KU_I", 0.1, 0.0, 10.0, "1/s^2", "surge integral gain k_i (learns only within 10 % of DH_U0 and while the thrust is not at a limit; at most half the thrust); 0 = the paper's (39)"),
+    f(116, "DH_KU_I", 0.0, 0.0, 10.0, "1/s^2", "surge integral gain k_i (learns only within 10 % of DH_U0 and while the thrust is not at a limit; at most half the thrust); 0 = the paper's (39)"),
     f(117, "DH_GZ_SPD", 1.54, 0.0, 10.0, "m/s", "the speed DH_GAMMA_Z was tuned at: below it the heave-bias gain is DH_GAMMA_Z (DH_U0/DH_GZ_SPD)^2, so the depth loop keeps its damping as it slows with the speed; 0 = DH_GAMMA_Z at every speed"),
-    f(118, "DH_GAMMA_U", 1.0, 0.0, 100.0, "1/s^2", "dive-speed gain gamma_u of u_hat' = -gamma_u sigma(x1) sin(theta) in step 1: the speed the pitch dives at (angle of attack, speed over ground), as a factor 0.5-1.5 of DH_U0; 0 = DH_U0"),
+    f(118, "DH_GAMMA_U", 0.0, 0.0, 100.0, "1/s^2", "dive-speed gain gamma_u of u_hat' = -gamma_u sigma(x1) sin(theta) in step 1: the speed the pitch dives at (angle of attack, speed over ground), as a factor 0.5-1.5 of DH_U0; 0 = DH_U0"),
 ];
 
 /// Cross-parameter rules of the daemon table.
