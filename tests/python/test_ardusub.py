@@ -467,3 +467,33 @@ def test_ardusub_and_the_bundled_sitl_give_the_same_figures(ardusub_rigs, rigs):
     (a, sa), (b, sb) = ardusub["both"], ours["both"]
     assert 0.7 <= b / a <= 1.3, f"truth RMS {b:.4f} against ArduSub's {a:.4f}"
     assert 0.7 <= sb / sa <= 1.3, f"stern std {sb:.2f} against ArduSub's {sa:.2f}"
+
+
+def test_ardusub_holds_while_the_speed_is_changed_in_mid_hold(ardusub_rigs):
+    """DH_U0 alone, set through ArduSub from the ground station in mid-hold, 1.54 -> 1.0 ->
+    2.0 m/s: the depth stays within 3 cm by the physics' truth, the vehicle flies each speed,
+    and nothing fails safe."""
+    rig = ardusub_rigs()
+    g = rig.gcs
+    t0 = rig.engage()
+    g.run_until(t0 + 60)
+    phases = [("1.54", t0 + 40, t0 + 60)]
+    for speed in (1.0, 2.0):
+        assert g.set_param("DH_U0", speed) == speed
+        start = g.t
+        g.run_until(start + 100)
+        phases.append((f"{speed}", start, start + 100))
+    zero = rig.zero(t0 + 40, g.t)
+    figures = []
+    for name, start, end in phases:
+        errors = rig.hold_errors(start, end, zero)
+        rows = [r for r in rig.physics.rows() if end - 40 <= r["t"] <= end]
+        u = statistics.fmean(r["u"] for r in rows)
+        figures.append((name, max(map(abs, errors)), rms(errors), u))
+        assert len(errors) >= 0.9 * 50 * (end - start), f"{name}: {len(errors)} ticks"
+    print("\n" + "; ".join(f"DH_U0 {n}: worst {100 * w:.2f} cm, RMS {100 * r:.2f} cm, "
+                           f"u {u:.3f} m/s" for n, w, r, u in figures))
+    for name, worst, _, u in figures:
+        assert worst < 0.03, figures
+        assert abs(u - float(name)) < 0.05, figures
+    assert not [x for x in g.texts if x[0] >= t0 and "FAILSAFE" in x[2]], g.texts
