@@ -352,3 +352,28 @@ fn a_slower_vehicle_holds_with_only_its_speed_changed() {
         run.metrics
     );
 }
+
+/// A weak propeller against a head current: slow over ground, at speed through the water. The
+/// speed gate reads the water speed too, so the step is flown; held at the measured depth as
+/// before, the vehicle stayed at 5 m. The gate closed for good (DH_SPD_GATE 1: "as fast as
+/// DH_U0", at 3 m/s) holds the depth it closed at — 5 m — instead of following the vehicle.
+#[test]
+fn a_weak_propeller_in_a_head_current_still_flies_the_step() {
+    let s = load("realistic-weak-propeller");
+    let run = fly(&s, Law::Backstepping);
+    assert!(run.metrics.rms_m < 0.03, "{:?}", run.metrics);
+    let ground = run.rows.last().unwrap().u;
+    assert!(
+        ground < 0.8 * 1.54,
+        "{ground} m/s over ground: not under the gate"
+    );
+    let mut closed = s.control.params.clone();
+    closed.set("DH_SPD_GATE", 1.0).unwrap();
+    closed.set("DH_U0", 3.0).unwrap();
+    let run = sim::run_with(&s, &closed).unwrap();
+    let last = run.rows.last().unwrap();
+    assert!(
+        (last.z_d - 5.0).abs() < 0.05 && (last.z - 5.0).abs() < 0.1,
+        "{last:?}"
+    );
+}

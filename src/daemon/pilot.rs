@@ -5,12 +5,18 @@
 //! daemon would do. Pure: vehicle time is passed in; no I/O, no clock.
 //!
 //! Speed gate (DH_SPD_GATE): the fins' authority grows with u², and the laws are designed at
-//! u0. While a *measured* surge speed (DVL) is below DH_SPD_GATE·DH_U0 — accelerating from
-//! rest, or slowed down — the reference is held at the present depth with zero rate, so the
-//! vehicle gets up to speed level and only then follows the set-point. Without it a depth
-//! change started from rest saturates the fins at low speed and can leave REMUS in a
-//! self-sustained pitch limit cycle. Not applied in raw reference mode (the paper's runs) or
-//! when the speed is the nominal DH_U0 (no DVL).
+//! u0. While the vehicle is slower than DH_SPD_GATE·DH_U0 — accelerating from rest, or slowed
+//! down — the reference holds the depth at which the gate closed, level, and the adaptation
+//! (Θ̂, d̂) is frozen, so the vehicle gets up to speed level and only then follows the
+//! set-point; it reopens at [`GATE_HYSTERESIS`]·DH_U0 faster, and the reference then starts
+//! from the measured depth and rate. Without it a depth change started from rest saturates the
+//! fins at low speed and can leave REMUS in a self-sustained pitch limit cycle. The speed it
+//! reads is the faster of the measured one (a DVL: over ground) and the surge model's speed
+//! through the water (the propeller's thrust against the drag): a head current slows the
+//! vehicle over ground, not through the water its fins work in. Not applied in raw reference
+//! mode (the paper's runs) or when the speed is the nominal DH_U0 (no DVL, no surge model).
+//! The reference is held at a fixed depth, never re-started at the measured one tick after
+//! tick: a vehicle that cannot get up to speed holds where it was instead of wandering.
 //!
 //! Besides the normal tick it computes the surfacing command of a latched failsafe
 //! ([`Pilot::surfacing`]): which state the daemon is in is the supervisor's business, not the
@@ -140,6 +146,9 @@ pub enum IdentRefusal {
 /// Time constant (s) of the trims the manoeuvre starts from: the hold's commands, smoothed.
 const TRIM_TAU: f64 = 10.0;
 
+/// The speed gate reopens this share of DH_U0 above where it closes.
+pub const GATE_HYSTERESIS: f64 = 0.05;
+
 /// Why the pilot refused a configuration or a target; nothing changed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PilotError {
@@ -159,6 +168,10 @@ pub struct Pilot {
     surfacing: SurfacingConfig,
     /// DH_SPD_GATE · DH_U0 (m/s); 0 = off.
     speed_gate: f64,
+    /// DH_U0 (m/s), for the gate's hysteresis.
+    nominal_speed: f64,
+    /// The depth the reference holds while the speed gate is closed (`None`: open).
+    gated_at: Option<f64>,
     /// DH_LAG_S (s): the laws run this far ahead of the tick's sample; −1: `measured_lag`.
     lag_param: f64,
     /// The loop delay the daemon measured (s), for DH_LAG_S −1.
@@ -204,6 +217,8 @@ impl Pilot {
             heading: HeadingController::from_params(p),
             surfacing: SurfacingConfig::from_params(p),
             speed_gate: speed_gate(p),
+            nominal_speed: f64::from(p.get("DH_U0")),
+            gated_at: None,
             lag_param: lag_param(p),
             measured_lag: None,
             lead: lag_param(p).max(0.0),
@@ -240,6 +255,7 @@ impl Pilot {
         self.heading.set_params(p);
         self.surfacing = SurfacingConfig::from_params(p);
         self.speed_gate = speed_gate(p);
+        self.nominal_speed = f64::from(p.get("DH_U0"));
         self.lag_param = lag_param(p);
         self.ident_config = ExcitationConfig::from_params(p);
         self.altitude = altitude;
@@ -288,6 +304,7 @@ impl Pilot {
         self.heading.engage(s.attitude.yaw);
         self.depth.reset();
         self.surge.reset();
+        self.gated_at = None;
         self.engaged = true;
         Ok(())
     }
@@ -351,6 +368,11 @@ impl Pilot {
 
     pub fn is_engaged(&self) -> bool {
         self.engaged
+    }
+
+    /// The speed gate is closed: the vehicle is too slow for the laws (module comment).
+    pub fn speed_gated(&self) -> bool {
+        self.engaged && self.gated_at.is_some()
     }
 
     /// An autopilot reboot: forget every sample and the reference state; keep Θ̂.
@@ -451,19 +473,21 @@ impl Pilot {
     pub fn tick(&mut self, t: f64) -> Tick {
         let state = self.estimator.state(t);
         let speed_gated = match state {
-            Some(s) if self.engaged && !self.reference.is_raw() => {
-                // Measured, or from the surge model (u0 without one, never below the gate).
-                let slow = s.u < self.speed_gate;
-                // Hold here, level: the reference restarts at the measured depth, rate 0.
-                slow && self.reference.engage(t, s.z, 0.0).is_ok()
-            }
+            Some(s) if self.engaged && !self.reference.is_raw() => self.gate(t, &s),
             _ => false,
         };
         let altitude = self.chase_altitude(t, state.is_some() && !speed_gated);
         // The fins act DH_LAG_S after the sample: the laws run for that instant, on the
         // state predicted over the commands still in flight.
         let t_act = t + self.lead;
-        let reference = self.reference.step(t_act);
+        let reference = match self.gated_at {
+            // Closed: the depth where it closed, level (the follower is not stepped).
+            Some(z) if speed_gated => RefSample {
+                z,
+                ..RefSample::default()
+            },
+            _ => self.reference.step(t_act),
+        };
         let (Some(s), true) = (state, self.engaged) else {
             self.in_flight.push(t, 0.0);
             let fault = if state.is_none() {
@@ -493,7 +517,8 @@ impl Pilot {
         let meas = s.measurement();
         let (excite, ident_end) = self.excite(t, &meas);
         let stern_taken = excite.is_some_and(|x| x.stern.is_some());
-        self.depth.freeze_adaptation(self.frozen || stern_taken);
+        self.depth
+            .freeze_adaptation(self.frozen || stern_taken || speed_gated);
         let ahead = self.predicted(t, &meas);
         let depth = self.depth.step(t_act, &ahead, &reference);
         let surge = self.surge.step(t, &meas);
@@ -524,6 +549,36 @@ impl Pilot {
             ident: excite.map(|x| x.phase),
             ident_end,
             altitude,
+        }
+    }
+
+    /// The speed gate at `t` for the state `s`: whether it is closed. Closing holds the present
+    /// depth; reopening restarts the reference from the measured depth and rate.
+    fn gate(&mut self, t: f64, s: &VehicleState) -> bool {
+        if !(self.speed_gate > 0.0) {
+            self.gated_at = None;
+            return false;
+        }
+        // Through the water where the surge model knows it, over ground where a DVL does.
+        let model = self.estimator.model_speed(t).unwrap_or(f64::NEG_INFINITY);
+        let speed = if s.speed_measured {
+            s.u.max(model)
+        } else {
+            s.u
+        };
+        let u0 = self.nominal_speed;
+        match self.gated_at {
+            None if speed < self.speed_gate => {
+                self.gated_at = Some(s.z);
+                true
+            }
+            Some(_) if speed >= self.speed_gate + GATE_HYSTERESIS * u0 => {
+                self.gated_at = None;
+                // From the measured state toward the target, as on engaging.
+                let _ = self.reference.engage(t, s.z, s.z_dot);
+                false
+            }
+            closed => closed.is_some(),
         }
     }
 
@@ -745,16 +800,21 @@ mod tests {
         feed(&mut p, 0.0, 4.0, 0.0);
         dvl(&mut p, 0.0, 0.0);
         p.engage(0.0).unwrap();
-        // Slow (0.5 m/s < 0.8 · 1.54): the reference stays at the present depth, level.
+        // Slow (0.5 m/s < 0.8 · 1.54): the reference holds the depth where the gate closed,
+        // level — it does not follow the vehicle as it sinks — and the adaptation is frozen.
+        let mut held = None;
         for i in 1..250 {
             let t = f64::from(i) * 0.02;
             feed(&mut p, t, 4.0 + 0.0004 * f64::from(i), 0.0);
             dvl(&mut p, t, 0.5);
             let k = p.tick(t);
-            assert!(k.speed_gated);
-            assert!((k.reference.z - k.state.unwrap().z).abs() < 1e-9 && k.reference.z_dot == 0.0);
+            assert!(k.speed_gated && p.speed_gated());
+            let z = *held.get_or_insert(k.reference.z);
+            assert!((z - 4.0).abs() < 1e-3, "closed at {z} m");
+            assert!(k.reference.z == z && k.reference.z_dot == 0.0, "{k:?}");
+            assert!(p.depth_controller().adaptation_frozen());
         }
-        // Up to speed: it heads for 10 m.
+        // Up to speed: it heads for 10 m from where the vehicle is.
         let mut last = None;
         for i in 250..500 {
             let t = f64::from(i) * 0.02;
@@ -764,12 +824,58 @@ mod tests {
         }
         let k = last.unwrap();
         assert!(!k.speed_gated && k.reference.z > 4.2 && k.reference.z_dot > 0.0);
-        // Without a DVL the speed is the nominal u0: never gated.
+        assert!(!p.depth_controller().adaptation_frozen());
+        // Without a DVL or a surge model the speed is the nominal u0: never gated.
         let mut p = Pilot::new(&params).unwrap();
         feed(&mut p, 0.0, 4.0, 0.0);
         p.engage(0.0).unwrap();
         feed(&mut p, 0.02, 4.0, 0.0);
         assert!(!p.tick(0.02).speed_gated);
+    }
+
+    #[test]
+    fn the_speed_gate_has_hysteresis_and_reads_the_water_speed_of_the_surge_model() {
+        let mut params = ParamStore::daemon();
+        params.set("DH_DEPTH", 10.0).unwrap();
+        let gate = 0.8 * 1.54;
+        let fly = |p: &mut Pilot, from: i32, to: i32, u: &dyn Fn(i32) -> f64| {
+            let mut gated = Vec::new();
+            for i in from..to {
+                let t = f64::from(i) * 0.02;
+                feed(p, t, 10.0, 0.0);
+                p.estimator_mut().on_velocity_ned(t, [u(i), 0.0, 0.0]);
+                gated.push(p.tick(t).speed_gated);
+            }
+            gated
+        };
+        let mut p = Pilot::new(&params).unwrap();
+        feed(&mut p, 0.0, 10.0, 0.0);
+        p.engage(0.0).unwrap();
+        // A speed dithering 2 cm/s about the gate: it closes once and stays closed (reopening
+        // needs 5 % of DH_U0 more).
+        let gated = fly(&mut p, 1, 500, &|i| {
+            gate + if i % 2 == 0 { 0.02 } else { -0.02 }
+        });
+        let switches = gated.windows(2).filter(|w| w[0] != w[1]).count();
+        assert!(switches <= 1, "{switches} switches");
+        assert!(gated.last() == Some(&true));
+        // Above gate + 5 % of u0 it reopens.
+        assert!(
+            !fly(&mut p, 500, 510, &|_| gate + 0.06 * 1.54)
+                .last()
+                .unwrap()
+        );
+        // Slow over ground in a head current, but the propeller's thrust keeps the surge model
+        // at cruise speed through the water: not gated.
+        let mut p = Pilot::new(&params).unwrap();
+        feed(&mut p, 0.0, 10.0, 0.0);
+        let cruise = 1.62 * 1.54 * 1.54; // -X_u|u| u0^2 (N)
+        p.estimator_mut().on_thrust(-600.0, cruise);
+        p.engage(0.0).unwrap();
+        p.estimator_mut().on_thrust(0.0, cruise);
+        let model = p.estimator().model_speed(0.0).unwrap();
+        assert!((model - 1.54).abs() < 0.01, "surge model {model} m/s");
+        assert!(!fly(&mut p, 1, 100, &|_| 1.0).iter().any(|&g| g));
     }
 
     #[test]

@@ -175,6 +175,9 @@ pub struct Estimator {
     /// The surge model's speed (m/s) at vehicle time `t` under thrust `thrust` (N); `None`
     /// until the daemon commands the propeller.
     speed_model: Option<SpeedModel>,
+    /// The same model never re-started from a measured speed: the speed through the water the
+    /// propeller's thrust makes (a DVL measures it over ground).
+    water_model: Option<SpeedModel>,
     glitches: u64,
     /// The seafloor under the vehicle, from a downward rangefinder.
     seafloor: Seafloor,
@@ -208,6 +211,7 @@ impl Estimator {
             last_hpa: None,
             align: Alignment::default(),
             speed_model: None,
+            water_model: None,
             glitches: 0,
             seafloor: Seafloor::new(cfg.seafloor),
         }
@@ -389,11 +393,18 @@ impl Estimator {
             return;
         }
         let thrust = if thrust.is_finite() { thrust } else { 0.0 };
-        let m = match self.speed_model {
-            Some(m) => self.advance(m, t),
-            None => SpeedModel { t, u: 0.0, thrust },
-        };
+        let start = SpeedModel { t, u: 0.0, thrust };
+        let m = self.speed_model.map_or(start, |m| self.advance(m, t));
         self.speed_model = Some(SpeedModel { thrust, ..m });
+        let w = self.water_model.map_or(start, |m| self.advance(m, t));
+        self.water_model = Some(SpeedModel { thrust, ..w });
+    }
+
+    /// The surge model's speed through the water at vehicle time `t` (m/s): the propeller's
+    /// commanded thrust against the hull's drag (DH_MU, DH_XUU), from rest when the daemon
+    /// first commanded it and never re-started from a measured speed; `None` before.
+    pub fn model_speed(&self, t: f64) -> Option<f64> {
+        self.water_model.map(|m| self.advance(m, t).u)
     }
 
     /// The surge model moved on to `t` (never backwards) under its thrust.

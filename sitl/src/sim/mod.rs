@@ -229,6 +229,8 @@ pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimE
             let _ = pilot.engage(t);
         }
         let tick = pilot.tick(t);
+        // The propeller's command drives the surge model, as the daemon's does.
+        pilot.estimator_mut().on_thrust(t, tick.commands.thrust);
         let seafloor = vehicle.seafloor_depth(&truth);
         let target = match (hold_alt, seafloor) {
             (Some(alt), Some(floor)) => floor - alt,

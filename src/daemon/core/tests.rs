@@ -526,7 +526,9 @@ fn idle_sends_no_commands_and_engaging_drives_every_tick() {
 
 #[test]
 fn telemetry_that_stops_goes_neutral_by_the_wall_clock_and_recovers_after_a_second() {
-    let mut r = Rig::new(&[]);
+    // Not the speed gate's business (it would freeze the adaptation while the surge model has
+    // the vehicle, engaged from rest, still slow).
+    let mut r = Rig::new(&[("DH_SPD_GATE", 0.0)]);
     r.boot();
     r.heartbeat(true);
     r.steps(100, 5.0, 0.0);
@@ -1204,6 +1206,9 @@ fn a_reading_that_stands_still_is_stale_and_comes_back_when_it_moves() {
 fn a_plane_at_its_limit(pitch_deg: impl Fn(f64) -> f64) -> Rig {
     let mut r = Rig::new(&[("DH_FS_FIN_S", 2.0), ("DH_FIN_MAX", 1.0)]);
     r.boot();
+    // At 10 m before arming, so the hold starts there (the surge model, from rest, has the
+    // speed gate hold the depth it engaged at for the first seconds).
+    r.steps(100, 10.0, 0.0);
     r.heartbeat(true);
     r.steps(100, 10.0, 0.0);
     assert_eq!(r.core.state(), State::Engaged);
@@ -1212,6 +1217,40 @@ fn a_plane_at_its_limit(pitch_deg: impl Fn(f64) -> f64) -> Rig {
         r.step(10.0, pitch_deg(0.02 * f64::from(k + 1)).to_radians());
     }
     r
+}
+
+/// A dive engaged while the vehicle coasts slowly (a DVL measures 0.4 m/s, under the speed
+/// gate): the plane at its limit with the pitch not answering is no jam — the fins have no
+/// authority at that speed — so the fin check does not latch; the same vehicle at speed would.
+#[test]
+fn a_plane_at_its_limit_below_the_speed_gate_is_not_taken_for_a_jam() {
+    let mut r = Rig::new(&[("DH_FS_FIN_S", 2.0), ("DH_FIN_MAX", 1.0)]);
+    r.boot();
+    r.steps(100, 10.0, 0.0);
+    r.heartbeat(true);
+    for k in 0..400 {
+        let pitch = if k < 100 {
+            0.0
+        } else {
+            0.7 * 0.02 * f64::from(k - 99)
+        };
+        r.step(10.0, pitch.to_radians());
+        let ms = r.ms;
+        r.msg(MavMessage::LOCAL_POSITION_NED(
+            apm::LOCAL_POSITION_NED_DATA {
+                time_boot_ms: ms,
+                vx: 0.4,
+                z: 10.0,
+                ..apm::LOCAL_POSITION_NED_DATA::DEFAULT
+            },
+        ));
+    }
+    let at_limit = r.rows[r.rows.len() - 200..]
+        .iter()
+        .filter(|row| row.stern.abs() >= 0.95_f64.to_radians())
+        .count();
+    assert!(at_limit > 150, "at the limit {at_limit} of 200 ticks");
+    assert_eq!(r.core.state(), State::Engaged, "{:?}", r.texts());
 }
 
 #[test]

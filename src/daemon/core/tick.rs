@@ -96,10 +96,12 @@ impl Core {
         });
         let s = state;
         let z_err = s.map_or(f64::NAN, |s| s.z - reference.z);
-        // The identification manoeuvre moves the depth on purpose, within its own band: the
-        // tracking check (DH_FS_TRACK) does not judge it.
+        // The identification manoeuvre moves the depth on purpose, within its own band, and
+        // below the speed gate the fins have too little authority to hold one: the tracking
+        // check (DH_FS_TRACK) judges neither (DH_DEPTH_MAX still does).
         let identifying = tick.is_some_and(|k| k.ident.is_some());
-        self.last_z_err = if output == Output::Control && !identifying {
+        let gated = tick.is_some_and(|k| k.speed_gated);
+        self.last_z_err = if output == Output::Control && !identifying && !gated {
             z_err
         } else {
             f64::NAN
@@ -260,9 +262,14 @@ impl Core {
         // pitch in DH_FS_FIN_S: a vehicle getting up to speed from rest (after a surfacing
         // failsafe, say) is not a jammed plane.
         let gate = f64::from(self.params.get("DH_SPD_GATE") * self.params.get("DH_U0"));
-        if self
-            .last_state
-            .is_some_and(|s| s.speed_measured && s.u < gate)
+        // So is a vehicle the speed gate holds (it reopens 5 % of DH_U0 faster), where a DVL
+        // measured it slow; without one the surge model's speed is the thrust's guess, and a
+        // jammed plane must still latch.
+        let measured = self.last_state.is_some_and(|s| s.speed_measured);
+        if (measured && self.pilot.speed_gated())
+            || self
+                .last_state
+                .is_some_and(|s| s.speed_measured && s.u < gate)
         {
             return 0.0;
         }
