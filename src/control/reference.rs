@@ -91,6 +91,8 @@ pub struct LemmaLimits {
     pub dz_max: f64,
     /// d̂'s bound in force (m/s).
     pub bias_max: f64,
+    /// `u0 sin θ_max` (m/s): the room both share.
+    room: f64,
 }
 
 /// The share of `u0 sin θ_max` d̂'s bound may take.
@@ -108,7 +110,13 @@ impl LemmaLimits {
         Self {
             dz_max: dz_ceiling.min(RATE_SHARE * (room - used)),
             bias_max,
+            room,
         }
+    }
+
+    /// `u0 sin θ_max` (m/s).
+    pub fn room(&self) -> f64 {
+        self.room
     }
 
     pub fn from_params(p: &ParamStore) -> Self {

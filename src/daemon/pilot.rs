@@ -555,7 +555,7 @@ impl Pilot {
     /// The speed gate at `t` for the state `s`: whether it is closed. Closing holds the present
     /// depth; reopening restarts the reference from the measured depth and rate.
     fn gate(&mut self, t: f64, s: &VehicleState) -> bool {
-        if !(self.speed_gate > 0.0) {
+        if self.speed_gate.is_nan() || self.speed_gate <= 0.0 {
             self.gated_at = None;
             return false;
         }

@@ -35,7 +35,8 @@ use super::supervisor::{Cause, Failsafe, Inputs, Limits, Output, State, Step, Su
 use super::telemetry::{self, DepthSource, Sample};
 use crate::estimate::{Attitude, PA_PER_M_FRESH, VehicleState, ZeroSource};
 use crate::link::messages::{
-    command_ack, companion_heartbeat, field_text, header, sender_system, statustext_continued,
+    command_ack, companion_heartbeat, field_text, header, named_value_float, sender_system,
+    statustext_continued,
 };
 use crate::params::ParamStore;
 use mavlink::MavHeader;
@@ -256,6 +257,8 @@ pub struct Core {
     next_heartbeat: f64,
     next_nv: f64,
     last_row: Option<TickRow>,
+    /// The dive rate in force last said (`report_dive_rate`).
+    dive_rate: Option<f64>,
     /// The loop delay measured with TIMESYNC (DH_LAG_S −1), and the last figure logged.
     loop_delay: LoopDelay,
     lag_said: Option<f64>,
@@ -311,6 +314,7 @@ impl Core {
             next_heartbeat: 0.0,
             next_nv: 0.0,
             last_row: None,
+            dive_rate: None,
             loop_delay: LoopDelay::default(),
             lag_said: None,
             last_state: None,

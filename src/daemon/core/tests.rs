@@ -1620,3 +1620,58 @@ fn rearming_in_altitude_mode_starts_at_the_present_depth_with_a_fresh_range() {
     );
     assert!(goal_is(rows[0], track, 5.0), "{:?}", rows[0].altitude);
 }
+
+/// DH_U0 set alone to 0.9 m/s in flight: taken (Lemma 1's limits follow it), and the operator
+/// is told once that the reference now dives slower than DH_DZ_MAX, with the numbers, and the
+/// rate in force comes as DH_DZEFF; back at 1.54 m/s, told that DH_DZ_MAX is in force again.
+#[test]
+fn a_slower_speed_lowers_the_dive_rate_in_force_and_says_so_once() {
+    let mut r = Rig::new(&[]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(50, 5.0, 0.0);
+    r.take_sent();
+    let dzeff = |sent: &[Outgoing]| -> Vec<f32> {
+        sent.iter()
+            .filter_map(|o| match &o.msg {
+                MavMessage::NAMED_VALUE_FLOAT(v) if field_text(&v.name) == "DH_DZEFF" => {
+                    Some(v.value)
+                }
+                _ => None,
+            })
+            .collect()
+    };
+    r.set_param("DH_U0", 0.9);
+    r.steps(5, 5.0, 0.0);
+    r.set_param("DH_K1", 0.5); // another change: nothing more said
+    r.steps(5, 5.0, 0.0);
+    let sent = r.take_sent();
+    let said: Vec<String> = r
+        .texts()
+        .into_iter()
+        .filter(|t| t.contains("reference dives"))
+        .collect();
+    assert_eq!(said.len(), 1, "{said:?}");
+    assert!(
+        said[0].contains("at 0.9 m/s")
+            && said[0].contains("0.218")
+            && said[0].contains("DH_DZ_MAX 0.5"),
+        "{said:?}"
+    );
+    assert_eq!(dzeff(&sent).len(), 1);
+    assert!(
+        (dzeff(&sent)[0] - 0.218).abs() < 0.001,
+        "{:?}",
+        dzeff(&sent)
+    );
+    assert_eq!(r.core.state(), State::Engaged);
+    r.set_param("DH_U0", 1.54);
+    r.steps(5, 5.0, 0.0);
+    let sent = r.take_sent();
+    assert!(
+        r.texts()
+            .iter()
+            .any(|t| t.contains("at DH_DZ_MAX 0.5 m/s again"))
+    );
+    assert_eq!(dzeff(&sent), vec![0.5]);
+}

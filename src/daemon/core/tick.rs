@@ -321,6 +321,35 @@ impl Core {
         fresh(self.attitude_wall) && fresh(self.depth_wall)
     }
 
+    /// Say when the dive rate in force is not the operator's DH_DZ_MAX — Lemma 1 lowered it
+    /// for the speed (`LemmaLimits`) — or is again: a STATUSTEXT naming the numbers, and the
+    /// rate in force as NAMED_VALUE_FLOAT `DH_DZEFF` (m/s), once per change.
+    pub(super) fn report_dive_rate(&mut self, p: &ParamStore, out: &mut Out) {
+        let lemma = crate::control::LemmaLimits::from_params(p);
+        let ceiling = f64::from(p.get("DH_DZ_MAX"));
+        let rate = lemma.dz_max;
+        let lowered = rate < ceiling;
+        let previous = self.dive_rate.replace(rate);
+        if previous.is_none_or(|r| (r - rate).abs() > 1e-6) && (lowered || previous.is_some()) {
+            let u0 = p.get("DH_U0");
+            let text = if lowered {
+                format!(
+                    "at {u0} m/s the reference dives at most {rate:.3} m/s, not DH_DZ_MAX {ceiling}: \
+                     DH_U0 sin(DH_PITCH_MAX) = {:.3} m/s, less d_hat's bound {:.3}",
+                    lemma.room(),
+                    lemma.bias_max,
+                )
+            } else {
+                format!("at {u0} m/s the reference dives at DH_DZ_MAX {ceiling} m/s again")
+            };
+            self.note(Level::Info, &text, true, out);
+            let ms = self.clock.latest().map_or(0, |t| (t * 1000.0) as u32);
+            if let Ok(m) = named_value_float(ms, "DH_DZEFF", rate as f32) {
+                self.send(m, false, out);
+            }
+        }
+    }
+
     /// Apply parameters the parameter task queued (at a tick, or by the watchdog).
     pub(super) fn apply_params(&mut self, t: f64, wall: f64, out: &mut Out) {
         let Some(p) = self.pending_params.take() else {
@@ -336,6 +365,7 @@ impl Core {
             return;
         }
         self.supervisor.set_limits(Limits::from_params(&p));
+        self.report_dive_rate(&p, out);
         let target = self
             .identity
             .autopilot()
