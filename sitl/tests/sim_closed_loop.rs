@@ -356,7 +356,7 @@ fn a_slower_vehicle_holds_with_only_its_speed_changed() {
 /// A weak propeller against a head current: slow over ground, at speed through the water. The
 /// speed gate reads the water speed too, so the step is flown; held at the measured depth as
 /// before, the vehicle stayed at 5 m. The gate closed for good (DH_SPD_GATE 1: "as fast as
-/// DH_U0", at 3 m/s) holds the depth it closed at — 5 m — instead of following the vehicle.
+/// DH_U0", at 3 m/s) keeps the vehicle within GATE_BAND (1 m) of the depth it closed at.
 #[test]
 fn a_weak_propeller_in_a_head_current_still_flies_the_step() {
     let s = load("realistic-weak-propeller");
@@ -371,9 +371,21 @@ fn a_weak_propeller_in_a_head_current_still_flies_the_step() {
     closed.set("DH_SPD_GATE", 1.0).unwrap();
     closed.set("DH_U0", 3.0).unwrap();
     let run = sim::run_with(&s, &closed).unwrap();
-    let last = run.rows.last().unwrap();
-    assert!(
-        (last.z_d - 5.0).abs() < 0.05 && (last.z - 5.0).abs() < 0.1,
-        "{last:?}"
-    );
+    let drift = run
+        .rows
+        .iter()
+        .filter(|r| r.t >= 1.0)
+        .map(|r| (r.z_d - 5.0).abs().max((r.z - 5.0).abs() - 0.1))
+        .fold(0.0, f64::max);
+    assert!(drift <= 1.0 + 1e-9, "{drift} m from where the gate closed");
+}
+
+/// A heavy vehicle engaged at rest at the surface gets up to speed under the speed gate,
+/// level, and then dives and holds; it never pitches past the pitch limit (it used to stall at
+/// 42° at the surface, holding there at 0.46 m/s).
+#[test]
+fn a_heavy_vehicle_engaged_at_rest_gets_up_to_speed_and_dives() {
+    let s = load("realistic-heavy-start");
+    let m = fly(&s, Law::Backstepping).metrics;
+    assert!(m.rms_m < 0.03 && m.max_pitch_deg < 33.0, "{m:?}");
 }

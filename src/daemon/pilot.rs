@@ -6,17 +6,18 @@
 //!
 //! Speed gate (DH_SPD_GATE): the fins' authority grows with u², and the laws are designed at
 //! u0. While the vehicle is slower than DH_SPD_GATE·DH_U0 — accelerating from rest, or slowed
-//! down — the reference holds the depth at which the gate closed, level, and the adaptation
-//! (Θ̂, d̂) is frozen, so the vehicle gets up to speed level and only then follows the
-//! set-point; it reopens at [`GATE_HYSTERESIS`]·DH_U0 faster, and the reference then starts
+//! down — the reference is the present depth, level, within [`GATE_BAND`] of the depth at which
+//! the gate closed (beyond, that band's edge), and the adaptation (Θ̂, d̂) is frozen, so the
+//! vehicle gets up to speed level and only then follows the set-point; it reopens at [`GATE_HYSTERESIS`]·DH_U0 faster, and the reference then starts
 //! from the measured depth and rate. Without it a depth change started from rest saturates the
 //! fins at low speed and can leave REMUS in a self-sustained pitch limit cycle. The speed it
 //! reads is the faster of the measured one (a DVL: over ground) and the surge model's speed
 //! through the water (the propeller's thrust against the drag): a head current slows the
 //! vehicle over ground, not through the water its fins work in. Not applied in raw reference
 //! mode (the paper's runs) or when the speed is the nominal DH_U0 (no DVL, no surge model).
-//! The reference is held at a fixed depth, never re-started at the measured one tick after
-//! tick: a vehicle that cannot get up to speed holds where it was instead of wandering.
+//! The band keeps a vehicle that cannot get up to speed from wandering with its reference;
+//! holding the very depth it closed at instead pitched a heavy REMUS (−6 N) engaged at rest
+//! at the surface up to 42° and stalled it there at 0.46 m/s.
 //!
 //! Besides the normal tick it computes the surfacing command of a latched failsafe
 //! ([`Pilot::surfacing`]): which state the daemon is in is the supervisor's business, not the
@@ -148,6 +149,10 @@ const TRIM_TAU: f64 = 10.0;
 
 /// The speed gate reopens this share of DH_U0 above where it closes.
 pub const GATE_HYSTERESIS: f64 = 0.05;
+
+/// While the speed gate is closed the reference follows the depth level within this far of
+/// where it closed (m), and holds the nearer edge beyond.
+pub const GATE_BAND: f64 = 1.0;
 
 /// Why the pilot refused a configuration or a target; nothing changed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -480,10 +485,12 @@ impl Pilot {
         // The fins act DH_LAG_S after the sample: the laws run for that instant, on the
         // state predicted over the commands still in flight.
         let t_act = t + self.lead;
-        let reference = match self.gated_at {
-            // Closed: the depth where it closed, level (the follower is not stepped).
-            Some(z) if speed_gated => RefSample {
-                z,
+        let reference = match (self.gated_at, state) {
+            // Closed: level at the present depth — asked to hold a depth at low speed, a heavy
+            // vehicle pitches up into a stall — but never more than GATE_BAND from where it
+            // closed (the follower is not stepped).
+            (Some(z), Some(s)) if speed_gated => RefSample {
+                z: s.z.clamp(z - GATE_BAND, z + GATE_BAND),
                 ..RefSample::default()
             },
             _ => self.reference.step(t_act),
@@ -800,23 +807,27 @@ mod tests {
         feed(&mut p, 0.0, 4.0, 0.0);
         dvl(&mut p, 0.0, 0.0);
         p.engage(0.0).unwrap();
-        // Slow (0.5 m/s < 0.8 · 1.54): the reference holds the depth where the gate closed,
-        // level — it does not follow the vehicle as it sinks — and the adaptation is frozen.
-        let mut held = None;
-        for i in 1..250 {
+        // Slow (0.5 m/s < 0.8 · 1.54): the reference is the present depth, level, while the
+        // vehicle sinks less than GATE_BAND from where the gate closed, then that band's edge;
+        // the adaptation is frozen.
+        let mut closed = None;
+        for i in 1..1500 {
             let t = f64::from(i) * 0.02;
-            feed(&mut p, t, 4.0 + 0.0004 * f64::from(i), 0.0);
+            feed(&mut p, t, 4.0 + 0.001 * f64::from(i), 0.0);
             dvl(&mut p, t, 0.5);
             let k = p.tick(t);
             assert!(k.speed_gated && p.speed_gated());
-            let z = *held.get_or_insert(k.reference.z);
-            assert!((z - 4.0).abs() < 1e-3, "closed at {z} m");
-            assert!(k.reference.z == z && k.reference.z_dot == 0.0, "{k:?}");
+            let z0 = *closed.get_or_insert(k.state.unwrap().z);
+            let want = k.state.unwrap().z.min(z0 + GATE_BAND);
+            assert!(
+                (k.reference.z - want).abs() < 1e-9 && k.reference.z_dot == 0.0,
+                "{k:?}"
+            );
             assert!(p.depth_controller().adaptation_frozen());
         }
         // Up to speed: it heads for 10 m from where the vehicle is.
         let mut last = None;
-        for i in 250..500 {
+        for i in 1500..1750 {
             let t = f64::from(i) * 0.02;
             feed(&mut p, t, 4.1, 0.0);
             dvl(&mut p, t, 1.5);
