@@ -389,3 +389,12 @@ fn a_heavy_vehicle_engaged_at_rest_gets_up_to_speed_and_dives() {
     let m = fly(&s, Law::Backstepping).metrics;
     assert!(m.rms_m < 0.03 && m.max_pitch_deg < 33.0, "{m:?}");
 }
+
+/// A light vehicle diving from the surface: the pitch stays within DH_PITCH_MAX + 3°.
+#[test]
+fn a_light_vehicle_dives_without_passing_the_pitch_limit() {
+    let s = load("realistic-light-dive");
+    let limit = f64::from(s.control.params.get("DH_PITCH_MAX"));
+    let m = fly(&s, Law::Backstepping).metrics;
+    assert!(m.rms_m < 0.03 && m.max_pitch_deg <= limit + 3.0, "{m:?}");
+}

@@ -36,6 +36,13 @@ use super::{
 };
 use crate::params::ParamStore;
 
+/// How far past DH_PITCH_MAX the pitch barrier stops the pitch (rad): 1°.
+pub const PITCH_MARGIN: f64 = std::f64::consts::PI / 180.0;
+/// Below this share of u0 the nose-up pitch limit falls with the speed (stall protection).
+pub const STALL_SHARE: f64 = 0.7;
+/// The nose-up limit's sine never falls below this share of sin θ_max.
+pub const STALL_MIN: f64 = 0.2;
+
 /// Which design model steps 1 and 2 use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Variant {
@@ -366,6 +373,7 @@ impl Backstepping {
             },
             &terms,
         );
+        let s = self.pitch_barrier(s, meas);
 
         let before = Self::command(c, &s, meas.q, &phi, self.adaptation.theta_hat(), authority);
         if !before.is_finite() {
@@ -403,14 +411,15 @@ impl Backstepping {
             s
         } else {
             // With the new d̂ (rule 3 of heave_bias.rs may now hold it at the bound).
-            steps.evaluate_with(
+            let s = steps.evaluate_with(
                 &StabilisingInput {
                     d_hat: self.heave_bias.d_hat(),
                     d_hat_gain: self.heave_bias.gain(s.sigma_x1, s.clipped, 0.0, authority),
                     ..input
                 },
                 &terms,
-            )
+            );
+            self.pitch_barrier(s, meas)
         };
         let x2 = s.x2;
         let x3 = s.x3_of(meas.q); // (10)
@@ -439,6 +448,37 @@ impl Backstepping {
                 .sum(),
             fault: None,
         })
+    }
+
+    /// The pitch barrier (beyond the paper): α1's clip keeps the pitch *command* within
+    /// ±θ_max, not the pitch, which a transient carries past it (37–46° against 30° in failed
+    /// dives, 34.6° on a 9 N light REMUS diving from the surface). The pitch-rate command is
+    /// bounded so that the pitch slows to a stop at [`PITCH_MARGIN`] past the limit:
+    /// `−λ (θ_dn + θ) ≤ α2 ≤ λ (θ_up − θ)`, λ = max(k2, 1/s), with α̇2 = −λ q on an active bound
+    /// (α2 stays continuous; α̇2 switches, as at α1's clip). Nose up, the limit also falls with
+    /// the speed (stall protection): `sin θ_up = sin θ_max · clamp(u/(0.7 u0), 0.2, 1)` with the
+    /// measured u — a vehicle slowing with its nose high is pitched down before it stops.
+    #[inline]
+    fn pitch_barrier(&self, mut s: Stabilising, meas: &Measurement) -> Stabilising {
+        let c = &self.cfg;
+        let lambda = c.k2.max(1.0);
+        let share = (meas.u / (STALL_SHARE * c.u0)).clamp(STALL_MIN, 1.0);
+        let share = if share.is_nan() { 1.0 } else { share };
+        let up = (self.sin_pitch_max * share).min(1.0).asin() + PITCH_MARGIN;
+        let down = c.pitch_max.min(std::f64::consts::FRAC_PI_2) + PITCH_MARGIN;
+        let (hi, lo) = (lambda * (up - meas.theta), -lambda * (down + meas.theta));
+        let bound = if s.alpha2 > hi {
+            Some(hi)
+        } else if s.alpha2 < lo {
+            Some(lo)
+        } else {
+            None
+        };
+        if let Some(b) = bound {
+            s.alpha2 = b;
+            s.alpha2_dot = -lambda * meas.q;
+        }
+        s
     }
 
     /// The unclipped stern command (29) for steps 1–2 `s` and the estimate `theta_hat`.

@@ -526,3 +526,34 @@ fn heading_hold_turns_the_right_way_and_settles() {
     });
     assert!(slow.fault.is_some() && slow.rudder == 0.0);
 }
+
+/// The pitch barrier: at the pitch limit plus its margin the pitch-rate command never turns
+/// the nose further that way, however far the depth error asks; slow, the nose-up limit is
+/// lower (stall protection), nose-down it is not.
+#[test]
+fn the_pitch_rate_command_stops_the_pitch_at_its_limit_and_lower_when_slow() {
+    use crate::control::backstepping::{Backstepping, PITCH_MARGIN};
+    let p = ParamStore::daemon();
+    let u0 = f64::from(p.get("DH_U0"));
+    let limit = f64::from(p.get("DH_PITCH_MAX")).to_radians();
+    let q_cmd = |theta: f64, u: f64, z: f64| {
+        let mut law = Backstepping::from_params(&p);
+        let m = Measurement {
+            z,
+            theta,
+            u,
+            ..Measurement::default()
+        };
+        law.step(0.0, &m, &hold(10.0)).q_cmd
+    };
+    // 8 m too deep: the law wants the nose up; at the limit + margin it asks for no more.
+    assert!(q_cmd(0.0, u0, 18.0) > 0.0);
+    assert!(q_cmd(limit + PITCH_MARGIN, u0, 18.0) <= 1e-12);
+    assert!(q_cmd(limit + 2.0 * PITCH_MARGIN, u0, 18.0) < 0.0);
+    // 8 m too shallow, nose down: the same below −limit.
+    assert!(q_cmd(-(limit + PITCH_MARGIN), u0, 2.0) >= -1e-12);
+    // At 30 % of u0 the nose-up limit is asin(sin 30° × 0.3/0.7) ≈ 12.4° (+ the margin):
+    // already nose up 15°, it pitches down; nose down 15° it may still pitch down further.
+    assert!(q_cmd(15f64.to_radians(), 0.3 * u0, 18.0) < 0.0);
+    assert!(q_cmd(-15f64.to_radians(), 0.3 * u0, 2.0) < 0.0);
+}
