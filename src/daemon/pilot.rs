@@ -12,8 +12,9 @@
 //! from the measured depth and rate. Without it a depth change started from rest saturates the
 //! fins at low speed and can leave REMUS in a self-sustained pitch limit cycle. The speed it
 //! reads is the faster of the measured one (a DVL: over ground) and the surge model's speed
-//! through the water (the propeller's thrust against the drag): a head current slows the
-//! vehicle over ground, not through the water its fins work in. Not applied in raw reference
+//! through the water (the propeller's thrust against the drag), the latter at most
+//! [`GATE_CURRENT`] above the former: a head current slows the vehicle over ground, not
+//! through the water its fins work in. Not applied in raw reference
 //! mode (the paper's runs) or when the speed is the nominal DH_U0 (no DVL, no surge model).
 //! The band keeps a vehicle that cannot get up to speed from wandering with its reference;
 //! holding the very depth it closed at instead pitched a heavy REMUS (−6 N) engaged at rest
@@ -149,6 +150,10 @@ const TRIM_TAU: f64 = 10.0;
 
 /// The speed gate reopens this share of DH_U0 above where it closes.
 pub const GATE_HYSTERESIS: f64 = 0.05;
+
+/// The surge model's speed through the water counts for the speed gate only this far above
+/// the DVL's over ground (m/s): the head current it may explain.
+pub const GATE_CURRENT: f64 = 0.3;
 
 /// While the speed gate is closed the reference follows the depth level within this far of
 /// where it closed (m), and holds the nearer edge beyond.
@@ -566,12 +571,14 @@ impl Pilot {
             self.gated_at = None;
             return false;
         }
-        // Through the water where the surge model knows it, over ground where a DVL does.
-        let model = self.estimator.model_speed(t).unwrap_or(f64::NEG_INFINITY);
-        let speed = if s.speed_measured {
-            s.u.max(model)
-        } else {
-            s.u
+        // Through the water where the surge model knows it — believed only within
+        // GATE_CURRENT of what a DVL measures over ground, the current that can tell them
+        // apart: the model is the commanded thrust's guess, and ahead of a vehicle that
+        // coasted while the daemon commanded nothing (an autopilot reboot) — over ground where
+        // a DVL does.
+        let speed = match self.estimator.model_speed(t) {
+            Some(model) if s.speed_measured => s.u.max(model.min(s.u + GATE_CURRENT)),
+            _ => s.u,
         };
         let u0 = self.nominal_speed;
         match self.gated_at {
@@ -887,6 +894,9 @@ mod tests {
         let model = p.estimator().model_speed(0.0).unwrap();
         assert!((model - 1.54).abs() < 0.01, "surge model {model} m/s");
         assert!(!fly(&mut p, 1, 100, &|_| 1.0).iter().any(|&g| g));
+        // But the model is believed only GATE_CURRENT above the DVL: at 0.5 m/s over ground
+        // (a vehicle coasting after the daemon commanded nothing) it closes.
+        assert!(fly(&mut p, 100, 200, &|_| 0.5).iter().all(|&g| g));
     }
 
     #[test]

@@ -176,7 +176,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(83, "DH_SURF_KD", 0.5, 0.0, 100.0, "s", "surfacing: stern plane per rad/s of pitch rate"),
     f(84, "DH_SRV_KEEP_HZ", 1.0, 0.1, 50.0, "Hz", "resend rate of an unchanged servo command (wall clock)"),
     i(85, "DH_LOG_TLOG", 0, 0, 1, "", "1 = also log everything received to a .tlog under --log"),
-    f(86, "DH_SPD_GATE", 0.8, 0.0, 1.0, "", "measured speed below this fraction of DH_U0 holds the reference at the present depth; 0 = off"),
+    f(86, "DH_SPD_GATE", 0.8, 0.0, 1.0, "", "speed below this fraction of DH_U0 (the faster of the DVL's over ground and the surge model's through the water) holds the reference level within 1 m of where it closed, the adaptation frozen, until 5 % of DH_U0 faster; 0 = off"),
     // --- the estimator (continued) ---
     f(87, "DH_EST_VNOISE", 0.02, 0.0, 10.0, "m/s", "noise of the measured vertical velocity fused into depth; 0 = not fused"),
     // --- the heave-bias estimate of step 1 (beyond the paper) ---
