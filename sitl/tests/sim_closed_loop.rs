@@ -398,3 +398,20 @@ fn a_light_vehicle_dives_without_passing_the_pitch_limit() {
     let m = fly(&s, Law::Backstepping).metrics;
     assert!(m.rms_m < 0.03 && m.max_pitch_deg <= limit + 3.0, "{m:?}");
 }
+
+/// A heavy vehicle flown too slowly for its stern plane: it leaves its depth whatever the law;
+/// with DH_SPD_AUTO the daemon raises the speed (within DH_U_MAX) until the plane trims at
+/// 60 % of its travel, and holds.
+#[test]
+fn dh_spd_auto_raises_the_speed_of_a_vehicle_its_fins_cannot_carry() {
+    let s = load("realistic-slow-heavy");
+    let plain = fly(&s, Law::Backstepping);
+    assert!(plain.metrics.rms_m > 1.0, "{:?}", plain.metrics);
+    let mut auto = s.control.params.clone();
+    auto.set("DH_SPD_AUTO", 1.0).unwrap();
+    let run = sim::run_with(&s, &auto).unwrap();
+    let u = run.rows.last().unwrap().u;
+    let u_max = f64::from(auto.get("DH_U_MAX"));
+    assert!(run.metrics.rms_m < 0.03, "{:?}", run.metrics);
+    assert!(u > 1.2 && u <= u_max, "flying {u} m/s");
+}

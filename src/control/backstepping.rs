@@ -454,8 +454,8 @@ impl Backstepping {
     /// ±θ_max, not the pitch, which a transient carries past it (37–46° against 30° in failed
     /// dives, 34.6° on a 9 N light REMUS diving from the surface). The pitch-rate command is
     /// bounded so that the pitch slows to a stop at [`PITCH_MARGIN`] past the limit:
-    /// `−λ (θ_dn + θ) ≤ α2 ≤ λ (θ_up − θ)`, λ = max(k2, 1/s), with α̇2 = −λ q on an active bound
-    /// (α2 stays continuous; α̇2 switches, as at α1's clip). Nose up, the limit also falls with
+    /// `−λ (θ_dn + θ) ≤ α2 ≤ λ (θ_up − θ)`, λ = max(k2, 1/s); α2 stays continuous and α̇2 is
+    /// the law's. Nose up, the limit also falls with
     /// the speed (stall protection): `sin θ_up = sin θ_max · clamp(u/(0.7 u0), 0.2, 1)` with the
     /// measured u — a vehicle slowing with its nose high is pitched down before it stops.
     #[inline]
@@ -475,8 +475,10 @@ impl Backstepping {
             None
         };
         if let Some(b) = bound {
+            // α̇2 is left as the law's: the bound's own −λ q would make m_q α̇2 in (29) jump
+            // where the bound takes over (on the NPS AUV II, m_q 50 000 kg m², into a
+            // fin-saturated cycle); α2 itself stays continuous.
             s.alpha2 = b;
-            s.alpha2_dot = -lambda * meas.q;
         }
         s
     }

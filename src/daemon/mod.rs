@@ -19,6 +19,7 @@ pub mod authority;
 pub mod autopilot_zero;
 pub mod clock;
 pub mod core;
+pub mod envelope;
 pub mod gcs_check;
 pub mod identity;
 pub mod log_budget;

@@ -30,6 +30,7 @@
 //! the hold's own commands. When it ends the depth law restarts from the measured depth, as
 //! on engaging, and the heading hold captures the present heading.
 
+use super::envelope::{Envelope, EnvelopeConfig, Shortfall};
 use crate::control::altitude::{self, AltitudeConfig, AltitudeGoal};
 use crate::control::excitation::{self, Abort, Excitation, ExcitationConfig, Phase};
 use crate::control::predictor::{PitchModel, predict};
@@ -203,6 +204,12 @@ pub struct Pilot {
     frozen: bool,
     /// DH_MODE 1: the altitude hold's settings (`None`: depth hold).
     altitude: Option<AltitudeConfig>,
+    /// The parameters as set (DH_SPD_AUTO may fly another DH_U0 than theirs).
+    base: ParamStore,
+    /// The stern plane's authority at the speed flown (`envelope.rs`).
+    envelope: Envelope,
+    /// A shortfall found and not yet told.
+    shortfall: Option<Shortfall>,
 }
 
 fn altitude_config(p: &ParamStore) -> Option<AltitudeConfig> {
@@ -241,6 +248,9 @@ impl Pilot {
             trim: None,
             frozen: false,
             altitude: altitude_config(p),
+            base: p.clone(),
+            envelope: Envelope::new(EnvelopeConfig::from_params(p)),
+            shortfall: None,
         })
     }
 
@@ -248,6 +258,36 @@ impl Pilot {
     /// without resetting any state; a changed set-point or trajectory restarts the reference
     /// from the measured depth and rate. On `Err` nothing changes.
     pub fn set_params(&mut self, t: f64, p: &ParamStore) -> Result<(), PilotError> {
+        self.apply(t, p)?;
+        self.base = p.clone();
+        self.envelope.cfg = EnvelopeConfig::from_params(p);
+        // DH_U0 again (an operator's change wins over DH_SPD_AUTO's), judged afresh.
+        if self.engaged {
+            self.envelope.start(t);
+        }
+        Ok(())
+    }
+
+    /// Fly at `u` m/s (DH_SPD_AUTO): the parameters as set with that DH_U0.
+    fn fly_at(&mut self, t: f64, u: f64) {
+        let mut p = self.base.clone();
+        if p.set("DH_U0", u as f32).is_ok() {
+            let _ = self.apply(t, &p);
+        }
+    }
+
+    /// A shortfall of authority found since the last call (once per speed flown).
+    pub fn take_shortfall(&mut self) -> Option<Shortfall> {
+        self.shortfall.take()
+    }
+
+    /// The speed DH_SPD_AUTO flies instead of DH_U0, if it raised it.
+    pub fn raised_speed(&self) -> Option<f64> {
+        self.envelope.raised()
+    }
+
+    /// [`Self::set_params`]'s work, for the parameters as set or with DH_SPD_AUTO's speed.
+    fn apply(&mut self, t: f64, p: &ParamStore) -> Result<(), PilotError> {
         let target = Target::from_params(p);
         let mut reference = self.reference.clone();
         reference.set_params(p)?;
@@ -315,12 +355,19 @@ impl Pilot {
         self.depth.reset();
         self.surge.reset();
         self.gated_at = None;
+        self.envelope.start(t);
         self.engaged = true;
         Ok(())
     }
 
     /// Stop holding (and any identification manoeuvre). Θ̂ is kept for the next engagement.
     pub fn disengage(&mut self) {
+        if self.envelope.raised().is_some() {
+            // Back to DH_U0 for the next engagement.
+            let base = self.base.clone();
+            let _ = self.apply(0.0, &base);
+        }
+        self.envelope.stop();
         self.engaged = false;
         self.heading.disengage();
         self.ident = None;
@@ -546,7 +593,10 @@ impl Pilot {
                 commands.rudder = x.rudder.unwrap_or(commands.rudder);
                 commands.thrust = x.thrust.unwrap_or(commands.thrust);
             }
-            None => self.update_trim(t, &commands),
+            None => {
+                self.update_trim(t, &commands);
+                self.check_authority(t, speed_gated);
+            }
         }
         self.in_flight.push(t, commands.stern);
         Tick {
@@ -640,6 +690,23 @@ impl Pilot {
             self.ident = None;
         }
         (excite, end)
+    }
+
+    /// The stern plane's authority at the speed flown, from the hold's trim (`envelope.rs`):
+    /// a shortfall is kept for the daemon to tell, and DH_SPD_AUTO's speed is flown.
+    fn check_authority(&mut self, t: f64, speed_gated: bool) {
+        let Some((_, trim)) = self.trim else {
+            return;
+        };
+        if speed_gated {
+            return;
+        }
+        if let Some(s) = self.envelope.step(t, self.nominal_speed, trim.stern) {
+            if let Some(u) = s.raised_to {
+                self.fly_at(t, u);
+            }
+            self.shortfall = Some(s);
+        }
     }
 
     fn update_trim(&mut self, t: f64, c: &Commands) {

@@ -218,6 +218,8 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(116, "DH_KU_I", 0.0, 0.0, 10.0, "1/s^2", "surge integral gain k_i (learns only within 10 % of DH_U0 and while the thrust is not at a limit; at most half the thrust); 0 = the paper's (39)"),
     f(117, "DH_GZ_SPD", 1.54, 0.0, 10.0, "m/s", "the speed DH_GAMMA_Z was tuned at: below it the heave-bias gain is DH_GAMMA_Z (DH_U0/DH_GZ_SPD)^2, so the depth loop keeps its damping as it slows with the speed; 0 = DH_GAMMA_Z at every speed"),
     f(118, "DH_GAMMA_U", 0.0, 0.0, 100.0, "1/s^2", "dive-speed gain gamma_u of u_hat' = -gamma_u sigma(x1) sin(theta) in step 1: the speed the pitch dives at (angle of attack, speed over ground), as a factor 0.5-1.5 of DH_U0; 0 = DH_U0"),
+    i(119, "DH_SPD_AUTO", 0, 0, 1, "", "1 = when the stern plane trims beyond 80 % of its travel at the speed flown, raise the speed (at most DH_U_MAX) until it trims at 60 %; the operator is told either way"),
+    f(120, "DH_U_MAX", 2.0, 0.2, 10.0, "m/s", "the fastest DH_SPD_AUTO may fly"),
 ];
 
 /// Cross-parameter rules of the daemon table.

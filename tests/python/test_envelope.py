@@ -61,3 +61,26 @@ def test_the_speed_changed_in_mid_hold_keeps_the_depth(rigs):
     assert abs(slow - 1.0) < 0.03 and abs(fast - 2.0) < 0.05, (slow, fast)
     assert worst < 0.03
     assert not [x for x in g.texts if x[0] >= t0 and "FAILSAFE" in x[2]], g.texts
+
+
+def test_a_vehicle_too_heavy_for_its_speed_is_told_and_dh_spd_auto_speeds_it_up(rigs):
+    """6 N heavy at 1.0 m/s: the stern plane's travel does not carry it there. The daemon says
+    so in numbers; with DH_SPD_AUTO 1 it raises the speed (within DH_U_MAX) and holds. The fin
+    check (DH_FS_FIN_S) is off: with the plane at its limit and the pitch not turning its way
+    for 2 s it would latch first (12 s after engaging, before the trim has settled for the
+    envelope's judgement) — fins neutral, propeller stopped, and a heavy vehicle sinks."""
+    rig = rigs(depth=10.0, params={"DH_U0": 1.0, "DH_SPD_AUTO": 1, "DH_FS_FIN_S": 0})
+    g = rig.gcs
+    speeds = speed_recorder(g)
+    assert g.set_param("SIM_BUOYANCY", -6.0, component=1) == -6.0
+    t0 = rig.engage()
+    t_told, _, told = g.text("the stern plane trims at", since=t0, limit_s=120)
+    g.run_until(t_told + 150)
+    said = " ".join(x[2] for x in g.texts if x[0] >= t_told - 1)
+    held = [d - 10 for _, d in g.depths(g.t - 60, g.t)]
+    speed = mean_between(speeds, g.t - 60, g.t)
+    print(f"\n{told!r} at {t_told - t0:.0f} s; last 60 s: RMS {100 * rms(held):.2f} cm at "
+          f"{speed:.3f} m/s")
+    assert "at 1.00 m/s" in told and "raise DH_U0 to" in said and "DH_SPD_AUTO" in said, said
+    assert 1.15 < speed <= 2.0, speed
+    assert rms(held) < 0.03

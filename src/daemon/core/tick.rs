@@ -63,6 +63,10 @@ impl Core {
         if let Some(end) = tick.and_then(|k| k.ident_end) {
             self.end_identification(end, out);
         }
+        if let Some(short) = self.pilot.take_shortfall() {
+            let u_max = self.params.get("DH_U_MAX");
+            self.note(Level::Warn, &short.text(f64::from(u_max)), true, out);
+        }
         let mut commands = match output {
             Output::Off => None,
             Output::Control => tick.map(|k| k.commands),
