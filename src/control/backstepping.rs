@@ -38,6 +38,11 @@ use crate::params::ParamStore;
 
 /// How far past DH_PITCH_MAX the pitch barrier stops the pitch (rad): 1°.
 pub const PITCH_MARGIN: f64 = std::f64::consts::PI / 180.0;
+/// The pitch barrier's rate λ at the least (1/s): the pitch-rate command may be λ × the pitch
+/// still left before the limit. Loose away from it — the law's own α2 is noisy on a slow,
+/// heavy vehicle (the NPS AUV II's reaches 28°/s at 8° of pitch), and at λ = 1 the barrier
+/// clipped it on 6 % of the ticks of a sine and doubled its error (3.6 → 8.8 cm).
+pub const BARRIER_RATE: f64 = 4.0;
 /// Below this share of u0 the nose-up pitch limit falls with the speed (stall protection).
 pub const STALL_SHARE: f64 = 0.7;
 /// The nose-up limit's sine never falls below this share of sin θ_max.
@@ -454,14 +459,14 @@ impl Backstepping {
     /// ±θ_max, not the pitch, which a transient carries past it (37–46° against 30° in failed
     /// dives, 34.6° on a 9 N light REMUS diving from the surface). The pitch-rate command is
     /// bounded so that the pitch slows to a stop at [`PITCH_MARGIN`] past the limit:
-    /// `−λ (θ_dn + θ) ≤ α2 ≤ λ (θ_up − θ)`, λ = max(k2, 1/s); α2 stays continuous and α̇2 is
+    /// `−λ (θ_dn + θ) ≤ α2 ≤ λ (θ_up − θ)`, λ = max(k2, [`BARRIER_RATE`]); α2 stays continuous and α̇2 is
     /// the law's. Nose up, the limit also falls with
     /// the speed (stall protection): `sin θ_up = sin θ_max · clamp(u/(0.7 u0), 0.2, 1)` with the
     /// measured u — a vehicle slowing with its nose high is pitched down before it stops.
     #[inline]
     fn pitch_barrier(&self, mut s: Stabilising, meas: &Measurement) -> Stabilising {
         let c = &self.cfg;
-        let lambda = c.k2.max(1.0);
+        let lambda = c.k2.max(BARRIER_RATE);
         let share = (meas.u / (STALL_SHARE * c.u0)).clamp(STALL_MIN, 1.0);
         let share = if share.is_nan() { 1.0 } else { share };
         let up = (self.sin_pitch_max * share).min(1.0).asin() + PITCH_MARGIN;
