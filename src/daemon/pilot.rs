@@ -8,8 +8,9 @@
 //! u0. While the vehicle is slower than DH_SPD_GATE·DH_U0 — accelerating from rest, or slowed
 //! down — the reference is the present depth, level, within [`GATE_BAND`] of the depth at which
 //! the gate closed (beyond, that band's edge), and the adaptation (Θ̂, d̂) is frozen, so the
-//! vehicle gets up to speed level and only then follows the set-point; it reopens at [`GATE_HYSTERESIS`]·DH_U0 faster, and the reference then starts
-//! from the measured depth and rate. Without it a depth change started from rest saturates the
+//! vehicle gets up to speed level and only then follows the set-point; it reopens
+//! [`GATE_HYSTERESIS`]·DH_U0 faster, and the reference then starts from the measured depth and
+//! rate. Without it a depth change started from rest saturates the
 //! fins at low speed and can leave REMUS in a self-sustained pitch limit cycle. The speed it
 //! reads is the faster of the measured one (a DVL: over ground) and the surge model's speed
 //! through the water (the propeller's thrust against the drag), the latter at most
@@ -279,11 +280,6 @@ impl Pilot {
     /// A shortfall of authority found since the last call (once per speed flown).
     pub fn take_shortfall(&mut self) -> Option<Shortfall> {
         self.shortfall.take()
-    }
-
-    /// The speed DH_SPD_AUTO flies instead of DH_U0, if it raised it.
-    pub fn raised_speed(&self) -> Option<f64> {
-        self.envelope.raised()
     }
 
     /// [`Self::set_params`]'s work, for the parameters as set or with DH_SPD_AUTO's speed.
@@ -614,8 +610,9 @@ impl Pilot {
         }
     }
 
-    /// The speed gate at `t` for the state `s`: whether it is closed. Closing holds the present
-    /// depth; reopening restarts the reference from the measured depth and rate.
+    /// The speed gate at `t` for the state `s`: whether it is closed. Closing notes the depth
+    /// it closed at (the band's centre); reopening restarts the reference from the measured
+    /// depth and rate.
     fn gate(&mut self, t: f64, s: &VehicleState) -> bool {
         if self.speed_gate.is_nan() || self.speed_gate <= 0.0 {
             self.gated_at = None;

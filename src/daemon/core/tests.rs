@@ -1675,3 +1675,23 @@ fn a_slower_speed_lowers_the_dive_rate_in_force_and_says_so_once() {
     );
     assert_eq!(dzeff(&sent), vec![0.5]);
 }
+
+/// Started with DH_U0 0.9 in its parameter file, the daemon says at its first tick that the
+/// reference dives slower than DH_DZ_MAX, once.
+#[test]
+fn a_slow_speed_in_the_parameter_file_is_said_at_the_first_tick() {
+    let mut r = Rig::new(&[("DH_U0", 0.9)]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(50, 5.0, 0.0);
+    let said: Vec<String> = r
+        .texts()
+        .into_iter()
+        .filter(|t| t.contains("reference dives at most"))
+        .collect();
+    assert_eq!(said.len(), 1, "{said:?}");
+    assert!(
+        said[0].contains("at 0.9 m/s") && said[0].contains("0.218"),
+        "{said:?}"
+    );
+}

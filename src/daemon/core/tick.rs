@@ -16,6 +16,11 @@ impl Core {
             out.params.push(ParamCmd::Ident(0.0));
         }
         self.apply_params(t, wall, out);
+        if self.dive_rate.is_none() {
+            // The parameters the daemon started with: said at its first tick, as a change is.
+            let p = self.params.clone();
+            self.report_dive_rate(&p, out);
+        }
         self.poll_zero(Some(t), out);
         self.seq += 1;
         out.tick = Some(self.seq);
