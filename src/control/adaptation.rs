@@ -53,6 +53,24 @@ impl Adaptation {
         self.project();
     }
 
+    /// New gains and prior. A prior that moves carries Θ̂ with it: what was adapted away from
+    /// the old prior is kept relative to the new one. Parameters arrive one at a time (a
+    /// `.parm` loaded over MAVLink, `depthhold identify`'s file: DH_MQ and DH_FS first, which
+    /// reset Θ̂ to the prior then in force, the DH_TH0_* after): without this Θ̂ stayed at the
+    /// old vehicle's prior while the new one only moved the σ-modification's centre.
+    pub(crate) fn set_config(&mut self, cfg: AdaptationConfig) {
+        for ((th, new), old) in self
+            .theta_hat
+            .iter_mut()
+            .zip(&cfg.theta0)
+            .zip(&self.cfg.theta0)
+        {
+            *th += new - old;
+        }
+        self.cfg = cfg;
+        self.project();
+    }
+
     pub(crate) fn reset_to_prior(&mut self) {
         self.theta_hat = self.cfg.theta0;
     }

@@ -225,14 +225,15 @@ impl Backstepping {
     /// next output differs from the old one only by what the new values imply (a smaller
     /// DH_DBIAS_MAX clamps d̂ at once). A new pitch model — m_q or F_s changed, as when
     /// `depthhold identify`'s values are loaded — is a new start: Θ̂, adapted in the old
-    /// model's scale, goes back to the new Θ0 and d̂ to 0.
+    /// model's scale, goes back to the new Θ0 and d̂ to 0. A new prior Θ0 carries Θ̂ with it
+    /// (`Adaptation::set_config`), so the DH_TH0_* that follow DH_MQ and DH_FS land Θ̂ on them.
     pub fn set_config(&mut self, cfg: BacksteppingConfig) {
         let new_model = cfg.mq != self.cfg.mq || cfg.fs != self.cfg.fs;
         self.cfg = cfg;
         self.steps = cfg.stabilising();
         self.sin_pitch_max = self.steps.sin_pitch_max();
         self.regressor = Regressor::new(cfg.phi_mask);
-        self.adaptation.cfg = cfg.adaptation;
+        self.adaptation.set_config(cfg.adaptation);
         self.heave_bias.set_config(cfg.heave_bias);
         self.dive_speed.cfg = cfg.dive_speed;
         if new_model {

@@ -19,7 +19,11 @@
 //!    → latch FAILSAFE(Tracking): surface (the hold has lost its authority: a stern plane
 //!    that does not answer its servo, a vehicle far too heavy).
 //! 9. ENGAGED with the stern plane commanded at its limit on one side for DH_FS_FIN_S while
-//!    the pitch rate never turned that way by FIN_TOWARD → latch FAILSAFE(FinResponse):
+//!    the pitch rate never turned that way by FIN_TOWARD → latch FAILSAFE(FinResponse). Once
+//!    the pitch has answered in a stay at the limit, only a pitch turning *against* the plane
+//!    by FIN_TOWARD for DH_FS_FIN_S latches: a plane that turned the pitch and then holds it
+//!    at a trim beyond its travel (a heavy vehicle too slow for its fins) is not jammed, and
+//!    stopping its propeller would sink it; that one the envelope check speaks of. Latched:
 //!    fins neutral and the propeller stopped, to rise on the vehicle's buoyancy (a stern plane
 //!    jammed or disconnected: a healthy one at its limit turns the pitch its way within a
 //!    second, so this sees it before the depth is far off; the fins cannot surface it, and
@@ -214,7 +218,7 @@ pub struct Supervisor {
     off_track_since: Option<f64>,
     /// Since when (vehicle time) and on which side the stern plane has been at its limit
     /// with the pitch rate never turning that way.
-    fin_unanswered: Option<(f64, f64)>,
+    fin_unanswered: Option<FinStay>,
 }
 
 impl Supervisor {
@@ -350,26 +354,39 @@ impl Supervisor {
     }
 
     /// Whether an engaged hold has had its stern plane at its limit on one side for
-    /// DH_FS_FIN_S without the pitch rate once turning that way by FIN_TOWARD (judged at ticks
-    /// only).
+    /// DH_FS_FIN_S without the pitch rate once turning that way by FIN_TOWARD — or, once it
+    /// has in this stay at the limit, with the pitch turning against the plane by FIN_TOWARD
+    /// all that time (judged at ticks only).
     fn fin_unanswered(&mut self, t: Option<f64>, i: &Inputs) -> bool {
         let Some(t) = t else {
             return false;
         };
         let side = i.fin_push;
         let pushing = self.state == State::Engaged && self.limits.fin_s > 0.0 && side != 0.0;
-        let answered = i.pitch_rate * side >= FIN_TOWARD;
-        if !pushing || answered {
+        if !pushing {
             self.fin_unanswered = None;
             return false;
         }
-        match self.fin_unanswered {
-            Some((since, s)) if s == side => t - since >= self.limits.fin_s,
-            _ => {
-                self.fin_unanswered = Some((t, side));
-                false
-            }
+        let toward = i.pitch_rate * side;
+        let mut stay = match self.fin_unanswered {
+            Some(stay) if stay.side == side => stay,
+            _ => FinStay {
+                side,
+                since: Some(t),
+                answered: false,
+            },
+        };
+        if toward >= FIN_TOWARD {
+            stay.answered = true;
+            stay.since = None;
+        } else if stay.answered && toward > -FIN_TOWARD {
+            stay.since = None;
+        } else {
+            stay.since = stay.since.or(Some(t));
         }
+        self.fin_unanswered = Some(stay);
+        stay.since
+            .is_some_and(|since| t - since >= self.limits.fin_s)
     }
 
     fn finish(&mut self, next: State, cause: Cause) -> Step {
@@ -387,6 +404,18 @@ impl Supervisor {
             engage: next == State::Engaged && from != State::Engaged,
         }
     }
+}
+
+/// A stay of the stern plane at its limit on one side (the fin check, rule 9).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct FinStay {
+    /// sign(F_s δs) of the push.
+    side: f64,
+    /// Since when the pitch has not answered (before an answer) or has turned against the
+    /// plane (after one); `None` while it answers (or, after an answer, holds).
+    since: Option<f64>,
+    /// The pitch turned the plane's way by FIN_TOWARD at some tick of this stay.
+    answered: bool,
 }
 
 fn output_of(s: State) -> Output {

@@ -116,3 +116,47 @@ fn time_gaps_do_not_kick_the_adaptation() {
     a.step(10.0, &m, &r);
     assert_eq!(a.theta_hat(), &held, "a time going back integrated");
 }
+
+/// A vehicle's model loaded one parameter at a time, as a `.parm` over MAVLink arrives
+/// (`depthhold identify` writes DH_MQ and DH_FS before the DH_TH0_*): the new m_q resets Θ̂
+/// to the prior in force then, and the priors that follow carry it along, so Θ̂ ends on the
+/// new prior, not on the old vehicle's.
+#[test]
+fn theta_hat_follows_a_prior_loaded_after_the_pitch_model() {
+    use crate::params::ParamStore;
+    let mut p = ParamStore::daemon();
+    let mut law =
+        Backstepping::new(crate::control::backstepping::BacksteppingConfig::from_params(&p));
+    // Adapted away from REMUS's prior.
+    let mut adapted = *law.theta_hat();
+    adapted[0] += 0.25;
+    law.set_theta_hat(adapted);
+    for (name, value) in [
+        ("DH_MQ", 50022.0),
+        ("DH_FS", -3128.0),
+        ("DH_TH0_SINT", -1629.0),
+        ("DH_TH0_UQ", -13749.0),
+    ] {
+        p.set(name, value).unwrap();
+        law.set_params(&p);
+    }
+    let want = crate::control::backstepping::BacksteppingConfig::from_params(&p)
+        .adaptation
+        .theta0;
+    assert_eq!(law.theta_hat(), &want);
+    // Within one vehicle, a prior retuned keeps what was adapted relative to it.
+    let mut adapted = want;
+    adapted[3] += 7.0;
+    law.set_theta_hat(adapted);
+    p.set("DH_TH0_SINT", -1700.0).unwrap();
+    law.set_params(&p);
+    let now = crate::control::backstepping::BacksteppingConfig::from_params(&p)
+        .adaptation
+        .theta0;
+    for n in 0..now.len() {
+        assert!(
+            (law.theta_hat()[n] - (now[n] + adapted[n] - want[n])).abs() < 1e-9,
+            "{n}"
+        );
+    }
+}
