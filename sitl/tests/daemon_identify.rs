@@ -8,7 +8,7 @@
 //!
 //! Flown on in the daemon they were loaded into, from the transient the wrong model leaves
 //! (fins hard over, 0.5 m off), the identified set fell into a fin-saturated pitch cycle
-//! (±5°, 9 s, fins at ±20°, thrust at its limit) on about half the runs beside two busy
+//! (±5°, 9 s, fins at ±20°, thrust at its limit) on 5 of 7 runs beside two busy
 //! loops, at x5 as at x10 and in the build before the envelope work too; the hand-entered
 //! set never did. That is the law's, not the machine's (docs/control-law.md, "The
 //! envelope"), and this test does not hide it behind the comparison: the live load is

@@ -19,16 +19,14 @@
 //!    → latch FAILSAFE(Tracking): surface (the hold has lost its authority: a stern plane
 //!    that does not answer its servo, a vehicle far too heavy).
 //! 9. ENGAGED with the stern plane commanded at its limit on one side for DH_FS_FIN_S while
-//!    the pitch rate never turned that way by FIN_TOWARD → latch FAILSAFE(FinResponse). Once
-//!    the pitch has answered in a stay at the limit, only a pitch turning *against* the plane
-//!    by FIN_TOWARD for DH_FS_FIN_S latches: a plane that turned the pitch and then holds it
-//!    at a trim beyond its travel (a heavy vehicle too slow for its fins) is not jammed, and
-//!    stopping its propeller would sink it; that one the envelope check speaks of. Latched:
+//!    the pitch turns *against* it by FIN_AGAINST all that time → latch FAILSAFE(FinResponse):
 //!    fins neutral and the propeller stopped, to rise on the vehicle's buoyancy (a stern plane
-//!    jammed or disconnected: a healthy one at its limit turns the pitch its way within a
-//!    second, so this sees it before the depth is far off; the fins cannot surface it, and
-//!    the propeller would drive it along the jam — 43 m deeper in 60 s behind a plane jammed
-//!    5° nose-down).
+//!    jammed or disconnected: the vehicle pitches the other way, so this sees it before the
+//!    depth is far off; the fins cannot surface it, and the propeller would drive it along
+//!    the jam — 43 m deeper in 60 s behind a plane jammed 5° nose-down). A plane at its limit
+//!    with the pitch steady is no jam: a heavy vehicle too slow for its fins trims there, and
+//!    stopping its propeller would sink it (the envelope check speaks of that one; a plane
+//!    jammed where the pitch stays put is DH_FS_TRACK's once the depth runs off).
 //! 10. Otherwise all is well: IDLE engages at once; a recoverable FAILSAFE engages only after
 //!     DH_FS_RECOVER seconds (vehicle time) of uninterrupted good data; ENGAGED stays.
 
@@ -204,8 +202,8 @@ pub struct Inputs {
     pub range_lost: bool,
 }
 
-/// The pitch rate (rad/s) toward its command that shows a stern plane at its limit answers.
-pub const FIN_TOWARD: f64 = 0.5 * std::f64::consts::PI / 180.0;
+/// The pitch rate (rad/s) against a stern plane at its limit that shows it does not act.
+pub const FIN_AGAINST: f64 = 0.5 * std::f64::consts::PI / 180.0;
 
 #[derive(Debug, Clone)]
 pub struct Supervisor {
@@ -218,7 +216,7 @@ pub struct Supervisor {
     off_track_since: Option<f64>,
     /// Since when (vehicle time) and on which side the stern plane has been at its limit
     /// with the pitch rate never turning that way.
-    fin_unanswered: Option<FinStay>,
+    fin_against: Option<(f64, f64)>,
 }
 
 impl Supervisor {
@@ -229,7 +227,7 @@ impl Supervisor {
             latch: None,
             good_since: None,
             off_track_since: None,
-            fin_unanswered: None,
+            fin_against: None,
         }
     }
 
@@ -306,7 +304,7 @@ impl Supervisor {
             Some(Failsafe::PitchLimit)
         } else if self.off_track(t, i) {
             Some(Failsafe::Tracking)
-        } else if self.fin_unanswered(t, i) {
+        } else if self.fin_against(t, i) {
             Some(Failsafe::FinResponse)
         } else {
             None
@@ -354,39 +352,26 @@ impl Supervisor {
     }
 
     /// Whether an engaged hold has had its stern plane at its limit on one side for
-    /// DH_FS_FIN_S without the pitch rate once turning that way by FIN_TOWARD — or, once it
-    /// has in this stay at the limit, with the pitch turning against the plane by FIN_TOWARD
-    /// all that time (judged at ticks only).
-    fn fin_unanswered(&mut self, t: Option<f64>, i: &Inputs) -> bool {
+    /// DH_FS_FIN_S with the pitch turning against it by FIN_AGAINST all that time (judged at
+    /// ticks only).
+    fn fin_against(&mut self, t: Option<f64>, i: &Inputs) -> bool {
         let Some(t) = t else {
             return false;
         };
         let side = i.fin_push;
         let pushing = self.state == State::Engaged && self.limits.fin_s > 0.0 && side != 0.0;
-        if !pushing {
-            self.fin_unanswered = None;
+        let against = i.pitch_rate * side <= -FIN_AGAINST;
+        if !pushing || !against {
+            self.fin_against = None;
             return false;
         }
-        let toward = i.pitch_rate * side;
-        let mut stay = match self.fin_unanswered {
-            Some(stay) if stay.side == side => stay,
-            _ => FinStay {
-                side,
-                since: Some(t),
-                answered: false,
-            },
-        };
-        if toward >= FIN_TOWARD {
-            stay.answered = true;
-            stay.since = None;
-        } else if stay.answered && toward > -FIN_TOWARD {
-            stay.since = None;
-        } else {
-            stay.since = stay.since.or(Some(t));
+        match self.fin_against {
+            Some((since, s)) if s == side => t - since >= self.limits.fin_s,
+            _ => {
+                self.fin_against = Some((t, side));
+                false
+            }
         }
-        self.fin_unanswered = Some(stay);
-        stay.since
-            .is_some_and(|since| t - since >= self.limits.fin_s)
     }
 
     fn finish(&mut self, next: State, cause: Cause) -> Step {
@@ -404,18 +389,6 @@ impl Supervisor {
             engage: next == State::Engaged && from != State::Engaged,
         }
     }
-}
-
-/// A stay of the stern plane at its limit on one side (the fin check, rule 9).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct FinStay {
-    /// sign(F_s δs) of the push.
-    side: f64,
-    /// Since when the pitch has not answered (before an answer) or has turned against the
-    /// plane (after one); `None` while it answers (or, after an answer, holds).
-    since: Option<f64>,
-    /// The pitch turned the plane's way by FIN_TOWARD at some tick of this stay.
-    answered: bool,
 }
 
 fn output_of(s: State) -> Output {
@@ -811,7 +784,12 @@ mod tests {
             let st = s.step(Some(21.5 + 0.1 * f64::from(k)), &pushing(-1.0, 0.0));
             assert_eq!(st.state, State::Engaged);
         }
-        s.step(Some(25.0), &good());
+        // At its limit with the pitch steady (a trim beyond the travel): no jam, however long.
+        for k in 0..50 {
+            let st = s.step(Some(23.0 + 0.08 * f64::from(k)), &pushing(1.0, 0.2));
+            assert_eq!(st.state, State::Engaged);
+        }
+        s.step(Some(27.0), &good());
         // Jammed: at its limit nose-down for 2 s while the pitch rate stays nose-up.
         let mut latched = None;
         for k in 0..30 {

@@ -225,7 +225,13 @@ def test_ardusub_altitude_hold_climbs_the_step_and_keeps_off_the_bottom(altitude
     t_end = t_step + 40
     g.run_until(t_end)
     truth = [(t, alt) for t, _, alt, *_ in rig.true_altitude(seafloor) if t0 <= t <= t_end]
-    ticks = [r for r in rig.ticks(until=t_end) if t0 < float(r["t"]) <= t_end]
+    ticks = [r for r in rig.ticks(until=t_end) if t0 - 1 < float(r["t"]) <= t_end]
+    # From the tick that engaged: t0 is the ground station's time of the ENGAGED STATUSTEXT,
+    # which the daemon's own tick clock may run ahead of by a tick or a few (CI once: 92 ms,
+    # the ticks in between IDLE).
+    engaged = next(i for i, r in enumerate(ticks) if r["state"] == "ENGAGED")
+    assert float(ticks[engaged]["t"]) < t0 + 1, (ticks[engaged]["t"], t0)
+    ticks = ticks[engaged:]
     states = {r["state"] for r in ticks}
     goals = {}
     for r in ticks:

@@ -68,9 +68,11 @@ def test_the_speed_changed_in_mid_hold_keeps_the_depth(rigs):
 def test_a_vehicle_too_heavy_for_its_speed_is_told_and_dh_spd_auto_speeds_it_up(rigs):
     """6 N heavy at 1.0 m/s: the stern plane's travel does not carry it there. The daemon says
     so in numbers; with DH_SPD_AUTO 1 it raises the speed (within DH_U_MAX) and holds. The fin
-    check (DH_FS_FIN_S) is off: with the plane at its limit and the pitch not turning its way
-    for 2 s it would latch first (12 s after engaging, before the trim has settled for the
-    envelope's judgement) — fins neutral, propeller stopped, and a heavy vehicle sinks."""
+    check (DH_FS_FIN_S) is off: with the plane at its nose-up limit the nose still drops for
+    2 s — the pitch turning against the plane, as behind a jammed one — and it would latch
+    first (12 s after engaging, before the trim has settled for the envelope's judgement):
+    fins neutral, propeller stopped, and a heavy vehicle sinks. Telling the two apart needs
+    the pitch model (the pitch acceleration the fin should give against the one measured)."""
     rig = rigs(depth=10.0, params={"DH_U0": 1.0, "DH_SPD_AUTO": 1, "DH_FS_FIN_S": 0})
     g = rig.gcs
     speeds = speed_recorder(g)

@@ -1278,16 +1278,16 @@ fn a_stern_plane_that_turns_the_pitch_its_way_is_left_alone() {
     assert_eq!(r.core.state(), State::Engaged, "{:?}", r.texts());
 }
 
-/// A heavy vehicle too slow for its fins: the plane at its limit turns the pitch its way,
-/// then holds it at a trim beyond its travel (the pitch steady, turning neither way). That
-/// is no jam — latching would stop the propeller and sink it — so the hold stays engaged
-/// for longer than DH_FS_FIN_S at the limit; a pitch then turning against the plane for
-/// DH_FS_FIN_S latches all the same.
+/// A heavy vehicle too slow for its fins: the plane at its limit holds the pitch at a trim
+/// beyond its travel, turning neither way. That is no jam — latching would stop the
+/// propeller and sink it — so the hold stays engaged for twice DH_FS_FIN_S at the limit,
+/// whether the pitch answered first or was steady from the start; a pitch turning against
+/// the plane for DH_FS_FIN_S latches all the same.
 #[test]
-fn a_stern_plane_that_turned_the_pitch_and_holds_it_at_its_limit_is_no_jam() {
+fn a_stern_plane_at_its_limit_with_the_pitch_steady_is_no_jam() {
     // Nose up 5° in half a second, back 1° in the next half (the plane's answer), then
-    // steady at 4° for 3 s with the plane still at its limit (the law asks for level).
-    let steady = |t: f64| {
+    // steady at 4° with the plane still at its limit (the law asks for level).
+    let answered = |t: f64| {
         if t < 0.5 {
             10.0 * t
         } else if t < 1.0 {
@@ -1296,18 +1296,29 @@ fn a_stern_plane_that_turned_the_pitch_and_holds_it_at_its_limit_is_no_jam() {
             4.0
         }
     };
-    let r = a_plane_at_its_limit(steady);
-    let at_limit = r.rows[r.rows.len() - 150..]
-        .iter()
-        .filter(|row| row.stern.abs() >= 0.95_f64.to_radians())
-        .count();
-    assert_eq!(
-        at_limit, 150,
-        "premise: the plane at its limit for the last 3 s"
-    );
-    assert_eq!(r.core.state(), State::Engaged, "{:?}", r.texts());
-    // The same answer, then the pitch turning against the plane at 1°/s: latched.
-    let against = |t: f64| if t < 1.0 { steady(t) } else { 4.0 + (t - 1.0) };
+    for (name, pitch) in [
+        ("answered, then steady", &answered as &dyn Fn(f64) -> f64),
+        ("steady throughout", &|_| 4.0),
+    ] {
+        let r = a_plane_at_its_limit(pitch);
+        let at_limit = r.rows[r.rows.len() - 150..]
+            .iter()
+            .filter(|row| row.stern.abs() >= 0.95_f64.to_radians())
+            .count();
+        assert_eq!(
+            at_limit, 150,
+            "{name}: premise: the plane at its limit for 3 s"
+        );
+        assert_eq!(r.core.state(), State::Engaged, "{name}: {:?}", r.texts());
+    }
+    // The same, then the pitch turning against the plane at 1°/s: latched.
+    let against = |t: f64| {
+        if t < 1.0 {
+            answered(t)
+        } else {
+            4.0 + (t - 1.0)
+        }
+    };
     let r = a_plane_at_its_limit(against);
     assert_eq!(r.core.state(), State::Failsafe(Failsafe::FinResponse));
 }

@@ -247,7 +247,7 @@ impl Core {
                 self.supervisor.limits().track_s
             ),
             Failsafe::FinResponse => format!(
-                "FAILSAFE latched: stern plane at its limit for {} s and the pitch not turning its way (DH_FS_FIN_S: jammed?): fins neutral, propeller stopped, rising on buoyancy until DH_ENABLE is toggled",
+                "FAILSAFE latched: stern plane at its limit for {} s and the pitch turning against it (DH_FS_FIN_S: jammed?): fins neutral, propeller stopped, rising on buoyancy until DH_ENABLE is toggled",
                 self.supervisor.limits().fin_s
             ),
             Failsafe::PitchLimit => format!(
