@@ -269,7 +269,9 @@ pub struct Verifier {
     guard: ReplayGuard,
     forged: u64,
     replayed: u64,
-    unreported: u64,
+    /// Dropped since the last report: (forged, replayed), and the sender of the last one.
+    unreported: (u64, u64),
+    last_from: (u32, u8),
     last_report: Option<Duration>,
 }
 
@@ -281,7 +283,8 @@ impl Verifier {
             guard: ReplayGuard::new(now),
             forged: 0,
             replayed: 0,
-            unreported: 0,
+            unreported: (0, 0),
+            last_from: (0, 0),
             last_report: None,
         }
     }
@@ -299,32 +302,50 @@ impl Verifier {
         compid: u8,
         wall: Duration,
     ) -> (Checked, Option<String>) {
-        let why = match check_frame(frame, &self.key) {
+        match check_frame(frame, &self.key) {
             Signature::Unsigned => return (Checked::Unsigned, None),
             Signature::Valid { link_id, timestamp } => {
                 if self.guard.accept(link_id, sysid, compid, timestamp) {
                     return (Checked::Signed, None);
                 }
                 self.replayed += 1;
-                "replayed"
+                self.unreported.1 += 1;
             }
             Signature::Forged => {
                 self.forged += 1;
-                "not signed with our key"
+                self.unreported.0 += 1;
             }
-        };
-        self.unreported += 1;
+        }
+        self.last_from = (sysid, compid);
+        (Checked::Dropped, self.flush(wall))
+    }
+
+    /// The report of what was dropped since the last one, if any was and one is due at
+    /// `wall`. Called with each drop and by the link's owner now and then, so a burst that
+    /// came within [`REPORT_EVERY`] of a report is still said once the interval has passed.
+    pub fn flush(&mut self, wall: Duration) -> Option<String> {
+        let (forged, replayed) = self.unreported;
+        if forged + replayed == 0 {
+            return None;
+        }
         let due = self
             .last_report
             .is_none_or(|t| wall.saturating_sub(t) >= REPORT_EVERY);
-        let report = due.then(|| {
+        due.then(|| {
             self.last_report = Some(wall);
+            self.unreported = (0, 0);
+            let kinds: Vec<String> = [(forged, "not signed with our key"), (replayed, "replayed")]
+                .into_iter()
+                .filter(|(n, _)| *n > 0)
+                .map(|(n, why)| format!("{n} {why}"))
+                .collect();
+            let (sysid, compid) = self.last_from;
             format!(
-                "signing: dropped {} frame(s) (last from {sysid}/{compid}: {why})",
-                std::mem::take(&mut self.unreported)
+                "signing: dropped {} frame(s): {} (last from {sysid}/{compid})",
+                forged + replayed,
+                kinds.join(", ")
             )
-        });
-        (Checked::Dropped, report)
+        })
     }
 }
 
@@ -452,8 +473,39 @@ mod tests {
         let forged = signed_heartbeat(&SigningKey::from_passphrase("guess"), 3_000);
         assert_eq!(v.check(&forged, 1, 192, at(2)), (Checked::Dropped, None));
         let (_, report) = v.check(&forged, 1, 192, at(12));
-        assert!(report.unwrap().contains("dropped 2 frame(s)"));
+        let report = report.unwrap();
+        assert!(
+            report.contains("dropped 2 frame(s): 2 not signed with our key (last from 1/192)"),
+            "{report}"
+        );
         assert_eq!(v.dropped(), (2, 1));
+    }
+
+    #[test]
+    fn a_burst_just_after_a_report_is_said_once_the_interval_has_passed() {
+        let key = SigningKey::from_passphrase("depthhold");
+        let mut v = Verifier::new(key.clone(), 1_000);
+        let at = Duration::from_millis;
+        let forged = signed_heartbeat(&SigningKey::from_passphrase("guess"), 3_000);
+        let (_, first) = v.check(&forged, 255, 190, at(0));
+        assert!(first.unwrap().contains("1 not signed"));
+        let f = signed_heartbeat(&key, 2_000);
+        assert_eq!(v.check(&f, 255, 190, at(100)).0, Checked::Signed);
+        for i in 0..3 {
+            assert_eq!(
+                v.check(&forged, 255, 190, at(200 + i)),
+                (Checked::Dropped, None)
+            );
+            assert_eq!(v.check(&f, 255, 190, at(300 + i)), (Checked::Dropped, None));
+        }
+        assert_eq!(v.flush(at(9_999)), None, "not due yet");
+        let report = v.flush(at(10_000)).expect("due, with no further drop");
+        assert!(
+            report.contains("dropped 6 frame(s): 3 not signed with our key, 3 replayed"),
+            "{report}"
+        );
+        assert_eq!(v.flush(at(30_000)), None, "said once");
+        assert_eq!(v.dropped(), (4, 3));
     }
 
     #[test]

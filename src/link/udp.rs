@@ -145,10 +145,15 @@ impl UdpConn {
         }
     }
 
-    /// The pin's reports since the last call (pinned, re-pinned, strangers dropped); empty for
-    /// `udpout`.
+    /// The reports since the last call: the pin's (pinned, re-pinned, strangers dropped;
+    /// none for `udpout`) and the verifier's (frames dropped by signing, a burst said once
+    /// [`super::signing::REPORT_EVERY`] has passed even if no further frame is dropped).
     pub fn take_reports(&self) -> Vec<String> {
-        std::mem::take(&mut *lock(&self.reports))
+        let mut reports = std::mem::take(&mut *lock(&self.reports));
+        if let Some(verifier) = &self.verifier {
+            reports.extend(lock(verifier).flush(self.started.elapsed()));
+        }
+        reports
     }
 
     /// The next decoded frame, if a datagram left one, and whether it was validly signed.
