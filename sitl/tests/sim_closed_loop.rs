@@ -415,3 +415,60 @@ fn dh_spd_auto_raises_the_speed_of_a_vehicle_its_fins_cannot_carry() {
     assert!(run.metrics.rms_m < 0.03, "{:?}", run.metrics);
     assert!(u > 1.2 && u <= u_max, "flying {u} m/s");
 }
+
+/// The rudder's slow swing from `t0` on: the peak-to-peak of its 1 s running mean (rad), so
+/// sensor noise, which the fins' lag already smooths, does not count; a limit cycle does.
+fn rudder_swing(run: &SimRun, t0: f64) -> f64 {
+    let rudder: Vec<f64> = run
+        .rows
+        .iter()
+        .filter(|r| r.t >= t0)
+        .map(|r| r.rudder)
+        .collect();
+    let n = 50; // 1 s of 50 Hz ticks
+    let means = rudder.windows(n).map(|w| w.iter().sum::<f64>() / n as f64);
+    let (lo, hi) = means.fold((f64::MAX, f64::MIN), |(lo, hi), m| (lo.min(m), hi.max(m)));
+    hi - lo
+}
+
+/// Above the tuning speed with a slow, weak rudder (2.2 m/s, 0.2 s of fin lag, 70 % of its
+/// lift): the heading settles without a limit cycle and the depth holds. With the yaw-rate gain
+/// fixed (DH_KR_SPD 0, the 2/s of before) the rudder swung ±5 deg at 9 s, and it still does.
+#[test]
+fn a_slow_weak_rudder_at_speed_settles_without_a_limit_cycle() {
+    let s = load("realistic-fast-weak-rudder");
+    let run = fly(&s, Law::Backstepping);
+    let swing = rudder_swing(&run, 100.0).to_degrees();
+    assert!(swing < 2.0, "the rudder swings {swing:.2} deg peak to peak");
+    assert!(run.metrics.rms_m < 0.01, "{:?}", run.metrics);
+    let mut fixed = s.control.params.clone();
+    fixed.set("DH_KR", 2.0).unwrap();
+    fixed.set("DH_KR_SPD", 0.0).unwrap();
+    let run = sim::run_with(&s, &fixed).unwrap();
+    let swing = rudder_swing(&run, 100.0).to_degrees();
+    assert!(
+        swing > 5.0,
+        "the fixed gain no longer cycles: {swing:.2} deg"
+    );
+}
+
+/// A 90 deg turn at 2.2 m/s, 10 m deep: the depth stays within 6 cm of the hold through it
+/// (9.1 cm with the yaw-rate gain fixed at 2/s, which saturated the rudder) and the rudder is
+/// settled once the turn is done.
+#[test]
+fn a_turn_at_speed_leaves_the_depth_hold_alone() {
+    let s = load("realistic-fast-turn");
+    let run = fly(&s, Law::Backstepping);
+    let worst = run
+        .rows
+        .iter()
+        .filter(|r| r.t >= 5.0)
+        .map(|r| (r.z - r.z_d).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 0.06, "{:.2} cm off in the turn", 100.0 * worst);
+    let swing = rudder_swing(&run, 40.0).to_degrees();
+    assert!(
+        swing < 2.0,
+        "the rudder swings {swing:.2} deg after the turn"
+    );
+}

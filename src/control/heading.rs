@@ -21,7 +21,7 @@ pub struct HeadingConfig {
     pub br: f64,
     /// N_r|r| / (I_zz − N_ṙ) (1/rad), the known yaw damping of f_r.
     pub nrr: f64,
-    /// k_r (1/s).
+    /// k_r (1/s) in force at u0 ([`scheduled_kr`]).
     pub kr: f64,
     /// k_ψ (1/s).
     pub kpsi: f64,
@@ -42,13 +42,28 @@ impl HeadingConfig {
         Self {
             br: g("DH_BR"),
             nrr: g("DH_NRR"),
-            kr: g("DH_KR"),
+            kr: scheduled_kr(g("DH_KR"), g("DH_U0"), g("DH_KR_SPD")),
             kpsi: g("DH_KPSI"),
             yaw_rate_max: g("DH_YAWR_MAX").to_radians(),
             u0: g("DH_U0"),
             fin_max: g("DH_FIN_MAX").to_radians(),
             heading: (hdg >= 0.0).then(|| wrap_pi(hdg.to_radians())),
         }
+    }
+}
+
+/// The yaw-rate gain in force at `u0`: `k_r u0/u_t` for DH_KR `k_r` tuned at DH_KR_SPD `u_t`
+/// (`u_t` 0: `k_r` at every speed). The hull's sway-yaw dynamics the law leaves out (the Munk
+/// moment `N_uv u v`, the lift of the fins `N_ur u r`) are a force per mass that goes with u, so
+/// their rates do; a rate loop of fixed bandwidth that is fast enough at the tuning speed is
+/// overtaken by them faster (REMUS at 2.2 m/s with k_r 2: the rudder cycled ±5–14° with 0.1–0.2 s
+/// of fin lag or ×0.7 of rudder), and is needlessly stiff slower (the rudder's sensor noise
+/// `k_r/(b_r u0²)` grows as 1/u0² with a fixed k_r, as 1/u0 with this one).
+pub fn scheduled_kr(kr: f64, u0: f64, tuned_at: f64) -> f64 {
+    if tuned_at > 0.0 {
+        kr * u0 / tuned_at
+    } else {
+        kr
     }
 }
 

@@ -130,7 +130,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(42, "DH_THR_MAX", 12.0, 0.0, 1000.0, "N", "propeller thrust limit"),
     f(43, "DH_BR", -0.738, -1.0e4, 1.0e4, "1/(m^2 rad)", "yaw model N_uudr/(Izz - Nrdot): rdot = f_r + b_r u0^2 dr"),
     f(44, "DH_NRR", -11.28, -1.0e5, 0.0, "1/rad", "yaw damping N_r|r|/(Izz - Nrdot) of f_r"),
-    f(45, "DH_KR", 2.0, 0.0, 100.0, "1/s", "yaw-rate gain k_r of (41)"),
+    f(45, "DH_KR", 4.0, 0.0, 100.0, "1/s", "yaw-rate gain k_r of (41) at DH_KR_SPD; at DH_U0 it is DH_KR (DH_U0/DH_KR_SPD)"),
     f(46, "DH_KPSI", 0.5, 0.0, 100.0, "1/s", "heading gain: yaw-rate command = k_psi * heading error"),
     f(47, "DH_HDG", -1.0, -1.0, 360.0, "deg", "heading set-point; -1 = hold the heading at engagement"),
     f(48, "DH_YAWR_MAX", 10.0, 0.1, 90.0, "deg/s", "yaw-rate command limit of the heading loop"),
@@ -220,6 +220,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     f(118, "DH_GAMMA_U", 0.0, 0.0, 100.0, "1/s^2", "dive-speed gain gamma_u of u_hat' = -gamma_u sigma(x1) sin(theta) in step 1: the speed the pitch dives at (angle of attack, speed over ground), as a factor 0.5-1.5 of DH_U0; 0 = DH_U0"),
     i(119, "DH_SPD_AUTO", 0, 0, 1, "", "1 = when the stern plane trims beyond 80 % of its travel at the speed flown, raise the speed (at most DH_U_MAX) until it trims at 60 %; the operator is told either way"),
     f(120, "DH_U_MAX", 2.0, 0.2, 10.0, "m/s", "the fastest DH_SPD_AUTO may fly"),
+    f(121, "DH_KR_SPD", 1.54, 0.0, 10.0, "m/s", "the speed DH_KR was tuned at: the yaw-rate gain goes with the speed, DH_KR (DH_U0/DH_KR_SPD), as the hull's sway-yaw dynamics do; 0 = DH_KR at every speed"),
 ];
 
 /// Cross-parameter rules of the daemon table.

@@ -3,8 +3,8 @@
 
 use super::design_model::DesignModel;
 use crate::control::{
-    DepthController, DepthOutput, Fault, HeadingController, Law, Measurement, Pid, PidConfig,
-    RefSample, ReferenceGenerator, SurgeController, Target,
+    DepthController, DepthOutput, Fault, HeadingConfig, HeadingController, Law, Measurement, Pid,
+    PidConfig, RefSample, ReferenceGenerator, SurgeController, Target,
 };
 use crate::params::ParamStore;
 
@@ -525,6 +525,17 @@ fn heading_hold_turns_the_right_way_and_settles() {
         ..Measurement::default()
     });
     assert!(slow.fault.is_some() && slow.rudder == 0.0);
+}
+
+/// DH_KR is the yaw-rate gain at DH_KR_SPD and goes with DH_U0 (0: fixed).
+#[test]
+fn the_yaw_rate_gain_goes_with_the_speed_it_is_flown_at() {
+    let mut p = ParamStore::daemon();
+    assert_eq!(HeadingConfig::from_params(&p).kr, 4.0, "DH_KR at DH_KR_SPD");
+    p.set("DH_U0", 0.77).unwrap();
+    assert!((HeadingConfig::from_params(&p).kr - 2.0).abs() < 1e-6);
+    p.set("DH_KR_SPD", 0.0).unwrap();
+    assert_eq!(HeadingConfig::from_params(&p).kr, 4.0, "0: fixed");
 }
 
 /// The pitch barrier: at the pitch limit plus its margin the pitch-rate command never turns
