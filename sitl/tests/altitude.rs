@@ -2,7 +2,7 @@
 //! seafloor of `sitl/scenarios/altitude-slope.toml` (1:10) and `altitude-step.toml` (2 m)
 //! from the downward rangefinder, with the backstepping law and the PID; what a noisy sonar
 //! (outliers, dropouts, latency) does to it; and what it does on a slope steeper than the
-//! reference may climb. The figures go to stderr.
+//! reference may climb; and DH_ALT_MIN as depth hold's floor. The figures go to stderr.
 
 use depthhold::control::Law;
 use depthhold_sitl::scenario::Scenario;
@@ -146,4 +146,35 @@ fn a_slope_steeper_than_the_reference_may_climb_is_not_followed() {
         .map(|w| -(w[1].z_d - w[0].z_d) / (w[1].t - w[0].t))
         .fold(0.0, f64::max);
     assert!(climb <= 0.5 + 1e-6, "reference climbed at {climb} m/s");
+}
+
+/// Depth hold (DH_MODE 0) at 15 m over the shoaling seafloor, the rangefinder on: DH_ALT_MIN
+/// is a floor there too — the reference climbs to stay 1.5 m over the bottom and holds 6.5 m
+/// over the 8 m shelf, the vehicle never nearer it than 1.2 m. With DH_ALT_MIN 0 it flies on at
+/// 15 m through the seafloor (the plant has no bottom to stop it), as depth hold did before.
+#[test]
+fn in_depth_hold_dh_alt_min_is_a_floor_over_the_seafloor() {
+    let s = scenario("altitude-slope", |t| {
+        t.replace("DH_MODE = 1", "DH_MODE = 0\nDH_DEPTH = 15")
+    });
+    let run = fly(&s, Law::Backstepping);
+    let lowest = run.metrics.min_alt_m.unwrap();
+    report(&format!(
+        "altitude: depth hold at 15 m over the 1:10 slope, DH_ALT_MIN 1.5: lowest {lowest:.2} m"
+    ));
+    assert!(lowest > 1.0, "{lowest:.2} m over the seafloor");
+    let last = run.rows.last().unwrap();
+    assert!(
+        (last.z - 6.5).abs() < 0.1,
+        "over the shelf at {:.2} m",
+        last.z
+    );
+    let mut off = s.control.params.clone();
+    off.set("DH_ALT_MIN", 0.0).unwrap();
+    let run = sim::run_with(&s, &off).unwrap();
+    assert!(
+        run.metrics.min_alt_m.unwrap() < 0.0,
+        "no floor: through the bottom"
+    );
+    assert!((run.rows.last().unwrap().z - 15.0).abs() < 0.1);
 }

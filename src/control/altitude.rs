@@ -6,6 +6,9 @@
 //! 3. **Lost** — none: the reference keeps its last goal (it holds the last depth it was
 //!    sent to); the supervisor turns this into FAILSAFE once it has lasted DH_FS_TIMEOUT.
 //!
+//! In depth hold (DH_MODE 0) with a rangefinder, DH_ALT_MIN is a floor too ([`floor`]): the
+//! reference goes no deeper than DH_ALT_MIN above the seafloor while a range is fresh.
+//!
 //! The reference generator turns the goal into z_d with smooth ż_d, z̈_d, z⃛_d under
 //! DH_DZ_MAX, DH_DZ_ACC and DH_DZ_JERK: a step in the bottom is climbed at DH_DZ_MAX at most.
 //! No goal is above the surface. Pure: time and the seafloor are passed in.
@@ -71,6 +74,23 @@ pub fn goal(cfg: &AltitudeConfig, seafloor: &Seafloor, now: f64) -> AltitudeGoal
     }
 }
 
+/// Depth hold's floor at `now`: the deepest the reference may go, DH_ALT_MIN above the
+/// seafloor — the estimate's, or the closest of the newest readings when they all say the
+/// vehicle is below DH_ALT_MIN — while a reading is within DH_FS_TIMEOUT. `None`: DH_ALT_MIN 0,
+/// or no fresh range (the depth target alone).
+pub fn floor(cfg: &AltitudeConfig, seafloor: &Seafloor, now: f64) -> Option<f64> {
+    if cfg.alt_min <= 0.0 || range_lost(cfg, seafloor, now) {
+        return None;
+    }
+    let estimate = seafloor.estimate().map(|(z, _)| z);
+    let closest = seafloor.closest_recent(now, cfg.timeout, cfg.alt_min);
+    let bottom = match (estimate, closest) {
+        (Some(a), Some(b)) => a.min(b),
+        (a, b) => a.or(b)?,
+    };
+    Some((bottom - cfg.alt_min).max(0.0))
+}
+
 /// Whether the range has been lost for DH_FS_TIMEOUT at `now` (never received counts).
 pub fn range_lost(cfg: &AltitudeConfig, seafloor: &Seafloor, now: f64) -> bool {
     seafloor
@@ -107,6 +127,28 @@ mod tests {
         assert!(!range_lost(&CFG, &s, 1.5));
         assert_eq!(goal(&CFG, &s, 1.6), AltitudeGoal::Lost);
         assert!(range_lost(&CFG, &s, 1.6));
+    }
+
+    #[test]
+    fn depth_holds_floor_is_dh_alt_min_over_a_fresh_seafloor() {
+        let mut s = seafloor();
+        assert_eq!(floor(&CFG, &s, 0.0), None, "no range: no floor");
+        s.on_range(0.0, 5.0, 10.0, 0.0, 0.0);
+        assert_eq!(floor(&CFG, &s, 0.2), Some(13.5));
+        s.on_range(0.1, 1.0, 14.0, 0.0, 0.0);
+        s.on_range(0.2, 1.2, 14.0, 0.0, 0.0);
+        assert_eq!(
+            floor(&CFG, &s, 0.3),
+            Some(13.5),
+            "the closer of estimate and readings"
+        );
+        assert_eq!(floor(&CFG, &s, 1.0), None, "the range lost");
+        let off = AltitudeConfig {
+            alt_min: 0.0,
+            ..CFG
+        };
+        s.on_range(1.1, 5.0, 10.0, 0.0, 0.0);
+        assert_eq!(floor(&off, &s, 1.2), None, "DH_ALT_MIN 0");
     }
 
     #[test]

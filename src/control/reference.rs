@@ -384,6 +384,8 @@ pub struct ReferenceGenerator {
     state: Kinematic,
     /// Jerk the next sub-step applies (reported as z⃛_d).
     jerk: f64,
+    /// The deepest the follower may go (m; depth hold's floor over the seafloor), if any.
+    deepest: Option<f64>,
 }
 
 impl ReferenceGenerator {
@@ -399,6 +401,7 @@ impl ReferenceGenerator {
             t_state: None,
             state: Kinematic::default(),
             jerk: 0.0,
+            deepest: None,
         })
     }
 
@@ -417,6 +420,28 @@ impl ReferenceGenerator {
         limits.validate()?;
         self.limits = limits;
         Ok(())
+    }
+
+    /// Go no deeper than `deepest` (m), whatever the target asks: the follower comes to rest
+    /// on it at its limits (from below, it climbs to it). `None`: the target alone.
+    pub fn set_deepest(&mut self, deepest: Option<f64>) {
+        self.deepest = deepest.filter(|d| d.is_finite());
+    }
+
+    /// `z`, or the floor when it is deeper.
+    fn at_most_deepest(&self, z: f64) -> f64 {
+        self.deepest.map_or(z, |d| z.min(d))
+    }
+
+    /// The goal `g` under the floor: at or above it unchanged, below it the floor, at rest.
+    fn floored(&self, g: RefSample) -> RefSample {
+        match self.deepest {
+            Some(d) if g.z > d => RefSample {
+                z: d,
+                ..RefSample::default()
+            },
+            _ => g,
+        }
     }
 
     pub fn limits(&self) -> &RefLimits {
@@ -584,6 +609,7 @@ impl ReferenceGenerator {
         let Target::Hold { depth } = self.target else {
             return false;
         };
+        let depth = self.at_most_deepest(depth);
         let k = &self.state;
         let rest = (k.p - depth).abs() <= REST && k.v.abs() <= REST && k.a.abs() <= REST;
         if rest {
@@ -617,7 +643,7 @@ impl ReferenceGenerator {
             ..
         } = self.limits;
         let tau = t - self.t_start;
-        let goal = self.target.sample(tau);
+        let goal = self.floored(self.target.sample(tau));
         // The rate reached if the acceleration were taken to 0 at once (rate limit check).
         let v_pred = |j: f64| {
             let n = advance(k, h, j);
@@ -645,20 +671,25 @@ impl ReferenceGenerator {
             };
         }
         let chase = self.jerk_toward(&goal, k, h, lo, hi);
-        match self.target.final_leg() {
-            Some((from, end)) if tau >= from && end != k.p => {
-                let rest = RefSample {
-                    z: end,
-                    ..RefSample::default()
-                };
-                let stop = self.jerk_toward(&rest, k, h, lo, hi);
-                if end > k.p {
-                    chase.min(stop)
-                } else {
-                    chase.max(stop)
-                }
+        // Braking to rest on `end` bounds the jerk toward it: no overshoot of a known end.
+        let brake_for = |j: f64, end: f64| {
+            let rest = RefSample {
+                z: end,
+                ..RefSample::default()
+            };
+            let stop = self.jerk_toward(&rest, k, h, lo, hi);
+            if end > k.p { j.min(stop) } else { j.max(stop) }
+        };
+        let j = match self.target.final_leg() {
+            Some((from, end)) if tau >= from && self.at_most_deepest(end) != k.p => {
+                brake_for(chase, self.at_most_deepest(end))
             }
             _ => chase,
+        };
+        // A moving target cut at the floor: brake for the floor before reaching it.
+        match self.deepest {
+            Some(d) if d > k.p => brake_for(j, d),
+            _ => j,
         }
     }
 

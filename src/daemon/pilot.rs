@@ -205,6 +205,8 @@ pub struct Pilot {
     frozen: bool,
     /// DH_MODE 1: the altitude hold's settings (`None`: depth hold).
     altitude: Option<AltitudeConfig>,
+    /// DH_ALT_MIN and DH_FS_TIMEOUT for depth hold's floor over the seafloor.
+    floor: AltitudeConfig,
     /// The parameters as set (DH_SPD_AUTO may fly another DH_U0 than theirs).
     base: ParamStore,
     /// The stern plane's authority at the speed flown (`envelope.rs`).
@@ -249,6 +251,7 @@ impl Pilot {
             trim: None,
             frozen: false,
             altitude: altitude_config(p),
+            floor: AltitudeConfig::from_params(p),
             base: p.clone(),
             envelope: Envelope::new(EnvelopeConfig::from_params(p)),
             shortfall: None,
@@ -305,6 +308,7 @@ impl Pilot {
         self.lag_param = lag_param(p);
         self.ident_config = ExcitationConfig::from_params(p);
         self.altitude = altitude;
+        self.floor = AltitudeConfig::from_params(p);
         self.update_lead();
         Ok(())
     }
@@ -530,6 +534,12 @@ impl Pilot {
             _ => false,
         };
         let altitude = self.chase_altitude(t, state.is_some() && !speed_gated);
+        // Depth hold with a rangefinder: no deeper than DH_ALT_MIN over the seafloor.
+        let floor = match altitude {
+            None => altitude::floor(&self.floor, self.estimator.seafloor(), t),
+            Some(_) => None,
+        };
+        self.reference.set_deepest(floor);
         // The fins act DH_LAG_S after the sample: the laws run for that instant, on the
         // state predicted over the commands still in flight.
         let t_act = t + self.lead;

@@ -125,6 +125,47 @@ fn starts_at_the_measured_depth_and_rate() {
     assert!((after.last().unwrap().1.z - 2.0).abs() < 1e-3);
 }
 
+/// A floor (depth hold's DH_ALT_MIN over the seafloor) stops the follower above a deeper
+/// target within its limits, lifts it when the floor rises over it, and lets it go on to the
+/// target once gone; a sine below it is cut at the floor.
+#[test]
+fn a_floor_stops_the_reference_above_a_deeper_target_within_its_limits() {
+    let l = limits();
+    let mut g = ReferenceGenerator::new(l, Target::Hold { depth: 20.0 }).unwrap();
+    g.engage(0.0, 10.0, 0.0).unwrap();
+    g.set_deepest(Some(14.0));
+    let held = record(&mut g, 0.0, 0.02, 100.0);
+    assert_limits(&held, &l);
+    assert_consistent(&held, &l);
+    assert!(held.iter().all(|(_, s)| s.z <= 14.0 + 1e-3));
+    assert!((held.last().unwrap().1.z - 14.0).abs() < 1e-3);
+    g.set_deepest(Some(12.0));
+    let lifted = record(&mut g, 100.0, 0.02, 60.0);
+    assert_limits(&lifted, &l);
+    assert!((lifted.last().unwrap().1.z - 12.0).abs() < 1e-3);
+    g.set_deepest(None);
+    let free = record(&mut g, 160.0, 0.02, 100.0);
+    assert_consistent(&free, &l);
+    assert!((free.last().unwrap().1.z - 20.0).abs() < 1e-3);
+
+    let sine = Target::Sine {
+        mean: 10.0,
+        amplitude: 1.0,
+        omega: 0.1,
+    };
+    let mut g = ReferenceGenerator::new(l, sine).unwrap();
+    g.engage(0.0, 10.0, 0.0).unwrap();
+    g.set_deepest(Some(10.5));
+    let cut = record(&mut g, 0.0, 0.02, 120.0);
+    assert_limits(&cut, &l);
+    let deepest = cut.iter().map(|(_, s)| s.z).fold(0.0, f64::max);
+    assert!(deepest <= 10.5 + 1e-3, "{deepest}");
+    assert!(
+        cut.iter().any(|(_, s)| s.z < 9.2),
+        "above the floor the sine is flown"
+    );
+}
+
 #[test]
 fn never_starts_above_the_surface_nor_climbing_out_of_the_water() {
     let l = limits();
