@@ -61,14 +61,14 @@ fn quick_writes_the_report_and_every_file_it_promises() {
         cell.starts_with(&replayed),
         "replayed {replayed}, the report shows {cell}"
     );
-    // Each law has a row per reference in the summary, one in the failure breakdown and one
-    // per worst draw.
+    // Each law has a row per reference in the summary, in the trim solver's classes and in the
+    // feasible draws' summary, one in the failure breakdown and one per worst draw.
     for law in ["backstepping", "linearized", "pid"] {
         let rows = report
             .lines()
             .filter(|l| l.starts_with(&format!("| {law} | ")))
             .count();
-        assert_eq!(rows, 3 + 1 + WORST, "{law}");
+        assert_eq!(rows, 3 + 3 + 3 + 1 + WORST, "{law}");
     }
     assert!(report.contains(&format!("{QUICK_DRAWS} perturbed vehicles")));
     // The claims table: six claims, each with a measured cell and a verdict.

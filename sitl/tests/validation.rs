@@ -7,6 +7,7 @@ use depthhold_sitl::plant::submerged_fraction;
 use depthhold_sitl::plant::{
     ActuatorCommand, ActuatorLimits, Disturbance, Environment, Euler, InitialState, InputVar,
     Model, Plant, PlantConfig, PlantState, RollTorque, StateVar, linearise, trim_level_flight,
+    trim_steady_dive,
 };
 use depthhold_sitl::sensors::{SensorConfig, SensorReadings, Sensors};
 use nalgebra::{Complex, DMatrix, Vector3};
@@ -222,6 +223,51 @@ fn trim_with_seven_newtons_of_buoyancy() {
         s.euler().pitch.to_degrees(),
         -2.475,
         0.001,
+    );
+}
+
+/// A steady dive and climb at 0.3 m/s: the trimmed state really sinks (rises) at that rate and
+/// holds its pitch open loop for a moment; rate 0 is the level trim. The flight path is
+/// asin(0.3/1.54) = 11.2° and the angle of attack the level trim needs adds to it.
+#[test]
+fn trim_in_a_steady_dive_and_climb() {
+    let plant = regression_plant(InitialState::at_depth(DEEP, 1.54));
+    let calm = Environment::calm();
+    let level = trim_level_flight(&plant, 1.54, DEEP, &calm).expect("trim");
+    assert_eq!(
+        trim_steady_dive(&plant, 1.54, DEEP, 0.0, &calm).expect("trim"),
+        level
+    );
+    for rate in [0.3, -0.3] {
+        let trim = trim_steady_dive(&plant, 1.54, DEEP, rate, &calm).expect("trim");
+        let path = (rate / 1.54f64).asin().to_degrees();
+        let pitch = trim.pitch_rad.to_degrees();
+        assert!(
+            (pitch + path).abs() < 3.0 && pitch.signum() == -rate.signum(),
+            "{rate} m/s: pitch {pitch:.2} deg for a path of {path:.2} deg"
+        );
+        let mut p = plant.clone();
+        p.set_state(&trim.state).expect("state");
+        let command = ActuatorCommand::thrust(trim.stern_rad, 0.0, trim.thrust_n);
+        for _ in 0..ticks(1.0) {
+            p.step(TICK, &command, &calm).expect("step");
+        }
+        close(
+            &format!("depth after 1 s at {rate} m/s"),
+            p.state().depth(),
+            DEEP + rate,
+            1e-3,
+        );
+        close(
+            &format!("pitch after 1 s at {rate} m/s (deg)"),
+            p.state().euler().pitch.to_degrees(),
+            pitch,
+            0.01,
+        );
+    }
+    assert_eq!(
+        trim_steady_dive(&plant, 1.54, DEEP, f64::NAN, &calm),
+        Err(depthhold_sitl::plant::TrimError::BadRequest)
     );
 }
 

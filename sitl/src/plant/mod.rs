@@ -33,7 +33,7 @@ pub use linearise::{InputVar, Linearisation, StateVar, linearise};
 pub use model::{At, BUILTIN_MODELS, CoefficientInfo, Hull, Model, ModelError, Origin};
 pub use state::{Euler, InitialState, PlantState};
 pub use surface::{floating_depth, submerged_fraction};
-pub use trim::{Trim, TrimError, trim_level_flight};
+pub use trim::{Trim, TrimError, trim_level_flight, trim_steady_dive};
 
 use actuators::Actuator;
 use dynamics::{Dynamics, Loads, NU, POSITION, QUATERNION, StateVector};

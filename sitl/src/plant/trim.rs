@@ -1,6 +1,6 @@
-//! Longitudinal trim of the plant in straight, level flight: at a given speed u and depth, find
-//! heave velocity w, pitch θ, stern plane δs and thrust T such that u̇ = ẇ = q̇ = 0 and ż = 0,
-//! by Newton's method with a central-difference Jacobian of `Plant::derivative`. Lateral states
+//! Longitudinal trim of the plant in straight flight: at a given speed u and depth, find heave
+//! velocity w, pitch θ, stern plane δs and thrust T such that u̇ = ẇ = q̇ = 0 and ż is a given
+//! rate (0: level flight; > 0 a steady dive, < 0 a climb), by Newton's method with a central-difference Jacobian of `Plant::derivative`. Lateral states
 //! are held at zero (set the roll torque off for a true 6-DOF equilibrium). The stern angle is
 //! not limited to the fin travel, so a trim that needs more than the fins give is reported as it
 //! is, with `stern_within_limit` (or `thrust_within_limit`) false. Owns no dynamics of its own.
@@ -8,7 +8,7 @@
 use super::{Environment, Euler, Plant, PlantState};
 use nalgebra::{Matrix4, Vector4};
 
-/// A level-flight trim.
+/// A steady straight-flight trim (level unless a dive rate was asked for).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Trim {
     pub speed_m_s: f64,
@@ -50,9 +50,19 @@ fn state_of(base: &PlantState, speed: f64, unknowns: &Vector4<f64>) -> PlantStat
     s
 }
 
-fn residual(plant: &Plant, state: &PlantState, environment: &Environment) -> Vector4<f64> {
+fn residual(
+    plant: &Plant,
+    state: &PlantState,
+    environment: &Environment,
+    dive_rate: f64,
+) -> Vector4<f64> {
     let d = plant.derivative(state, environment);
-    Vector4::new(d.nu_dot[0], d.nu_dot[2], d.nu_dot[4], d.velocity_ned.z)
+    Vector4::new(
+        d.nu_dot[0],
+        d.nu_dot[2],
+        d.nu_dot[4],
+        d.velocity_ned.z - dive_rate,
+    )
 }
 
 /// Trim `plant` for level flight at `speed_m_s` and `depth_m` in `environment`.
@@ -62,9 +72,22 @@ pub fn trim_level_flight(
     depth_m: f64,
     environment: &Environment,
 ) -> Result<Trim, TrimError> {
-    if !(speed_m_s.is_finite() && depth_m.is_finite()) {
+    trim_steady_dive(plant, speed_m_s, depth_m, 0.0, environment)
+}
+
+/// Trim `plant` for a steady straight dive at `dive_rate_m_s` (ż, down positive; 0 is level
+/// flight, negative a climb) at `speed_m_s` and `depth_m` in `environment`.
+pub fn trim_steady_dive(
+    plant: &Plant,
+    speed_m_s: f64,
+    depth_m: f64,
+    dive_rate_m_s: f64,
+    environment: &Environment,
+) -> Result<Trim, TrimError> {
+    if !(speed_m_s.is_finite() && depth_m.is_finite() && dive_rate_m_s.is_finite()) {
         return Err(TrimError::BadRequest);
     }
+    let residual = |state: &PlantState| residual(plant, state, environment, dive_rate_m_s);
     let mut base = *plant.state();
     base.position_ned = nalgebra::Vector3::new(0.0, 0.0, depth_m);
     // Start from the drag balance with everything else level.
@@ -74,7 +97,7 @@ pub fn trim_level_flight(
     const STEP: f64 = 1e-7;
     let mut norm = f64::INFINITY;
     for _ in 0..ITERATIONS {
-        let f = residual(plant, &state_of(&base, speed_m_s, &x), environment);
+        let f = residual(&state_of(&base, speed_m_s, &x));
         norm = f.norm();
         if norm < 1e-13 {
             break;
@@ -85,8 +108,8 @@ pub fn trim_level_flight(
             let mut minus = x;
             plus[j] += STEP;
             minus[j] -= STEP;
-            let column = (residual(plant, &state_of(&base, speed_m_s, &plus), environment)
-                - residual(plant, &state_of(&base, speed_m_s, &minus), environment))
+            let column = (residual(&state_of(&base, speed_m_s, &plus))
+                - residual(&state_of(&base, speed_m_s, &minus)))
                 / (2.0 * STEP);
             jacobian.set_column(j, &column);
         }

@@ -1,5 +1,5 @@
 //! The Monte-Carlo study's figure: for one reference, the empirical CDF of each law's RMS
-//! error and of its maximum error, side by side on a log axis (1 mm to 10 m). Runs that
+//! error and of its maximum error over the runs given (the report gives the feasible draws'), side by side on a log axis (1 mm to 10 m). Runs that
 //! diverged sit at +∞: their share is where a law's curve stops short of 1. Owns the drawing
 //! only; the page style (font, colours) is the simulator's (`crate::sim::plot`).
 
@@ -46,7 +46,7 @@ pub fn plot(outcomes: &[Outcome], reference: Reference, path: &Path) -> Result<(
     let runs = outcomes.iter().filter(|o| o.reference == reference).count() / LAWS.len();
     head.draw(&Text::new(
         format!(
-            "Monte-Carlo, {} — {runs} perturbed vehicles per law",
+            "Monte-Carlo, {} — {runs} feasible perturbed vehicles per law",
             reference.label()
         ),
         (20, 14),

@@ -9,6 +9,7 @@
 //! order), so the committed report is exactly what the command writes.
 
 pub mod cdf;
+pub mod feasibility;
 pub mod figures;
 pub mod heatmap;
 pub mod montecarlo;
@@ -238,9 +239,14 @@ pub fn reproduce(options: &Options) -> Result<Written, ReproduceError> {
     }
     write(&csv_path, &csv)?;
     files.push(csv_path);
+    let feasible: Vec<Outcome> = outcomes
+        .iter()
+        .filter(|o| o.class() == feasibility::Class::Feasible)
+        .cloned()
+        .collect();
     for reference in Reference::ALL {
         let path = out.join(format!("montecarlo-{}.png", reference.key()));
-        cdf::plot(&outcomes, reference, &path)?;
+        cdf::plot(&feasible, reference, &path)?;
         files.push(path);
     }
     let mut worst = Vec::new();
@@ -252,7 +258,7 @@ pub fn reproduce(options: &Options) -> Result<Written, ReproduceError> {
             let path = worst_dir.join(format!("{}-{}.toml", law_name(law), rank + 1));
             write(
                 &path,
-                &draws_of[o.draw].scenario_text(SEED, o.reference, law),
+                &montecarlo::scenario_text(SEED, &draws_of[o.draw], o.reference, law)?,
             )?;
             files.push(path.clone());
             worst.push((path, o));

@@ -11,21 +11,27 @@
 //! - the paper's pitch-moment disturbance, 3 − 4 rand() N m drawn every tick (Li & Lee 2005,
 //!   §4.2), scaled by k from U(0, 1) and of either sign: (−k, 3k] or (−3k, k] N m;
 //! - the fin lag, U(0, 0.2) s;
-//! - the cruise speed, 1.54 m/s × U(0.85, 1.15): DH_U0 (the surge loop holds it, the law
-//!   designs with it) is that speed, and DH_DZ_MAX is lowered where the speed asks for it
-//!   (DH_DZ_MAX + DH_DBIAS_MAX must stay below DH_U0 sin DH_PITCH_MAX, Lemma 1);
+//! - the cruise speed, U(0.8, 2.2) m/s — the whole envelope: DH_U0 alone (the surge loop holds
+//!   it, the law designs with it, and the daemon lowers the dive rate and d̂'s bound it has in
+//!   force where Lemma 1 needs it for a slow vehicle);
 //! - the seed of the sensor noise.
+//!
+//! The sine and the ramp start from the draw's level trim at their first depth (w, pitch,
+//! thrust; `feasibility`'s trim), the dive from rest at the surface. Each draw on each
+//! reference is labelled by the trim solver (`feasibility::Class`) before it is flown.
 //!
 //! A run **fails** when it diverged (|e| passed 20 m or the state was not finite), looped
 //! (|pitch| reached [`LOOP_PITCH_DEG`]: Euler pitch cannot read past 90°, a loop's top), or its
-//! RMS error exceeds [`FAIL_RMS_M`].
+//! RMS error against the reference as given exceeds [`FAIL_RMS_M`]. Its RMS error against the
+//! shaped reference (what the rate limits let the vehicle fly) is recorded beside it.
 
 use super::StudyError;
+use super::feasibility::{self, Class, Feasibility};
+use crate::plant::trim_level_flight;
 use crate::rng::Rng;
 use crate::scenario::Scenario;
 use crate::sim::law_name;
 use depthhold::control::Law;
-use depthhold::params::ParamStore;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -33,8 +39,8 @@ use std::path::Path;
 pub const FAIL_RMS_M: f64 = 0.5;
 /// |pitch| (°) at which a run counts as looped.
 pub const LOOP_PITCH_DEG: f64 = 85.0;
-/// The cruise speed the realistic preset is tuned at (m/s, DH_U0's default).
-const NOMINAL_U0: f64 = 1.54;
+/// The cruise speeds drawn from (m/s): the envelope the law is built for.
+pub const SPEEDS: (f64, f64) = (0.8, 2.2);
 /// Coefficients of the model that are not the hull's hydrodynamics: left as they are.
 const NOT_HYDRODYNAMIC: [&str; 4] = ["X_prop", "X_nabsn", "K_prop", "K_nabsn"];
 /// The laws, in the order of every table.
@@ -69,6 +75,15 @@ impl Reference {
             Self::Dive => "0 → 10 m dive from the surface",
             Self::Sine => "10 + 5 sin(0.1 t)",
             Self::Ramp => "ramp 2 → 30 m at 0.3 m/s",
+        }
+    }
+
+    /// The rate it asks (m/s; the dive's is the limit in force) and whether it climbs too.
+    fn rate(self, scenario: &Scenario) -> (f64, bool) {
+        match self {
+            Self::Dive => (feasibility::dive_rate_in_force(scenario), false),
+            Self::Sine => (0.5, true),
+            Self::Ramp => (0.3, false),
         }
     }
 
@@ -131,7 +146,7 @@ impl Draw {
         let pitch_offset_nm = if rng.chance(0.5) { 3.0 * k } else { k };
         let pitch_uniform_nm = 4.0 * k;
         let fin_lag_s = rng.uniform_range(0.0, 0.2);
-        let u0_mps = NOMINAL_U0 * rng.uniform_range(0.85, 1.15);
+        let u0_mps = rng.uniform_range(SPEEDS.0, SPEEDS.1);
         let noise_seed = rng.next_u64() >> 11;
         Self {
             index,
@@ -146,20 +161,17 @@ impl Draw {
         }
     }
 
-    /// The reference's rate limit for this draw's speed: the preset's, or lower where
-    /// Lemma 1 needs it (a 2 cm/s margin).
-    fn dz_max(&self, params: &ParamStore) -> f64 {
-        let preset = f64::from(params.get("DH_DZ_MAX"));
-        let pitch_max = f64::from(params.get("DH_PITCH_MAX")).to_radians();
-        let bias = f64::from(params.get("DH_DBIAS_MAX"));
-        preset.min(self.u0_mps * pitch_max.sin() - bias - 0.02)
-    }
-
-    /// The scenario file of this draw flown by `law` on `reference`: the daemon's defaults
-    /// (the realistic preset) with the draw's overrides. Numbers are written in Rust's
-    /// shortest round-trip form, so the file replays the run exactly.
-    pub fn scenario_text(&self, seed: u64, reference: Reference, law: Law) -> String {
-        let defaults = ParamStore::daemon();
+    /// The scenario file of this draw flown by `law` on `reference`, from `start` (at rest
+    /// level when `None`): the daemon's defaults (the realistic preset) with the draw's
+    /// overrides. Numbers are written in Rust's shortest round-trip form, so the file replays
+    /// the run exactly.
+    fn text_from(
+        &self,
+        seed: u64,
+        reference: Reference,
+        law: Law,
+        start: Option<&Start>,
+    ) -> String {
         let (duration, score_from, depth, table) = reference.setup();
         let mut t = String::new();
         let name = format!("mc-{}-{}-{}", law_name(law), reference.key(), self.index);
@@ -177,17 +189,16 @@ impl Draw {
         );
         let _ = writeln!(t, "seed = {}\n", self.noise_seed);
         let _ = writeln!(t, "[set]\nDH_LAW = {}", law.param_value());
-        let _ = writeln!(t, "DH_U0 = {:?}", f64::from(self.u0_mps as f32));
-        let _ = writeln!(
-            t,
-            "DH_DZ_MAX = {:?}\n",
-            f64::from(self.dz_max(&defaults) as f32)
-        );
+        let _ = writeln!(t, "DH_U0 = {:?}\n", f64::from(self.u0_mps as f32));
         let _ = writeln!(t, "[plant]\nbuoyancy_n = {:?}", self.buoyancy_n);
         let _ = writeln!(t, "fin_lag_s = {:?}", self.fin_lag_s);
-        let initial = match depth {
-            Some(d) => format!("{{ depth_m = {d:?}, u_mps = {:?} }}", self.u0_mps),
-            None => format!("{{ u_mps = {:?} }}", self.u0_mps),
+        let initial = match (depth, start) {
+            (Some(d), Some(s)) => format!(
+                "{{ depth_m = {d:?}, u_mps = {:?}, w_mps = {:?}, pitch_deg = {:?}, thrust_n = {:?} }}",
+                self.u0_mps, s.w_mps, s.pitch_deg, s.thrust_n
+            ),
+            (Some(d), None) => format!("{{ depth_m = {d:?}, u_mps = {:?} }}", self.u0_mps),
+            (None, _) => format!("{{ u_mps = {:?} }}", self.u0_mps),
         };
         let _ = writeln!(t, "initial = {initial}\n\n[plant.scale]");
         for (name, factor) in &self.scale {
@@ -208,6 +219,60 @@ impl Draw {
     }
 }
 
+/// Where a run starts: the level trim at its first depth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Start {
+    w_mps: f64,
+    pitch_deg: f64,
+    thrust_n: f64,
+}
+
+/// The scenario file of `draw` flown by `law` on `reference` (the worst draws' replay files):
+/// the sine and the ramp from the draw's level trim at their first depth, when there is one
+/// (beyond the fins' travel too: the attitude it asks is where the draw starts).
+pub fn scenario_text(
+    seed: u64,
+    draw: &Draw,
+    reference: Reference,
+    law: Law,
+) -> Result<String, StudyError> {
+    let at_rest = draw.text_from(seed, reference, law, None);
+    let (_, _, depth, _) = reference.setup();
+    let Some(depth) = depth else {
+        return Ok(at_rest);
+    };
+    let s = super::parse(&at_rest, anchor(), &run_name(draw, reference))?;
+    let v = &s.vehicle;
+    let trim = crate::plant::Plant::new(v.model.clone(), v.plant, v.initial)
+        .ok()
+        .and_then(|plant| {
+            let calm = crate::plant::Environment {
+                current_ned_m_s: nalgebra::Vector3::zeros(),
+                moment_noise_std_nm: nalgebra::Vector3::zeros(),
+                ..v.environment
+            };
+            trim_level_flight(&plant, draw.u0_mps, depth, &calm).ok()
+        });
+    Ok(match trim {
+        Some(t) => draw.text_from(
+            seed,
+            reference,
+            law,
+            Some(&Start {
+                w_mps: t.w_m_s,
+                pitch_deg: t.pitch_rad.to_degrees(),
+                thrust_n: t.thrust_n,
+            }),
+        ),
+        None => at_rest,
+    })
+}
+
+/// The file generated scenarios are parsed as (their parameter files are named from there).
+fn anchor() -> &'static Path {
+    Path::new("montecarlo.toml")
+}
+
 /// What one run of one law on one draw and reference came to.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Outcome {
@@ -218,15 +283,42 @@ pub struct Outcome {
     pub max_abs_err_m: f64,
     pub max_pitch_deg: f64,
     pub diverged: bool,
+    /// RMS error against the shaped reference (m).
+    pub rms_shaped_m: f64,
+    /// What the trim solver said of the draw on this reference.
+    pub feasibility: Feasibility,
 }
 
 impl Outcome {
+    pub fn class(&self) -> Class {
+        self.feasibility.class
+    }
+
     pub fn looped(&self) -> bool {
         self.max_pitch_deg >= LOOP_PITCH_DEG
     }
 
+    /// Failed: diverged, looped, or more than [`FAIL_RMS_M`] RMS off the reference — as given
+    /// where the daemon's rate limit lets it be flown as given, else the shaped one (the
+    /// reference the limit lets the vehicle fly). Shaped alone would pass a vehicle the speed
+    /// gate kept at the surface: its reference stayed there too.
     pub fn failed(&self) -> bool {
-        self.diverged || self.looped() || self.rms_m.is_nan() || self.rms_m > FAIL_RMS_M
+        let rms = if self.feasibility.within_rate_limit() {
+            self.rms_m.max(self.rms_shaped_m)
+        } else {
+            self.rms_shaped_m
+        };
+        self.broke_down() || rms.is_nan() || rms > FAIL_RMS_M
+    }
+
+    /// Failed against the reference as given (a sine faster than a slow vehicle may dive
+    /// fails here for every law, however well the shaped one is flown).
+    pub fn failed_as_given(&self) -> bool {
+        self.broke_down() || self.rms_m.is_nan() || self.rms_m > FAIL_RMS_M
+    }
+
+    fn broke_down(&self) -> bool {
+        self.diverged || self.looped()
     }
 
     /// The error that ranks runs: infinite for a run that diverged.
@@ -239,18 +331,16 @@ impl Outcome {
     }
 }
 
-/// The scenario of `draw` on `reference` flown by `law`, as its file would load. `anchor`
-/// names it in errors.
+/// The scenario of `draw` on `reference` flown by `law`, as its file would load.
 pub fn scenario(
     seed: u64,
     draw: &Draw,
     reference: Reference,
     law: Law,
-    anchor: &Path,
 ) -> Result<Scenario, StudyError> {
     super::parse(
-        &draw.scenario_text(seed, reference, law),
-        anchor,
+        &scenario_text(seed, draw, reference, law)?,
+        anchor(),
         &run_name(draw, reference),
     )
 }
@@ -261,7 +351,9 @@ fn run_name(draw: &Draw, reference: Reference) -> String {
 
 /// Fly one draw on one reference with one law.
 pub fn fly(seed: u64, draw: &Draw, reference: Reference, law: Law) -> Result<Outcome, StudyError> {
-    let s = scenario(seed, draw, reference, law, Path::new("montecarlo.toml"))?;
+    let s = scenario(seed, draw, reference, law)?;
+    let (rate, climbs) = reference.rate(&s);
+    let feasibility = feasibility::judge(&s, rate, climbs);
     let run = super::fly(&s, &s.control.params, &run_name(draw, reference))?;
     let m = &run.metrics;
     Ok(Outcome {
@@ -272,17 +364,20 @@ pub fn fly(seed: u64, draw: &Draw, reference: Reference, law: Law) -> Result<Out
         max_abs_err_m: m.max_abs_err_m,
         max_pitch_deg: m.max_pitch_deg,
         diverged: m.diverged,
+        rms_shaped_m: m.rms_track_m,
+        feasibility,
     })
 }
 
 /// Every run as one CSV line under [`CSV_HEADER`]: the outcome and the draw's perturbation
 /// (the coefficient factors are left out: the draw's scenario file has them).
-pub const CSV_HEADER: &str = "draw,reference,law,rms_m,max_abs_err_m,max_pitch_deg,diverged,looped,failed,buoyancy_n,current_mps,current_from_deg,pitch_offset_nm,pitch_uniform_nm,fin_lag_s,u0_mps";
+pub const CSV_HEADER: &str = "draw,reference,law,rms_m,max_abs_err_m,max_pitch_deg,diverged,looped,failed,failed_as_given,rms_shaped_m,feasibility,stern_level_deg,stern_worst_deg,pitch_at_rate_deg,buoyancy_n,current_mps,current_from_deg,pitch_offset_nm,pitch_uniform_nm,fin_lag_s,u0_mps";
 
 pub fn csv_line(o: &Outcome, d: &Draw) -> String {
     let [north, east] = d.current_ned_mps;
+    let f = &o.feasibility;
     format!(
-        "{},{},{},{:.5},{:.5},{:.2},{},{},{},{:.3},{:.3},{:.1},{:.3},{:.3},{:.3},{:.4}",
+        "{},{},{},{:.5},{:.5},{:.2},{},{},{},{},{:.5},{},{:.2},{:.2},{:.2},{:.3},{:.3},{:.1},{:.3},{:.3},{:.3},{:.4}",
         o.draw,
         o.reference.key(),
         law_name(o.law),
@@ -292,6 +387,12 @@ pub fn csv_line(o: &Outcome, d: &Draw) -> String {
         u8::from(o.diverged),
         u8::from(o.looped()),
         u8::from(o.failed()),
+        u8::from(o.failed_as_given()),
+        o.rms_shaped_m,
+        f.class.key(),
+        f.stern_level_deg,
+        f.stern_worst_deg,
+        f.pitch_at_rate_deg,
         d.buoyancy_n,
         north.hypot(east),
         east.atan2(north).to_degrees().rem_euclid(360.0),
@@ -323,6 +424,7 @@ pub struct Summary {
     pub diverged: usize,
     pub looped: usize,
     pub failed: usize,
+    pub failed_as_given: usize,
     pub rms_median_m: f64,
     pub rms_p95_m: f64,
     pub max_median_m: f64,
@@ -357,6 +459,7 @@ pub fn summarise(outcomes: &[Outcome]) -> Vec<Summary> {
                 diverged: runs.iter().filter(|o| o.diverged).count(),
                 looped: runs.iter().filter(|o| o.looped()).count(),
                 failed: runs.iter().filter(|o| o.failed()).count(),
+                failed_as_given: runs.iter().filter(|o| o.failed_as_given()).count(),
                 rms_median_m: quantile(&rms, 0.5),
                 rms_p95_m: quantile(&rms, 0.95),
                 max_median_m: quantile(&max, 0.5),
@@ -405,19 +508,8 @@ mod tests {
             let [n, e] = d.current_ned_mps;
             assert!(n.hypot(e) < 0.5);
             assert!((0.0..0.2).contains(&d.fin_lag_s));
-            assert!((0.85 * NOMINAL_U0..1.15 * NOMINAL_U0).contains(&d.u0_mps));
+            assert!((SPEEDS.0..SPEEDS.1).contains(&d.u0_mps));
         }
-    }
-
-    #[test]
-    fn a_slow_draw_gets_a_rate_limit_lemma_1_accepts() {
-        let params = ParamStore::daemon();
-        let mut d = Draw::new(1, 0, &NAMES);
-        d.u0_mps = 0.85 * NOMINAL_U0;
-        let dz = d.dz_max(&params);
-        assert!(dz < 0.5 && dz + 0.25 < d.u0_mps * 0.5, "{dz}");
-        d.u0_mps = 1.15 * NOMINAL_U0;
-        assert_eq!(d.dz_max(&params), 0.5);
     }
 
     #[test]
@@ -439,6 +531,15 @@ mod tests {
             max_abs_err_m: 2.0 * rms_m,
             max_pitch_deg,
             diverged,
+            rms_shaped_m: rms_m,
+            feasibility: Feasibility {
+                class: Class::Feasible,
+                stern_level_deg: 0.0,
+                stern_worst_deg: 0.0,
+                pitch_at_rate_deg: 0.0,
+                rate_mps: 0.5,
+                limit_mps: 0.5,
+            },
         };
         let runs = [
             run(0, 0.01, 10.0, false),

@@ -3,6 +3,7 @@
 //! (two runs of the shipped `realistic-ramp` scenario).
 
 use super::ReproduceError;
+use super::feasibility::{Class, MARGIN_DEG};
 use super::figures::{self, FIGURES};
 use super::montecarlo::{Draw, FAIL_RMS_M, LAWS, LOOP_PITCH_DEG, Outcome, Reference, summarise};
 use super::paper::{self, PaperRuns, Preset, TRAJECTORIES};
@@ -110,8 +111,51 @@ fn link(report: &Path, file: &Path) -> String {
         .to_string()
 }
 
-/// Failure rates by the two perturbations they depend on most: the buoyancy to be carried and
-/// the cruise speed (every reference pooled).
+/// Failure rates by the trim solver's class of each draw on each reference: what the hull and
+/// its fins could do at all, against what each law made of it.
+fn by_class(t: &mut String, i: &Inputs<'_>) {
+    let _ = writeln!(
+        t,
+        "Each draw on each reference is labelled, before it is flown, by the plant's trim \
+         solver at the draw's speed through the water, with its buoyancy and the mean of its \
+         pitch moment: **infeasible level** (no level trim within the ±15° stern plane or the \
+         thrust), **infeasible at the reference's rate** (the sine's 0.5 m/s down and up, the \
+         ramp's 0.3 m/s, the dive at the rate limit the daemon has in force at that speed: the \
+         stern plane cannot hold that steady dive, or its pitch is beyond DH_PITCH_MAX), \
+         **margin under {MARGIN_DEG}°** (feasible with less than that to spare), and \
+         **feasible**. Failed runs of each class (failed / runs):\n"
+    );
+    let head: Vec<&str> = Class::ALL.iter().map(|c| c.label()).collect();
+    let _ = writeln!(t, "| law | reference | {} |", head.join(" | "));
+    let _ = writeln!(t, "|---|---|{}", "---:|".repeat(Class::ALL.len()));
+    for law in LAWS {
+        for reference in Reference::ALL {
+            let cells: Vec<String> = Class::ALL
+                .iter()
+                .map(|&class| {
+                    let runs: Vec<&Outcome> = i
+                        .outcomes
+                        .iter()
+                        .filter(|o| o.law == law && o.reference == reference && o.class() == class)
+                        .collect();
+                    let failed = runs.iter().filter(|o| o.failed()).count();
+                    format!("{failed} / {}", runs.len())
+                })
+                .collect();
+            let _ = writeln!(
+                t,
+                "| {} | {} | {} |",
+                law_name(law),
+                reference.label(),
+                cells.join(" | ")
+            );
+        }
+    }
+    let _ = writeln!(t);
+}
+
+/// Failure rates of the feasible draws by the two perturbations they depend on most: the
+/// buoyancy to be carried and the cruise speed (every reference pooled).
 fn breakdown(t: &mut String, i: &Inputs<'_>) {
     type Band = (&'static str, fn(&Draw) -> bool);
     let buoyancy: [Band; 4] = [
@@ -120,16 +164,16 @@ fn breakdown(t: &mut String, i: &Inputs<'_>) {
         ("6–8 N", |d| (6.0..8.0).contains(&d.buoyancy_n.abs())),
         ("8–10 N", |d| d.buoyancy_n.abs() >= 8.0),
     ];
-    let speed: [Band; 3] = [
-        ("u0 < 1.45 m/s", |d| d.u0_mps < 1.45),
-        ("1.45–1.63 m/s", |d| (1.45..1.63).contains(&d.u0_mps)),
-        ("≥ 1.63 m/s", |d| d.u0_mps >= 1.63),
+    let speed: [Band; 4] = [
+        ("u0 < 1.1 m/s", |d| d.u0_mps < 1.1),
+        ("1.1–1.5 m/s", |d| (1.1..1.5).contains(&d.u0_mps)),
+        ("1.5–1.9 m/s", |d| (1.5..1.9).contains(&d.u0_mps)),
+        ("≥ 1.9 m/s", |d| d.u0_mps >= 1.9),
     ];
     let _ = writeln!(
         t,
-        "Where the failures are: most need more than the hull and ±15° fins can give — a large \
-         buoyancy to carry, or a slow vehicle whose fins and lift fall with u² (failed share, \
-         the three references pooled):\n"
+        "The feasible draws' failures by buoyancy and speed (failed share of the feasible \
+         runs, the three references pooled):\n"
     );
     let bands: Vec<&Band> = buoyancy.iter().chain(speed.iter()).collect();
     let head: Vec<&str> = bands.iter().map(|(name, _)| *name).collect();
@@ -142,13 +186,65 @@ fn breakdown(t: &mut String, i: &Inputs<'_>) {
                 let runs: Vec<&Outcome> = i
                     .outcomes
                     .iter()
-                    .filter(|o| o.law == law && inside(&i.draws_of[o.draw]))
+                    .filter(|o| {
+                        o.law == law && o.class() == Class::Feasible && inside(&i.draws_of[o.draw])
+                    })
                     .collect();
                 let failed = runs.iter().filter(|o| o.failed()).count();
-                pct(failed, runs.len())
+                format!("{} ({})", pct(failed, runs.len()), runs.len())
             })
             .collect();
         let _ = writeln!(t, "| {} | {} |", law_name(law), cells.join(" | "));
+    }
+    let _ = writeln!(t);
+}
+
+/// The stern plane a run's draw needs, as the worst-runs table shows it.
+fn stern_needed(o: &Outcome) -> String {
+    let f = &o.feasibility;
+    if f.stern_worst_deg.is_finite() {
+        format!("stern {:.1}°", f.stern_worst_deg)
+    } else if f.stern_level_deg.is_finite() {
+        format!("stern {:.1}° level", f.stern_level_deg.abs())
+    } else {
+        "no trim".into()
+    }
+}
+
+/// The summary table of `outcomes`.
+fn summary_table(t: &mut String, outcomes: &[Outcome]) {
+    let _ = writeln!(
+        t,
+        "| law | reference | failed | failed as given | diverged | looped | shaped RMS median | shaped RMS p95 | RMS p95 as given | max median | max p95 |"
+    );
+    let _ = writeln!(t, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for s in summarise(outcomes) {
+        let shaped: Vec<f64> = outcomes
+            .iter()
+            .filter(|o| o.law == s.law && o.reference == s.reference)
+            .map(|o| {
+                if o.diverged {
+                    f64::INFINITY
+                } else {
+                    o.rms_shaped_m
+                }
+            })
+            .collect();
+        let _ = writeln!(
+            t,
+            "| {} | {} | {} | {} | {} | {} | {} cm | {} cm | {} cm | {} cm | {} cm |",
+            law_name(s.law),
+            s.reference.label(),
+            pct(s.failed, s.runs),
+            pct(s.failed_as_given, s.runs),
+            s.diverged,
+            s.looped,
+            cm(super::montecarlo::quantile(&shaped, 0.5)),
+            cm(super::montecarlo::quantile(&shaped, 0.95)),
+            cm(s.rms_p95_m),
+            cm(s.max_median_m),
+            cm(s.max_p95_m)
+        );
     }
     let _ = writeln!(t);
 }
@@ -190,46 +286,47 @@ pub(super) fn render(i: &Inputs<'_>) -> String {
         "the paper's pitch moment 3 − 4 rand() N m drawn every tick (its §4.2), scaled by \
          U(0, 1) and of either sign;",
         "a fin lag of U(0, 0.2) s;",
-        "a cruise speed of 1.54 m/s × U(0.85, 1.15), held by the surge loop and given to the law \
-         as DH_U0 (DH_DZ_MAX lowered below 0.5 m/s where Lemma 1 needs it for a slow vehicle);",
+        "a cruise speed of U(0.8, 2.2) m/s, the whole envelope, held by the surge loop and \
+         given to the daemon as DH_U0 alone (it lowers the dive rate and d̂'s bound it has in \
+         force where Lemma 1 needs it for a slow vehicle);",
         "its own sensor-noise seed.",
     ] {
         let _ = writeln!(t, "- {line}");
     }
     let _ = writeln!(
         t,
-        "\nA run **fails** when it diverged (|error| past 20 m, or a state not finite), looped \
-         (|pitch| reached {LOOP_PITCH_DEG}°) or its RMS error exceeds {FAIL_RMS_M} m. Error = \
-         true depth − the reference's trajectory, over each reference's scoring window (the \
-         dive and the sine from 60 s, the ramp from 30 s). A diverged run counts as an \
-         infinite error in the percentiles.\n"
+        "\nThe sine and the ramp start from the draw's level trim at their first depth (its \
+         heave, pitch and thrust), the dive from rest at the surface. A run **fails** when it \
+         diverged (|error| past 20 m, or a state not finite), looped (|pitch| reached \
+         {LOOP_PITCH_DEG}°) or its RMS error exceeds {FAIL_RMS_M} m — against the reference as \
+         given where the dive-rate limit the daemon has in force at the draw's speed lets it \
+         be flown as given, else against the *shaped* reference, the one that limit lets the \
+         vehicle fly (a sine faster than a slow vehicle may dive fails as given for every law, \
+         however well it flies the shaped one); *failed as given* scores every run against the \
+         reference as given. Error = true depth − reference, over each reference's scoring \
+         window (the dive and the sine from 60 s, the ramp from 30 s). A diverged run counts \
+         as an infinite error in the percentiles.\n"
     );
+    summary_table(&mut t, i.outcomes);
+    by_class(&mut t, i);
+    let feasible: Vec<Outcome> = i
+        .outcomes
+        .iter()
+        .filter(|o| o.class() == Class::Feasible)
+        .cloned()
+        .collect();
     let _ = writeln!(
         t,
-        "| law | reference | failed | diverged | looped | RMS median | RMS p95 | max median | max p95 |"
+        "The feasible runs alone ({} of {}):\n",
+        feasible.len(),
+        i.outcomes.len()
     );
-    let _ = writeln!(t, "|---|---|---:|---:|---:|---:|---:|---:|---:|");
-    for s in summarise(i.outcomes) {
-        let _ = writeln!(
-            t,
-            "| {} | {} | {} | {} | {} | {} cm | {} cm | {} cm | {} cm |",
-            law_name(s.law),
-            s.reference.label(),
-            pct(s.failed, s.runs),
-            s.diverged,
-            s.looped,
-            cm(s.rms_median_m),
-            cm(s.rms_p95_m),
-            cm(s.max_median_m),
-            cm(s.max_p95_m)
-        );
-    }
-    let _ = writeln!(t);
+    summary_table(&mut t, &feasible);
     breakdown(&mut t, i);
     for reference in Reference::ALL {
         let _ = writeln!(
             t,
-            "![Monte-Carlo CDFs, {}]({dir}/montecarlo-{}.png)\n",
+            "![Monte-Carlo CDFs of the feasible draws, {}]({dir}/montecarlo-{}.png)\n",
             reference.label(),
             reference.key()
         );
@@ -242,22 +339,24 @@ pub(super) fn render(i: &Inputs<'_>) -> String {
     );
     let _ = writeln!(
         t,
-        "| law | file | reference | draw | RMS | max | max \\|pitch\\| |"
+        "| law | file | reference | draw | RMS | max | max \\|pitch\\| | trim solver |"
     );
-    let _ = writeln!(t, "|---|---|---|---:|---:|---:|---:|");
+    let _ = writeln!(t, "|---|---|---|---:|---:|---:|---:|---|");
     for law in LAWS {
         for (path, o) in i.worst.iter().filter(|(_, o)| o.law == law) {
             let name = link(i.report, path);
             let _ = writeln!(
                 t,
-                "| {} | [{name}]({name}) | {} | {} | {} cm{} | {} cm | {:.0}° |",
+                "| {} | [{name}]({name}) | {} | {} | {} cm{} | {} cm | {:.0}° | {} ({}) |",
                 law_name(law),
                 o.reference.label(),
                 o.draw,
                 cm(o.rms_m),
                 if o.diverged { " (diverged)" } else { "" },
                 cm(o.max_abs_err_m),
-                o.max_pitch_deg
+                o.max_pitch_deg,
+                o.class().label(),
+                stern_needed(o)
             );
         }
     }

@@ -1,0 +1,193 @@
+//! What a Monte-Carlo draw asks of its vehicle, judged by the plant's own trim solver before it
+//! is flown: can the perturbed hull, at the draw's speed through the water, carry its buoyancy
+//! and mean pitch moment in level flight, and dive (and, for a sine, climb) at the rate the
+//! reference asks, within the stern plane's travel and the daemon's pitch limit? Owns the
+//! classes and the judgement; the trims are `plant::trim_steady_dive`'s.
+//!
+//! The rate a reference asks is its own, not the shaped one: the sine's A ω, the ramp's rate,
+//! and for the dive (a step) the dive-rate limit the daemon has in force at that speed
+//! (`LemmaLimits`), since a step is flown at that rate. A trim is taken through the water (the
+//! current only moves the vehicle over ground), with the draw's buoyancy and the mean of its
+//! pitch disturbance, at the draw's DH_U0.
+
+use crate::plant::{Environment, Plant, Trim, trim_steady_dive};
+use crate::scenario::Scenario;
+use depthhold::control::LemmaLimits;
+
+/// Stern-plane margin (°) under which a feasible draw is counted apart: noise, the paper's
+/// random moment and every transient must fit in it.
+pub const MARGIN_DEG: f64 = 3.0;
+
+/// What the trim solver says of a draw on a reference, from the hardest to the easiest.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Class {
+    /// No level trim within the stern plane's travel (or the thrust's, or none at all).
+    InfeasibleLevel,
+    /// Level flight is trimmable, the reference's dive or climb rate is not (the stern plane,
+    /// or a pitch beyond DH_PITCH_MAX).
+    InfeasibleAtRate,
+    /// Feasible with less than [`MARGIN_DEG`] of stern plane to spare.
+    Marginal,
+    Feasible,
+}
+
+impl Class {
+    pub const ALL: [Self; 4] = [
+        Self::InfeasibleLevel,
+        Self::InfeasibleAtRate,
+        Self::Marginal,
+        Self::Feasible,
+    ];
+
+    /// Short name, for the CSV.
+    pub fn key(self) -> &'static str {
+        match self {
+            Self::InfeasibleLevel => "infeasible-level",
+            Self::InfeasibleAtRate => "infeasible-rate",
+            Self::Marginal => "margin-under-3deg",
+            Self::Feasible => "feasible",
+        }
+    }
+
+    /// What it is, for tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::InfeasibleLevel => "infeasible level",
+            Self::InfeasibleAtRate => "infeasible at the reference's rate",
+            Self::Marginal => "margin under 3°",
+            Self::Feasible => "feasible",
+        }
+    }
+}
+
+/// The judgement and the numbers it rests on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Feasibility {
+    pub class: Class,
+    /// The level trim's stern plane (°; NaN: no trim).
+    pub stern_level_deg: f64,
+    /// The largest |stern plane| (°) of level flight and the steady dive/climb at the rate.
+    pub stern_worst_deg: f64,
+    /// The largest |pitch| (°) of the steady dive/climb at the rate.
+    pub pitch_at_rate_deg: f64,
+    /// The rate judged (m/s).
+    pub rate_mps: f64,
+    /// The dive-rate limit the daemon has in force (m/s; [`dive_rate_in_force`]).
+    pub limit_mps: f64,
+}
+
+impl Feasibility {
+    /// Whether the daemon's own rate limit lets the reference be flown as given.
+    pub fn within_rate_limit(&self) -> bool {
+        self.rate_mps <= self.limit_mps + 1e-9
+    }
+}
+
+/// Judge `scenario` (a draw as its file loads) flying `rate_mps` down and, when `climbs`, up.
+pub fn judge(scenario: &Scenario, rate_mps: f64, climbs: bool) -> Feasibility {
+    let v = &scenario.vehicle;
+    let params = &scenario.control.params;
+    let speed = f64::from(params.get("DH_U0"));
+    let pitch_max = f64::from(params.get("DH_PITCH_MAX"));
+    let mut environment = Environment {
+        current_ned_m_s: nalgebra::Vector3::zeros(),
+        moment_noise_std_nm: nalgebra::Vector3::zeros(),
+        ..v.environment
+    };
+    if let Some(d) = v.pitch_disturbance {
+        environment.external_moment_nm[1] += d.offset_nm - d.uniform_nm / 2.0;
+    }
+    let infeasible = Feasibility {
+        class: Class::InfeasibleLevel,
+        stern_level_deg: f64::NAN,
+        stern_worst_deg: f64::NAN,
+        pitch_at_rate_deg: f64::NAN,
+        rate_mps,
+        limit_mps: dive_rate_in_force(scenario),
+    };
+    let Ok(plant) = Plant::new(v.model.clone(), v.plant, v.initial) else {
+        return infeasible;
+    };
+    let trim = |rate: f64| trim_steady_dive(&plant, speed, 50.0, rate, &environment).ok();
+    let Some(level) = trim(0.0).filter(|t| t.stern_within_limit && t.thrust_within_limit) else {
+        return Feasibility {
+            stern_level_deg: trim(0.0).map_or(f64::NAN, |t| t.stern_rad.to_degrees()),
+            ..infeasible
+        };
+    };
+    let rates: &[f64] = if climbs {
+        &[rate_mps, -rate_mps]
+    } else {
+        &[rate_mps]
+    };
+    let at_rate: Vec<Option<Trim>> = rates.iter().map(|&r| trim(r)).collect();
+    let deg = |t: &Option<Trim>, f: fn(&Trim) -> f64| t.as_ref().map_or(f64::NAN, f);
+    let stern_worst = at_rate
+        .iter()
+        .map(|t| deg(t, |t| t.stern_rad.to_degrees().abs()))
+        .fold(level.stern_rad.to_degrees().abs(), f64::max);
+    let pitch_at_rate = at_rate
+        .iter()
+        .map(|t| deg(t, |t| t.pitch_rad.to_degrees().abs()))
+        .fold(0.0, f64::max);
+    let reachable = at_rate.iter().all(|t| {
+        t.as_ref()
+            .is_some_and(|t| t.stern_within_limit && t.thrust_within_limit)
+    });
+    let travel = v.plant.stern.max.min(-v.plant.stern.min).to_degrees();
+    let class = if !reachable || pitch_at_rate.is_nan() || pitch_at_rate > pitch_max {
+        Class::InfeasibleAtRate
+    } else if stern_worst > travel - MARGIN_DEG {
+        Class::Marginal
+    } else {
+        Class::Feasible
+    };
+    Feasibility {
+        class,
+        stern_level_deg: level.stern_rad.to_degrees(),
+        stern_worst_deg: stern_worst,
+        pitch_at_rate_deg: pitch_at_rate,
+        ..infeasible
+    }
+}
+
+/// The dive-rate limit the daemon has in force for `scenario`'s parameters (m/s).
+pub fn dive_rate_in_force(scenario: &Scenario) -> f64 {
+    LemmaLimits::from_params(&scenario.control.params).dz_max
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::study::{load, scenario_file};
+
+    fn shipped(name: &str, u0: Option<f32>) -> Scenario {
+        let mut s = load(&scenario_file(name)).unwrap();
+        if let Some(u) = u0 {
+            s.control.params.set("DH_U0", u).unwrap();
+        }
+        s
+    }
+
+    #[test]
+    fn remus_at_its_speed_flies_the_sine_and_a_slow_or_heavy_one_cannot() {
+        let nominal = judge(&shipped("realistic-traj2", None), 0.5, true);
+        assert_eq!(nominal.class, Class::Feasible, "{nominal:?}");
+        assert!(nominal.stern_worst_deg < 12.0 && nominal.pitch_at_rate_deg < 30.0);
+        // 0.5 m/s at 0.8 m/s is a 39° flight path: beyond DH_PITCH_MAX's 30°.
+        let slow = judge(&shipped("realistic-traj2", Some(0.8)), 0.5, true);
+        assert_eq!(slow.class, Class::InfeasibleAtRate, "{slow:?}");
+        assert!(slow.pitch_at_rate_deg > 30.0);
+        // 6 N heavy at 1.0 m/s trims level at 14.9° of its 15 (it sinks, fins at the limit,
+        // until DH_SPD_AUTO speeds it up), and cannot dive at 0.3 m/s; at 0.8 m/s not even
+        // level flight is within the travel.
+        let heavy = judge(&shipped("realistic-slow-heavy", None), 0.3, false);
+        assert_eq!(heavy.class, Class::InfeasibleAtRate, "{heavy:?}");
+        assert!((14.0..15.0).contains(&heavy.stern_level_deg.abs()));
+        let slower = judge(&shipped("realistic-slow-heavy", Some(0.8)), 0.3, false);
+        assert_eq!(slower.class, Class::InfeasibleLevel, "{slower:?}");
+        assert!(slower.stern_level_deg.abs() > 15.0);
+        let dive = dive_rate_in_force(&shipped("realistic-traj2", Some(0.8)));
+        assert!(dive < 0.5 && dive > 0.1, "{dive}");
+    }
+}
