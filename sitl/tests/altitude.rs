@@ -148,14 +148,18 @@ fn a_slope_steeper_than_the_reference_may_climb_is_not_followed() {
     assert!(climb <= 0.5 + 1e-6, "reference climbed at {climb} m/s");
 }
 
-/// Depth hold (DH_MODE 0) at 15 m over the shoaling seafloor, the rangefinder on: DH_ALT_MIN
-/// is a floor there too — the reference climbs to stay 1.5 m over the bottom and holds 6.5 m
-/// over the 8 m shelf, the vehicle never nearer it than 1.2 m. With DH_ALT_MIN 0 it flies on at
-/// 15 m through the seafloor (the plant has no bottom to stop it), as depth hold did before.
+/// Depth hold (DH_MODE 0) at 15 m over the shoaling seafloor, the rangefinder on and
+/// DH_ALT_FLOOR 1: DH_ALT_MIN is a floor there too — the reference climbs to stay 1.5 m over
+/// the bottom and holds 6.5 m over the 8 m shelf, the vehicle never nearer it than 1.2 m. With
+/// DH_ALT_FLOOR 0 (the default) it flies on at 15 m through the seafloor (the plant has no
+/// bottom to stop it), as depth hold did before.
 #[test]
 fn in_depth_hold_dh_alt_min_is_a_floor_over_the_seafloor() {
     let s = scenario("altitude-slope", |t| {
-        t.replace("DH_MODE = 1", "DH_MODE = 0\nDH_DEPTH = 15")
+        t.replace(
+            "DH_MODE = 1",
+            "DH_MODE = 0\nDH_DEPTH = 15\nDH_ALT_FLOOR = 1",
+        )
     });
     let run = fly(&s, Law::Backstepping);
     let lowest = run.metrics.min_alt_m.unwrap();
@@ -170,7 +174,7 @@ fn in_depth_hold_dh_alt_min_is_a_floor_over_the_seafloor() {
         last.z
     );
     let mut off = s.control.params.clone();
-    off.set("DH_ALT_MIN", 0.0).unwrap();
+    off.set("DH_ALT_FLOOR", 0.0).unwrap();
     let run = sim::run_with(&s, &off).unwrap();
     assert!(
         run.metrics.min_alt_m.unwrap() < 0.0,

@@ -428,6 +428,13 @@ impl ReferenceGenerator {
         self.deepest = deepest.filter(|d| d.is_finite());
     }
 
+    /// The depth the target asks at `t` and the floor, when the floor cuts it.
+    pub fn cut_by_floor(&self, t: f64) -> Option<(f64, f64)> {
+        let floor = self.deepest?;
+        let asked = self.target.sample(t - self.t_start).z;
+        (asked > floor).then_some((asked, floor))
+    }
+
     /// `z`, or the floor when it is deeper.
     fn at_most_deepest(&self, z: f64) -> f64 {
         self.deepest.map_or(z, |d| z.min(d))

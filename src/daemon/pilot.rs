@@ -205,8 +205,12 @@ pub struct Pilot {
     frozen: bool,
     /// DH_MODE 1: the altitude hold's settings (`None`: depth hold).
     altitude: Option<AltitudeConfig>,
-    /// DH_ALT_MIN and DH_FS_TIMEOUT for depth hold's floor over the seafloor.
-    floor: AltitudeConfig,
+    /// DH_ALT_FLOOR 1: DH_ALT_MIN and DH_FS_TIMEOUT for depth hold's floor over the seafloor.
+    floor: Option<AltitudeConfig>,
+    /// The floor cut the depth asked at the last tick.
+    floor_cutting: bool,
+    /// The floor started cutting the depth asked, not yet told: (asked, floor) (m).
+    floor_news: Option<(f64, f64)>,
     /// The parameters as set (DH_SPD_AUTO may fly another DH_U0 than theirs).
     base: ParamStore,
     /// The stern plane's authority at the speed flown (`envelope.rs`).
@@ -217,6 +221,10 @@ pub struct Pilot {
 
 fn altitude_config(p: &ParamStore) -> Option<AltitudeConfig> {
     (p.get_int("DH_MODE") == 1).then(|| AltitudeConfig::from_params(p))
+}
+
+fn floor_config(p: &ParamStore) -> Option<AltitudeConfig> {
+    (p.get_int("DH_ALT_FLOOR") == 1).then(|| AltitudeConfig::from_params(p))
 }
 
 fn speed_gate(p: &ParamStore) -> f64 {
@@ -251,7 +259,9 @@ impl Pilot {
             trim: None,
             frozen: false,
             altitude: altitude_config(p),
-            floor: AltitudeConfig::from_params(p),
+            floor: floor_config(p),
+            floor_cutting: false,
+            floor_news: None,
             base: p.clone(),
             envelope: Envelope::new(EnvelopeConfig::from_params(p)),
             shortfall: None,
@@ -278,6 +288,15 @@ impl Pilot {
         if p.set("DH_U0", u as f32).is_ok() {
             let _ = self.apply(t, &p);
         }
+    }
+
+    /// The STATUSTEXT for depth hold's floor starting to cut the depth asked, once each time.
+    pub fn take_floor_news(&mut self) -> Option<String> {
+        self.floor_news.take().map(|(asked, floor)| {
+            format!(
+                "DH_ALT_FLOOR: the seafloor in sight allows no deeper than {floor:.1} m (DH_ALT_MIN over it), not the {asked:.1} m asked"
+            )
+        })
     }
 
     /// A shortfall of authority found since the last call (once per speed flown).
@@ -308,7 +327,7 @@ impl Pilot {
         self.lag_param = lag_param(p);
         self.ident_config = ExcitationConfig::from_params(p);
         self.altitude = altitude;
-        self.floor = AltitudeConfig::from_params(p);
+        self.floor = floor_config(p);
         self.update_lead();
         Ok(())
     }
@@ -534,12 +553,18 @@ impl Pilot {
             _ => false,
         };
         let altitude = self.chase_altitude(t, state.is_some() && !speed_gated);
-        // Depth hold with a rangefinder: no deeper than DH_ALT_MIN over the seafloor.
-        let floor = match altitude {
-            None => altitude::floor(&self.floor, self.estimator.seafloor(), t),
-            Some(_) => None,
+        // Depth hold with a rangefinder (DH_ALT_FLOOR 1): no deeper than DH_ALT_MIN over the
+        // seafloor, said when it starts cutting the depth asked.
+        let floor = match (altitude, &self.floor) {
+            (None, Some(cfg)) => altitude::floor(cfg, self.estimator.seafloor(), t),
+            _ => None,
         };
         self.reference.set_deepest(floor);
+        let cut = self.reference.cut_by_floor(t);
+        if cut.is_some() && !self.floor_cutting && self.engaged {
+            self.floor_news = cut;
+        }
+        self.floor_cutting = cut.is_some();
         // The fins act DH_LAG_S after the sample: the laws run for that instant, on the
         // state predicted over the commands still in flight.
         let t_act = t + self.lead;
@@ -805,6 +830,44 @@ mod tests {
         let t = p.tick(0.0);
         assert_eq!(t.commands, Commands::NEUTRAL);
         assert!(t.depth.fault.is_some());
+    }
+
+    /// DH_ALT_FLOOR 1: a seafloor 2 m under a vehicle asked for 15 m stops the reference at
+    /// DH_ALT_MIN (1.5 m) over it, and says so once; DH_ALT_FLOOR 0 ignores the ranges.
+    #[test]
+    fn depth_holds_floor_cuts_the_depth_asked_and_says_so_once() {
+        for floor_on in [true, false] {
+            let mut params = ParamStore::daemon();
+            params.set("DH_DEPTH", 15.0).unwrap();
+            params
+                .set("DH_ALT_FLOOR", f32::from(u8::from(floor_on)))
+                .unwrap();
+            let mut p = Pilot::new(&params).unwrap();
+            feed(&mut p, 0.0, 10.0, 0.0);
+            p.engage(0.0).unwrap();
+            let mut told = Vec::new();
+            let mut deepest = 0.0f64;
+            for i in 1..3000 {
+                let t = i as f64 * 0.02;
+                feed(&mut p, t, 10.0, 0.0);
+                if i % 5 == 0 {
+                    p.estimator_mut().on_range(t, 2.0);
+                }
+                deepest = deepest.max(p.tick(t).reference.z);
+                told.extend(p.take_floor_news());
+            }
+            if floor_on {
+                assert_eq!(told.len(), 1, "{told:?}");
+                assert!(
+                    told[0].contains("10.5 m") && told[0].contains("15.0 m"),
+                    "{told:?}"
+                );
+                assert!((deepest - 10.5).abs() < 1e-3, "{deepest}");
+            } else {
+                assert!(told.is_empty(), "{told:?}");
+                assert!((deepest - 15.0).abs() < 1e-3, "{deepest}");
+            }
+        }
     }
 
     #[test]

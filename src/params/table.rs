@@ -210,7 +210,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     // --- altitude hold (bottom following) ---
     i(110, "DH_MODE", 0, 0, 1, "", "0 = hold depth (DH_DEPTH, DH_TRAJ); 1 = hold DH_ALT above the seafloor, from a downward DISTANCE_SENSOR (no range for DH_FS_TIMEOUT: FAILSAFE)"),
     f(111, "DH_ALT", 5.0, 0.5, 500.0, "m", "altitude hold: height above the seafloor (DH_MODE 1)"),
-    f(112, "DH_ALT_MIN", 1.5, 0.0, 100.0, "m", "altitude hold: below this altitude (two readings) the reference pulls up to it, over any other target; depth hold with a rangefinder: the reference goes no deeper than this over the seafloor; 0 = off"),
+    f(112, "DH_ALT_MIN", 1.5, 0.0, 100.0, "m", "altitude hold: below this altitude (two readings) the reference pulls up to it, over any other target; in depth hold too with DH_ALT_FLOOR 1; 0 = off"),
     f(113, "DH_ALT_TAU", 1.0, 0.0, 30.0, "s", "altitude hold: time constant of the seafloor estimate's low-pass"),
     f(114, "DH_ALT_GATE", 1.0, 0.05, 100.0, "m", "altitude hold: a reading putting the seafloor deeper than its estimate by more than this is an outlier until it persists DH_ALT_CONFIRM"),
     f(115, "DH_ALT_CONFIRM", 3.0, 0.0, 60.0, "s", "altitude hold: how long a deeper seafloor must persist to be believed (a run of long readings shorter than this is ignored)"),
@@ -221,6 +221,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     i(119, "DH_SPD_AUTO", 0, 0, 1, "", "1 = when the stern plane trims beyond 80 % of its travel at the speed flown, raise the speed (at most DH_U_MAX) until it trims at 60 %; the operator is told either way"),
     f(120, "DH_U_MAX", 2.0, 0.2, 10.0, "m/s", "the fastest DH_SPD_AUTO may fly"),
     f(121, "DH_KR_SPD", 1.54, 0.0, 10.0, "m/s", "the speed DH_KR was tuned at: the yaw-rate gain goes with the speed, DH_KR (DH_U0/DH_KR_SPD), as the hull's sway-yaw dynamics do; 0 = DH_KR at every speed"),
+    i(122, "DH_ALT_FLOOR", 0, 0, 1, "", "depth hold (DH_MODE 0) with a downward rangefinder: 1 = the reference goes no deeper than DH_ALT_MIN over the seafloor it sees (said once when it cuts the depth asked); 0 = ranges unused in depth hold (an autopilot may stream a rangefinder that sees no seafloor: ArduSub's SITL does)"),
 ];
 
 /// Cross-parameter rules of the daemon table.

@@ -68,6 +68,9 @@ impl Core {
         if let Some(end) = tick.and_then(|k| k.ident_end) {
             self.end_identification(end, out);
         }
+        if let Some(text) = self.pilot.take_floor_news() {
+            self.note(Level::Warn, &text, true, out);
+        }
         if let Some(short) = self.pilot.take_shortfall() {
             let u_max = self.params.get("DH_U_MAX");
             self.note(Level::Warn, &short.text(f64::from(u_max)), true, out);
