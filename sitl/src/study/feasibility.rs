@@ -6,9 +6,11 @@
 //!
 //! The rate a reference asks is its own, not the shaped one: the sine's A ω, the ramp's rate,
 //! and for the dive (a step) the dive-rate limit the daemon has in force at that speed
-//! (`LemmaLimits`), since a step is flown at that rate. A trim is taken through the water (the
-//! current only moves the vehicle over ground), with the draw's buoyancy and the mean of its
-//! pitch disturbance, at the draw's DH_U0.
+//! (`LemmaLimits`), since a step is flown at that rate. A trim is taken through the water, with
+//! the draw's buoyancy and the mean of its pitch disturbance, at the speed the fins see: the
+//! surge loop holds DH_U0 over ground (the DVL's), so a current along the track (the vehicle
+//! heads north) takes its component off the water speed — a following current leaves a slow
+//! vehicle's fins little to work with — and a cross current only adds a crab angle.
 
 use crate::plant::{Environment, Plant, Trim, trim_steady_dive};
 use crate::scenario::Scenario;
@@ -18,10 +20,14 @@ use depthhold::control::LemmaLimits;
 /// random moment and every transient must fit in it.
 pub const MARGIN_DEG: f64 = 3.0;
 
+/// The slowest water speed trimmed at (m/s): a current as fast as the vehicle leaves it none.
+const MIN_WATER_SPEED: f64 = 0.1;
+
 /// What the trim solver says of a draw on a reference, from the hardest to the easiest.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Class {
-    /// No level trim within the stern plane's travel (or the thrust's, or none at all).
+    /// No level trim within the stern plane's travel, the thrust's and DH_PITCH_MAX (or none
+    /// at all).
     InfeasibleLevel,
     /// Level flight is trimmable, the reference's dive or climb rate is not (the stern plane,
     /// or a pitch beyond DH_PITCH_MAX).
@@ -87,7 +93,8 @@ impl Feasibility {
 pub fn judge(scenario: &Scenario, rate_mps: f64, climbs: bool) -> Feasibility {
     let v = &scenario.vehicle;
     let params = &scenario.control.params;
-    let speed = f64::from(params.get("DH_U0"));
+    let ground = f64::from(params.get("DH_U0"));
+    let speed = (ground - v.environment.current_ned_m_s.x).max(MIN_WATER_SPEED);
     let pitch_max = f64::from(params.get("DH_PITCH_MAX"));
     let mut environment = Environment {
         current_ned_m_s: nalgebra::Vector3::zeros(),
@@ -109,7 +116,10 @@ pub fn judge(scenario: &Scenario, rate_mps: f64, climbs: bool) -> Feasibility {
         return infeasible;
     };
     let trim = |rate: f64| trim_steady_dive(&plant, speed, 50.0, rate, &environment).ok();
-    let Some(level) = trim(0.0).filter(|t| t.stern_within_limit && t.thrust_within_limit) else {
+    let flyable = |t: &Trim| {
+        t.stern_within_limit && t.thrust_within_limit && t.pitch_rad.to_degrees().abs() <= pitch_max
+    };
+    let Some(level) = trim(0.0).filter(flyable) else {
         return Feasibility {
             stern_level_deg: trim(0.0).map_or(f64::NAN, |t| t.stern_rad.to_degrees()),
             ..infeasible
@@ -130,12 +140,9 @@ pub fn judge(scenario: &Scenario, rate_mps: f64, climbs: bool) -> Feasibility {
         .iter()
         .map(|t| deg(t, |t| t.pitch_rad.to_degrees().abs()))
         .fold(0.0, f64::max);
-    let reachable = at_rate.iter().all(|t| {
-        t.as_ref()
-            .is_some_and(|t| t.stern_within_limit && t.thrust_within_limit)
-    });
+    let reachable = at_rate.iter().all(|t| t.as_ref().is_some_and(flyable));
     let travel = v.plant.stern.max.min(-v.plant.stern.min).to_degrees();
-    let class = if !reachable || pitch_at_rate.is_nan() || pitch_at_rate > pitch_max {
+    let class = if !reachable {
         Class::InfeasibleAtRate
     } else if stern_worst > travel - MARGIN_DEG {
         Class::Marginal

@@ -229,7 +229,8 @@ struct Start {
 
 /// The scenario file of `draw` flown by `law` on `reference` (the worst draws' replay files):
 /// the sine and the ramp from the draw's level trim at their first depth, when there is one
-/// (beyond the fins' travel too: the attitude it asks is where the draw starts).
+/// with the nose within 45° (beyond the fins' travel too: the attitude it asks is where the
+/// draw starts); else at rest, level.
 pub fn scenario_text(
     seed: u64,
     draw: &Draw,
@@ -251,8 +252,12 @@ pub fn scenario_text(
                 moment_noise_std_nm: nalgebra::Vector3::zeros(),
                 ..v.environment
             };
-            trim_level_flight(&plant, draw.u0_mps, depth, &calm).ok()
-        });
+            // At the water speed the surge loop's ground speed leaves (the vehicle heads north).
+            let water = draw.u0_mps - draw.current_ned_mps[0];
+            trim_level_flight(&plant, water, depth, &calm).ok()
+        })
+        // A trim at a crawl can converge on a nonsense branch (the nose past the vertical).
+        .filter(|t| t.pitch_rad.abs() < 45f64.to_radians());
     Ok(match trim {
         Some(t) => draw.text_from(
             seed,
