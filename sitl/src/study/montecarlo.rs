@@ -31,7 +31,7 @@ use crate::plant::trim_level_flight;
 use crate::rng::Rng;
 use crate::scenario::Scenario;
 use crate::sim::law_name;
-use depthhold::control::Law;
+use depthhold::control::{Law, RefLimits, ReferenceGenerator};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -360,6 +360,7 @@ pub fn fly(seed: u64, draw: &Draw, reference: Reference, law: Law) -> Result<Out
     let (rate, climbs) = reference.rate(&s);
     let feasibility = feasibility::judge(&s, rate, climbs);
     let run = super::fly(&s, &s.control.params, &run_name(draw, reference))?;
+    let rms_shaped_m = shaped_rms(&s, &run);
     let m = &run.metrics;
     Ok(Outcome {
         draw: draw.index,
@@ -369,9 +370,39 @@ pub fn fly(seed: u64, draw: &Draw, reference: Reference, law: Law) -> Result<Out
         max_abs_err_m: m.max_abs_err_m,
         max_pitch_deg: m.max_pitch_deg,
         diverged: m.diverged,
-        rms_shaped_m: m.rms_track_m,
+        rms_shaped_m,
         feasibility,
     })
+}
+
+/// The run's RMS error (m) over its scoring window against the reference generator alone: the
+/// target shaped by the rate limits in force, started from the vehicle's first depth at rest
+/// as the daemon engages. Not the run's own z_d, which stays where the speed gate held it: a
+/// vehicle stalled at the surface would track a reference stalled with it.
+fn shaped_rms(s: &Scenario, run: &crate::sim::SimRun) -> f64 {
+    let Some(first) = run.rows.first() else {
+        return f64::NAN;
+    };
+    let limits = RefLimits::from_params(&s.control.params);
+    let Ok(mut shaped) = ReferenceGenerator::new(limits, run.reference.target.clone()) else {
+        return f64::NAN;
+    };
+    if shaped.engage(first.t, first.z.max(0.0), 0.0).is_err() {
+        return f64::NAN;
+    }
+    let (mut sum, mut n) = (0.0, 0usize);
+    for r in &run.rows {
+        let z = shaped.step(r.t).z;
+        if r.t >= s.score_from_s {
+            sum += (r.z - z).powi(2);
+            n += 1;
+        }
+    }
+    if n == 0 {
+        f64::NAN
+    } else {
+        (sum / n as f64).sqrt()
+    }
 }
 
 /// Every run as one CSV line under [`CSV_HEADER`]: the outcome and the draw's perturbation
