@@ -150,7 +150,8 @@ fn a_slope_steeper_than_the_reference_may_climb_is_not_followed() {
 
 /// Depth hold (DH_MODE 0) at 15 m over the shoaling seafloor, the rangefinder on and
 /// DH_ALT_FLOOR 1: DH_ALT_MIN is a floor there too — the reference climbs to stay 1.5 m over
-/// the bottom and holds 6.5 m over the 8 m shelf, the vehicle never nearer it than 1.2 m. With
+/// the bottom and holds 6.5 m over the 8 m shelf, the vehicle never nearer it than 1 m (1.23 m
+/// measured: the reference climbs with the slope at its limits, a little behind it). With
 /// DH_ALT_FLOOR 0 (the default) it flies on at 15 m through the seafloor (the plant has no
 /// bottom to stop it), as depth hold did before.
 #[test]

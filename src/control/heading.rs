@@ -57,8 +57,9 @@ impl HeadingConfig {
 /// moment `N_uv u v`, the lift of the fins `N_ur u r`) are a force per mass that goes with u, so
 /// their rates do; a rate loop of fixed bandwidth that is fast enough at the tuning speed is
 /// overtaken by them faster (REMUS at 2.2 m/s with k_r 2: the rudder cycled ±5–14° with 0.1–0.2 s
-/// of fin lag or ×0.7 of rudder), and is needlessly stiff slower (the rudder's sensor noise
-/// `k_r/(b_r u0²)` grows as 1/u0² with a fixed k_r, as 1/u0 with this one).
+/// of fin lag or ×0.7 of rudder); slower, a gain stiff enough for 2.2 m/s would be needlessly
+/// noisy (the rudder's share of the rate sensor's noise, `k_r/(b_r u0²)`, grows as 1/u0² with a
+/// fixed k_r, as 1/u0 with this one; at 0.8 m/s k_r is 2.1/s, about the 2/s fixed before).
 pub fn scheduled_kr(kr: f64, u0: f64, tuned_at: f64) -> f64 {
     if tuned_at > 0.0 {
         kr * u0 / tuned_at

@@ -207,9 +207,12 @@ pub struct Pilot {
     altitude: Option<AltitudeConfig>,
     /// DH_ALT_FLOOR 1: DH_ALT_MIN and DH_FS_TIMEOUT for depth hold's floor over the seafloor.
     floor: Option<AltitudeConfig>,
-    /// The floor cut the depth asked at the last tick.
-    floor_cutting: bool,
-    /// The floor started cutting the depth asked, not yet told: (asked, floor) (m).
+    /// The floor in force while engaged (m): the last one a fresh range gave, kept while the
+    /// range is lost (the bottom it saw is still there).
+    last_floor: Option<f64>,
+    /// The floor's cut has been told since the engagement or the last parameter change.
+    floor_told: bool,
+    /// The floor cut the depth asked, not yet told: (asked, floor) (m).
     floor_news: Option<(f64, f64)>,
     /// The parameters as set (DH_SPD_AUTO may fly another DH_U0 than theirs).
     base: ParamStore,
@@ -260,7 +263,8 @@ impl Pilot {
             frozen: false,
             altitude: altitude_config(p),
             floor: floor_config(p),
-            floor_cutting: false,
+            last_floor: None,
+            floor_told: false,
             floor_news: None,
             base: p.clone(),
             envelope: Envelope::new(EnvelopeConfig::from_params(p)),
@@ -290,7 +294,8 @@ impl Pilot {
         }
     }
 
-    /// The STATUSTEXT for depth hold's floor starting to cut the depth asked, once each time.
+    /// The STATUSTEXT for depth hold's floor cutting the depth asked: once per engagement and
+    /// parameter change.
     pub fn take_floor_news(&mut self) -> Option<String> {
         self.floor_news.take().map(|(asked, floor)| {
             format!(
@@ -328,6 +333,11 @@ impl Pilot {
         self.ident_config = ExcitationConfig::from_params(p);
         self.altitude = altitude;
         self.floor = floor_config(p);
+        // A new depth asked (or a changed floor) is told afresh if the floor cuts it.
+        self.floor_told = false;
+        if self.floor.is_none() {
+            self.last_floor = None;
+        }
         self.update_lead();
         Ok(())
     }
@@ -374,6 +384,8 @@ impl Pilot {
         self.depth.reset();
         self.surge.reset();
         self.gated_at = None;
+        self.last_floor = None;
+        self.floor_told = false;
         self.envelope.start(t);
         self.engaged = true;
         Ok(())
@@ -388,6 +400,8 @@ impl Pilot {
         }
         self.envelope.stop();
         self.engaged = false;
+        self.last_floor = None;
+        self.floor_told = false;
         self.heading.disengage();
         self.ident = None;
         self.ident_phase = None;
@@ -556,15 +570,18 @@ impl Pilot {
         // Depth hold with a rangefinder (DH_ALT_FLOOR 1): no deeper than DH_ALT_MIN over the
         // seafloor, said when it starts cutting the depth asked.
         let floor = match (altitude, &self.floor) {
-            (None, Some(cfg)) => altitude::floor(cfg, self.estimator.seafloor(), t),
+            (None, Some(cfg)) if self.engaged => {
+                let fresh = altitude::floor(cfg, self.estimator.seafloor(), t);
+                self.last_floor = fresh.or(self.last_floor);
+                self.last_floor
+            }
             _ => None,
         };
         self.reference.set_deepest(floor);
-        let cut = self.reference.cut_by_floor(t);
-        if cut.is_some() && !self.floor_cutting && self.engaged {
-            self.floor_news = cut;
+        if let (Some(cut), false) = (self.reference.cut_by_floor(t), self.floor_told) {
+            self.floor_news = Some(cut);
+            self.floor_told = true;
         }
-        self.floor_cutting = cut.is_some();
         // The fins act DH_LAG_S after the sample: the laws run for that instant, on the
         // state predicted over the commands still in flight.
         let t_act = t + self.lead;
@@ -573,7 +590,9 @@ impl Pilot {
             // vehicle pitches up into a stall — but never more than GATE_BAND from where it
             // closed (the follower is not stepped).
             (Some(z), Some(s)) if speed_gated => RefSample {
-                z: s.z.clamp(z - GATE_BAND, z + GATE_BAND),
+                z: s.z
+                    .clamp(z - GATE_BAND, z + GATE_BAND)
+                    .min(floor.unwrap_or(f64::INFINITY)),
                 ..RefSample::default()
             },
             _ => self.reference.step(t_act),
@@ -833,7 +852,8 @@ mod tests {
     }
 
     /// DH_ALT_FLOOR 1: a seafloor 2 m under a vehicle asked for 15 m stops the reference at
-    /// DH_ALT_MIN (1.5 m) over it, and says so once; DH_ALT_FLOOR 0 ignores the ranges.
+    /// DH_ALT_MIN (1.5 m) over it, and says so once, though the range comes and goes (every
+    /// other second it is lost: the last floor is kept); DH_ALT_FLOOR 0 ignores the ranges.
     #[test]
     fn depth_holds_floor_cuts_the_depth_asked_and_says_so_once() {
         for floor_on in [true, false] {
@@ -850,7 +870,8 @@ mod tests {
             for i in 1..3000 {
                 let t = i as f64 * 0.02;
                 feed(&mut p, t, 10.0, 0.0);
-                if i % 5 == 0 {
+                let lost = (i / 50) % 2 == 1;
+                if i % 5 == 0 && !lost {
                     p.estimator_mut().on_range(t, 2.0);
                 }
                 deepest = deepest.max(p.tick(t).reference.z);

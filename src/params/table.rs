@@ -226,6 +226,12 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
 
 /// Cross-parameter rules of the daemon table.
 fn daemon_check(s: &ParamStore) -> Result<(), String> {
+    let kr_spd = s.get("DH_KR_SPD");
+    if kr_spd != 0.0 && kr_spd < 0.2 {
+        return Err(format!(
+            "DH_KR_SPD ({kr_spd} m/s) must be 0 (DH_KR at every speed) or a speed of at least 0.2 m/s: the yaw-rate gain goes as DH_U0/DH_KR_SPD"
+        ));
+    }
     let lag = s.get("DH_LAG_S");
     if lag < 0.0 && lag != -1.0 {
         return Err(format!(
@@ -269,6 +275,16 @@ mod tests {
             assert!(d.name.starts_with("DH_"), "{} lacks the DH_ prefix", d.name);
             assert!(seen.insert(d.name), "{} appears twice", d.name);
         }
+    }
+
+    #[test]
+    fn a_yaw_rate_tuning_speed_near_zero_is_refused_with_the_reason() {
+        let mut s = ParamStore::daemon();
+        let err = s.set("DH_KR_SPD", 0.01).unwrap_err().to_string();
+        assert!(err.contains("DH_KR_SPD") && err.contains("0.2"), "{err}");
+        assert_eq!(s.get("DH_KR_SPD"), 1.54);
+        s.set("DH_KR_SPD", 0.0).unwrap();
+        s.set("DH_KR_SPD", 0.2).unwrap();
     }
 
     #[test]

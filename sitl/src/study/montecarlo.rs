@@ -22,8 +22,8 @@
 //!
 //! A run **fails** when it diverged (|e| passed 20 m or the state was not finite), looped
 //! (|pitch| reached [`LOOP_PITCH_DEG`]: Euler pitch cannot read past 90°, a loop's top), or its
-//! RMS error against the reference as given exceeds [`FAIL_RMS_M`]. Its RMS error against the
-//! shaped reference (what the rate limits let the vehicle fly) is recorded beside it.
+//! RMS error exceeds [`FAIL_RMS_M`] against the shaped reference (what the rate limits let the
+//! vehicle fly) or, where the daemon's rate limit allows the reference as given, against that.
 
 use super::StudyError;
 use super::feasibility::{self, Class, Feasibility};
@@ -303,17 +303,15 @@ impl Outcome {
         self.max_pitch_deg >= LOOP_PITCH_DEG
     }
 
-    /// Failed: diverged, looped, or more than [`FAIL_RMS_M`] RMS off the reference — as given
-    /// where the daemon's rate limit lets it be flown as given, else the shaped one (the
-    /// reference the limit lets the vehicle fly). Shaped alone would pass a vehicle the speed
-    /// gate kept at the surface: its reference stayed there too.
+    /// Failed: diverged, looped, or more than [`FAIL_RMS_M`] RMS off the shaped reference (the
+    /// reference generator's, which the rate limits in force let the vehicle fly) — and, where
+    /// the daemon's rate limit lets the reference be flown as given, off that one too. A score
+    /// that could not be made (NaN) fails.
     pub fn failed(&self) -> bool {
-        let rms = if self.feasibility.within_rate_limit() {
-            self.rms_m.max(self.rms_shaped_m)
-        } else {
-            self.rms_shaped_m
-        };
-        self.broke_down() || rms.is_nan() || rms > FAIL_RMS_M
+        let over = |rms: f64| rms.is_nan() || rms > FAIL_RMS_M;
+        self.broke_down()
+            || over(self.rms_shaped_m)
+            || (self.feasibility.within_rate_limit() && over(self.rms_m))
     }
 
     /// Failed against the reference as given (a sine faster than a slow vehicle may dive

@@ -158,8 +158,9 @@ struct Settings {
     tlm_trim: bool,
     /// DH_LAG_S −1: the loop delay is measured (TIMESYNC).
     lag_measured: bool,
-    /// DH_MODE 1: altitude hold (DISTANCE_SENSOR asked for).
-    altitude: bool,
+    /// DISTANCE_SENSOR asked for: altitude hold (DH_MODE 1) or depth hold's floor over the
+    /// seafloor (DH_ALT_FLOOR 1).
+    ranges: bool,
 }
 
 impl Settings {
@@ -178,7 +179,7 @@ impl Settings {
             sign_tlm: p.get_int("DH_SIGN_TLM") == 1,
             tlm_trim: p.get_int("DH_TLM_TRIM") == 1,
             lag_measured: p.get("DH_LAG_S") < 0.0,
-            altitude: p.get_int("DH_MODE") == 1,
+            ranges: p.get_int("DH_MODE") == 1 || p.get_int("DH_ALT_FLOOR") == 1,
         }
     }
 }

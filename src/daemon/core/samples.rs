@@ -356,7 +356,7 @@ impl Core {
             self.settings.rate_hz,
             &mut msgs,
         );
-        if self.settings.altitude {
+        if self.settings.ranges {
             self.streams
                 .ask_at(wall, telemetry::RANGE_ID, telemetry::RANGE_HZ, &mut msgs);
         }

@@ -1548,6 +1548,40 @@ fn steps_ranged(r: &mut Rig, n: usize, z: f64, range_m: Option<f64>) {
     }
 }
 
+/// Depth hold with DH_ALT_FLOOR 1: DISTANCE_SENSOR is asked for as in altitude hold, and a
+/// seafloor 2 m under the vehicle asked for 15 m stops the reference 1.5 m over it, told once.
+#[test]
+fn depth_holds_floor_asks_for_ranges_and_tells_the_ground_station_once() {
+    let mut r = Rig::new(&[
+        ("DH_DEPTH", 15.0),
+        ("DH_ALT_FLOOR", 1.0),
+        ("DH_ALT_MIN", 1.5),
+        ("DH_FS_TRACK", 0.0),
+        ("DH_SPD_GATE", 0.0),
+    ]);
+    r.boot();
+    r.steps(100, 10.0, 0.0);
+    let asked = r.take_sent().iter().any(|o| {
+        matches!(&o.msg, MavMessage::COMMAND_LONG(c)
+            if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL
+                && c.param1 == 132.0 && c.param2 == 100_000.0)
+    });
+    assert!(asked, "DISTANCE_SENSOR at 10 Hz");
+    r.heartbeat(true);
+    steps_ranged(&mut r, 1500, 10.0, Some(2.0));
+    assert_eq!(r.core.state(), State::Engaged);
+    let told: Vec<String> = r
+        .texts()
+        .into_iter()
+        .filter(|t| t.contains("DH_ALT_FLOOR"))
+        .collect();
+    assert_eq!(told.len(), 1, "{told:?}");
+    assert!(
+        told[0].contains("10.5 m") && told[0].contains("15.0 m"),
+        "{told:?}"
+    );
+}
+
 #[test]
 fn altitude_hold_chases_the_seafloor_ignores_a_run_of_long_readings_and_fails_safe_without_range() {
     let mut r = Rig::new(&[

@@ -398,7 +398,7 @@ impl Core {
             self.attitude_rate.reset();
             self.depth_rate.reset();
             self.request_streams(wall, out);
-        } else if self.settings.altitude && !old.altitude && self.identity.autopilot().is_some() {
+        } else if self.settings.ranges && !old.ranges && self.identity.autopilot().is_some() {
             let mut msgs = Vec::new();
             self.streams
                 .ask_at(wall, telemetry::RANGE_ID, telemetry::RANGE_HZ, &mut msgs);
