@@ -1538,6 +1538,15 @@ fn pull_up(depth: f64) -> AltitudeGoal {
     AltitudeGoal::PullUp { depth }
 }
 
+/// Whether DISTANCE_SENSOR (132) was asked for at the sensor's 10 Hz since the last look.
+fn asked_for_ranges(r: &mut Rig) -> bool {
+    r.take_sent().iter().any(|o| {
+        matches!(&o.msg, MavMessage::COMMAND_LONG(c)
+            if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL
+                && c.param1 == 132.0 && c.param2 == 100_000.0)
+    })
+}
+
 /// `n` ticks at depth `z`, level, a range every fifth (10 Hz) from `range_m` (`None`: none).
 fn steps_ranged(r: &mut Rig, n: usize, z: f64, range_m: Option<f64>) {
     for k in 0..n {
@@ -1561,12 +1570,7 @@ fn depth_holds_floor_asks_for_ranges_and_tells_the_ground_station_once() {
     ]);
     r.boot();
     r.steps(100, 10.0, 0.0);
-    let asked = r.take_sent().iter().any(|o| {
-        matches!(&o.msg, MavMessage::COMMAND_LONG(c)
-            if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL
-                && c.param1 == 132.0 && c.param2 == 100_000.0)
-    });
-    assert!(asked, "DISTANCE_SENSOR at 10 Hz");
+    assert!(asked_for_ranges(&mut r), "DISTANCE_SENSOR at 10 Hz");
     r.heartbeat(true);
     steps_ranged(&mut r, 1500, 10.0, Some(2.0));
     assert_eq!(r.core.state(), State::Engaged);
@@ -1602,12 +1606,7 @@ fn altitude_hold_chases_the_seafloor_ignores_a_run_of_long_readings_and_fails_sa
         MavResult::MAV_RESULT_ACCEPTED,
     ));
     // DISTANCE_SENSOR is asked for at the sensor's 10 Hz, not the control rate.
-    let asked = r.take_sent().iter().any(|o| {
-        matches!(&o.msg, MavMessage::COMMAND_LONG(c)
-            if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL
-                && c.param1 == 132.0 && c.param2 == 100_000.0)
-    });
-    assert!(asked, "DISTANCE_SENSOR at 10 Hz");
+    assert!(asked_for_ranges(&mut r), "DISTANCE_SENSOR at 10 Hz");
     r.heartbeat(true);
     // 10 m deep over a seafloor at 20 m: the reference heads for 15 m.
     steps_ranged(&mut r, 100, 10.0, Some(10.0));
