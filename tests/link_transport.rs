@@ -1,5 +1,7 @@
-//! The daemon's `Link` over real loopback sockets: a udpin round trip with a raw UDP peer,
-//! tcpout/tcpin surviving the peer going away and coming back, and shutdown waking a reader.
+//! The daemon's `Link` over real loopback sockets and pseudo-terminals: a udpin round trip
+//! with a raw UDP peer, tcpout/tcpin surviving the peer going away and coming back, a signed
+//! serial link surviving its device vanishing and coming back (a USB autopilot rebooting),
+//! and shutdown waking a reader.
 //! Every wait is bounded (10 s) so a broken link fails the test instead of hanging it; no
 //! assertion depends on how fast anything is.
 
@@ -333,6 +335,111 @@ async fn a_missing_serial_device_is_retried_not_fatal() {
         link.send(&header(1, 192), &param_value()).await,
         Err(SendError::NotConnected { .. })
     ));
+    link.shutdown();
+    timeout(LIMIT, reader).await.unwrap().unwrap();
+}
+
+/// The autopilot's end of a pseudo-terminal pair, the link's end behind a stable path (as
+/// udev's /dev/serial/by-id names a USB autopilot).
+struct Pty {
+    master: serialport::TTYPort,
+}
+
+impl Pty {
+    fn plug(path: &std::path::Path) -> Self {
+        let (mut master, slave) = serialport::TTYPort::pair().unwrap();
+        use serialport::SerialPort;
+        master.set_timeout(Duration::from_millis(50)).unwrap();
+        let _ = std::fs::remove_file(path);
+        std::os::unix::fs::symlink(slave.name().unwrap(), path).unwrap();
+        drop(slave);
+        Self { master }
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        use std::io::Write;
+        self.master.write_all(bytes).unwrap();
+    }
+
+    /// Read until a frame decodes (bounded).
+    fn read_frame(&mut self) -> (Vec<u8>, depthhold::link::frame::Decoded) {
+        use std::io::Read;
+        let mut buf = Vec::new();
+        let end = std::time::Instant::now() + LIMIT;
+        loop {
+            let mut chunk = [0u8; 512];
+            if let Ok(n) = self.master.read(&mut chunk) {
+                buf.extend_from_slice(&chunk[..n]);
+            }
+            if let Some(d) = decode_datagram(&buf).into_iter().next() {
+                return (buf, d);
+            }
+            assert!(std::time::Instant::now() < end, "no frame from the link");
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_signed_serial_link_survives_its_device_vanishing_and_coming_back() {
+    use depthhold::link::frame::Signer;
+    use depthhold::link::signing::{Signature, SigningKey, check_frame, timestamp_at};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ttyACM0");
+    let key = SigningKey::from_passphrase("depthhold serial");
+    let url = format!("serial:{}:57600", path.display());
+    let link = Arc::new(Link::new(url.parse().unwrap(), quick()).with_signing(key.clone(), 7, 0));
+    let mut autopilot = FrameEncoder::new(MavlinkVersion::V2);
+    let now = timestamp_at(std::time::SystemTime::now());
+    autopilot.set_signer(Some(Signer::new(key.clone(), 1, now)));
+    let mut pty = Pty::plug(&path);
+    let reader_link = link.clone();
+    let (tx, mut rx) = mpsc::unbounded_channel();
+    let reader = tokio::spawn(async move {
+        while let Ok(m) = reader_link.recv_signed().await {
+            if tx.send(m).is_err() {
+                break;
+            }
+        }
+    });
+    wait_until("the device opened", || link.is_connected()).await;
+    for round in 0..2u32 {
+        // The autopilot's signed HEARTBEAT comes out marked signed...
+        let frame = autopilot
+            .encode(&header(1, 1), &heartbeat_with_mode(19 + round))
+            .unwrap();
+        pty = tokio::task::spawn_blocking(move || {
+            pty.write(&frame);
+            pty
+        })
+        .await
+        .unwrap();
+        let (h, m, signed) = timeout(LIMIT, rx.recv()).await.unwrap().unwrap();
+        assert_eq!((h.system_id, mode_of(&m), signed), (1, 19 + round, true));
+        // ...and what the link sends is signed with our key as link 7.
+        link.send(&header(1, 192), &param_value()).await.unwrap();
+        let (bytes, d, back) = tokio::task::spawn_blocking(move || {
+            let (bytes, d) = pty.read_frame();
+            (bytes, d, pty)
+        })
+        .await
+        .unwrap();
+        pty = back;
+        assert_eq!(d.msg, param_value());
+        assert!(matches!(
+            check_frame(&bytes[d.span.clone()], &key),
+            Signature::Valid { link_id: 7, .. }
+        ));
+        if round == 0 {
+            // Unplugged: the device disappears; the link notices, retries, and opens it
+            // again once it is back at the same path.
+            drop(pty);
+            std::fs::remove_file(&path).unwrap();
+            wait_until("the loss noticed", || link.stats().losses >= 1).await;
+            wait_until("an open refused", || link.stats().failed_attempts >= 1).await;
+            pty = Pty::plug(&path);
+            wait_until("reopened", || link.stats().connects >= 2).await;
+        }
+    }
     link.shutdown();
     timeout(LIMIT, reader).await.unwrap().unwrap();
 }

@@ -14,4 +14,5 @@ pub mod sensors;
 pub mod serve;
 pub mod sim;
 pub mod study;
+pub mod uart;
 pub mod vehicle;

@@ -46,6 +46,72 @@ enum Command {
     /// The backstepping loop linearised about level flight at each speed: its modes (pole,
     /// damping ratio, natural frequency), the least damped first.
     Modes(ModesArgs),
+    /// A serial line between two pseudo-terminals at a baud (ArduSub's `-P DEV:BAUD` on one
+    /// end, `depthhold run --connect serial:DEV:BAUD` on the other); prints the two paths.
+    /// `unplug` / `replug` on standard input take the companion's device away and back.
+    Uart(UartArgs),
+}
+
+#[derive(Args)]
+struct UartArgs {
+    /// Bits per second each way (8N1: baud / 10 bytes a second); 0 = unlimited, like USB.
+    #[arg(long, default_value_t = 57_600)]
+    baud: u32,
+    /// Vehicle seconds per wall second of the autopilot on the line (its `-s`): the line
+    /// then carries speedup × baud per wall second.
+    #[arg(long, default_value_t = 1.0, value_parser = parse_speedup)]
+    speedup: f64,
+    /// Chance of each bit arriving flipped (e.g. 1e-5, a long cable).
+    #[arg(long, default_value_t = 0.0, value_parser = parse_chance)]
+    bit_errors: f64,
+    /// Chance of each byte being lost.
+    #[arg(long, default_value_t = 0.0, value_parser = parse_chance)]
+    byte_loss: f64,
+    /// Directory of the two device links `autopilot` and `companion` (default: a new one
+    /// under the temporary directory).
+    #[arg(long)]
+    dir: Option<PathBuf>,
+    /// Write the line's counters here as JSON, every wall second.
+    #[arg(long)]
+    stats: Option<PathBuf>,
+    /// Seconds between status lines on standard error (0: none).
+    #[arg(long, default_value_t = 10.0)]
+    status_every: f64,
+    /// Seed of the bit errors and losses.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+fn parse_speedup(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && (0.01..=1000.0).contains(&v) => Ok(v),
+        _ => Err(format!("{s:?}: want a speed-up from 0.01 to 1000")),
+    }
+}
+
+fn parse_chance(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
+        _ => Err(format!("{s:?}: want a probability from 0 to 1")),
+    }
+}
+
+fn cmd_uart(a: &UartArgs) -> Result<()> {
+    let dir = a.dir.clone().unwrap_or_else(|| {
+        std::env::temp_dir().join(format!("depthhold-uart-{}", std::process::id()))
+    });
+    depthhold_sitl::uart::run(&depthhold_sitl::uart::UartOptions {
+        spec: depthhold_sitl::uart::line::LineSpec {
+            baud: a.baud,
+            speedup: a.speedup,
+            bit_error_rate: a.bit_errors,
+            byte_loss: a.byte_loss,
+        },
+        dir,
+        stats: a.stats.clone(),
+        status_every: a.status_every,
+        seed: a.seed,
+    })
 }
 
 #[derive(Args)]
@@ -541,6 +607,7 @@ fn main() -> Result<ExitCode> {
         Command::Demo(a) => cmd_demo(&a),
         Command::Reproduce(a) => cmd_reproduce(&a).map(|()| ExitCode::SUCCESS),
         Command::Modes(a) => cmd_modes(&a).map(|()| ExitCode::SUCCESS),
+        Command::Uart(a) => cmd_uart(&a).map(|()| ExitCode::SUCCESS),
     }
 }
 

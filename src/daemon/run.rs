@@ -104,10 +104,6 @@ pub enum RunError {
     Runtime(std::io::Error),
     #[error("{0}")]
     Key(#[from] KeyError),
-    #[error(
-        "--signing-key needs a udpin or udpout link ({0} is not signed by depthhold: sign on the router in front of it)"
-    )]
-    SigningLink(String),
 }
 
 /// Counters and measurements a test or the benchmark can read while the daemon runs.
@@ -251,9 +247,6 @@ fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
     }
     let signing = match &opts.signing_key {
         Some(path) => {
-            if !Link::can_sign(&opts.connect) {
-                return Err(RunError::SigningLink(opts.connect.to_string()));
-            }
             let key = SigningKey::load(path)?;
             Some((
                 key,
@@ -479,7 +472,7 @@ fn note_send_failure(stats: &Stats, e: &SendError) -> bool {
             debug!(error = %e, "not sent");
         }
         SendError::Closed { .. } => return true,
-        SendError::Write { .. } | SendError::Encode { .. } | SendError::Io { .. } => {
+        SendError::Encode { .. } | SendError::Io { .. } => {
             warn!(error = %e, "send failed");
         }
     }

@@ -1,6 +1,6 @@
-//! MAVLink frames ↔ bytes for a socket the caller owns (the daemon's UDP link, the SITL's
-//! multi-client UDP server):
-//! every frame of one datagram decoded, and messages encoded with our own sequence counter.
+//! MAVLink frames ↔ bytes for a socket or device the caller owns (the daemon's links, the
+//! SITL's multi-client UDP server): every frame of one datagram, or of a byte stream's buffer
+//! (serial, TCP), decoded, and messages encoded with our own sequence counter.
 //! Pure: no socket, no clock. Malformed input (garbage, truncated frames, bad CRCs, unknown
 //! message ids, payloads the dialect refuses) is skipped, never a panic.
 //!
@@ -36,56 +36,132 @@ pub fn decode_datagram(bytes: &[u8]) -> Vec<Decoded> {
 pub fn decode_datagram_into(bytes: &[u8], out: &mut Vec<Decoded>) -> usize {
     let before = out.len();
     let mut pos = 0;
-    while let Some(offset) = bytes[pos..]
-        .iter()
-        .position(|&b| b == MAV_STX || b == MAV_STX_V2)
-    {
-        let start = pos + offset;
-        let rest = &bytes[start..];
-        let Some(len) = frame_len(rest).filter(|&len| len <= rest.len()) else {
-            pos = start + 1;
-            continue;
-        };
-        if bad_checksum(&rest[..len]) {
-            pos = start + 1;
-            continue;
-        }
-        let version = if rest[0] == MAV_STX_V2 {
-            MavlinkVersion::V2
-        } else {
-            MavlinkVersion::V1
-        };
-        let mut reader = MavlinkReader::with_capacity(len, &rest[..len]);
-        match reader.read_any_message::<MavMessage>() {
-            Ok((header, msg)) => {
-                out.push(Decoded {
-                    header,
-                    msg,
-                    version,
-                    span: start..start + len,
-                });
-                pos = start + len;
+    while let Some(start) = next_start(bytes, pos) {
+        pos = match candidate_at(bytes, start) {
+            Candidate::Frame(d) => {
+                let end = d.span.end;
+                out.push(d);
+                end
             }
-            // The frame checked out (CRC, known id) but its payload did not parse, e.g. an enum
-            // value this dialect lacks: skip the whole frame.
-            Err(MessageReadError::Parse(_)) => pos = start + len,
-            // No valid frame starts here.
-            Err(MessageReadError::Io(_)) => pos = start + 1,
-        }
+            Candidate::Unparsed(end) => end,
+            // A datagram never grows: a frame cut at its end is garbage.
+            Candidate::None | Candidate::BadCrc | Candidate::Incomplete => start + 1,
+        };
     }
     out.len() - before
 }
 
-/// The candidate `frame` (its claimed length) carries a message id the dialect does not know,
-/// or a checksum that is wrong for the one it names. Such a candidate is not handed to the reader, which would
+/// What [`decode_stream_into`] did with a stream's buffered bytes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StreamDecode {
+    /// Bytes at the front of the buffer that are done with (decoded or skipped): drop them.
+    /// What follows is the beginning of a frame still arriving.
+    pub consumed: usize,
+    /// Candidates of a known message whose checksum was wrong (a frame damaged on the line,
+    /// or a start marker inside another frame's bytes after a loss).
+    pub bad_crc: u64,
+}
+
+/// Every complete valid frame of a byte stream's buffer (a serial line, TCP), appended to
+/// `out` with spans into `bytes`. Unlike a datagram, a frame cut at the end is kept for the
+/// next read; after a damaged frame the search goes on one byte later, so the stream
+/// re-synchronises on the next good frame.
+pub fn decode_stream_into(bytes: &[u8], out: &mut Vec<Decoded>) -> StreamDecode {
+    let mut result = StreamDecode::default();
+    let mut pos = 0;
+    while let Some(start) = next_start(bytes, pos) {
+        pos = match candidate_at(bytes, start) {
+            Candidate::Frame(d) => {
+                let end = d.span.end;
+                out.push(d);
+                end
+            }
+            Candidate::Unparsed(end) => end,
+            Candidate::BadCrc => {
+                result.bad_crc += 1;
+                start + 1
+            }
+            Candidate::None => start + 1,
+            Candidate::Incomplete => {
+                result.consumed = start;
+                return result;
+            }
+        };
+    }
+    result.consumed = bytes.len();
+    result
+}
+
+fn next_start(bytes: &[u8], from: usize) -> Option<usize> {
+    bytes[from..]
+        .iter()
+        .position(|&b| b == MAV_STX || b == MAV_STX_V2)
+        .map(|offset| from + offset)
+}
+
+/// A start marker at `start`, judged. Short-lived (one per start marker, moved straight
+/// into the output), so the frame is not boxed.
+#[allow(clippy::large_enum_variant)]
+enum Candidate {
+    Frame(Decoded),
+    /// A frame that checked out (CRC, known id) but whose payload did not parse, e.g. an enum
+    /// value this dialect lacks: skip the whole frame, up to this offset.
+    Unparsed(usize),
+    /// A known message id with a wrong checksum.
+    BadCrc,
+    /// Not a frame of ours (unknown id, or the reader refused it).
+    None,
+    /// The header, or the frame it claims, runs past the end of the bytes.
+    Incomplete,
+}
+
+fn candidate_at(bytes: &[u8], start: usize) -> Candidate {
+    let rest = &bytes[start..];
+    let Some(len) = frame_len(rest) else {
+        return Candidate::Incomplete;
+    };
+    if len > rest.len() {
+        return Candidate::Incomplete;
+    }
+    match checksum(&rest[..len]) {
+        Check::Ok => {}
+        Check::UnknownId => return Candidate::None,
+        Check::Bad => return Candidate::BadCrc,
+    }
+    let version = if rest[0] == MAV_STX_V2 {
+        MavlinkVersion::V2
+    } else {
+        MavlinkVersion::V1
+    };
+    let mut reader = MavlinkReader::with_capacity(len, &rest[..len]);
+    match reader.read_any_message::<MavMessage>() {
+        Ok((header, msg)) => Candidate::Frame(Decoded {
+            header,
+            msg,
+            version,
+            span: start..start + len,
+        }),
+        Err(MessageReadError::Parse(_)) => Candidate::Unparsed(start + len),
+        Err(MessageReadError::Io(_)) => Candidate::None,
+    }
+}
+
+enum Check {
+    Ok,
+    UnknownId,
+    Bad,
+}
+
+/// The candidate `frame` (its claimed length): a message id the dialect does not know, or a
+/// checksum that is wrong for the one it names, is not handed to the reader, which would
 /// search the rest of it for another start marker: a datagram full of start bytes then cost
 /// O(n · 280²) (a 31 KB one took a second; found by the `datagram` fuzz target).
-fn bad_checksum(frame: &[u8]) -> bool {
+fn checksum(frame: &[u8]) -> Check {
     let payload = usize::from(frame[consts::PAYLOAD_LEN_OFFSET]);
     let (id, header) = match frame[0] {
         MAV_STX => (u32::from(frame[5]), consts::v1::HEADER_SIZE),
         _ if frame[consts::v2::INCOMPAT_FLAGS_OFFSET] & consts::v2::IFLAG_SYSID32 != 0 => {
-            return false;
+            return Check::Ok;
         }
         _ => (
             u32::from_le_bytes([frame[7], frame[8], frame[9], 0]),
@@ -94,11 +170,15 @@ fn bad_checksum(frame: &[u8]) -> bool {
     };
     if MavMessage::default_message_from_id(id).is_none() {
         // No frame of ours (the reader could not check its checksum either).
-        return true;
+        return Check::UnknownId;
     }
     let end = consts::STX_SIZE + header + payload;
     let sent = u16::from_le_bytes([frame[end], frame[end + 1]]);
-    mavlink::calculate_crc(&frame[1..end], MavMessage::extra_crc(id)) != sent
+    if mavlink::calculate_crc(&frame[1..end], MavMessage::extra_crc(id)) == sent {
+        Check::Ok
+    } else {
+        Check::Bad
+    }
 }
 
 /// The length a frame starting at `b[0]` (a start marker) claims, from its header;

@@ -21,11 +21,13 @@
 
 pub mod frame;
 pub mod ftp;
+pub mod inbox;
 pub mod messages;
 pub mod param_server;
 pub mod pin;
 pub mod router;
 pub mod signing;
+pub mod stream;
 pub mod tlog;
 pub mod transport;
 pub mod udp;

@@ -1,5 +1,6 @@
 //! The daemon's connection to the autopilot: a `Link` owns one connection (`udpin`, `udpout`:
-//! our own socket, `udp.rs`; `tcpin`, `tcpout`, `serial`: a rust-mavlink async connection),
+//! a UDP socket, `udp.rs`; `tcpin`, `tcpout`, `serial`: a byte stream, `stream.rs`; both with
+//! our own framing, so every kind signs and checks alike),
 //! speaks MAVLink 2, accepts 1 and 2, and reconnects with backoff whenever the connection dies,
 //! so the daemon never exits because the autopilot went away. Moves messages only: it never
 //! looks inside them.
@@ -10,11 +11,9 @@
 //! batch without waiting where the link can (UDP), so a control tick can send its own commands
 //! the moment it has them. [`Link::shutdown`] ends everything.
 //!
-//! Receive errors are classified as in rust-mavlink.md §1.5: a frame whose payload does not
-//! parse is skipped; WouldBlock / TimedOut / Interrupted are retried; anything else (EOF, reset,
-//! a vanished serial device) drops the connection and reconnects. `try_recv` is used rather
-//! than `recv`, because the crate's async serial `recv` retries every error forever, which
-//! would spin on a dead serial port.
+//! Receive errors: a frame that does not decode is skipped (counted); WouldBlock / TimedOut /
+//! Interrupted are retried; anything else (end of stream, reset, a vanished serial device —
+//! a USB autopilot rebooting) drops the connection and reconnects.
 //!
 //! Backoff: the first attempt is immediate; after a failed attempt or a lost connection the
 //! next waits `initial_backoff`, doubling up to `max_backoff`; the delay resets once a message
@@ -22,11 +21,11 @@
 
 use super::frame::{Decoded, EncodeError};
 use super::signing::SigningKey;
+use super::stream::StreamConn;
 use super::udp::{RECV_BUFFER, Received, UdpConn, UdpSendError};
 use super::url::ConnectUrl;
+use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavMessage;
-use mavlink::error::{MessageReadError, MessageWriteError};
-use mavlink::{AsyncConnectable, AsyncConnection, AsyncMavConnection, MavHeader, MavlinkVersion};
 use std::io;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
@@ -38,7 +37,7 @@ use tracing::{debug, info, warn};
 /// The connection of the moment.
 enum Conn {
     Udp(Box<UdpConn>),
-    Crate(AsyncConnection<MavMessage>),
+    Stream(Box<StreamConn>),
 }
 
 /// Timing of reconnection.
@@ -78,12 +77,6 @@ pub enum SendError {
     #[error("link {url}: no peer yet (udpin answers whoever sent last; nobody has)")]
     NoPeer { url: String },
     #[error("link {url}: {source}")]
-    Write {
-        url: String,
-        #[source]
-        source: MessageWriteError,
-    },
-    #[error("link {url}: {source}")]
     Encode {
         url: String,
         #[source]
@@ -108,8 +101,10 @@ pub struct LinkStats {
     pub losses: u64,
     /// Failed connection attempts.
     pub failed_attempts: u64,
-    /// Frames skipped because their payload did not parse.
+    /// Datagrams skipped because they held no valid frame.
     pub skipped: u64,
+    /// Serial / TCP: frames dropped by their checksum (damaged on the line), this connection.
+    pub bad_crc: u64,
     /// `udpin`: datagrams dropped because they did not come from the pinned autopilot.
     pub strangers: u64,
 }
@@ -143,36 +138,18 @@ pub struct Link {
     failed_attempts: AtomicU64,
     skipped: AtomicU64,
     strangers: AtomicU64,
-    /// MAVLink 2 signing of UDP connections: the key, our link id, and the lowest timestamp
-    /// the next connection may sign with (raised as timestamps are used).
+    /// MAVLink 2 signing: the key, our link id, and the lowest timestamp the next connection
+    /// may sign with (raised as timestamps are used).
     signing: Option<(SigningKey, u8)>,
     signing_floor: AtomicU64,
 }
 
-/// What a receive error means for the link.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum ErrorAction {
-    /// One frame was bad; the connection is fine.
-    Skip,
-    /// Nothing arrived yet; try again.
-    Retry,
-    /// The connection is gone.
-    Reconnect,
-}
-
-fn classify(e: &MessageReadError) -> ErrorAction {
-    match e {
-        MessageReadError::Parse(_) => ErrorAction::Skip,
-        MessageReadError::Io(e)
-            if matches!(
-                e.kind(),
-                io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
-            ) =>
-        {
-            ErrorAction::Retry
-        }
-        MessageReadError::Io(_) => ErrorAction::Reconnect,
-    }
+/// Whether a receive error leaves the connection usable.
+fn retry(e: &io::Error) -> bool {
+    matches!(
+        e.kind(),
+        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
+    )
 }
 
 impl Link {
@@ -203,24 +180,20 @@ impl Link {
         }
     }
 
-    /// Sign and check every frame with `key` (UDP links only: [`Self::can_sign`]), as link
-    /// `link_id`, with timestamps from `floor` up (the last one persisted).
+    /// Sign and check every frame with `key`, as link `link_id`, with timestamps from `floor`
+    /// up (the last one persisted).
     pub fn with_signing(mut self, key: SigningKey, link_id: u8, floor: u64) -> Self {
         self.signing = Some((key, link_id));
         self.signing_floor = AtomicU64::new(floor);
         self
     }
 
-    /// Whether this kind of link can sign (`udpin`, `udpout`: our own framing).
-    pub fn can_sign(url: &ConnectUrl) -> bool {
-        matches!(url, ConnectUrl::UdpIn { .. } | ConnectUrl::UdpOut { .. })
-    }
-
     /// The next signing timestamp of the connection (to persist), if signing.
     pub fn signing_timestamp(&self) -> Option<u64> {
         let ts = match self.slot().as_deref() {
             Some(Conn::Udp(u)) => u.signing_timestamp(),
-            _ => None,
+            Some(Conn::Stream(s)) => s.signing_timestamp(),
+            None => None,
         }?;
         self.signing_floor.fetch_max(ts, Ordering::Relaxed);
         Some(ts)
@@ -244,16 +217,22 @@ impl Link {
             losses: self.losses.load(Ordering::Relaxed),
             failed_attempts: self.failed_attempts.load(Ordering::Relaxed),
             skipped: self.skipped.load(Ordering::Relaxed),
+            bad_crc: match self.slot().as_deref() {
+                Some(Conn::Stream(s)) => s.bad_crc(),
+                _ => 0,
+            },
             strangers: self.strangers.load(Ordering::Relaxed),
         }
     }
 
     /// What the connection had to say since the last call (`udpin`: pinned, re-pinned,
-    /// strangers dropped), for the log and the ground station.
+    /// strangers dropped; signing; a stream's damaged frames), for the log and the ground
+    /// station.
     pub fn take_reports(&self) -> Vec<String> {
         match self.slot().as_deref() {
             Some(Conn::Udp(u)) => u.take_reports(),
-            _ => Vec::new(),
+            Some(Conn::Stream(s)) => s.take_reports(),
+            None => Vec::new(),
         }
     }
 
@@ -277,10 +256,13 @@ impl Link {
         let closed = || Closed {
             url: self.url_text.clone(),
         };
-        // A frame left over from the last datagram comes first, without waiting.
-        if let Some(Conn::Udp(u)) = self.slot().as_deref()
-            && let Some(m) = u.pop()
-        {
+        // A frame left over from the last read comes first, without waiting.
+        let left = match self.slot().as_deref() {
+            Some(Conn::Udp(u)) => u.pop(),
+            Some(Conn::Stream(s)) => s.pop(),
+            None => None,
+        };
+        if let Some(m) = left {
             return Ok(m);
         }
         let mut stop = self.shutdown.subscribe();
@@ -332,35 +314,35 @@ impl Link {
                             continue;
                         }
                         Ok(Received::PeerUnreachable) => continue,
-                        Err(e) => MessageReadError::Io(e),
+                        Err(e) => e,
                     }
                 }
-                Conn::Crate(c) => {
+                Conn::Stream(c) => {
+                    if let Some(m) = c.pop() {
+                        return Ok(m);
+                    }
                     let r = tokio::select! {
-                        r = c.try_recv() => r,
+                        r = c.recv_some() => r,
                         _ = stop.wait_for(|&s| s) => return Err(closed()),
                     };
                     match r {
-                        Ok((h, m)) => {
-                            backoff.delay = self.options.initial_backoff;
-                            return Ok((h, m, false));
+                        Ok(n) => {
+                            if n > 0 {
+                                backoff.delay = self.options.initial_backoff;
+                            }
+                            continue;
                         }
                         Err(e) => e,
                     }
                 }
             };
-            match classify(&e) {
-                ErrorAction::Skip => {
-                    self.skipped.fetch_add(1, Ordering::Relaxed);
-                    debug!(url = %self.url_text, error = %e, "skipped a frame that does not parse");
-                }
-                ErrorAction::Retry => tokio::task::yield_now().await,
-                ErrorAction::Reconnect => {
-                    self.losses.fetch_add(1, Ordering::Relaxed);
-                    warn!(url = %self.url_text, error = %e, "link lost; reconnecting");
-                    self.drop_connection(&conn);
-                    schedule_retry(backoff, &self.options);
-                }
+            if retry(&e) {
+                tokio::task::yield_now().await;
+            } else {
+                self.losses.fetch_add(1, Ordering::Relaxed);
+                warn!(url = %self.url_text, error = %e, "link lost; reconnecting");
+                self.drop_connection(&conn);
+                schedule_retry(backoff, &self.options);
             }
         }
     }
@@ -372,8 +354,8 @@ impl Link {
             .await
     }
 
-    /// Send `msgs` in order: on UDP packed into as few datagrams as they fit, on a stream one
-    /// after the other. Returns the bytes written.
+    /// Send `msgs` in order: on UDP packed into as few datagrams as they fit, on a stream in
+    /// one write. Returns the bytes written.
     pub async fn send_batch(&self, msgs: &[(MavHeader, MavMessage)]) -> Result<usize, SendError> {
         let conn = self.current_for_send()?;
         match &*conn {
@@ -383,20 +365,14 @@ impl Link {
                     .map_err(|source| self.encode_error(source))?;
                 u.send(&datagrams).await.map_err(|e| self.udp_error(e))
             }
-            Conn::Crate(c) => {
-                let mut sent = 0;
-                for (h, m) in msgs {
-                    sent += match c.send(h, m).await {
-                        Ok(n) => n,
-                        Err(source) => {
-                            return Err(SendError::Write {
-                                url: self.url_text.clone(),
-                                source,
-                            });
-                        }
-                    };
-                }
-                Ok(sent)
+            Conn::Stream(c) => {
+                let bytes = c
+                    .pack(msgs.iter().map(|(h, m)| (h, m)))
+                    .map_err(|source| self.encode_error(source))?;
+                c.send(&bytes).await.map_err(|source| SendError::Io {
+                    url: self.url_text.clone(),
+                    source,
+                })
             }
         }
     }
@@ -467,7 +443,10 @@ impl Link {
                     Err(_) => Err(timed_out(self.options.connect_timeout)),
                 }
             }
-            _ => self.connect_crate().await.map(Conn::Crate),
+            _ => self
+                .connect_stream()
+                .await
+                .map(|c| Conn::Stream(Box::new(c))),
         };
         match result {
             Ok(conn) => {
@@ -501,22 +480,38 @@ impl Link {
         }))
     }
 
-    /// A rust-mavlink connection (TCP, serial), within the connect timeout.
-    async fn connect_crate(&self) -> io::Result<AsyncConnection<MavMessage>> {
-        let address = self.url.connection_address();
-        let attempt = address.connect_async::<MavMessage>();
-        let result = if self.url.waits_for_peer() {
-            attempt.await
-        } else {
-            match tokio::time::timeout(self.options.connect_timeout, attempt).await {
+    /// A byte stream (TCP, serial), within the connect timeout (`tcpin` waits for its
+    /// client as long as it takes), signing if there is a key.
+    async fn connect_stream(&self) -> io::Result<StreamConn> {
+        let within = |f| async move {
+            match tokio::time::timeout(self.options.connect_timeout, f).await {
                 Ok(r) => r,
                 Err(_) => Err(timed_out(self.options.connect_timeout)),
             }
         };
-        let mut conn = result?;
-        conn.set_protocol_version(MavlinkVersion::V2);
-        conn.set_allow_recv_any_version(true);
-        Ok(conn)
+        let conn = match &self.url {
+            ConnectUrl::TcpIn { addr } => {
+                let listener = tokio::net::TcpListener::bind(addr).await?;
+                let (stream, from) = listener.accept().await?;
+                info!(url = %self.url_text, %from, "TCP client connected");
+                StreamConn::tcp(stream)
+            }
+            ConnectUrl::TcpOut { addr } => StreamConn::tcp(
+                within(Box::pin(tokio::net::TcpStream::connect(addr.clone()))).await?,
+            ),
+            ConnectUrl::Serial { device, baud } => StreamConn::serial(device, *baud)?,
+            ConnectUrl::UdpIn { .. } | ConnectUrl::UdpOut { .. } => {
+                unreachable!("UDP is connected by connect()")
+            }
+        };
+        Ok(match &self.signing {
+            Some((key, link_id)) => conn.with_signing(
+                key.clone(),
+                *link_id,
+                self.signing_floor.load(Ordering::Relaxed),
+            ),
+            None => conn,
+        })
     }
 
     /// Forget `conn` if it is still the current connection.
@@ -559,22 +554,13 @@ mod tests {
     use super::*;
 
     #[test]
-    fn receive_errors_are_classified() {
-        use mavlink::error::ParserError;
-        let parse = MessageReadError::Parse(ParserError::InvalidEnum {
-            enum_type: "MavCmd",
-            value: 60_000,
-        });
-        assert_eq!(classify(&parse), ErrorAction::Skip);
+    fn receive_errors_are_retried_or_end_the_connection() {
         for kind in [
             io::ErrorKind::WouldBlock,
             io::ErrorKind::TimedOut,
             io::ErrorKind::Interrupted,
         ] {
-            assert_eq!(
-                classify(&MessageReadError::Io(kind.into())),
-                ErrorAction::Retry
-            );
+            assert!(retry(&kind.into()), "{kind:?}");
         }
         for kind in [
             io::ErrorKind::UnexpectedEof,
@@ -583,11 +569,7 @@ mod tests {
             io::ErrorKind::NotFound,
             io::ErrorKind::Other,
         ] {
-            assert_eq!(
-                classify(&MessageReadError::Io(kind.into())),
-                ErrorAction::Reconnect,
-                "{kind:?}"
-            );
+            assert!(!retry(&kind.into()), "{kind:?}");
         }
     }
 

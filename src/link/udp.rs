@@ -7,8 +7,7 @@
 //!   sends it an autopilot's HEARTBEAT is pinned, datagrams from other addresses are dropped
 //!   and counted, and replies go to the pinned address (`pin.rs`: the rules, re-pinning).
 //! - With a signing key (`with_signing`), every frame sent is signed and every frame received
-//!   checked: forged and replayed frames are dropped (and reported), the rest are delivered
-//!   marked signed or unsigned, for the daemon to decide (`signing.rs`).
+//!   checked (`inbox.rs`).
 //! - `udpout:HOST:PORT` resolves HOST once, binds an ephemeral port on the loopback when the peer
 //!   is on it (else on every interface of the peer's family) and connects the socket to the
 //!   peer, so the kernel drops datagrams from any other address. A peer that is not up yet
@@ -16,14 +15,14 @@
 //!   the link, only of that call, and is ignored.
 
 use super::frame::{Decoded, EncodeError, FrameEncoder, Signer, decode_datagram_into};
+use super::inbox::{Delivered, Inbox, lock};
 use super::pin::Pin;
-use super::signing::{Checked, SigningKey, Verifier, timestamp_at};
+use super::signing::{SigningKey, timestamp_at};
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavMessage;
-use std::collections::VecDeque;
 use std::io;
 use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
-use std::sync::{Mutex, MutexGuard, PoisonError};
+use std::sync::Mutex;
 use std::time::{Instant, SystemTime};
 use tokio::net::UdpSocket;
 
@@ -48,13 +47,8 @@ pub struct UdpConn {
     socket: UdpSocket,
     peer: Peer,
     encoder: Mutex<FrameEncoder>,
-    /// Frames decoded from a datagram but not yet returned by `recv`, and whether each was
-    /// validly signed.
-    inbox: Mutex<VecDeque<(MavHeader, MavMessage, bool)>>,
-    verifier: Option<Mutex<Verifier>>,
-    started: Instant,
-    /// What the pin had to say, for the daemon to pass on ([`UdpConn::take_reports`]).
-    reports: Mutex<Vec<String>>,
+    /// Frames decoded from a datagram but not yet returned by `recv`, and the reports.
+    inbox: Inbox,
 }
 
 /// What [`UdpConn::recv_datagram`] found.
@@ -79,10 +73,6 @@ pub enum UdpSendError {
     Encode(#[from] EncodeError),
     #[error("{0}")]
     Io(#[from] io::Error),
-}
-
-fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
 impl UdpConn {
@@ -112,10 +102,7 @@ impl UdpConn {
             socket,
             peer,
             encoder: Mutex::new(FrameEncoder::default()),
-            inbox: Mutex::new(VecDeque::new()),
-            reports: Mutex::new(Vec::new()),
-            verifier: None,
-            started: Instant::now(),
+            inbox: Inbox::default(),
         }
     }
 
@@ -124,7 +111,7 @@ impl UdpConn {
     pub fn with_signing(mut self, key: SigningKey, link_id: u8, floor: u64) -> Self {
         let now = timestamp_at(SystemTime::now());
         lock(&self.encoder).set_signer(Some(Signer::new(key.clone(), link_id, floor.max(now))));
-        self.verifier = Some(Mutex::new(Verifier::new(key, now)));
+        self.inbox = self.inbox.with_verifier(key, now);
         self
     }
 
@@ -149,16 +136,12 @@ impl UdpConn {
     /// none for `udpout`) and the verifier's (frames dropped by signing, a burst said once
     /// [`super::signing::REPORT_EVERY`] has passed even if no further frame is dropped).
     pub fn take_reports(&self) -> Vec<String> {
-        let mut reports = std::mem::take(&mut *lock(&self.reports));
-        if let Some(verifier) = &self.verifier {
-            reports.extend(lock(verifier).flush(self.started.elapsed()));
-        }
-        reports
+        self.inbox.take_reports()
     }
 
     /// The next decoded frame, if a datagram left one, and whether it was validly signed.
-    pub fn pop(&self) -> Option<(MavHeader, MavMessage, bool)> {
-        lock(&self.inbox).pop_front()
+    pub fn pop(&self) -> Option<Delivered> {
+        self.inbox.pop()
     }
 
     /// Wait for one datagram and decode it into the inbox. Cancel-safe (nothing is lost if the
@@ -181,36 +164,14 @@ impl UdpConn {
         if let Peer::Pinned { pin, since } = &self.peer {
             let admit = lock(pin).admit(since.elapsed(), from, decoded);
             if let Some(text) = admit.report {
-                lock(&self.reports).push(text);
+                self.inbox.report(text);
             }
             if !admit.deliver {
                 decoded.clear();
                 return Ok(Received::Stranger);
             }
         }
-        let mut inbox = lock(&self.inbox);
-        let Some(verifier) = &self.verifier else {
-            inbox.extend(decoded.drain(..).map(|d| (d.header, d.msg, false)));
-            return Ok(Received::Frames(frames));
-        };
-        let mut verifier = lock(verifier);
-        let mut delivered = 0;
-        for d in decoded.drain(..) {
-            let (checked, report) = verifier.check(
-                &buf[d.span.clone()],
-                d.header.system_id,
-                d.header.component_id,
-                self.started.elapsed(),
-            );
-            if let Some(text) = report {
-                lock(&self.reports).push(text);
-            }
-            if checked != Checked::Dropped {
-                inbox.push_back((d.header, d.msg, checked == Checked::Signed));
-                delivered += 1;
-            }
-        }
-        Ok(Received::Frames(delivered))
+        Ok(Received::Frames(self.inbox.deliver(&buf[..n], decoded)))
     }
 
     /// Encode `msgs` into as few datagrams of at most [`MAX_DATAGRAM`] bytes as they fit.

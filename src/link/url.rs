@@ -1,9 +1,8 @@
-//! `--connect` URLs in rust-mavlink's forms: `udpin:ADDR:PORT`, `udpout:HOST:PORT`,
+//! `--connect` URLs in rust-mavlink's (and MAVProxy's) forms: `udpin:ADDR:PORT`, `udpout:HOST:PORT`,
 //! `tcpin:ADDR:PORT`, `tcpout:HOST:PORT`, `serial:DEVICE:BAUD`. Parsing only (no I/O, no name
 //! resolution): a malformed URL is refused with the input and the rule it broke, so the daemon
 //! stops at start-up instead of retrying a typo forever. Hosts are resolved at connect time.
 
-use mavlink::{ConnectionAddress, SerialConfig, TcpConfig, TcpMode, UdpConfig, UdpMode};
 use std::fmt;
 use std::net::Ipv6Addr;
 use std::str::FromStr;
@@ -127,21 +126,12 @@ impl fmt::Display for ConnectUrl {
 }
 
 impl ConnectUrl {
-    /// rust-mavlink's typed address for this URL (built directly, so a serial device name
-    /// may contain `:`, which the crate's own string parser would split on).
-    pub fn connection_address(&self) -> ConnectionAddress {
+    /// The line rate of a serial link (bits per second), `None` for a network link.
+    pub fn baud(&self) -> Option<u32> {
         match self {
-            Self::UdpIn { addr } => UdpConfig::new(addr.clone(), UdpMode::Udpin).into(),
-            Self::UdpOut { addr } => UdpConfig::new(addr.clone(), UdpMode::Udpout).into(),
-            Self::TcpIn { addr } => TcpConfig::new(addr.clone(), TcpMode::TcpIn).into(),
-            Self::TcpOut { addr } => TcpConfig::new(addr.clone(), TcpMode::TcpOut).into(),
-            Self::Serial { device, baud } => SerialConfig::new(device.clone(), *baud).into(),
+            Self::Serial { baud, .. } => Some(*baud),
+            _ => None,
         }
-    }
-
-    /// A server that waits for its peer (`tcpin`): connecting may take as long as the peer does.
-    pub fn waits_for_peer(&self) -> bool {
-        matches!(self, Self::TcpIn { .. })
     }
 }
 
@@ -222,19 +212,8 @@ mod tests {
             assert_eq!(u.to_string(), s);
             assert_eq!(u.to_string().parse::<ConnectUrl>().unwrap(), u);
         }
-        assert!(ok("tcpin:0.0.0.0:5760").waits_for_peer());
-        assert!(!ok("tcpout:1.2.3.4:5760").waits_for_peer());
-        // The typed address displays like the URL.
-        assert_eq!(
-            ok("udpin:0.0.0.0:14550").connection_address().to_string(),
-            "udpin:0.0.0.0:14550"
-        );
-        assert_eq!(
-            ok("serial:/dev/ttyS0:57600")
-                .connection_address()
-                .to_string(),
-            "serial:/dev/ttyS0:57600"
-        );
+        assert_eq!(ok("serial:/dev/ttyS0:57600").baud(), Some(57_600));
+        assert_eq!(ok("tcpout:1.2.3.4:5760").baud(), None);
     }
 
     #[test]
