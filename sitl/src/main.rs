@@ -80,6 +80,9 @@ struct UartArgs {
     /// Seed of the bit errors and losses.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Write every byte carried to DIR/autopilot.bin and DIR/companion.bin (by sender).
+    #[arg(long)]
+    capture: Option<PathBuf>,
 }
 
 fn parse_speedup(s: &str) -> Result<f64, String> {
@@ -111,6 +114,7 @@ fn cmd_uart(a: &UartArgs) -> Result<()> {
         stats: a.stats.clone(),
         status_every: a.status_every,
         seed: a.seed,
+        capture: a.capture.clone(),
     })
 }
 

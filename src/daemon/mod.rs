@@ -9,6 +9,7 @@
 //! - `clock`, `telemetry`, `identity`, `authority`, `provenance`, `streams`, `outputs`, `setpoint`,
 //!   `gcs_check`, `autopilot_zero`, `report`: its parts, one job each.
 //! - `log_budget`: which old log files go when the log directory is over its budget.
+//! - `line_budget`: what a serial line carries, and whether the daemon's traffic fits in it.
 //! - `loop_delay`: the sample-to-fin delay measured with TIMESYNC (DH_LAG_S −1).
 //!
 //! Impure parts: `run` (the tokio tasks: control, writer, parameters; signals), `logger`
@@ -22,6 +23,7 @@ pub mod core;
 pub mod envelope;
 pub mod gcs_check;
 pub mod identity;
+pub mod line_budget;
 pub mod log_budget;
 pub mod logger;
 pub mod loop_delay;

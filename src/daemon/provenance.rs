@@ -10,8 +10,12 @@
 //!   moments), never further ahead than the wall time since then allows at the measured pace
 //!   of vehicle time.
 //!
-//! Re-synchronising: frames whose time continues the clock but whose counter jumped (a burst
-//! of lost frames) start a new sequence once [`RESYNC_CHAIN`] of them follow one another in
+//! Losses: a timed frame whose counter jumped further ahead than [`SEQ_GAP_MAX`] is still the
+//! autopilot's when its clock moved on by at least [`MS_PER_LOST_FRAME`] per frame skipped —
+//! a congested or noisy serial line loses runs of frames, and the time they took comes with
+//! them; a second source interleaved with the autopilot cannot show that time, so it is still
+//! caught. Otherwise, frames whose time continues the clock but whose counter jumped start a
+//! new sequence once [`RESYNC_CHAIN`] of them follow one another in
 //! order, or after [`RESYNC_SILENCE`] without an accepted frame (a stall); after
 //! [`REBOOT_SILENCE`] any timed frame does (the autopilot rebooted: its clock and counter
 //! restarted). An impostor that does not keep the autopilot's clock cannot take over.
@@ -25,6 +29,11 @@ use mavlink::dialects::ardupilotmega::MavMessage;
 
 /// Largest forward step of the sequence accepted as frames lost in between.
 pub const SEQ_GAP_MAX: u8 = 16;
+/// Vehicle milliseconds each frame skipped by a forward jump of the counter must account for
+/// (an autopilot sends at most ~300 frames a second on a link, 3 ms apart: 1 ms is lenient).
+pub const MS_PER_LOST_FRAME: f64 = 1.0;
+/// Largest forward jump taken as a loss rather than as behind (the rest of the 256 is).
+pub const LOSS_MAX: u8 = 200;
 /// How far behind the newest accepted `time_boot_ms` a stamp may be (ms).
 pub const BACK_MS: f64 = 250.0;
 /// Slack on the forward bound of `time_boot_ms` (ms), for jitter of the wall clock.
@@ -122,6 +131,17 @@ impl Provenance {
             _ => true,
         };
         let follows = |last: u8| (1..=SEQ_GAP_MAX).contains(&h.sequence.wrapping_sub(last));
+        // A longer run lost, with the time it took: only for a timed frame ahead of the clock.
+        let lost_run = |last: u8, clock: Option<(f64, f64)>| {
+            let gap = h.sequence.wrapping_sub(last);
+            match (ms, clock) {
+                (Some(ms), Some((last_ms, _))) => {
+                    (1..=LOSS_MAX).contains(&gap)
+                        && ms - last_ms >= f64::from(gap - 1) * MS_PER_LOST_FRAME
+                }
+                _ => false,
+            }
+        };
         let restart = silence >= REBOOT_SILENCE
             || (ms.is_some() && self.clock.is_some() && timed_silence >= REBOOT_SILENCE);
         let accept = if restart {
@@ -130,7 +150,10 @@ impl Provenance {
             ms.is_some() || self.clock.is_none()
         } else if !time_ok(self.clock) {
             false
-        } else if self.seq.is_none_or(follows) {
+        } else if self
+            .seq
+            .is_none_or(|last| follows(last) || lost_run(last, self.clock))
+        {
             true
         } else {
             let chain = match self.candidate {
@@ -261,12 +284,13 @@ mod tests {
             p.judge(2.2, &seq(150), &attitude(12_200), PACE),
             Verdict::Accept
         );
-        // A burst of 40 lost frames without a stall: the third in order after it resumes.
+        // A jump of 40 in the counter in too little time for 40 lost frames (20 ms): the
+        // third in order after it resumes.
         for (i, s) in [191u8, 192, 193].into_iter().enumerate() {
             let v = p.judge(
-                2.24 + i as f64 * 0.01,
+                2.22 + i as f64 * 0.01,
                 &seq(s),
-                &attitude(12_240 + i as u32 * 10),
+                &attitude(12_220 + i as u32 * 10),
                 PACE,
             );
             assert_eq!(
@@ -293,6 +317,40 @@ mod tests {
             p.judge(5.32, &seq(4), &attitude(2_520), PACE),
             Verdict::Accept
         );
+    }
+
+    /// A congested serial line loses runs of 20–60 frames (the autopilot's 150 a second):
+    /// every frame after a run is accepted, none taken for a second source; and a second
+    /// source on the same lossy line (its own counter and clock) is still dropped, every frame.
+    #[test]
+    fn runs_of_lost_frames_on_a_congested_line_are_losses_and_an_impostor_is_still_caught() {
+        let mut p = Provenance::default();
+        let (mut s, mut ms) = (0u8, 50_000.0_f64);
+        let mut rng = 99u32;
+        let mut fused = 0;
+        for i in 0..3000u32 {
+            let lost = if i % 50 == 49 { 20 + (i / 50) % 41 } else { 0 };
+            // 150 frames a second: each frame, lost or not, takes 6.7 ms.
+            s = s.wrapping_add(1 + lost as u8);
+            ms += (1.0 + f64::from(lost)) * 6.7;
+            assert_eq!(
+                p.judge(ms / 1000.0, &seq(s), &attitude(ms as u32), PACE),
+                Verdict::Accept,
+                "frame {i} (after {lost} lost)"
+            );
+            if i >= 1000 {
+                // From here an impostor too: a guessed counter, a clock booted 30 s later.
+                rng = rng.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+                let fake = seq((rng >> 16) as u8);
+                let fake_ms = (ms - 30_000.0) as u32;
+                if p.judge(ms / 1000.0 + 0.001, &fake, &attitude(fake_ms), PACE) == Verdict::Accept
+                {
+                    fused += 1;
+                }
+            }
+        }
+        assert_eq!(fused, 0);
+        assert_eq!(p.dropped(), 2000, "the impostor's frames, and only they");
     }
 
     #[test]

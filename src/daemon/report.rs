@@ -133,9 +133,12 @@ pub fn fault_code(f: Fault) -> &'static str {
     }
 }
 
+/// NAMED_VALUE_FLOATs in one report of a tick.
+pub const NAMED_VALUES: usize = 5;
+
 /// The NAMED_VALUE_FLOAT reports of one tick (`DH_STATE` only when no tick ran yet).
 pub fn named_values(time_boot_ms: u32, state: State, row: Option<&TickRow>) -> Vec<MavMessage> {
-    let mut values: Vec<(&str, f32)> = Vec::with_capacity(5);
+    let mut values: Vec<(&str, f32)> = Vec::with_capacity(NAMED_VALUES);
     if let Some(r) = row {
         values.extend([
             ("DH_ZD", r.z_d as f32),

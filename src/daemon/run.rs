@@ -258,6 +258,7 @@ fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
     let store = load_params(&opts.params_path, opts.save)?;
     let (mut core, notices) = Core::new(store.clone(), opts.compid)?;
     core.set_signing(signing.is_some());
+    core.set_line(opts.connect.baud());
     let server = ParamServer::new(store.clone(), core.identity().sysid(), opts.compid)?;
     Ok(Prepared {
         store,
@@ -538,6 +539,8 @@ async fn control_task(
                 for text in w.link.take_reports() {
                     core.announce(Level::Warn, &text, &mut out);
                 }
+                let stats = w.link.stats();
+                core.on_line_counts(stats.rx_bytes, stats.tx_bytes, &mut out);
                 if now >= next_signing_save {
                     w.save_signing_timestamp();
                     next_signing_save = now + SIGNING_SAVE_EVERY;
@@ -628,6 +631,12 @@ impl Wiring {
                     return true;
                 }
                 return self.params.send(ParamInput::Msg(*h, Box::new(msg))).is_ok();
+            }
+            Route::Core if !core.reads(&msg) => {
+                core.on_dropped(now, h, msg.message_id(), signed, out);
+                if !out.send.is_empty() {
+                    self.dispatch(core, out, None);
+                }
             }
             Route::Core => {
                 let m = msg;

@@ -176,6 +176,9 @@ pub fn decode(msg: &MavMessage, depth: DepthSource) -> Option<Sample> {
     }
 }
 
+/// The speed over ground (a DVL-aided EKF's velocity): LOCAL_POSITION_NED.
+pub const SPEED_ID: u32 = apm::LOCAL_POSITION_NED_DATA::ID;
+
 /// The messages asked for at the control rate: ATTITUDE, the depth source, LOCAL_POSITION_NED
 /// (deduplicated: GLOBAL_POSITION_INT and LOCAL_POSITION_NED are different ids). The
 /// autopilot's own depth (GLOBAL_POSITION_INT), which the zero is aligned to, is not asked

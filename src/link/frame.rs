@@ -45,7 +45,7 @@ pub fn decode_datagram_into(bytes: &[u8], out: &mut Vec<Decoded>) -> usize {
             }
             Candidate::Unparsed(end) => end,
             // A datagram never grows: a frame cut at its end is garbage.
-            Candidate::None | Candidate::BadCrc | Candidate::Incomplete => start + 1,
+            Candidate::None | Candidate::BadCrc(_) | Candidate::Incomplete => start + 1,
         };
     }
     out.len() - before
@@ -60,6 +60,8 @@ pub struct StreamDecode {
     /// Candidates of a known message whose checksum was wrong (a frame damaged on the line,
     /// or a start marker inside another frame's bytes after a loss).
     pub bad_crc: u64,
+    /// The message id the last of them claimed.
+    pub last_bad_id: Option<u32>,
 }
 
 /// Every complete valid frame of a byte stream's buffer (a serial line, TCP), appended to
@@ -77,8 +79,9 @@ pub fn decode_stream_into(bytes: &[u8], out: &mut Vec<Decoded>) -> StreamDecode 
                 end
             }
             Candidate::Unparsed(end) => end,
-            Candidate::BadCrc => {
+            Candidate::BadCrc(id) => {
                 result.bad_crc += 1;
+                result.last_bad_id = Some(id);
                 start + 1
             }
             Candidate::None => start + 1,
@@ -107,8 +110,8 @@ enum Candidate {
     /// A frame that checked out (CRC, known id) but whose payload did not parse, e.g. an enum
     /// value this dialect lacks: skip the whole frame, up to this offset.
     Unparsed(usize),
-    /// A known message id with a wrong checksum.
-    BadCrc,
+    /// A known message id (this one) with a wrong checksum.
+    BadCrc(u32),
     /// Not a frame of ours (unknown id, or the reader refused it).
     None,
     /// The header, or the frame it claims, runs past the end of the bytes.
@@ -126,7 +129,7 @@ fn candidate_at(bytes: &[u8], start: usize) -> Candidate {
     match checksum(&rest[..len]) {
         Check::Ok => {}
         Check::UnknownId => return Candidate::None,
-        Check::Bad => return Candidate::BadCrc,
+        Check::Bad(id) => return Candidate::BadCrc(id),
     }
     let version = if rest[0] == MAV_STX_V2 {
         MavlinkVersion::V2
@@ -149,7 +152,7 @@ fn candidate_at(bytes: &[u8], start: usize) -> Candidate {
 enum Check {
     Ok,
     UnknownId,
-    Bad,
+    Bad(u32),
 }
 
 /// The candidate `frame` (its claimed length): a message id the dialect does not know, or a
@@ -177,7 +180,7 @@ fn checksum(frame: &[u8]) -> Check {
     if mavlink::calculate_crc(&frame[1..end], MavMessage::extra_crc(id)) == sent {
         Check::Ok
     } else {
-        Check::Bad
+        Check::Bad(id)
     }
 }
 

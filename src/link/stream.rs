@@ -46,12 +46,16 @@ pub struct StreamConn {
     inbox: Inbox,
     bad_crc: AtomicU64,
     damage: Mutex<DamageReport>,
+    /// Bytes received and sent since the connection opened.
+    rx_bytes: AtomicU64,
+    tx_bytes: AtomicU64,
 }
 
 #[derive(Debug, Default)]
 struct DamageReport {
     unreported: u64,
     last: Option<f64>,
+    last_id: Option<u32>,
 }
 
 impl StreamConn {
@@ -89,6 +93,8 @@ impl StreamConn {
             inbox: Inbox::default(),
             bad_crc: AtomicU64::new(0),
             damage: Mutex::new(DamageReport::default()),
+            rx_bytes: AtomicU64::new(0),
+            tx_bytes: AtomicU64::new(0),
         }
     }
 
@@ -111,6 +117,14 @@ impl StreamConn {
         self.bad_crc.load(Ordering::Relaxed)
     }
 
+    /// Bytes (received, sent) since the connection opened.
+    pub fn bytes(&self) -> (u64, u64) {
+        (
+            self.rx_bytes.load(Ordering::Relaxed),
+            self.tx_bytes.load(Ordering::Relaxed),
+        )
+    }
+
     /// The next decoded frame, if a read left one.
     pub fn pop(&self) -> Option<Delivered> {
         self.inbox.pop()
@@ -131,27 +145,26 @@ impl StreamConn {
             pending,
             decoded,
         } = &mut *side;
-        let start = pending.len();
-        pending.resize(start + READ_CHUNK, 0);
-        let n = match reader.read(&mut pending[start..]).await {
-            Ok(n) => n,
-            Err(e) => {
-                pending.truncate(start);
-                return Err(e);
-            }
-        };
-        pending.truncate(start + n);
+        // Read into a buffer of its own: a read cancelled half-way (the caller's select)
+        // must leave `pending` as it was, or the stream would gain bytes it never carried.
+        let mut chunk = [0u8; READ_CHUNK];
+        let n = reader.read(&mut chunk).await?;
         if n == 0 {
             return Err(io::Error::new(
                 io::ErrorKind::UnexpectedEof,
                 format!("the {} peer closed the connection", self.kind),
             ));
         }
+        pending.extend_from_slice(&chunk[..n]);
+        self.rx_bytes.fetch_add(n as u64, Ordering::Relaxed);
         decoded.clear();
         let result = decode_stream_into(pending, decoded);
         if result.bad_crc > 0 {
             self.bad_crc.fetch_add(result.bad_crc, Ordering::Relaxed);
-            lock(&self.damage).unreported += result.bad_crc;
+            let mut d = lock(&self.damage);
+            d.unreported += result.bad_crc;
+            d.last_id = result.last_bad_id.or(d.last_id);
+            drop(d);
             self.flush_damage(false);
         }
         let queued = self.inbox.deliver(pending, decoded);
@@ -168,10 +181,12 @@ impl StreamConn {
             return;
         }
         let text = format!(
-            "{}: {} frame(s) damaged on the line and dropped by their checksum ({} since connected): a noisy or overrun line",
+            "{}: {} frame(s) damaged on the line and dropped by their checksum ({} since connected, the last claiming message {}): a noisy or overrun line",
             self.kind,
             d.unreported,
             self.bad_crc(),
+            d.last_id
+                .map_or_else(|| "?".to_string(), |id| id.to_string()),
         );
         d.unreported = 0;
         d.last = Some(t);
@@ -202,8 +217,11 @@ impl StreamConn {
     /// written.
     pub async fn send(&self, bytes: &[u8]) -> io::Result<usize> {
         let mut w = self.write.lock().await;
+        // No flush: a serial port's is tcdrain(), which blocks the thread until the line has
+        // sent everything; TCP's does nothing.
         w.write_all(bytes).await?;
-        w.flush().await?;
+        self.tx_bytes
+            .fetch_add(bytes.len() as u64, Ordering::Relaxed);
         Ok(bytes.len())
     }
 }
@@ -301,6 +319,27 @@ mod tests {
         d.send(&good).await.unwrap();
         while c.recv_some().await.unwrap() == 0 && c.take_reports().is_empty() {}
         assert!(c.pop().is_none(), "nothing signed with our key arrived");
+    }
+
+    /// A read cancelled by the caller's select (its timer) between the two halves of a frame
+    /// leaves the stream as it was: the frame arrives whole.
+    #[tokio::test]
+    async fn a_cancelled_read_between_two_halves_of_a_frame_loses_nothing() {
+        let (a, b) = pair().await;
+        let bytes = b.pack([(&header(1, 1), &nvf(7))]).unwrap();
+        let (first, second) = bytes.split_at(bytes.len() / 2);
+        b.send(first).await.unwrap();
+        assert_eq!(a.recv_some().await.unwrap(), 0, "half a frame");
+        let cancelled =
+            tokio::time::timeout(std::time::Duration::from_millis(20), a.recv_some()).await;
+        assert!(
+            cancelled.is_err(),
+            "nothing arrived, the read was cancelled"
+        );
+        b.send(second).await.unwrap();
+        let got = recv_n(&a, 1).await;
+        assert_eq!(got[0].1, nvf(7));
+        assert_eq!(a.bad_crc(), 0);
     }
 
     #[tokio::test]

@@ -105,6 +105,9 @@ pub struct LinkStats {
     pub skipped: u64,
     /// Serial / TCP: frames dropped by their checksum (damaged on the line), this connection.
     pub bad_crc: u64,
+    /// Serial / TCP: bytes received and sent, this connection (0 on UDP).
+    pub rx_bytes: u64,
+    pub tx_bytes: u64,
     /// `udpin`: datagrams dropped because they did not come from the pinned autopilot.
     pub strangers: u64,
 }
@@ -212,15 +215,19 @@ impl Link {
     }
 
     pub fn stats(&self) -> LinkStats {
+        // One look at the connection (the slot's lock is not re-entrant).
+        let (bad_crc, (rx_bytes, tx_bytes)) = match self.slot().as_deref() {
+            Some(Conn::Stream(s)) => (s.bad_crc(), s.bytes()),
+            _ => (0, (0, 0)),
+        };
         LinkStats {
             connects: self.connects.load(Ordering::Relaxed),
             losses: self.losses.load(Ordering::Relaxed),
             failed_attempts: self.failed_attempts.load(Ordering::Relaxed),
             skipped: self.skipped.load(Ordering::Relaxed),
-            bad_crc: match self.slot().as_deref() {
-                Some(Conn::Stream(s)) => s.bad_crc(),
-                _ => 0,
-            },
+            bad_crc,
+            rx_bytes,
+            tx_bytes,
             strangers: self.strangers.load(Ordering::Relaxed),
         }
     }

@@ -191,7 +191,7 @@ pub const DAEMON_DEFS: &[ParamDef] = &[
     i(94, "DH_SYSID_ENFORCE", 1, 0, 1, "", "1 = PARAM_SET, SET_POSITION_TARGET_* and commands only from DH_GCS_SYSID or the vehicle"),
     i(95, "DH_SIGN_TLM", 0, 0, 1, "", "with a signing key: 1 = also use the autopilot's unsigned telemetry (changes must be signed always)"),
     // --- what the autopilot sends on the daemon's link ---
-    i(96, "DH_TLM_TRIM", 0, 0, 1, "", "1 = stop, on this link, the autopilot's messages the daemon does not read (only on a link of its own: others behind a router lose them too)"),
+    i(96, "DH_TLM_TRIM", -1, -1, 1, "", "1 = stop, on this link, the autopilot's messages the daemon does not read (only on a link of its own: others behind a router lose them too); -1 = on for a serial link (a port of its own), off for a network link"),
     // --- failsafes, continued ---
     f(97, "DH_FS_FROZEN", 1.0, 0.0, 60.0, "s", "depth or attitude repeating the very same value this long is stale (a hung sensor); 0 = off"),
     f(98, "DH_EST_JUMP", 1.5, 0.02, 60.0, "s", "depth samples beyond the gate for this long are a real jump, not a glitch (meanwhile the depth is stale)"),

@@ -51,6 +51,24 @@ SCRIPTS = REPO / "scripts"
 SPEEDUP = 8
 
 
+def free_tcp_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def tcp_url(port, limit_s=30.0):
+    """`tcp:127.0.0.1:PORT` once ArduSub's TCP server there accepts (it opens at boot)."""
+    end = time.monotonic() + limit_s
+    while True:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            return f"tcp:127.0.0.1:{port}"
+        except OSError:
+            assert time.monotonic() < end, f"ArduSub's TCP port {port} never opened"
+            time.sleep(0.2)
+
+
 def launcher():
     """The run_ardusub.sh to use, or skip the test saying why there is none."""
     path = Path(os.environ.get(ARDUSUB_ENV, DEFAULT_LAUNCHER))
@@ -182,10 +200,60 @@ class Relay:
         self.sock.close()
 
 
+class Uart:
+    """`depthhold-sitl uart`: a serial line at `baud` (0: unlimited, USB-like) between two
+    pseudo-terminals, paced for an autopilot sped up `speedup` times; `autopilot` and
+    `companion` are the two device paths. `unplug()` / `replug()` take the companion's
+    device away and back (a USB autopilot rebooting)."""
+
+    def __init__(self, directory: Path, baud, speedup, bit_errors=0.0):
+        self.stats_path = directory / "uart.json"
+        self.process = spawn(
+            [sitl_binary(), "uart", "--baud", baud, "--speedup", speedup, "--dir",
+             directory / "uart", "--stats", self.stats_path, "--bit-errors", bit_errors,
+             "--status-every", 5, "--capture", directory / "line"],
+            directory / "uart.stderr", stdout=subprocess.PIPE, stdin=subprocess.PIPE)
+        paths = dict(self.process.stdout.readline().decode().split() for _ in range(2))
+        self.autopilot, self.companion = paths["autopilot"], paths["companion"]
+
+    def command(self, text):
+        self.process.stdin.write(f"{text}\n".encode())
+        self.process.stdin.flush()
+
+    def unplug(self):
+        self.command("unplug")
+
+    def replug(self):
+        self.command("replug")
+
+    def stats(self):
+        """The line's counters (totals since start; see `depthhold-sitl uart --stats`)."""
+        for _ in range(50):
+            try:
+                return json.loads(self.stats_path.read_text())
+            except (OSError, ValueError):
+                time.sleep(0.1)
+        pytest.fail("the uart wrote no statistics", pytrace=False)
+
+    def close(self):
+        stop(self.process)
+
+
+# ArduSub's SERIALn_BAUD codes (AP_SerialManager): the baud in thousands, rounded.
+SERIAL_BAUD_CODE = {57600: 57, 115200: 115, 921600: 921, 1500000: 1500}
+
+
 class ArduSubRig:
     def __init__(self, directory: Path, speedup=SPEEDUP, params=None, ardusub=None,
-                 scripts=False, relay=False, daemon=True, signing_key=None):
+                 scripts=False, relay=False, daemon=True, signing_key=None, serial=None,
+                 bit_errors=0.0):
+        """`serial` (a baud; 0 = unlimited, USB-like): SERIAL1 is a serial line
+        (`depthhold-sitl uart`) instead of UDP, ArduSub limits its own output to the baud
+        (SIM_BAUDLIMIT_EN, in its own time) and the daemon opens `serial:DEVICE:BAUD`."""
         self.dir = directory
+        self.serial = serial
+        self.bit_errors = bit_errors
+        self.uart = None
         # (passphrase file, key bytes): ArduSub is given the key over SETUP_SIGNING, the
         # ground station signs with it, the daemon reads the file (none: it has no key).
         self.signing_key = signing_key
@@ -203,6 +271,14 @@ class ArduSubRig:
         ap = {}
         if scripts:
             ap["SCR_ENABLE"] = 1
+        if serial is not None:
+            # With SIM_BAUDLIMIT_EN ArduPilot's SITL sends nothing on a UDP port (it sends
+            # whole frames only, and a 1-ms tick's share of a baud is less than one): the
+            # ground station is then on SERIAL2, a TCP server, at 1.5 Mbaud.
+            ap.update({"SERIAL1_PROTOCOL": 2,
+                       "SERIAL1_BAUD": SERIAL_BAUD_CODE[serial or 1500000],
+                       "SIM_BAUDLIMIT_EN": 1 if serial else 0,
+                       "SERIAL2_PROTOCOL": 2, "SERIAL2_BAUD": 1500})
         ap.update(ardusub or {})
         self.ardusub_parm = self.dir / "rig.parm"
         self.ardusub_parm.write_text("".join(f"{k} {v}\n" for k, v in ap.items()))
@@ -237,13 +313,23 @@ class ArduSubRig:
         if self.with_relay:
             self.relay = Relay(self.daemon_port, self.dir / "relay.stderr")
             serial1 = self.relay.port
-        argv = [run, "-I", self.instance, "-s", self.speedup, "-u", gcs_port, "-p", serial1,
+        if self.serial is not None:
+            self.uart = Uart(self.dir, self.serial, self.speedup, self.bit_errors)
+            baud = self.serial or 1500000
+            serial1_args = ["-P", f"{self.uart.autopilot}:{baud}"]
+        else:
+            serial1_args = ["-p", serial1]
+        gcs_tcp = free_tcp_port() if self.serial is not None else None
+        if gcs_tcp:
+            serial1_args += ["-t", gcs_tcp]
+        argv = [run, "-I", self.instance, "-s", self.speedup, "-u", gcs_port, *serial1_args,
                 "-d", ARDUSUB_PARM, "-d", self.ardusub_parm]
         if self.scripts:
             argv += ["-S", SCRIPTS]
         self.procs["ardusub"] = spawn(argv, self.dir / "ardusub.log",
                                       stdout=open(self.dir / "ardusub.stdout", "wb"))
-        self.gcs = Gcs(url=f"udpin:127.0.0.1:{gcs_port}", speedup=self.speedup)
+        self.gcs = Gcs(url=(tcp_url(gcs_tcp) if gcs_tcp else f"udpin:127.0.0.1:{gcs_port}"),
+                       speedup=self.speedup)
         self.gcs.beat_in_background()
         self.gcs.wait("ArduSub's HEARTBEAT", lambda: self.gcs.t > 0, limit_s=60)
         if self.signing_key is not None:
@@ -257,8 +343,10 @@ class ArduSubRig:
     def start_daemon(self, wait=True):
         signing = (["--signing-key", self.signing_key[0]]
                    if self.signing_key and self.signing_key[0] else [])
+        connect = (f"serial:{self.uart.companion}:{self.serial or 1500000}" if self.uart
+                   else f"udpin:127.0.0.1:{self.daemon_port}")
         self.procs["daemon"] = spawn(
-            [daemon_binary(), "run", "--connect", f"udpin:127.0.0.1:{self.daemon_port}",
+            [daemon_binary(), "run", "--connect", connect,
              "--params", self.params_path, "--log", self.log_dir, *signing],
             self.dir / "daemon.stderr",
         )
@@ -300,7 +388,7 @@ class ArduSubRig:
                 if process is not None:
                     stop(process)
         finally:
-            for part in (self.relay, self.physics, self.gcs):
+            for part in (self.relay, self.uart, self.physics, self.gcs):
                 if part is not None:
                     part.close()
 

@@ -91,7 +91,7 @@ def test_a_keyed_ground_station_tunes_the_daemon_and_nobody_else_does(rigs, tmp_
     assert used > ahead, f"signed with {used} after a saved {ahead}"
 
 
-def test_a_key_others_may_read_is_refused_and_tcp_is_not_signed(tmp_path):
+def test_a_key_others_may_read_is_refused_and_tcp_is_signed_too(tmp_path):
     key_path = key_file(tmp_path)
     os.chmod(key_path, 0o644)
     done = subprocess.run(
@@ -101,8 +101,36 @@ def test_a_key_others_may_read_is_refused_and_tcp_is_not_signed(tmp_path):
     assert done.returncode != 0
     assert "chmod 600" in done.stderr, done.stderr
     assert PASSPHRASE not in done.stderr + done.stdout, "the key never reaches the log"
-    done = subprocess.run(
-        [daemon_binary(), "run", "--connect", "tcpout:127.0.0.1:9", "--params",
+    # A TCP link signs like UDP: a client with the key hears the daemon's signed HEARTBEAT.
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    daemon = subprocess.Popen(
+        [daemon_binary(), "run", "--connect", f"tcpin:127.0.0.1:{port}", "--params",
          tmp_path / "dh.parm", "--log", tmp_path / "logs", "--signing-key", key_file(tmp_path)],
-        capture_output=True, text=True, timeout=30)
-    assert done.returncode != 0 and "udpin or udpout" in done.stderr, done.stderr
+        stdout=subprocess.DEVNULL, stderr=open(tmp_path / "daemon.stderr", "wb"))
+    try:
+        end = time.monotonic() + 30
+        while True:
+            try:
+                conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255,
+                                                  source_component=190)
+                break
+            except OSError:
+                assert time.monotonic() < end, "the daemon's tcpin never listened"
+                time.sleep(0.2)
+        try:
+            conn.setup_signing(hashlib.sha256(PASSPHRASE.encode()).digest(), sign_outgoing=True)
+            hb = None
+            end = time.monotonic() + 30
+            while hb is None and time.monotonic() < end:
+                m = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=1)
+                if m is not None and m.get_srcComponent() == DAEMON:
+                    hb = m
+            assert hb is not None, "no HEARTBEAT from the daemon over TCP"
+            assert hb.get_signed(), "the daemon's HEARTBEAT over TCP is signed"
+        finally:
+            conn.close()
+    finally:
+        daemon.terminate()
+        daemon.wait(timeout=10)

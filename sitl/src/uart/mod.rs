@@ -42,6 +42,9 @@ pub struct UartOptions {
     /// Seconds between status lines on standard error (0: none).
     pub status_every: f64,
     pub seed: u64,
+    /// Write every byte carried to DIR/autopilot.bin and DIR/companion.bin (by sender), for
+    /// a look at what went over the line (e.g. pymavlink's `mavlogdump.py`).
+    pub capture: Option<PathBuf>,
 }
 
 /// One pseudo-terminal: the relay's master end, the other end's path behind a link. The
@@ -88,11 +91,13 @@ struct Direction {
     /// Bytes thrown away because the far end was unplugged.
     discarded: u64,
     out: Vec<u8>,
+    capture: Option<std::fs::File>,
 }
 
 impl Direction {
-    fn new(spec: &LineSpec, seed: u64) -> Self {
+    fn new(spec: &LineSpec, seed: u64, capture: Option<std::fs::File>) -> Self {
         Self {
+            capture,
             queue: VecDeque::with_capacity(QUEUE),
             pacer: Pacer::new(spec, FIFO),
             cable: Cable::new(spec, seed),
@@ -129,13 +134,25 @@ impl Direction {
         let bytes: Vec<u8> = self.queue.iter().take(n).copied().collect();
         self.out.clear();
         self.cable.carry(&bytes, &mut self.out);
-        // The far terminal's buffer is large (kilobytes); if it is full, the reader on that
-        // end is not reading and what does not fit is lost, as on a wire.
-        let _ = to.write(&self.out);
-        self.queue.drain(..n);
-        self.pacer.spend(n);
-        self.carried += n as u64;
-        self.total += n as u64;
+        // The far end's terminal buffer is full when its reader falls behind: what it did not
+        // take stays queued (the line holds back, it does not lose bytes). Only a damaged
+        // stretch (the cable lost some of it) is not retried.
+        let written = to.write(&self.out).unwrap_or(0);
+        let done = if self.out.len() == bytes.len() {
+            written
+        } else {
+            n
+        };
+        if done == 0 {
+            return moved;
+        }
+        if let Some(f) = self.capture.as_mut() {
+            let _ = f.write_all(&self.out[..done.min(self.out.len())]);
+        }
+        self.queue.drain(..done);
+        self.pacer.spend(done);
+        self.carried += done as u64;
+        self.total += done as u64;
         true
     }
 
@@ -185,8 +202,22 @@ pub fn run(options: &UartOptions) -> Result<()> {
     let (tx, rx) = mpsc::channel();
     std::thread::spawn(move || read_controls(tx));
     let spec = options.spec;
-    let mut down = Direction::new(&spec, options.seed);
-    let mut up = Direction::new(&spec, options.seed.wrapping_add(1));
+    let capture = |name: &str| -> Result<Option<std::fs::File>> {
+        let Some(dir) = &options.capture else {
+            return Ok(None);
+        };
+        std::fs::create_dir_all(dir)?;
+        let path = dir.join(name);
+        Ok(Some(std::fs::File::create(&path).with_context(|| {
+            format!("cannot create {}", path.display())
+        })?))
+    };
+    let mut down = Direction::new(&spec, options.seed, capture("autopilot.bin")?);
+    let mut up = Direction::new(
+        &spec,
+        options.seed.wrapping_add(1),
+        capture("companion.bin")?,
+    );
     let start = Instant::now();
     let mut last_stats = 0.0;
     let mut last_status = 0.0;

@@ -154,8 +154,9 @@ struct Settings {
     gcs_sysid: u8,
     /// DH_SIGN_TLM: with a key, the autopilot's unsigned telemetry is used too.
     sign_tlm: bool,
-    /// DH_TLM_TRIM: stop what the daemon does not read.
-    tlm_trim: bool,
+    /// DH_TLM_TRIM: stop what the daemon does not read (`None`: −1, on exactly on a serial
+    /// line, `Core::trim_on`).
+    tlm_trim: Option<bool>,
     /// DH_LAG_S −1: the loop delay is measured (TIMESYNC).
     lag_measured: bool,
     /// DISTANCE_SENSOR asked for: altitude hold (DH_MODE 1) or depth hold's floor over the
@@ -177,7 +178,11 @@ impl Settings {
             sysid_enforce: p.get_int("DH_SYSID_ENFORCE") == 1,
             gcs_sysid: u8::try_from(p.get_int("DH_GCS_SYSID")).unwrap_or(255),
             sign_tlm: p.get_int("DH_SIGN_TLM") == 1,
-            tlm_trim: p.get_int("DH_TLM_TRIM") == 1,
+            tlm_trim: match p.get_int("DH_TLM_TRIM") {
+                1 => Some(true),
+                0 => Some(false),
+                _ => None,
+            },
             lag_measured: p.get("DH_LAG_S") < 0.0,
             ranges: p.get_int("DH_MODE") == 1 || p.get_int("DH_ALT_FLOOR") == 1,
         }
@@ -227,6 +232,8 @@ pub struct Core {
     provenance: Provenance,
     /// The link signs and checks frames (`--signing-key`).
     signing: bool,
+    /// A serial line's capacity and use (`None`: a network link).
+    line: Option<line::LineState>,
     /// The autopilot's depth zero (DH_BARO_AP with a pressure source and an autopilot).
     zero: Option<AutopilotZero>,
     burst: Option<Burst>,
@@ -295,6 +302,7 @@ impl Core {
             authority: Authority::default(),
             provenance: Provenance::default(),
             signing: false,
+            line: None,
             zero: None,
             burst: None,
             attitude_wall: None,
@@ -391,6 +399,15 @@ impl Core {
                 | MavMessage::TIMESYNC(_)
                 | MavMessage::DISTANCE_SENSOR(_)
         )
+    }
+
+    /// Whether this core reads `msg` under its settings: [`Self::wants`], less VFR_HUD when it
+    /// is not the depth source (ArduSub sends it at 10 Hz: on a serial line worth stopping
+    /// under DH_TLM_TRIM).
+    pub fn reads(&self, msg: &MavMessage) -> bool {
+        Self::wants(msg)
+            && !(matches!(msg, MavMessage::VFR_HUD(_))
+                && self.settings.depth_src != DepthSource::VfrHud)
     }
 
     /// The link signs what we send and checks what we receive: changes must be signed, and
@@ -651,7 +668,7 @@ impl Core {
         };
         at(self.next_heartbeat);
         // While ticks run they send the reports: no wake-up of their own.
-        if self.settings.nv_period.is_some() && !self.ticking(wall) {
+        if self.nv_period().is_some() && !self.ticking(wall) {
             at(self.next_nv);
         }
         if let Some(t) = self.streams.deadline() {
@@ -687,7 +704,7 @@ impl Core {
 
     /// NAMED_VALUE_FLOAT reports when due (DH_NV_RATE, wall time).
     fn named_values(&mut self, wall: f64, out: &mut Out) {
-        if let Some(nv) = self.settings.nv_period
+        if let Some(nv) = self.nv_period()
             && wall >= self.next_nv
         {
             self.next_nv = wall + nv;
@@ -780,6 +797,7 @@ impl Core {
 }
 
 mod actuation;
+mod line;
 mod samples;
 mod tick;
 

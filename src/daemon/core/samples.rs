@@ -197,7 +197,7 @@ impl Core {
         rate: f64,
         out: &mut Out,
     ) {
-        let want = self.settings.rate_hz;
+        let want = self.control_rate();
         let low = rate < RATE_WARN_FRACTION * want;
         if low && !self.rate_low[which] {
             self.rate_low[which] = true;
@@ -348,21 +348,31 @@ impl Core {
         let Some(ap) = self.identity.autopilot().copied() else {
             return;
         };
+        self.fit_line(out);
         let mut msgs = Vec::new();
+        let mut wanted = telemetry::wanted_messages(self.settings.depth_src);
+        let slow = self.slow_rate();
+        if slow.is_some() {
+            wanted.retain(|&id| id != telemetry::SPEED_ID);
+        }
         self.streams.start(
             wall,
             (ap.sysid, ap.compid),
-            telemetry::wanted_messages(self.settings.depth_src),
-            self.settings.rate_hz,
+            wanted,
+            self.control_rate(),
             &mut msgs,
         );
+        if let Some(hz) = slow {
+            self.streams
+                .ask_at(wall, telemetry::SPEED_ID, hz, &mut msgs);
+        }
         if self.settings.ranges {
             self.streams
                 .ask_at(wall, telemetry::RANGE_ID, telemetry::RANGE_HZ, &mut msgs);
         }
         // A new request (a new autopilot, a reboot: intervals back at their defaults) asks
         // again for the stops too.
-        if self.settings.tlm_trim {
+        if self.trim_on() {
             for &id in &self.trimmed {
                 self.streams.stop(wall, id, &mut msgs);
             }
@@ -381,7 +391,7 @@ impl Core {
         signed: bool,
         out: &mut Out,
     ) {
-        if !self.settings.tlm_trim
+        if !self.trim_on()
             || self.trimmed.len() >= TRIM_MAX
             || (self.signing && !signed && !self.settings.sign_tlm)
         {

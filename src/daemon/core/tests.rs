@@ -1773,3 +1773,66 @@ fn a_slow_speed_in_the_parameter_file_is_said_at_the_first_tick() {
         "{said:?}"
     );
 }
+
+/// On a serial line (`--connect serial:…:BAUD`) the traffic is fitted to the baud and said:
+/// at 57 600 the default traffic fits as asked, LOCAL_POSITION_NED at 10 Hz and what the
+/// daemon does not read stopped (DH_TLM_TRIM −1 is on for a serial port, a link of its own);
+/// signed at 57 600 it does not, and the telemetry is asked at the rate that fits, told with
+/// what to set. On a network link nothing changes.
+#[test]
+fn a_serial_line_gets_the_traffic_that_fits_and_is_told_so() {
+    const SYS_STATUS: u32 = 1;
+    let rig = |baud: Option<u32>, signed: bool| {
+        // The scripted autopilot does not sign: its telemetry taken all the same.
+        let mut r = Rig::new(&[("DH_OUT_MODE", 2.0), ("DH_SIGN_TLM", 1.0)]);
+        r.core.set_line(baud);
+        r.core.set_signing(signed);
+        r.boot();
+        let mut asked = intervals(&r.take_sent());
+        for _ in 0..4 {
+            r.msg(messages::command_ack(
+                MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+                MavResult::MAV_RESULT_ACCEPTED,
+            ));
+            asked.extend(intervals(&r.take_sent()));
+        }
+        (r, asked)
+    };
+    let (mut r, asked) = rig(Some(57_600), false);
+    assert_eq!(
+        asked,
+        vec![(30, 20_000.0), (137, 20_000.0), (32, 100_000.0)]
+    );
+    let said = r.texts().join(" | ");
+    assert!(
+        said.contains("serial 57600 baud carries 5760 B/s each way"),
+        "{said}"
+    );
+    assert!(!said.contains("once fitted"), "{said}");
+    r.core
+        .on_dropped(r.wall, &ap(), SYS_STATUS, false, &mut r.out);
+    r.collect();
+    assert_eq!(
+        intervals(&r.take_sent()),
+        vec![(SYS_STATUS, -1.0)],
+        "trimmed"
+    );
+
+    let (r, asked) = rig(Some(57_600), true);
+    let said = r.texts().join(" | ");
+    let hz = 1e6 / f64::from(asked[0].1);
+    assert!((30.0..50.0).contains(&hz), "{asked:?}");
+    assert_eq!(asked[1].1, asked[0].1, "the depth at the same rate");
+    assert!(
+        said.contains("once fitted") && said.contains("not DH_RATE_HZ 50"),
+        "{said}"
+    );
+
+    let (mut r, asked) = rig(None, false);
+    assert_eq!(asked, vec![(30, 20_000.0), (137, 20_000.0), (32, 20_000.0)]);
+    assert!(!r.texts().join(" ").contains("baud"));
+    r.core
+        .on_dropped(r.wall, &ap(), SYS_STATUS, false, &mut r.out);
+    r.collect();
+    assert!(intervals(&r.take_sent()).is_empty(), "not trimmed on UDP");
+}

@@ -407,11 +407,15 @@ impl Core {
         if old.baro_ap != self.settings.baro_ap || old.depth_src != self.settings.depth_src {
             self.start_zero(out);
         }
-        if old.tlm_trim && !self.settings.tlm_trim {
+        if self.trim_under(&old) && !self.trim_on() {
             self.restore_trimmed(wall, out);
         }
         if old.nv_period != self.settings.nv_period {
             self.next_nv = wall;
+        }
+        if old.nv_period != self.settings.nv_period || old_mode != self.outputs.config().mode {
+            // What a serial line must carry changed.
+            self.fit_line(out);
         }
         if old_mode != self.outputs.config().mode {
             self.start_gcs_check(wall, out);
