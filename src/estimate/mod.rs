@@ -31,6 +31,10 @@ pub const ALIGN_TAU: f64 = 10.0;
 /// The alignment takes samples only while the depth changes slower than this (m/s): the
 /// autopilot's estimate lags in motion.
 pub const ALIGN_MAX_RATE: f64 = 0.05;
+/// Nor a sample further than this from our depth (m): the autopilot's estimate sits
+/// centimetres off its barometer's zero, never this far — unless its zero moved (booted
+/// underwater, it zeroes at the depth it is at), which the alignment must not follow.
+pub const ALIGN_MAX_GAP: f64 = 0.5;
 
 #[derive(Debug, Clone, Copy)]
 pub struct EstimatorConfig {
@@ -248,7 +252,7 @@ impl Estimator {
         let Some((ours, rate)) = self.depth.at(t) else {
             return SampleOutcome::Ignored;
         };
-        if rate.abs() > ALIGN_MAX_RATE {
+        if rate.abs() > ALIGN_MAX_RATE || (z - ours).abs() > ALIGN_MAX_GAP {
             return SampleOutcome::Ignored;
         }
         let a = self.align;

@@ -68,6 +68,9 @@ pub const ALIGN_REPORT_AFTER: u32 = 25;
 pub const HEARTBEAT_MIN_WALL: f64 = 0.1;
 /// Message kinds DH_TLM_TRIM stops at most (ArduSub sends about 30 the daemon does not read).
 pub const TRIM_MAX: usize = 64;
+/// Metres of water the autopilot's ground pressure may rise above the zero in use and still be
+/// the surface (weather moves it by centimetres); more is an autopilot zeroed underwater.
+pub const ZERO_JUMP_M: f64 = 0.5;
 /// Prefix of every STATUSTEXT the daemon sends.
 pub const TEXT_PREFIX: &str = "DH: ";
 
@@ -236,6 +239,10 @@ pub struct Core {
     line: Option<line::LineState>,
     /// The autopilot's depth zero (DH_BARO_AP with a pressure source and an autopilot).
     zero: Option<AutopilotZero>,
+    /// The autopilot's ground pressure in use (hPa), kept through its reboots, and the last
+    /// one refused as zeroed underwater (`refuses_zero`).
+    kept_zero_hpa: Option<f64>,
+    refused_zero: Option<f64>,
     burst: Option<Burst>,
     /// Wall time each stream was last received.
     attitude_wall: Option<f64>,
@@ -304,6 +311,8 @@ impl Core {
             signing: false,
             line: None,
             zero: None,
+            kept_zero_hpa: None,
+            refused_zero: None,
             burst: None,
             attitude_wall: None,
             depth_wall: None,

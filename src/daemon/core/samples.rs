@@ -271,12 +271,54 @@ impl Core {
         }
     }
 
+    /// A ground pressure well above the zero in use (more than [`ZERO_JUMP_M`] of water) is
+    /// an autopilot that zeroed underwater — booted at depth, it calibrates where it is —
+    /// not the surface moving: the zero in use is kept (through reboots of the autopilot),
+    /// and the operator told once per value. Returns whether `hpa` was refused.
+    fn refuses_zero(
+        &mut self,
+        name: &str,
+        hpa: f64,
+        spec_grav: Option<f64>,
+        out: &mut Out,
+    ) -> bool {
+        let grav = spec_grav.unwrap_or(self.pilot.estimator().spec_grav());
+        let Some(kept) = self.kept_zero_hpa else {
+            self.kept_zero_hpa = Some(hpa);
+            return false;
+        };
+        let above_m = (hpa - kept) * 100.0 / (PA_PER_M_FRESH * grav);
+        if above_m <= ZERO_JUMP_M {
+            self.kept_zero_hpa = Some(hpa);
+            self.refused_zero = None;
+            return false;
+        }
+        self.pilot
+            .estimator_mut()
+            .set_autopilot_zero(Some(kept), spec_grav);
+        if self.refused_zero != Some(hpa) {
+            self.refused_zero = Some(hpa);
+            self.note(
+                Level::Warn,
+                &format!(
+                    "the autopilot zeroed its depth {above_m:.1} m down ({name} {kept:.1} → {hpa:.1} hPa: booted underwater?): depthhold keeps {kept:.1} hPa, so its depth and the autopilot's differ by {above_m:.1} m"
+                ),
+                true,
+                out,
+            );
+        }
+        true
+    }
+
     pub(super) fn on_zero_event(&mut self, event: ZeroEvent, out: &mut Out) {
         let Some(name) = self.zero.as_ref().map(|z| z.ground_name().to_string()) else {
             return;
         };
         match event {
             ZeroEvent::Ground { zero, first } => {
+                if self.refuses_zero(&name, zero.surface_hpa, zero.spec_grav, out) {
+                    return;
+                }
                 let before = self.pilot.estimator().surface_hpa();
                 self.pilot
                     .estimator_mut()

@@ -1836,3 +1836,56 @@ fn a_serial_line_gets_the_traffic_that_fits_and_is_told_so() {
     r.collect();
     assert!(intervals(&r.take_sent()).is_empty(), "not trimmed on UDP");
 }
+
+/// The autopilot reboots at 10 m and, as ArduSub does, calibrates its depth sensor where it
+/// is: its BARO2_GND_PRESS is now the pressure at 10 m. The daemon keeps the zero it had
+/// (its depth stays 10 m, not 0), says so once, and does not let ArduSub's own depth
+/// (GLOBAL_POSITION_INT, now 10 m shallower) pull it along.
+#[test]
+fn an_autopilot_that_zeroes_underwater_after_a_reboot_does_not_move_the_depth() {
+    let mut r = Rig::new(&[]);
+    r.baro = Some(((SURFACE_HPA * 100.0) as f32, 1.0307));
+    r.heartbeat(true);
+    r.steps(150, 10.0, 0.0);
+    let z = r.rows.last().unwrap().z;
+    assert!((z - 10.0).abs() < 0.01, "z = {z}");
+    // The reboot: silence, the clock and counter start again, and its zero is 10 m down.
+    r.silence(3.5);
+    r.ms = 100;
+    r.seq = 0;
+    let deep_pa = SURFACE_HPA * 100.0 + 10.0 * PA_PER_M_FRESH * 1.0307;
+    r.baro = Some((deep_pa as f32, 1.0307));
+    r.heartbeat(false);
+    for i in 0..200 {
+        r.step(10.0, 0.0);
+        if i % 10 == 0 {
+            // ArduSub's own depth from its new zero: about 0 m.
+            let gpi = MavMessage::GLOBAL_POSITION_INT(
+                mavlink::dialects::ardupilotmega::GLOBAL_POSITION_INT_DATA {
+                    time_boot_ms: r.ms,
+                    relative_alt: 0,
+                    alt: 0,
+                    ..Default::default()
+                },
+            );
+            r.msg(gpi);
+        }
+    }
+    let z = r.rows.last().unwrap().z;
+    assert!(
+        (z - 10.0).abs() < 0.02,
+        "the depth followed the moved zero: z = {z}"
+    );
+    let texts = r.texts();
+    let said: Vec<_> = texts
+        .iter()
+        .filter(|t| t.contains("zeroed its depth 10.0 m down"))
+        .collect();
+    assert_eq!(said.len(), 1, "{texts:?}");
+    // Back at the surface the autopilot re-zeroes a few centimetres off: that is followed.
+    let near_pa = SURFACE_HPA * 100.0 - 0.03 * PA_PER_M_FRESH * 1.0307;
+    r.baro = Some((near_pa as f32, 1.0307));
+    r.steps(60, 10.0, 0.0);
+    let z = r.rows.last().unwrap().z;
+    assert!((z - 10.03).abs() < 0.01, "z = {z}");
+}

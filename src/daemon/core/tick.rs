@@ -405,6 +405,8 @@ impl Core {
             self.send_all(msgs, out);
         }
         if old.baro_ap != self.settings.baro_ap || old.depth_src != self.settings.depth_src {
+            // Another sensor's zero: nothing kept from the last one.
+            self.kept_zero_hpa = None;
             self.start_zero(out);
         }
         if self.trim_under(&old) && !self.trim_on() {
