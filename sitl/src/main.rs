@@ -444,6 +444,10 @@ struct JsonPhysicsArgs {
     /// UDP address of the control channel: `truth`, `get NAME`, `set NAME VALUE`.
     #[arg(long, value_name = "ADDR")]
     control: Option<SocketAddr>,
+    /// A restarted ArduPilot (a reboot) finds the vehicle where it was, physics time running
+    /// on, instead of a new vehicle at the surface.
+    #[arg(long)]
+    keep_on_restart: bool,
 }
 
 #[derive(Args)]
@@ -572,6 +576,7 @@ fn cmd_json_physics(a: &JsonPhysicsArgs) -> Result<()> {
         seed: a.seed,
         log: a.log.clone(),
         control: a.control,
+        keep_on_restart: a.keep_on_restart,
         ..JsonConfig::default()
     })?;
     println!(

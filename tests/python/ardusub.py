@@ -246,13 +246,16 @@ SERIAL_BAUD_CODE = {57600: 57, 115200: 115, 921600: 921, 1500000: 1500}
 class ArduSubRig:
     def __init__(self, directory: Path, speedup=SPEEDUP, params=None, ardusub=None,
                  scripts=False, relay=False, daemon=True, signing_key=None, serial=None,
-                 bit_errors=0.0):
+                 bit_errors=0.0, keep_on_restart=False):
         """`serial` (a baud; 0 = unlimited, USB-like): SERIAL1 is a serial line
         (`depthhold-sitl uart`) instead of UDP, ArduSub limits its own output to the baud
         (SIM_BAUDLIMIT_EN, in its own time) and the daemon opens `serial:DEVICE:BAUD`."""
         self.dir = directory
         self.serial = serial
         self.bit_errors = bit_errors
+        # The physics keeps the vehicle where it is when ArduSub reboots (json-physics
+        # --keep-on-restart).
+        self.keep_on_restart = keep_on_restart
         self.uart = None
         # (passphrase file, key bytes): ArduSub is given the key over SETUP_SIGNING, the
         # ground station signs with it, the daemon reads the file (none: it has no key).
@@ -303,7 +306,8 @@ class ArduSubRig:
         truth = self.dir / "truth.csv"
         self.procs["physics"] = spawn(
             [sitl_binary(), "json-physics", "--listen", f"127.0.0.1:{9002 + 10 * self.instance}",
-             "--status-every", "0", "--log", truth, "--control", f"127.0.0.1:{control}"],
+             "--status-every", "0", "--log", truth, "--control", f"127.0.0.1:{control}",
+             *(["--keep-on-restart"] if self.keep_on_restart else [])],
             self.dir / "physics.stderr",
         )
         self.physics = Physics(control, truth)

@@ -176,3 +176,34 @@ def test_ardusub_serial_link_is_signed_and_an_unkeyed_daemon_is_not_heard(ardusu
     print(f"unkeyed daemon: stern outputs at the physics {sorted(stern)} µs")
     # 0: the output was never driven; 1500: trim.
     assert stern and stern <= {0, 1500}, f"ArduSub obeyed unsigned fin commands: {stern}"
+
+
+def test_ardusub_usb_unplugged_and_back_fins_at_trim_then_the_hold_resumes(ardusub_rigs):
+    """The companion's USB device vanishes for 4 s of vehicle time (an autopilot's USB port
+    resetting) and comes back at the same path: ArduSub's watchdog script holds the fins and
+    the propeller at trim while the daemon is silent, the daemon opens the device again,
+    and the hold resumes."""
+    rig = ardusub_rigs(serial=0, scripts=True, params={"DH_OUT_MODE": 2})
+    g = rig.gcs
+    t0 = rig.engage()
+    g.run_until(t0 + 40)
+    t_out = g.t
+    rig.uart.unplug()
+    g.run_until(t_out + 4)
+    rig.uart.replug()
+    t_back = g.t
+    t_silent, _, said = g.text("silent", component=1, since=t_out)
+    g.run_until(t_back + 60)
+    rig.ticks(until=t_back + 60)
+    rows = rig.physics.rows()
+    during = {(r["pwm_s"], r["pwm_t"]) for r in rows if t_silent + 0.1 <= r["t"] <= t_back}
+    print(f"\nunplugged at {t_out:.1f} s for 4 s; the watchdog at {t_silent:.1f} s: {said!r}; "
+          f"outputs while unplugged {sorted(during)}")
+    assert during and during <= {(1500.0, 1500.0)}, during
+    log = (rig.dir / "daemon.stderr").read_text(errors="replace")
+    assert log.count("link connected") >= 2, "the device was opened again"
+    zero = rig.zero(t_back + 30, t_back + 60)
+    truth = rig.hold_errors(t_back + 30, t_back + 60, zero)
+    print(f"after the replug: hold truth RMS {100 * rms(truth):.2f} cm")
+    assert len(truth) > 500
+    assert rms(truth) <= 0.01

@@ -7,8 +7,9 @@
 //! - Lockstep: each packet advances the plant by (frame_count − last)/frame_rate; the first
 //!   packet by one frame; a repeat of the last frame (ArduPilot resends after 1 s of silence)
 //!   is answered again without stepping; a frame_count that goes back is a restarted SITL and
-//!   resets the world to its initial state and time 0. A gap is stepped in full up to one
-//!   second of frames.
+//!   resets the world to its initial state and time 0 (or, with `keep_on_restart`, leaves the
+//!   vehicle where it is, its time running on: an autopilot rebooting at sea). A gap is
+//!   stepped in full up to one second of frames.
 //! - Reply: `\n` + one compact JSON object + `\n`. ArduPilot's parser is `strstr`, then a skip
 //!   of 2 characters, then `sscanf("[%f, %f, %f]")`, so there is no space after `:` anywhere.
 //!   Fields: timestamp (s, physics time), imu.gyro (rad/s, body), imu.accel_body (specific
@@ -160,6 +161,7 @@ pub struct JsonBackend {
     params: ParamStore,
     last_frame: Option<u32>,
     resets: u64,
+    keep_on_restart: bool,
     /// Pulses of the last packet on the stern, rudder and propeller outputs.
     pulses: [u16; 3],
 }
@@ -175,6 +177,7 @@ impl JsonBackend {
             params,
             last_frame: None,
             resets: 0,
+            keep_on_restart: false,
             pulses: [0; 3],
         })
     }
@@ -182,6 +185,11 @@ impl JsonBackend {
     /// The world (true state, time).
     pub fn world(&self) -> &World {
         &self.world
+    }
+
+    /// A restarted SITL keeps the world (`true`) or resets it (the default).
+    pub fn keep_on_restart(&mut self, keep: bool) {
+        self.keep_on_restart = keep;
     }
 
     /// Times a restarted SITL reset the world.
@@ -238,8 +246,10 @@ impl JsonBackend {
             None => 1,
             Some(last) if packet.frame_count == last => 0,
             Some(last) if packet.frame_count < last => {
-                self.world = World::new(&self.config)?;
-                fin_fault(&mut self.world, &self.params, true);
+                if !self.keep_on_restart {
+                    self.world = World::new(&self.config)?;
+                    fin_fault(&mut self.world, &self.params, true);
+                }
                 self.resets += 1;
                 1
             }
@@ -330,6 +340,16 @@ mod tests {
         b.handle(&packet(MAGIC_16, 1000, 0, &[0; 16])).unwrap();
         assert!((t(&b) - 0.001).abs() < 1e-12, "frame 0 again: a new run");
         assert_eq!(b.resets(), 1);
+        // Kept: a restarted SITL finds the vehicle where it was, time running on.
+        let mut k = JsonBackend::new(WorldConfig::remus100().at_depth(2.0), sitl_store()).unwrap();
+        k.keep_on_restart(true);
+        for n in [1u32, 2, 400] {
+            k.handle(&packet(MAGIC_16, 1000, n, &[0; 16])).unwrap();
+        }
+        let before = t(&k);
+        k.handle(&packet(MAGIC_16, 1000, 0, &[0; 16])).unwrap();
+        assert_eq!(k.resets(), 1);
+        assert!(t(&k) > before, "time runs on: {} after {before}", t(&k));
         assert!(b.handle(b"garbage").is_none());
     }
 }

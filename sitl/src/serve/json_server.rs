@@ -38,6 +38,9 @@ pub struct JsonConfig {
     pub log: Option<PathBuf>,
     /// UDP address of the control channel (`json_control`); none when `None`.
     pub control: Option<SocketAddr>,
+    /// A restarted SITL (an autopilot rebooting) finds the vehicle where it was, its time
+    /// running on, instead of a fresh world at the surface.
+    pub keep_on_restart: bool,
 }
 
 impl Default for JsonConfig {
@@ -51,6 +54,7 @@ impl Default for JsonConfig {
             world: WorldConfig::remus100(),
             log: None,
             control: None,
+            keep_on_restart: false,
         }
     }
 }
@@ -76,8 +80,9 @@ impl JsonPhysics {
             config.params.as_deref(),
             config.seed,
         )?;
-        let backend = JsonBackend::new(world, store)
+        let mut backend = JsonBackend::new(world, store)
             .map_err(|e| SitlError::Vehicle(crate::vehicle::VehicleError::World(e)))?;
+        backend.keep_on_restart(config.keep_on_restart);
         let socket = UdpSocket::bind(config.listen).map_err(|source| SitlError::Bind {
             addr: config.listen,
             source,

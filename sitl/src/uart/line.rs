@@ -8,6 +8,9 @@ use crate::rng::Rng;
 /// Bits on the wire per byte: a start bit, eight data bits, a stop bit (8N1).
 pub const BITS_PER_BYTE: f64 = 10.0;
 
+/// Seconds of the line a late wake-up may still send at once.
+pub const CREDIT_S: f64 = 0.05;
+
 /// How a line behaves.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LineSpec {
@@ -29,8 +32,9 @@ impl LineSpec {
 }
 
 /// The budget of one direction: a byte may go once the line has had its ten bit times since
-/// the last one. Credit never exceeds `burst` bytes, so an idle line does not save up a
-/// second's worth and then flood.
+/// the last one. Credit never exceeds `burst` bytes or [`CREDIT_S`] of the line, whichever
+/// is more, so an idle line does not save up a second's worth and then flood, and a relay
+/// woken late (a loaded machine) still carries the baud.
 #[derive(Debug, Clone)]
 pub struct Pacer {
     rate: Option<f64>,
@@ -42,10 +46,11 @@ pub struct Pacer {
 impl Pacer {
     /// Credit at most `burst` bytes (a UART's FIFO: 16 to 64).
     pub fn new(spec: &LineSpec, burst: usize) -> Self {
+        let rate = spec.bytes_per_s();
         Self {
-            rate: spec.bytes_per_s(),
+            rate,
             credit: 0.0,
-            burst: burst as f64,
+            burst: (burst as f64).max(rate.unwrap_or(0.0) * CREDIT_S),
             last: None,
         }
     }
@@ -142,10 +147,11 @@ mod tests {
         }
     }
 
-    /// Over a simulated second, the pacer lets through baud / 10 bytes, whatever the step.
+    /// Over ten seconds, the pacer lets through baud / 10 bytes a second, whatever the step
+    /// (a relay woken every half millisecond, or late, every 13 to 40 ms).
     #[test]
     fn a_57600_baud_line_carries_5760_bytes_a_second() {
-        for step in [0.0005, 0.001, 0.004, 0.013] {
+        for step in [0.0005, 0.001, 0.004, 0.013, 0.04] {
             let mut p = Pacer::new(&spec(57_600, 1.0), 64);
             let mut sent = 0;
             let mut t = 0.0;
@@ -156,28 +162,27 @@ mod tests {
                 p.spend(n);
                 sent += n;
             }
-            let per_s = sent as f64 / 10.0;
+            let per_s = sent as f64 / t;
             assert!((per_s - 5760.0).abs() < 10.0, "step {step}: {per_s} B/s");
         }
     }
 
     #[test]
-    fn speedup_scales_the_wall_rate_and_idle_time_saves_no_more_than_the_burst() {
+    fn speedup_scales_the_wall_rate_and_idle_time_saves_no_more_than_50_ms() {
         let mut p = Pacer::new(&spec(115_200, 4.0), 64);
-        p.allowed(0.0, 0);
-        assert_eq!(
-            p.allowed(5.0, 100_000),
-            64,
-            "an idle line sends a FIFO's worth, not 5 s"
-        );
-        p.spend(64);
-        let n = p.allowed(5.01, 100_000);
-        assert!(
-            (n as i64 - 64).abs() <= 1,
-            "{n}: 10 ms at 4 × 11 520 B/s is capped at 64"
-        );
         assert_eq!(spec(115_200, 4.0).bytes_per_s(), Some(46_080.0));
+        p.allowed(0.0, 0);
+        let n = p.allowed(5.0, 100_000);
+        assert_eq!(n, 2304, "an idle line sends 50 ms of 46 080 B/s, not 5 s");
+        p.spend(n);
+        let n = p.allowed(5.01, 100_000);
+        assert!((n as i64 - 461).abs() <= 1, "{n}: 10 ms at 4 × 11 520 B/s");
+        p.spend(n);
         assert!(p.wait_for(1000) > 0.0);
+        // A slow line still sends a FIFO's worth at once.
+        let mut slow = Pacer::new(&spec(300, 1.0), 64);
+        slow.allowed(0.0, 0);
+        assert_eq!(slow.allowed(10.0, 1000), 64);
     }
 
     #[test]

@@ -301,7 +301,7 @@ impl Core {
             self.note(
                 Level::Warn,
                 &format!(
-                    "the autopilot zeroed its depth {above_m:.1} m down ({name} {kept:.1} → {hpa:.1} hPa: booted underwater?): depthhold keeps {kept:.1} hPa, so its depth and the autopilot's differ by {above_m:.1} m"
+                    "the autopilot zeroed its depth {above_m:.1} m down ({name} {kept:.1} -> {hpa:.1} hPa: booted underwater?): depthhold keeps {kept:.1} hPa, so its depth and the autopilot's differ by {above_m:.1} m"
                 ),
                 true,
                 out,
