@@ -243,6 +243,10 @@ pub struct Core {
     /// one refused as zeroed underwater (`refuses_zero`).
     kept_zero_hpa: Option<f64>,
     refused_zero: Option<f64>,
+    /// The last tick commanded: its vehicle time, wall time and the pace then; and the
+    /// backlog being skipped (ticks, oldest sample's age), `backlog_age`.
+    tick_anchor: Option<(f64, f64, f64)>,
+    backlog: Option<(u64, f64)>,
     burst: Option<Burst>,
     /// Wall time each stream was last received.
     attitude_wall: Option<f64>,
@@ -313,6 +317,8 @@ impl Core {
             zero: None,
             kept_zero_hpa: None,
             refused_zero: None,
+            tick_anchor: None,
+            backlog: None,
             burst: None,
             attitude_wall: None,
             depth_wall: None,

@@ -11,7 +11,7 @@ impl Core {
                 let Some(t) = self.stamp(wall, Source::Attitude, ms, out) else {
                     return;
                 };
-                self.attitude_wall = Some(wall);
+                let prev_wall = self.attitude_wall.replace(wall);
                 self.pace.sample(wall, t);
                 self.note_gap(self.attitude_t, t);
                 self.attitude_t = Some(t);
@@ -21,7 +21,18 @@ impl Core {
                     self.check_rate(wall, 0, "ATTITUDE", rate, out);
                 }
                 if self.ticks.closes(t) {
-                    self.tick(t, wall, out);
+                    match self.backlog_age(t, wall, prev_wall) {
+                        Some(age) => {
+                            let b = self.backlog.get_or_insert((0, 0.0));
+                            b.0 += 1;
+                            b.1 = b.1.max(age);
+                        }
+                        None => {
+                            self.end_backlog(out);
+                            self.tick(t, wall, out);
+                            self.tick_anchor = Some((t, wall, self.pace.get()));
+                        }
+                    }
                 }
             }
             Sample::Pressure { ms, hpa } => {
@@ -152,7 +163,41 @@ impl Core {
 
     /// Vehicle time restarted (reboot, or another autopilot): estimator and reference start
     /// again, Θ̂ is kept; an engaged hold becomes a telemetry failsafe until data is good.
+    /// How old (vehicle s) a sample closing a tick is, when it comes out of a backlog: the
+    /// daemon or its link stalled, and the samples buffered meanwhile arrive older than
+    /// DH_FS_TIMEOUT by the vehicle time the wall clock says has passed since the last tick —
+    /// the first after the stall's gap, the rest back to back (within a quarter of a tick's
+    /// wall time). No command is made on those: the tick waits for the newest. Samples that
+    /// come at their usual spacing are never skipped, however late (the vehicle's clock
+    /// slowed or paused: the next tick re-anchors).
+    fn backlog_age(&self, t: f64, wall: f64, prev_wall: Option<f64>) -> Option<f64> {
+        let (t0, w0, pace) = self.tick_anchor?;
+        let pace = pace.max(1e-3);
+        let timeout = self.settings.fs_timeout;
+        let since = prev_wall.map_or(f64::INFINITY, |p| wall - p);
+        let burst = since < 0.25 * self.ticks.period() / pace;
+        let after_gap = since > timeout / pace;
+        let age = t0 + (wall - w0) * pace - t;
+        (age > timeout && (burst || after_gap)).then_some(age)
+    }
+
+    /// A backlog ended: say how many ticks it skipped, once.
+    fn end_backlog(&mut self, out: &mut Out) {
+        if let Some((skipped, oldest)) = self.backlog.take() {
+            self.note(
+                Level::Warn,
+                &format!(
+                    "telemetry backlog after a stall: {skipped} control tick(s) skipped on samples up to {oldest:.1} s old; commanding from the newest"
+                ),
+                true,
+                out,
+            );
+        }
+    }
+
     pub(super) fn vehicle_restarted(&mut self, wall: f64, why: &str, out: &mut Out) {
+        self.tick_anchor = None;
+        self.backlog = None;
         self.pilot.reboot();
         self.loop_delay.reset();
         self.attitude_t = None;
@@ -235,6 +280,7 @@ impl Core {
         );
         out.params.push(ParamCmd::Sysid(sysid));
         self.clock.reset();
+        self.tick_anchor = None;
         self.provenance.reset();
         if self.had_autopilot {
             self.vehicle_restarted(wall, "a new autopilot", out);

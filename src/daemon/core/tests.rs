@@ -1889,3 +1889,65 @@ fn an_autopilot_that_zeroes_underwater_after_a_reboot_does_not_move_the_depth() 
     let z = r.rows.last().unwrap().z;
     assert!((z - 10.03).abs() < 0.01, "z = {z}");
 }
+
+/// The daemon stopped for 205 ms of wall time at ×20 (4.1 s of vehicle time; a SIGSTOP, a
+/// swapped-out process): the 205 samples buffered meanwhile arrive back to back. It does not
+/// command on the old ones — only the last half second's (DH_FS_TIMEOUT) run a tick — and
+/// says so once; at ×20 in steady flight nothing is skipped.
+#[test]
+fn after_a_stall_the_backlog_is_skipped_to_the_newest_samples() {
+    let mut r = Rig::new(&[]);
+    r.wall_per_s = 0.05;
+    r.heartbeat(false);
+    r.steps(200, 0.0, 0.0);
+    r.heartbeat(true);
+    // 1.5 s of wall time: the pace (×20) is measured over 1 s windows.
+    r.steps(1500, 10.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    let steady = r.rows.len();
+    r.steps(100, 10.0, 0.0);
+    assert_eq!(
+        r.rows.len() - steady,
+        100,
+        "every tick runs in steady flight at ×20"
+    );
+    assert!(!r.texts().iter().any(|t| t.contains("backlog")));
+    // The stall: wall time passes, nothing runs (no timer either); then the backlog.
+    r.wall += 0.205;
+    let before = r.rows.len();
+    r.wall_per_s = 1e-5;
+    r.steps(205, 10.0, 0.0);
+    let ran = r.rows.len() - before;
+    assert!(
+        (20..=30).contains(&ran),
+        "{ran} ticks ran on the 205 buffered samples"
+    );
+    r.wall_per_s = 0.05;
+    r.steps(50, 10.0, 0.0);
+    let said: Vec<String> = r
+        .texts()
+        .into_iter()
+        .filter(|t| t.contains("backlog"))
+        .collect();
+    assert_eq!(said.len(), 1, "{said:?}");
+    assert!(said[0].contains("skipped"), "{said:?}");
+    // The vehicle's clock paused instead (a SITL waiting for its physics): wall time
+    // passes, then samples come at their usual spacing — at most the first is skipped.
+    r.steps(200, 10.0, 0.0);
+    r.wall += 0.205;
+    let before = r.rows.len();
+    r.steps(50, 10.0, 0.0);
+    assert!(
+        r.rows.len() - before >= 49,
+        "{} of 50",
+        r.rows.len() - before
+    );
+    // The socket overflowed instead: 4.8 s of samples lost, the first after them new. The
+    // jump is a gap in the telemetry: the failsafe takes it.
+    r.steps(300, 10.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    r.wall += 0.205;
+    r.ms += 4_800;
+    r.step(10.0, 0.0);
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::Stale));
+}
