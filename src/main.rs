@@ -35,6 +35,20 @@ enum Command {
     /// Fit the vehicle's pitch, surge and yaw models to a tick CSV of `depthhold run` (best
     /// one flown with DH_IDENT 1) and write a .parm to load.
     Identify(IdentifyArgs),
+    /// Draw a run's tick CSV (and its .tlog) as one PNG and print a summary: depth against
+    /// the reference, error, pitch, stern plane, d̂ and Θ̂, the supervisor's state. Drawn by
+    /// `depthhold-sitl plot` (installed beside depthhold: the daemon links no plotting
+    /// library); the arguments are passed on.
+    Plot {
+        /// The tick CSV (logs/depthhold-*.csv).
+        log: PathBuf,
+        /// The PNG to write (default: the log's name with .png).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// The stern plane's travel (deg), for its limit line and saturation share.
+        #[arg(long, default_value_t = 15.0)]
+        fin_max: f64,
+    },
 }
 
 #[derive(clap::Args)]
@@ -118,6 +132,7 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Run(args) => run_daemon(args),
         Command::Identify(args) => identify(args),
+        Command::Plot { log, out, fin_max } => plot(&log, out.as_deref(), fin_max),
         Command::Params {
             markdown,
             action: None,
@@ -141,6 +156,34 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// `depthhold plot`: `depthhold-sitl plot` beside this executable (or on PATH) does it.
+fn plot(log: &std::path::Path, out: Option<&std::path::Path>, fin_max: f64) -> Result<ExitCode> {
+    let beside = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(|d| d.join("depthhold-sitl")))
+        .filter(|p| p.is_file());
+    let program = beside.unwrap_or_else(|| PathBuf::from("depthhold-sitl"));
+    let mut cmd = std::process::Command::new(&program);
+    cmd.arg("plot")
+        .arg(log)
+        .arg("--fin-max")
+        .arg(fin_max.to_string());
+    if let Some(out) = out {
+        cmd.arg("--out").arg(out);
+    }
+    let status = cmd.status().map_err(|e| {
+        anyhow::anyhow!(
+            "depthhold plot draws with depthhold-sitl (the lab's binary, which has the plotting library the daemon does not link), not found beside {} nor on PATH ({e}): build it (`cargo build --release -p depthhold-sitl`) or run `depthhold-sitl plot LOG`",
+            std::env::current_exe().map_or_else(|_| "depthhold".into(), |p| p.display().to_string())
+        )
+    })?;
+    Ok(if status.success() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }
 
 fn identify(args: IdentifyArgs) -> Result<ExitCode> {

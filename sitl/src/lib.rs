@@ -9,6 +9,7 @@ pub mod demo;
 pub mod fuzzing;
 pub mod plant;
 pub mod rng;
+pub mod runlog;
 pub mod scenario;
 pub mod sensors;
 pub mod serve;

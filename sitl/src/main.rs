@@ -50,6 +50,30 @@ enum Command {
     /// end, `depthhold run --connect serial:DEV:BAUD` on the other); prints the two paths.
     /// `unplug` / `replug` on standard input take the companion's device away and back.
     Uart(UartArgs),
+    /// Draw a `depthhold run` tick CSV (and its .tlog beside it) as one PNG and print a
+    /// summary (what `depthhold plot` runs).
+    Plot(PlotArgs),
+}
+
+#[derive(Args)]
+struct PlotArgs {
+    /// The tick CSV (logs/depthhold-*.csv).
+    log: PathBuf,
+    /// The PNG to write (default: the log's name with .png).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// The stern plane's travel (deg), for its limit line and saturation share.
+    #[arg(long, default_value_t = 15.0)]
+    fin_max: f64,
+}
+
+fn cmd_plot(a: &PlotArgs) -> Result<()> {
+    let log = depthhold_sitl::runlog::read(&a.log)?;
+    print!("{}", depthhold_sitl::runlog::summary(&log, a.fin_max));
+    let out = a.out.clone().unwrap_or_else(|| a.log.with_extension("png"));
+    depthhold_sitl::runlog::plot::plot(&log, a.fin_max, &out)?;
+    println!("plot: {}", out.display());
+    Ok(())
 }
 
 #[derive(Args)]
@@ -617,6 +641,7 @@ fn main() -> Result<ExitCode> {
         Command::Reproduce(a) => cmd_reproduce(&a).map(|()| ExitCode::SUCCESS),
         Command::Modes(a) => cmd_modes(&a).map(|()| ExitCode::SUCCESS),
         Command::Uart(a) => cmd_uart(&a).map(|()| ExitCode::SUCCESS),
+        Command::Plot(a) => cmd_plot(&a).map(|()| ExitCode::SUCCESS),
     }
 }
 

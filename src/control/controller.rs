@@ -145,6 +145,22 @@ impl DepthController {
         self.backstepping.theta_hat()
     }
 
+    /// How far Θ̂ has moved from its prior Θ0: |Θ̂ − Θ0| / |Θ0| (the adaptation's work; 0 at
+    /// the prior), for logging.
+    pub fn theta_deviation(&self) -> f64 {
+        let prior = &self.backstepping.config().adaptation.theta0;
+        let (mut num, mut den) = (0.0, 0.0);
+        for (t, p) in self.backstepping.theta_hat().iter().zip(prior) {
+            num += (t - p) * (t - p);
+            den += p * p;
+        }
+        if den > 0.0 {
+            (num / den).sqrt()
+        } else {
+            num.sqrt()
+        }
+    }
+
     /// The backstepping law's heave-bias estimate d̂ (m/s), for logging.
     pub fn d_hat(&self) -> f64 {
         self.backstepping.d_hat()

@@ -60,6 +60,10 @@ pub struct TickRow {
     /// The estimated seafloor depth (m; NaN: none) and the altitude hold's goal this tick.
     pub seafloor: f64,
     pub altitude: Option<AltitudeGoal>,
+    /// The adaptation: the heave-bias estimate d̂ (m/s) and how far Θ̂ moved from its prior
+    /// (|Θ̂ − Θ0| / |Θ0|).
+    pub d_hat: f64,
+    pub theta_dev: f64,
 }
 
 /// The altitude hold's goal as the CSV writes it: its name and depth.
@@ -73,7 +77,7 @@ fn altitude_fields(g: Option<AltitudeGoal>) -> (&'static str, f64) {
 }
 
 /// The CSV header matching [`csv_row`].
-pub const CSV_HEADER: &str = "seq,t,wall,state,z,z_dot,pitch_deg,q_dps,u,w,z_d,z_d_dot,x1,x2_deg,x3_dps,theta_cmd_deg,stern_deg,rudder_deg,thrust_n,pwm_s,pwm_r,pwm_t,fault,frozen,glitches,z_noise,roll_deg,p_dps,r_dps,yaw_deg,ident,seafloor_m,alt_goal,alt_goal_m";
+pub const CSV_HEADER: &str = "seq,t,wall,state,z,z_dot,pitch_deg,q_dps,u,w,z_d,z_d_dot,x1,x2_deg,x3_dps,theta_cmd_deg,stern_deg,rudder_deg,thrust_n,pwm_s,pwm_r,pwm_t,fault,frozen,glitches,z_noise,roll_deg,p_dps,r_dps,yaw_deg,ident,seafloor_m,alt_goal,alt_goal_m,d_hat,theta_dev";
 
 /// One CSV line (with newline) for a tick, appended to `out`.
 pub fn csv_row(r: &TickRow, out: &mut String) {
@@ -81,7 +85,7 @@ pub fn csv_row(r: &TickRow, out: &mut String) {
     let (goal, goal_m) = altitude_fields(r.altitude);
     let _ = writeln!(
         out,
-        "{},{:.3},{:.4},{},{:.4},{:.4},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{},{},{},{},{},{},{:.4},{:.3},{:.3},{:.3},{:.3},{},{:.3},{},{:.3}",
+        "{},{:.3},{:.4},{},{:.4},{:.4},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{},{},{},{},{},{},{:.4},{:.3},{:.3},{:.3},{:.3},{},{:.3},{},{:.3},{:.5},{:.4}",
         r.seq,
         r.t,
         r.wall,
@@ -116,6 +120,8 @@ pub fn csv_row(r: &TickRow, out: &mut String) {
         r.seafloor,
         goal,
         goal_m,
+        r.d_hat,
+        r.theta_dev,
     );
 }
 
@@ -192,6 +198,8 @@ mod tests {
             ident: 2,
             seafloor: 20.0,
             altitude: Some(AltitudeGoal::Track { depth: 15.0 }),
+            d_hat: -0.012,
+            theta_dev: 0.25,
         }
     }
 

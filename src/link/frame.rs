@@ -95,6 +95,17 @@ pub fn decode_stream_into(bytes: &[u8], out: &mut Vec<Decoded>) -> StreamDecode 
     result
 }
 
+/// The frame that starts at `bytes[0]`, if a valid one does (a `.tlog` record's).
+pub fn decode_frame_at(bytes: &[u8]) -> Option<Decoded> {
+    if !matches!(bytes.first(), Some(&MAV_STX | &MAV_STX_V2)) {
+        return None;
+    }
+    match candidate_at(bytes, 0) {
+        Candidate::Frame(d) => Some(d),
+        _ => None,
+    }
+}
+
 fn next_start(bytes: &[u8], from: usize) -> Option<usize> {
     bytes[from..]
         .iter()

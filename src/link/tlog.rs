@@ -22,6 +22,24 @@ pub enum TlogError {
     Encode(#[from] EncodeError),
 }
 
+/// The records of a `.tlog`: (Unix microseconds, frame) in order. A record whose frame does
+/// not decode (a log cut short, a message this dialect lacks) ends the reading there, since
+/// the next record's start is then unknown; the count of bytes left is returned with them.
+pub fn read_tlog(bytes: &[u8]) -> (Vec<(u64, super::frame::Decoded)>, usize) {
+    let mut out = Vec::new();
+    let mut pos = 0;
+    while bytes.len() >= pos + 8 {
+        let mut ts = [0u8; 8];
+        ts.copy_from_slice(&bytes[pos..pos + 8]);
+        let Some(d) = super::frame::decode_frame_at(&bytes[pos + 8..]) else {
+            break;
+        };
+        pos += 8 + d.span.end;
+        out.push((u64::from_be_bytes(ts), d));
+    }
+    (out, bytes.len() - pos)
+}
+
 /// Microseconds since the Unix epoch of `t` (0 for a time before 1970).
 pub fn unix_micros(t: SystemTime) -> u64 {
     t.duration_since(UNIX_EPOCH)
@@ -149,6 +167,13 @@ mod tests {
         let mut want = msgs();
         want.push(msgs()[0].clone());
         assert_eq!(got.into_iter().map(|(_, m)| m).collect::<Vec<_>>(), want);
+        // Our own reader agrees, and a log cut short ends at its last whole record.
+        let (records, left) = read_tlog(&bytes);
+        assert_eq!(left, 0);
+        assert_eq!(records.iter().map(|(t, _)| *t).collect::<Vec<_>>(), times);
+        let (cut, left) = read_tlog(&bytes[..bytes.len() - 3]);
+        assert_eq!(cut.len(), 3);
+        assert!(left > 0);
     }
 
     #[test]

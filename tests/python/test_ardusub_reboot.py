@@ -7,9 +7,10 @@ true 10 m. Every duration is vehicle time. Skipped, with the reason, without an 
 
 import math
 import statistics
-import time
+import subprocess
 
-from helpers import DAEMON, M, rms
+from conftest import daemon_binary
+from helpers import M, rms
 
 FORCE = 20190226  # ArduPilot's "reboot even when armed"
 
@@ -56,3 +57,13 @@ def test_ardusub_reboots_at_depth_and_the_daemon_keeps_its_zero(ardusub_rigs):
     assert abs(statistics.fmean(truth)) < 0.5
     assert rms([z - 10.0 for z in ours]) < 0.03, "the hold itself"
     assert abs(statistics.fmean(ours) - ardusub) < 0.1, "one depth for both again"
+
+    # What the operator opens afterwards: `depthhold plot` of this run's log.
+    log = sorted(p for p in rig.log_dir.glob("*.csv") if "latency" not in p.name)[-1]
+    done = subprocess.run([daemon_binary(), "plot", log], capture_output=True, text=True,
+                          timeout=120)
+    print(done.stdout)
+    assert done.returncode == 0, done.stderr
+    assert "FAILSAFE" in done.stdout and done.stdout.count("ENGAGED") >= 2, done.stdout
+    png = log.with_suffix(".png")
+    assert png.stat().st_size > 50_000

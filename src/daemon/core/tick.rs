@@ -159,6 +159,8 @@ impl Core {
                 .estimate()
                 .map_or(f64::NAN, |(z, _)| z),
             altitude: tick.and_then(|k| k.altitude),
+            d_hat: self.pilot.depth_controller().d_hat(),
+            theta_dev: self.pilot.depth_controller().theta_deviation(),
         };
         self.last_row = Some(row);
         out.rows.push(row);
