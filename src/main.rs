@@ -106,7 +106,7 @@ struct RunArgs {
     /// Also log everything received to a .tlog (as DH_LOG_TLOG = 1).
     #[arg(long)]
     tlog: bool,
-    /// MAVLink 2 signing (udpin/udpout): the key file — 32 bytes, 64 hex digits, or a
+    /// MAVLink 2 signing (every kind of link): the key file — 32 bytes, 64 hex digits, or a
     /// passphrase on its first line (hashed as MAVProxy's `signing setup`); mode 600.
     #[arg(long, value_name = "FILE")]
     signing_key: Option<PathBuf>,
