@@ -29,8 +29,8 @@ const SETTLE_S: f64 = 60.0;
 /// busy: ~9 in 22 minutes, 99.9 % of gaps under 12 ms.)
 const STALL_WALL_S: f64 = 0.020;
 /// Not scored after a stall: the stale stretch itself (the wall gap × the speed-up: the
-/// daemon then works through the telemetry buffered meanwhile, so its ticks stay 20 ms apart
-/// in vehicle time) and the settling that follows, which grows with it. Measured by stopping
+/// daemon then skips the telemetry buffered meanwhile that is older than DH_FS_TIMEOUT and
+/// commands from the newest) and the settling that follows, which grows with it. Measured by stopping
 /// the daemon (SIGSTOP) at ×20: 33 ms stopped → 1.0 cm, settled (< 1 cm) in 2 s; 64 ms → 3.5–
 /// 7.7 cm, 6–9 s; 104 ms → 13–23 cm, 13–17 s; 205 ms → 56–84 cm, 21–22 s (4 s of fins frozen
 /// at a hold's small deflections pitch REMUS away). Hence the stale stretch, then 5 s plus
