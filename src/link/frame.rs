@@ -35,19 +35,7 @@ pub fn decode_datagram(bytes: &[u8]) -> Vec<Decoded> {
 /// Like [`decode_datagram`], appending to `out`; returns how many frames were appended.
 pub fn decode_datagram_into(bytes: &[u8], out: &mut Vec<Decoded>) -> usize {
     let before = out.len();
-    let mut pos = 0;
-    while let Some(start) = next_start(bytes, pos) {
-        pos = match candidate_at(bytes, start) {
-            Candidate::Frame(d) => {
-                let end = d.span.end;
-                out.push(d);
-                end
-            }
-            Candidate::Unparsed(end) => end,
-            // A datagram never grows: a frame cut at its end is garbage.
-            Candidate::None | Candidate::BadCrc(_) | Candidate::Incomplete => start + 1,
-        };
-    }
+    scan(bytes, out, false);
     out.len() - before
 }
 
@@ -69,6 +57,12 @@ pub struct StreamDecode {
 /// next read; after a damaged frame the search goes on one byte later, so the stream
 /// re-synchronises on the next good frame.
 pub fn decode_stream_into(bytes: &[u8], out: &mut Vec<Decoded>) -> StreamDecode {
+    scan(bytes, out, true)
+}
+
+/// The frames of `bytes`, in order. A candidate cut at the end: in a `stream` the rest of it
+/// is still to come (the scan stops there); in a datagram it never will (garbage, one byte).
+fn scan(bytes: &[u8], out: &mut Vec<Decoded>, stream: bool) -> StreamDecode {
     let mut result = StreamDecode::default();
     let mut pos = 0;
     while let Some(start) = next_start(bytes, pos) {
@@ -84,11 +78,11 @@ pub fn decode_stream_into(bytes: &[u8], out: &mut Vec<Decoded>) -> StreamDecode 
                 result.last_bad_id = Some(id);
                 start + 1
             }
-            Candidate::None => start + 1,
-            Candidate::Incomplete => {
+            Candidate::Incomplete if stream => {
                 result.consumed = start;
                 return result;
             }
+            Candidate::None | Candidate::Incomplete => start + 1,
         };
     }
     result.consumed = bytes.len();

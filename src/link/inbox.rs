@@ -5,13 +5,13 @@
 //! The reports the connection has for the ground station (the pin's, the verifier's, a
 //! stream's damaged frames) wait here too, for [`Inbox::take_reports`].
 
-use super::frame::Decoded;
-use super::signing::{Checked, SigningKey, Verifier};
+use super::frame::{Decoded, FrameEncoder, Signer};
+use super::signing::{Checked, SigningKey, Verifier, timestamp_at};
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use std::collections::VecDeque;
 use std::sync::{Mutex, MutexGuard, PoisonError};
-use std::time::Instant;
+use std::time::{Instant, SystemTime};
 
 /// A message ready for `recv`, and whether it was validly signed.
 pub type Delivered = (MavHeader, MavMessage, bool);
@@ -98,5 +98,38 @@ impl Inbox {
     /// Seconds since the connection opened (the clock of its reports).
     pub fn elapsed_s(&self) -> f64 {
         self.started.elapsed().as_secs_f64()
+    }
+}
+
+/// Both sides of a connection's framing: the encoder (our sequence counter, the signer) and
+/// the inbox (the verifier), set up for signing together.
+#[derive(Debug, Default)]
+pub struct Framing {
+    pub encoder: Mutex<FrameEncoder>,
+    pub inbox: Inbox,
+}
+
+impl Framing {
+    /// Sign what is sent with `key` as link `link_id`, timestamps from `floor` up (and the
+    /// clock), and check what is received.
+    pub fn with_signing(mut self, key: SigningKey, link_id: u8, floor: u64) -> Self {
+        let now = timestamp_at(SystemTime::now());
+        lock(&self.encoder).set_signer(Some(Signer::new(key.clone(), link_id, floor.max(now))));
+        self.inbox = self.inbox.with_verifier(key, now);
+        self
+    }
+
+    /// The next signing timestamp, to persist (`None` without a key).
+    pub fn signing_timestamp(&self) -> Option<u64> {
+        lock(&self.encoder).signer_mut().map(|s| s.next_timestamp())
+    }
+
+    /// The encoder, its signer's clock brought up to now: ready to number and sign a batch.
+    pub fn encoder(&self) -> MutexGuard<'_, FrameEncoder> {
+        let mut encoder = lock(&self.encoder);
+        if let Some(s) = encoder.signer_mut() {
+            s.advance_to(timestamp_at(SystemTime::now()));
+        }
+        encoder
     }
 }

@@ -9,16 +9,15 @@
 //! with one call. A serial line is only as fast as its baud: the budget is the daemon's
 //! (`daemon/budget.rs`); this only moves the bytes.
 
-use super::frame::{Decoded, EncodeError, FrameEncoder, Signer, decode_stream_into};
-use super::inbox::{Delivered, Inbox, lock};
-use super::signing::{SigningKey, timestamp_at};
+use super::frame::{Decoded, EncodeError, decode_stream_into};
+use super::inbox::{Delivered, Framing, lock};
+use super::signing::SigningKey;
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use std::io;
 use std::pin::Pin;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::SystemTime;
 use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
 
 /// Shortest time between two reports of damaged frames (seconds).
@@ -42,8 +41,7 @@ pub struct StreamConn {
     kind: &'static str,
     read: tokio::sync::Mutex<ReadSide>,
     write: tokio::sync::Mutex<Writer>,
-    encoder: Mutex<FrameEncoder>,
-    inbox: Inbox,
+    framing: Framing,
     bad_crc: AtomicU64,
     damage: Mutex<DamageReport>,
     /// Bytes received and sent since the connection opened.
@@ -89,8 +87,7 @@ impl StreamConn {
                 decoded: Vec::new(),
             }),
             write: tokio::sync::Mutex::new(writer),
-            encoder: Mutex::new(FrameEncoder::default()),
-            inbox: Inbox::default(),
+            framing: Framing::default(),
             bad_crc: AtomicU64::new(0),
             damage: Mutex::new(DamageReport::default()),
             rx_bytes: AtomicU64::new(0),
@@ -101,15 +98,13 @@ impl StreamConn {
     /// Sign what is sent with `key` as link `link_id`, timestamps from `floor` up, and check
     /// what is received.
     pub fn with_signing(mut self, key: SigningKey, link_id: u8, floor: u64) -> Self {
-        let now = timestamp_at(SystemTime::now());
-        lock(&self.encoder).set_signer(Some(Signer::new(key.clone(), link_id, floor.max(now))));
-        self.inbox = self.inbox.with_verifier(key, now);
+        self.framing = self.framing.with_signing(key, link_id, floor);
         self
     }
 
     /// The next signing timestamp, to persist (`None` without a key).
     pub fn signing_timestamp(&self) -> Option<u64> {
-        lock(&self.encoder).signer_mut().map(|s| s.next_timestamp())
+        self.framing.signing_timestamp()
     }
 
     /// Frames dropped by their checksum since the connection opened.
@@ -127,13 +122,13 @@ impl StreamConn {
 
     /// The next decoded frame, if a read left one.
     pub fn pop(&self) -> Option<Delivered> {
-        self.inbox.pop()
+        self.framing.inbox.pop()
     }
 
     /// The reports since the last call (signing, damaged frames).
     pub fn take_reports(&self) -> Vec<String> {
         self.flush_damage(false);
-        self.inbox.take_reports()
+        self.framing.inbox.take_reports()
     }
 
     /// Read once and decode what arrived into the inbox; returns the frames queued. End of
@@ -167,14 +162,14 @@ impl StreamConn {
             drop(d);
             self.flush_damage(false);
         }
-        let queued = self.inbox.deliver(pending, decoded);
+        let queued = self.framing.inbox.deliver(pending, decoded);
         pending.drain(..result.consumed);
         Ok(queued)
     }
 
     /// Say the damaged frames not yet said, once [`REPORT_EVERY`] has passed (or `now`).
     fn flush_damage(&self, now: bool) {
-        let t = self.inbox.elapsed_s();
+        let t = self.framing.inbox.elapsed_s();
         let mut d = lock(&self.damage);
         let due = now || d.last.is_none_or(|last| t - last >= REPORT_EVERY);
         if d.unreported == 0 || !due {
@@ -191,7 +186,7 @@ impl StreamConn {
         d.unreported = 0;
         d.last = Some(t);
         drop(d);
-        self.inbox.report(text);
+        self.framing.inbox.report(text);
     }
 
     /// Encode `msgs` into one buffer. A message that cannot be encoded fails the batch before
@@ -200,10 +195,7 @@ impl StreamConn {
         &self,
         msgs: impl IntoIterator<Item = (&'a MavHeader, &'a MavMessage)>,
     ) -> Result<Vec<u8>, EncodeError> {
-        let mut encoder = lock(&self.encoder);
-        if let Some(s) = encoder.signer_mut() {
-            s.advance_to(timestamp_at(SystemTime::now()));
-        }
+        let mut encoder = self.framing.encoder();
         let mut trial = encoder.clone();
         let mut out = Vec::new();
         for (h, m) in msgs {

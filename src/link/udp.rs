@@ -14,16 +14,16 @@
 //!   makes the kernel report "connection refused" on the next call: that is not an error of
 //!   the link, only of that call, and is ignored.
 
-use super::frame::{Decoded, EncodeError, FrameEncoder, Signer, decode_datagram_into};
-use super::inbox::{Delivered, Inbox, lock};
+use super::frame::{Decoded, EncodeError, decode_datagram_into};
+use super::inbox::{Delivered, Framing, lock};
 use super::pin::Pin;
-use super::signing::{SigningKey, timestamp_at};
+use super::signing::SigningKey;
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use std::io;
 use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
 use std::sync::Mutex;
-use std::time::{Instant, SystemTime};
+use std::time::Instant;
 use tokio::net::UdpSocket;
 
 /// Largest datagram a batch is packed into (bytes): under a 1500-byte Ethernet MTU less the IP
@@ -46,9 +46,9 @@ enum Peer {
 pub struct UdpConn {
     socket: UdpSocket,
     peer: Peer,
-    encoder: Mutex<FrameEncoder>,
-    /// Frames decoded from a datagram but not yet returned by `recv`, and the reports.
-    inbox: Inbox,
+    /// Our encoder, and the frames decoded from a datagram but not yet returned by `recv`
+    /// (with the reports).
+    framing: Framing,
 }
 
 /// What [`UdpConn::recv_datagram`] found.
@@ -101,23 +101,20 @@ impl UdpConn {
         Self {
             socket,
             peer,
-            encoder: Mutex::new(FrameEncoder::default()),
-            inbox: Inbox::default(),
+            framing: Framing::default(),
         }
     }
 
     /// Sign what is sent with `key` as link `link_id`, timestamps from `floor` up, and check
     /// what is received.
     pub fn with_signing(mut self, key: SigningKey, link_id: u8, floor: u64) -> Self {
-        let now = timestamp_at(SystemTime::now());
-        lock(&self.encoder).set_signer(Some(Signer::new(key.clone(), link_id, floor.max(now))));
-        self.inbox = self.inbox.with_verifier(key, now);
+        self.framing = self.framing.with_signing(key, link_id, floor);
         self
     }
 
     /// The next signing timestamp, to persist (`None` without a key).
     pub fn signing_timestamp(&self) -> Option<u64> {
-        lock(&self.encoder).signer_mut().map(|s| s.next_timestamp())
+        self.framing.signing_timestamp()
     }
 
     pub fn local_addr(&self) -> io::Result<SocketAddr> {
@@ -136,12 +133,12 @@ impl UdpConn {
     /// none for `udpout`) and the verifier's (frames dropped by signing, a burst said once
     /// [`super::signing::REPORT_EVERY`] has passed even if no further frame is dropped).
     pub fn take_reports(&self) -> Vec<String> {
-        self.inbox.take_reports()
+        self.framing.inbox.take_reports()
     }
 
     /// The next decoded frame, if a datagram left one, and whether it was validly signed.
     pub fn pop(&self) -> Option<Delivered> {
-        self.inbox.pop()
+        self.framing.inbox.pop()
     }
 
     /// Wait for one datagram and decode it into the inbox. Cancel-safe (nothing is lost if the
@@ -164,14 +161,16 @@ impl UdpConn {
         if let Peer::Pinned { pin, since } = &self.peer {
             let admit = lock(pin).admit(since.elapsed(), from, decoded);
             if let Some(text) = admit.report {
-                self.inbox.report(text);
+                self.framing.inbox.report(text);
             }
             if !admit.deliver {
                 decoded.clear();
                 return Ok(Received::Stranger);
             }
         }
-        Ok(Received::Frames(self.inbox.deliver(&buf[..n], decoded)))
+        Ok(Received::Frames(
+            self.framing.inbox.deliver(&buf[..n], decoded),
+        ))
     }
 
     /// Encode `msgs` into as few datagrams of at most [`MAX_DATAGRAM`] bytes as they fit.
@@ -180,10 +179,7 @@ impl UdpConn {
         &self,
         msgs: impl IntoIterator<Item = (&'a MavHeader, &'a MavMessage)>,
     ) -> Result<Vec<Vec<u8>>, EncodeError> {
-        let mut encoder = lock(&self.encoder);
-        if let Some(s) = encoder.signer_mut() {
-            s.advance_to(timestamp_at(SystemTime::now()));
-        }
+        let mut encoder = self.framing.encoder();
         let mut trial = encoder.clone();
         let mut datagrams: Vec<Vec<u8>> = Vec::new();
         let mut current = Vec::with_capacity(MAX_DATAGRAM);
@@ -265,7 +261,7 @@ fn ignore_unreachable(r: io::Result<usize>, len: usize) -> io::Result<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::link::frame::decode_datagram;
+    use crate::link::frame::{FrameEncoder, decode_datagram};
     use crate::link::messages::{header, named_value_float};
 
     fn nvf(i: u32) -> MavMessage {
