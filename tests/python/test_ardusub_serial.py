@@ -207,3 +207,23 @@ def test_ardusub_usb_unplugged_and_back_fins_at_trim_then_the_hold_resumes(ardus
     print(f"after the replug: hold truth RMS {100 * rms(truth):.2f} cm")
     assert len(truth) > 500
     assert rms(truth) <= 0.01
+
+
+def test_ardusub_serial_a_full_line_is_said_with_what_to_set(ardusub_rigs):
+    """At 57 600 with DH_TLM_TRIM 0 (the autopilot's every default stream on the daemon's
+    port, as before the daemon fitted itself) ArduSub fills the line: the daemon says so once,
+    naming DH_TLM_TRIM 1, and what ArduSub then delivers per message is printed."""
+    rig = ardusub_rigs(serial=57600, scripts=True, params={"DH_OUT_MODE": 2, "DH_TLM_TRIM": 0})
+    g = rig.gcs
+    t0 = rig.engage()
+    _, _, said = g.text("fills", since=t0 - 5, limit_s=120)
+    g.run_until(g.t + 20)
+    delivered = line_traffic(rig, g.t)["autopilot"]
+    top = sorted(delivered[1].items(), key=lambda kv: -kv[1])[:6]
+    print(f"\nthe daemon said: {said!r}; ArduSub sent {delivered[0]:.0f} B/s per vehicle "
+          f"second; per message: " + ", ".join(f"{k} {v:.1f} Hz" for k, v in top))
+    full = [t for _, c, t in g.texts if c == DAEMON and "fills" in t]
+    assert len(full) == 1, full
+    log = (rig.dir / "daemon.stderr").read_text(errors="replace")
+    assert "set DH_TLM_TRIM 1" in log, log[-3000:]
+    assert delivered[0] > 0.85 * 5760
