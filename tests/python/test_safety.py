@@ -2,8 +2,12 @@
 vehicle (SIM_TLM_STALL) puts them neutral DH_FS_TIMEOUT after the last message, says why,
 and the hold resumes when telemetry returns; a disarm makes the daemon IDLE with neutral fins
 and no more servo commands, and a re-arm engages it again. Servo positions are the vehicle's
-own SERVO_OUTPUT_RAW, times its time_usec."""
+own SERVO_OUTPUT_RAW, times its time_usec. A stall of the daemon itself (SIGSTOP) does not
+make it command on the telemetry buffered meanwhile."""
 
+import csv
+import os
+import signal
 import time
 
 from helpers import DAEMON, LIMIT_S, M, VEHICLE
@@ -130,3 +134,33 @@ def test_disarm_goes_idle_with_neutral_fins_and_rearm_engages(rigs):
     print(f"\nre-armed: {text!r}; |depth - 10 m| from 40 s to 60 s after <= "
           f"{100 * worst:.2f} cm")
     assert worst < 0.10
+
+
+def test_after_the_daemon_stalls_it_commands_from_the_newest_sample(rigs):
+    """The daemon stopped for 205 ms of wall time (SIGSTOP) beside the SITL at ×20: 4.1 s of
+    vehicle time of telemetry waits in its socket. It does not command on those samples one
+    tick after the other: the old ones are skipped, said once, and the ticks resume from the
+    newest."""
+    rig = rigs(depth=10.0, speedup=20)
+    g = rig.gcs
+    t0 = rig.engage()
+    g.run_until(t0 + 30)
+    since = g.t
+    os.killpg(rig.daemon.pid, signal.SIGSTOP)
+    time.sleep(0.205)
+    os.killpg(rig.daemon.pid, signal.SIGCONT)
+    _, _, said = g.text("backlog", since=since)
+    g.run_until(g.t + 10)
+    rows = [r for r in csv.DictReader(open(sorted(
+        p for p in rig.log_dir.glob("*.csv") if "latency" not in p.name)[-1]))]
+    walls = [float(r["wall"]) for r in rows]
+    gap, at = max((b - a, i + 1) for i, (a, b) in enumerate(zip(walls, walls[1:])))
+    burst = sum(1 for w in walls[at:] if w - walls[at] < 0.02)
+    print(f"\nstopped {1000 * gap:.0f} ms (wall); ticks in the 20 ms after: {burst}; "
+          f"the daemon said: {said!r}")
+    assert gap > 0.15
+    log = (rig.dir / "daemon.stderr").read_text(errors="replace")
+    skipped = int(log.split("telemetry backlog after a stall: ")[1].split()[0])
+    print(f"skipped {skipped} tick(s) on old samples")
+    # Without the skip every buffered sample makes a tick at once (skipped + burst of them).
+    assert skipped >= 20 and burst < skipped, (skipped, burst)
