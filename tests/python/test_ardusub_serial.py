@@ -107,8 +107,11 @@ def test_ardusub_serial_holds_at_every_baud(ardusub_rigs, baud):
     print("   ", plan)
     assert len(truth) > 500
     assert rms(truth) <= 0.01
-    # A clean line: nothing damaged, nobody taken for a second source, no failsafe.
-    bad = [t for t in texts if "damaged" in t or "second source" in t or "FAILSAFE" in t]
+    # A clean line: nothing damaged, nobody taken for a second source, no failsafe once
+    # engaged (armed before the first telemetry, the daemon starts in a failsafe: not the
+    # line's).
+    bad = [t for when, c, t in g.texts if c == DAEMON and when > t0
+           and ("damaged" in t or "second source" in t or "FAILSAFE" in t)]
     assert not bad, bad
     # The control rate's telemetry arrives whole at every baud (ArduSub's own throttling
     # would show here).
