@@ -396,6 +396,44 @@ mod tests {
         assert!(std::fs::metadata(&png).unwrap().len() > 10_000);
     }
 
+    /// With the run's `.tlog` beside the log: messages per sender and kind, and the
+    /// STATUSTEXTs with the failsafes among them.
+    #[test]
+    fn the_tlog_beside_the_log_gives_the_link_statistics() {
+        use depthhold::link::dialect as apm;
+        use depthhold::link::messages::{header, statustext};
+        use depthhold::link::tlog::TlogWriter;
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.csv");
+        let rows: Vec<String> = (0..50)
+            .map(|i| row(f64::from(i) * 0.02, "ENGAGED", 5.0, 5.0, 1.0))
+            .collect();
+        let refs: Vec<&str> = rows.iter().map(String::as_str).collect();
+        std::fs::write(&path, csv(&refs)).unwrap();
+        let mut w = TlogWriter::create(path.with_extension("tlog")).unwrap();
+        let t0 = 1_700_000_000_000_000u64;
+        for i in 0..100u64 {
+            let att = MavMessage::ATTITUDE(apm::ATTITUDE_DATA::DEFAULT);
+            w.write_message(t0 + i * 20_000, &header(1, 1), &att)
+                .unwrap();
+        }
+        let text = statustext(
+            apm::MavSeverity::MAV_SEVERITY_WARNING,
+            "DH: FAILSAFE: telemetry older than 0.5 s",
+        );
+        w.write_message(t0 + 2_000_000, &header(1, 192), &text[0])
+            .unwrap();
+        w.flush().unwrap();
+        drop(w);
+        let log = read(&path).unwrap();
+        let link = log.link.as_ref().unwrap();
+        assert_eq!(link.counts[&(1, 1, "ATTITUDE")], 100);
+        assert_eq!(link.texts.len(), 1);
+        let s = summary(&log, 15.0);
+        assert!(s.contains("1/1 ATTITUDE"), "{s}");
+        assert!(s.contains("STATUSTEXT received: 1 (1 failsafe)"), "{s}");
+    }
+
     #[test]
     fn a_missing_or_foreign_file_is_an_error_naming_it() {
         let dir = tempfile::tempdir().unwrap();
