@@ -7,14 +7,16 @@
 //! - `router`: ArduPilot's routing rules over an abstract client key.
 //! - `pin`: whom `udpin` listens to (the autopilot's address, pinned; re-pinning).
 //! - `signing`: MAVLink 2 signatures (keys, signing, checking, the replay rule).
-//! - `frame`: MAVLink frames ↔ bytes for a socket we own (the daemon's UDP link, the SITL's
-//!   multi-client UDP server).
+//! - `frame`: MAVLink frames ↔ bytes for a socket or device we own (a datagram's frames, a
+//!   byte stream's), the SITL's multi-client UDP server too.
+//! - `inbox`: what a connection decoded and not yet handed out, with the signing verdict; the
+//!   encoder beside it (`Framing`).
 //! - `tlog`: the `.tlog` format pymavlink reads.
 //! - `url`: `--connect` strings.
 //!
-//! Impure parts: `transport` owns the connection (`udp` for UDP, a rust-mavlink connection for
-//! TCP and serial) and keeps it alive (reconnects with backoff). They move messages and nothing
-//! else: they never look inside them.
+//! Impure parts: `transport` owns the connection (`udp` for UDP, `stream` for TCP and serial,
+//! all with our own framing) and keeps it alive (reconnects with backoff). They move messages
+//! and nothing else: they never look inside them.
 //!
 //! One dialect everywhere: `mavlink::dialects::ardupilotmega` (it contains all of common.xml).
 //! The control law, the estimator and the plant never import this module's sockets.

@@ -6,8 +6,8 @@
 //! looks inside them.
 //!
 //! Use: one task calls [`Link::recv`] in a loop (it also drives reconnection); any number of
-//! tasks call [`Link::send`] / [`Link::send_batch`] through an `Arc<Link>` (rust-mavlink keeps
-//! separate reader and writer locks, rust-mavlink.md §1.3). [`Link::try_send_now`] sends a
+//! tasks call [`Link::send`] / [`Link::send_batch`] through an `Arc<Link>` (a stream keeps
+//! its reading and writing halves under separate locks). [`Link::try_send_now`] sends a
 //! batch without waiting where the link can (UDP), so a control tick can send its own commands
 //! the moment it has them. [`Link::shutdown`] ends everything.
 //!
