@@ -160,8 +160,18 @@ pub fn fit(line: Line, t: &Traffic) -> Fit {
         n.up,
         pct(n.up)
     );
-    let reduced = f.rate_hz < t.rate_hz || f.nv_hz < t.nv_hz;
-    let text = if reduced {
+    let reduced = f.rate_hz < t.rate_hz || f.nv_hz < t.nv_hz || !fits(&f);
+    let text = if !fits(&f) {
+        format!(
+            "{head} even at DH_RATE_HZ {:.0} and reports at 1 Hz: this line cannot carry it; set a faster SERIALn_BAUD{}",
+            f.rate_hz,
+            if t.out_mode == OutMode::Servo {
+                " or DH_OUT_MODE 2"
+            } else {
+                ""
+            }
+        )
+    } else if reduced {
         let mut what = Vec::new();
         if f.rate_hz < t.rate_hz {
             what.push(format!(
@@ -323,6 +333,10 @@ mod tests {
         );
         let f = fit(line, &traffic(OutMode::Servo, 50.0));
         assert!(f.reduced && f.text.contains("DH_OUT_MODE 2"), "{}", f.text);
+        // A line that carries nothing worth having: said so, not "fitted".
+        let f = fit(Line { baud: 2_400 }, &traffic(OutMode::Servo, 50.0));
+        assert!(f.reduced && f.rate_hz == RATE_MIN, "{f:?}");
+        assert!(f.text.contains("cannot carry it"), "{}", f.text);
         // At 115 200 all of it fits.
         assert!(!fit(Line { baud: 115_200 }, &traffic(OutMode::Servo, 50.0)).reduced);
         assert!(!fit(Line { baud: 115_200 }, &signed).reduced);

@@ -632,12 +632,6 @@ impl Wiring {
                 }
                 return self.params.send(ParamInput::Msg(*h, Box::new(msg))).is_ok();
             }
-            Route::Core if !core.reads(&msg) => {
-                core.on_dropped(now, h, msg.message_id(), signed, out);
-                if !out.send.is_empty() {
-                    self.dispatch(core, out, None);
-                }
-            }
             Route::Core => {
                 let m = msg;
                 core.on_signed_message(now, h, &m, signed, out);

@@ -241,6 +241,13 @@ impl Estimator {
         });
     }
 
+    /// Change only the autopilot's ground pressure (hPa), its specific gravity kept.
+    pub fn set_autopilot_ground(&mut self, surface_hpa: f64) {
+        if surface_hpa.is_finite() && surface_hpa > 0.0 {
+            self.rezero(|e| e.autopilot_hpa = Some(surface_hpa));
+        }
+    }
+
     /// The autopilot's own depth (m) at vehicle time `t` (GLOBAL_POSITION_INT): with the
     /// autopilot's zero in use, the depth is aligned to it (its estimator can sit a few
     /// centimetres off its own barometer's zero). Taken only while the vertical rate is

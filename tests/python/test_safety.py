@@ -160,7 +160,9 @@ def test_after_the_daemon_stalls_it_commands_from_the_newest_sample(rigs):
           f"the daemon said: {said!r}")
     assert gap > 0.15
     log = (rig.dir / "daemon.stderr").read_text(errors="replace")
-    skipped = int(log.split("telemetry backlog after a stall: ")[1].split()[0])
+    # The largest backlog said (a loaded machine's own hiccup may have made a small one).
+    skipped = max(int(part.split()[0])
+                  for part in log.split("telemetry backlog after a stall: ")[1:])
     print(f"skipped {skipped} tick(s) on old samples")
     # Without the skip every buffered sample makes a tick at once (skipped + burst of them).
     assert skipped >= 20 and burst < skipped, (skipped, burst)

@@ -508,6 +508,12 @@ impl Core {
                 return;
             }
         }
+        if !self.reads(msg) {
+            // A kind routed here that these settings do not read (VFR_HUD when it is not the
+            // depth source): dropped, and under DH_TLM_TRIM asked stopped like the others.
+            self.on_dropped(wall, h, mavlink::Message::message_id(msg), signed, out);
+            return;
+        }
         if let MavMessage::HEARTBEAT(hb) = msg {
             match self.identity.on_heartbeat(wall, h, hb) {
                 Some(HeartbeatEvent::Adopted { sysid, compid }) => {

@@ -320,7 +320,8 @@ impl Core {
     /// A ground pressure well above the zero in use (more than [`ZERO_JUMP_M`] of water) is
     /// an autopilot that zeroed underwater — booted at depth, it calibrates where it is —
     /// not the surface moving: the zero in use is kept (through reboots of the autopilot),
-    /// and the operator told once per value. Returns whether `hpa` was refused.
+    /// and the operator told once, until the autopilot's zero is near ours again. Returns
+    /// whether `hpa` was refused.
     fn refuses_zero(
         &mut self,
         name: &str,
@@ -339,11 +340,8 @@ impl Core {
             self.refused_zero = None;
             return false;
         }
-        self.pilot
-            .estimator_mut()
-            .set_autopilot_zero(Some(kept), spec_grav);
-        if self.refused_zero != Some(hpa) {
-            self.refused_zero = Some(hpa);
+        self.pilot.estimator_mut().set_autopilot_ground(kept);
+        if self.refused_zero.replace(hpa).is_none() {
             self.note(
                 Level::Warn,
                 &format!(
@@ -404,9 +402,16 @@ impl Core {
                 }
             }
             ZeroEvent::SpecGrav { zero, spec_grav } => {
+                // A refused ground pressure stays refused: the kept one goes with the new
+                // specific gravity.
+                let ground = if self.refused_zero.is_some() {
+                    self.kept_zero_hpa
+                } else {
+                    zero.map(|z| z.surface_hpa)
+                };
                 self.pilot
                     .estimator_mut()
-                    .set_autopilot_zero(zero.map(|z| z.surface_hpa), Some(spec_grav));
+                    .set_autopilot_zero(ground, Some(spec_grav));
                 let own = self.params.get("DH_SPEC_GRAV");
                 if (spec_grav / f64::from(own) - 1.0).abs() > SPEC_GRAV_WARN {
                     self.note(

@@ -1882,6 +1882,28 @@ fn an_autopilot_that_zeroes_underwater_after_a_reboot_does_not_move_the_depth() 
         .filter(|t| t.contains("zeroed its depth 10.0 m down"))
         .collect();
     assert_eq!(said.len(), 1, "{texts:?}");
+    // ArduSub tells a new BARO_SPEC_GRAV (its ground pressure unchanged): the kept zero goes
+    // with the new specific gravity, not the refused one.
+    r.baro = Some((deep_pa as f32, 1.024));
+    r.steps(100, 10.0, 0.0);
+    let expect = 10.0 * 1.0307 / 1.024;
+    let z = r.rows.last().unwrap().z;
+    assert!((z - expect).abs() < 0.02, "z = {z}, expected {expect}");
+    // Rising a little, ArduSub re-zeroes a little shallower (still 9.9 m down): kept, and
+    // nothing said again.
+    let shallower_pa = deep_pa - 0.1 * PA_PER_M_FRESH * 1.0307;
+    r.baro = Some((shallower_pa as f32, 1.024));
+    r.steps(100, 10.0, 0.0);
+    let z = r.rows.last().unwrap().z;
+    assert!((z - expect).abs() < 0.02, "z = {z}, expected {expect}");
+    let again = r
+        .texts()
+        .iter()
+        .filter(|t| t.contains("zeroed its depth"))
+        .count();
+    assert_eq!(again, 1, "said once, not at every re-zero");
+    r.baro = Some((deep_pa as f32, 1.0307));
+    r.steps(60, 10.0, 0.0);
     // Back at the surface the autopilot re-zeroes a few centimetres off: that is followed.
     let near_pa = SURFACE_HPA * 100.0 - 0.03 * PA_PER_M_FRESH * 1.0307;
     r.baro = Some((near_pa as f32, 1.0307));
