@@ -627,5 +627,37 @@ mod tests {
             prop_assert_eq!(got.len(), 1);
             prop_assert_eq!(&got[0].msg, &samples()[1]);
         }
+
+        /// A byte stream as a serial line delivers it — the frames, cut into reads at any
+        /// points — comes out whole, in order, as the link's buffer keeps what a read left
+        /// (`decode_stream_into`'s `consumed`); and whatever bytes come, the buffer left
+        /// holds less than one frame.
+        #[test]
+        fn a_stream_cut_anywhere_gives_every_frame_and_junk_leaves_no_growing_buffer(
+            cuts in proptest::collection::vec(1usize..90, 1..40),
+            junk in proptest::collection::vec(any::<u8>(), 0..600),
+        ) {
+            let stream: Vec<u8> = frames(MavlinkVersion::V2).concat();
+            let mut pending = Vec::new();
+            let mut got = Vec::new();
+            let mut pos = 0;
+            for &n in cuts.iter().cycle() {
+                if pos >= stream.len() {
+                    break;
+                }
+                let end = (pos + n).min(stream.len());
+                pending.extend_from_slice(&stream[pos..end]);
+                pos = end;
+                let mut out = Vec::new();
+                let r = decode_stream_into(&pending, &mut out);
+                prop_assert!(r.consumed <= pending.len());
+                got.extend(out.into_iter().map(|d| d.msg));
+                pending.drain(..r.consumed);
+            }
+            prop_assert_eq!(got, samples());
+            let mut out = Vec::new();
+            let r = decode_stream_into(&junk, &mut out);
+            prop_assert!(junk.len() - r.consumed < consts::MAX_FRAME_SIZE);
+        }
     }
 }
