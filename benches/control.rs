@@ -5,6 +5,7 @@ use depthhold::control::{
     DepthController, Law, Measurement, RefSample, ReferenceGenerator, Target,
 };
 use depthhold::params::ParamStore;
+use depthhold::params::key;
 use divan::{Bencher, black_box};
 
 fn main() {
@@ -42,7 +43,7 @@ fn reference() -> RefSample {
 fn bench_law(bencher: Bencher, law: Law) {
     let mut params = ParamStore::daemon();
     params
-        .set("DH_LAW", law.param_value() as f32)
+        .set(key::DH_LAW, law.param_value() as f32)
         .expect("valid law");
     let mut ctl = DepthController::new(&params);
     let meas: Vec<Measurement> = (0..1024).map(measurement).collect();

@@ -11,6 +11,7 @@ use depthhold::link::dialect::{
 use depthhold::link::frame::{FrameEncoder, decode_datagram};
 use depthhold::link::messages::{self, DAEMON_COMPID, header};
 use depthhold::params::ParamStore;
+use depthhold::params::key;
 use divan::{Bencher, black_box};
 
 fn main() {
@@ -27,9 +28,9 @@ struct Feed {
 impl Feed {
     fn new() -> Self {
         let mut p = ParamStore::daemon();
-        p.set("DH_ENABLE", 1.0).unwrap();
-        p.set("DH_DEPTH", 10.0).unwrap();
-        p.set("DH_SURF_PRESS", 1013.25).unwrap();
+        p.set(key::DH_ENABLE, 1.0).unwrap();
+        p.set(key::DH_DEPTH, 10.0).unwrap();
+        p.set(key::DH_SURF_PRESS, 1013.25).unwrap();
         let (core, _) = Core::new(p, DAEMON_COMPID).unwrap();
         let mut f = Self {
             core,

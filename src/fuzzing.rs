@@ -20,6 +20,7 @@ use crate::estimate::PA_PER_M_FRESH;
 use crate::link::frame::decode_datagram;
 use crate::link::messages::{self, DAEMON_COMPID, PARAM_ID_LEN};
 use crate::link::param_server::ParamServer;
+use crate::params::key;
 use crate::params::{ParamStore, file};
 use mavlink::Message;
 use mavlink::dialects::ardupilotmega::{
@@ -45,9 +46,9 @@ fn live() -> &'static Live {
     static LIVE: OnceLock<Live> = OnceLock::new();
     LIVE.get_or_init(|| {
         let mut store = ParamStore::daemon();
-        store.set("DH_ENABLE", 1.0).expect("DH_ENABLE");
-        store.set("DH_DEPTH", 10.0).expect("DH_DEPTH");
-        let grav = store.get("DH_SPEC_GRAV");
+        store.set(key::DH_ENABLE, 1.0).expect("DH_ENABLE");
+        store.set(key::DH_DEPTH, 10.0).expect("DH_DEPTH");
+        let grav = store.get(key::DH_SPEC_GRAV);
         let (core, _) = Core::new(store.clone(), DAEMON_COMPID).expect("default parameters");
         let server = ParamServer::new(store, 1, DAEMON_COMPID).expect("the daemon's table");
         let mut live = Live {

@@ -26,9 +26,12 @@ enum Command {
     Run(RunArgs),
     /// Print the parameter table, or check a .parm file.
     Params {
-        /// Print a Markdown table (the README embeds it).
-        #[arg(long)]
+        /// Print the table's rows as Markdown.
+        #[arg(long, conflicts_with = "doc")]
         markdown: bool,
+        /// Print docs/parameters.md: the Markdown table with its prose.
+        #[arg(long)]
+        doc: bool,
         #[command(subcommand)]
         action: Option<ParamsAction>,
     },
@@ -135,10 +138,13 @@ fn run_cli(cli: Cli) -> Result<ExitCode> {
         Command::Plot { log, out, fin_max } => plot(&log, out.as_deref(), fin_max),
         Command::Params {
             markdown,
+            doc,
             action: None,
         } => {
             let defs = ParamStore::daemon().defs();
-            let text = if markdown {
+            let text = if doc {
+                params::render_document(defs)
+            } else if markdown {
                 params::render_markdown(defs)
             } else {
                 params::render_text(defs)

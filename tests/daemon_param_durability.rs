@@ -7,14 +7,13 @@
 //! `DEPTHHOLD_KILLS` sets the number of kills (default [`DEFAULT_KILLS`]; the README's
 //! Reliability row is measured with 1000).
 
-mod support;
-
+use crate::support::*;
+use depthhold::params::key;
 use depthhold::params::{ParamStore, file};
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-use support::*;
 
 const DEFAULT_KILLS: usize = 100;
 
@@ -82,7 +81,7 @@ async fn saved_again(v: &FakeVehicle, params: &Path) {
 fn k1_of(path: &Path) -> f32 {
     let mut s = ParamStore::daemon();
     file::load(path, &mut s).unwrap_or_else(|e| panic!("{e}"));
-    s.get("DH_K1")
+    s.get(key::DH_K1)
 }
 
 fn stop(mut child: Child) {
@@ -157,7 +156,7 @@ async fn kills_at_random_instants_never_tear_the_parameter_file() {
         assert!(!text.trim().is_empty(), "kill {kill}: the file is empty");
         let mut s = ParamStore::daemon();
         file::load(&params, &mut s).unwrap_or_else(|e| panic!("kill {kill}: {e}\n{text}"));
-        let k1 = s.get("DH_K1");
+        let k1 = s.get(key::DH_K1);
         assert!(
             acked.contains(&k1),
             "kill {kill}: the file holds DH_K1 {k1}, which was never acknowledged"

@@ -4,14 +4,13 @@
 //! STATUSTEXT, file untouched), `--no-save`, reload at the next start, strict loading, and a
 //! MAVProxy `param save` file loading unchanged. The daemon runs in-process (`run::spawn`).
 
-mod support;
-
+use crate::support::*;
 use depthhold::daemon::run::{self, RunOptions};
 use depthhold::link::dialect::{self as apm, MavMessage};
 use depthhold::link::messages::{self, DAEMON_COMPID};
+use depthhold::params::key;
 use depthhold::params::{ParamStore, file};
 use std::path::Path;
-use support::*;
 
 fn options(v: &FakeVehicle, params: &Path, logs: &Path) -> RunOptions {
     RunOptions {
@@ -91,7 +90,7 @@ async fn list_read_set_refuse_persist_and_reload() {
     ));
     let (value, index, _) = v.wait_msg("DH_K3 by name", m, value_of("DH_K3")).await;
     let defaults = ParamStore::daemon();
-    assert_eq!((value, index), (defaults.get("DH_K3"), 2));
+    assert_eq!((value, index), (defaults.get(key::DH_K3), 2));
     let m = v.mark();
     v.send_as_gcs(MavMessage::PARAM_REQUEST_READ(
         apm::PARAM_REQUEST_READ_DATA {
@@ -102,7 +101,7 @@ async fn list_read_set_refuse_persist_and_reload() {
         },
     ));
     let (value, _, _) = v.wait_msg("index 0", m, value_of("DH_K1")).await;
-    assert_eq!(value, defaults.get("DH_K1"));
+    assert_eq!(value, defaults.get(key::DH_K1));
 
     // Set: echoed and written to the file.
     let m = v.mark();
@@ -112,7 +111,7 @@ async fn list_read_set_refuse_persist_and_reload() {
     let deadline = std::time::Instant::now() + LIMIT;
     loop {
         let mut s = ParamStore::daemon();
-        if file::load(&params, &mut s).is_ok() && s.get("DH_K1") == 1.25 {
+        if file::load(&params, &mut s).is_ok() && s.get(key::DH_K1) == 1.25 {
             break;
         }
         assert!(
@@ -215,9 +214,9 @@ async fn a_mavproxy_param_save_file_loads_unchanged() {
     let dir = tempdir();
     let params = dir.path().join("saved.parm");
     let mut store = ParamStore::daemon();
-    store.set("DH_K3", 55.5).unwrap();
-    store.set("DH_LAW", 2.0).unwrap();
-    store.set("DH_SRV_S_SCALE", 1234.5).unwrap();
+    store.set(key::DH_K3, 55.5).unwrap();
+    store.set(key::DH_LAW, 2.0).unwrap();
+    store.set(key::DH_SRV_S_SCALE, 1234.5).unwrap();
     std::fs::write(&params, mavproxy_format(&store)).unwrap();
     let mut back = ParamStore::daemon();
     file::load(&params, &mut back).unwrap();

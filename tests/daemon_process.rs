@@ -1,14 +1,13 @@
-//! The real `depthhold` binary as a child process against a scripted vehicle on loopback:
-//! SIGTERM neutralises the fins and exits 0; a SIGKILL between the fsync and the rename of a
+//! The real `depthhold` binary as a child process against a scripted vehicle on loopback: a
+//! SIGKILL between the fsync and the rename of a
 //! parameter save leaves the complete old file; a bad parameter file stops the start with
 //! `file:line: reason`; `depthhold params check` accepts a MAVProxy `param save` file.
 
-mod support;
-
+use crate::support::*;
+use depthhold::params::key;
 use depthhold::params::{ParamStore, file};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-use support::*;
 
 fn spawn_daemon(url: &str, dir: &std::path::Path, env: &[(&str, String)]) -> Child {
     let mut c = Command::new(daemon_bin());
@@ -23,58 +22,6 @@ fn spawn_daemon(url: &str, dir: &std::path::Path, env: &[(&str, String)]) -> Chi
         c.env(k, v);
     }
     c.spawn().expect("start depthhold")
-}
-
-fn signal(child: &Child, sig: &str) {
-    let ok = Command::new("kill")
-        .args([sig, &child.id().to_string()])
-        .status()
-        .expect("kill")
-        .success();
-    assert!(ok, "kill {sig}");
-}
-
-fn wait_exit(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
-    let deadline = Instant::now() + limit;
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            panic!("depthhold did not exit within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn sigterm_puts_the_fins_neutral_and_exits_zero() {
-    let dir = tempdir();
-    std::fs::write(dir.path().join("dh.parm"), "DH_ENABLE 1\nDH_DEPTH 10\n").unwrap();
-    let v = FakeVehicle::start().await;
-    v.set(|s| s.depth = 4.0);
-    let mut child = spawn_daemon(&v.url(), dir.path(), &[]);
-    let m = v.mark();
-    let t = v
-        .wait_msg("surface calibration", m, |m| {
-            statustext(m).filter(|t| t.contains("calibrated"))
-        })
-        .await;
-    assert!(t.starts_with("DH: "), "{t}");
-    // Deeper than the calibration, and armed: it engages and pitches the nose down for 10 m.
-    v.set(|s| {
-        s.depth = 5.0;
-        s.armed = true;
-    });
-    v.wait_for("a stern command away from neutral", |s| s.servo[8] != 1500)
-        .await;
-    signal(&child, "-TERM");
-    let status = wait_exit(&mut child, Duration::from_secs(10));
-    assert!(status.success(), "exit status {status:?}");
-    assert_eq!(v.servo(9), 1500, "stern plane");
-    assert_eq!(v.servo(10), 1500, "rudder");
-    assert_eq!(v.servo(11), 1500, "propeller");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -115,7 +62,7 @@ async fn a_kill_between_fsync_and_rename_leaves_the_old_file_complete() {
     assert_eq!(read(&params), old, "the old file, complete");
     let mut s = ParamStore::daemon();
     file::load(&params, &mut s).unwrap();
-    assert_eq!((s.get("DH_K1"), s.get("DH_K3")), (2.0, 50.0));
+    assert_eq!((s.get(key::DH_K1), s.get(key::DH_K3)), (2.0, 50.0));
     // The new content was complete and synced beside it: only the rename was missing.
     let tmp: Vec<_> = std::fs::read_dir(dir.path())
         .unwrap()
@@ -125,7 +72,7 @@ async fn a_kill_between_fsync_and_rename_leaves_the_old_file_complete() {
     assert_eq!(tmp.len(), 1);
     let mut t = ParamStore::daemon();
     file::load(&tmp[0].path(), &mut t).unwrap();
-    assert_eq!(t.get("DH_K1"), 3.0);
+    assert_eq!(t.get(key::DH_K1), 3.0);
 }
 
 #[test]

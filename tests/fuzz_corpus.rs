@@ -4,25 +4,23 @@
 //! as covering something new, so this replays the fuzzer's reach in seconds on stable Rust,
 //! without AFL.
 
-mod support;
-
 use depthhold::fuzzing::{self, replay_corpus};
 
 #[test]
 fn datagrams_into_a_live_engaged_daemon() {
     assert!(fuzzing::live_state_is_engaged());
     let n = replay_corpus("datagram", fuzzing::datagram);
-    support::report(&format!("fuzz corpus datagram: {n} inputs replayed"));
+    crate::support::report(&format!("fuzz corpus datagram: {n} inputs replayed"));
 }
 
 #[test]
 fn parameter_request_sequences() {
     let n = replay_corpus("param_messages", fuzzing::param_messages);
-    support::report(&format!("fuzz corpus param_messages: {n} inputs replayed"));
+    crate::support::report(&format!("fuzz corpus param_messages: {n} inputs replayed"));
 }
 
 #[test]
 fn parameter_files() {
     let n = replay_corpus("parm_file", fuzzing::parm_file);
-    support::report(&format!("fuzz corpus parm_file: {n} inputs replayed"));
+    crate::support::report(&format!("fuzz corpus parm_file: {n} inputs replayed"));
 }

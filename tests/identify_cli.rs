@@ -2,10 +2,9 @@
 //! loads; a missing file, a log that excites nothing and an option out of range are refused
 //! with the reason and a failing exit status, and write nothing.
 
-mod support;
-
-use depthhold::daemon::report::CSV_HEADER;
+use depthhold::daemon::tick_csv::header;
 use depthhold::params::ParamStore;
+use depthhold::params::key;
 use std::path::Path;
 use std::process::Command;
 
@@ -14,8 +13,8 @@ use std::process::Command;
 fn write_log(path: &Path, relay: bool) {
     let (mq, theta_uq, theta_s, fs, u, dt): (f64, f64, f64, f64, f64, f64) =
         (50_000.0, -25_000.0, -3257.0, -3000.0, 1.5, 0.02);
-    let columns: Vec<&str> = CSV_HEADER.split(',').collect();
-    let mut text = format!("{CSV_HEADER}\n");
+    let columns: Vec<&str> = header().split(',').collect();
+    let mut text = format!("{}\n", header());
     let (mut pitch, mut q, mut way) = (0.0f64, 0.0f64, 1.0f64);
     for k in 0..6000 {
         if way > 0.0 && pitch >= 8f64.to_radians() {
@@ -54,7 +53,7 @@ fn write_log(path: &Path, relay: bool) {
 }
 
 fn identify(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(support::daemon_bin())
+    let out = Command::new(crate::support::daemon_bin())
         .arg("identify")
         .args(args)
         .output()
@@ -68,7 +67,7 @@ fn identify(args: &[&str]) -> (bool, String, String) {
 
 #[test]
 fn a_relay_log_is_fitted_into_a_parm_that_loads_and_bad_input_is_refused() {
-    let dir = support::tempdir();
+    let dir = crate::support::tempdir();
     let log = dir.path().join("run.csv");
     let parm = dir.path().join("vehicle.parm");
     let (log_s, parm_s) = (log.to_str().unwrap(), parm.to_str().unwrap());
@@ -89,7 +88,7 @@ fn a_relay_log_is_fitted_into_a_parm_that_loads_and_bad_input_is_refused() {
     );
     let mut store = ParamStore::daemon();
     depthhold::params::file::load(&parm, &mut store).expect("the written .parm loads");
-    let mq = f64::from(store.get("DH_MQ"));
+    let mq = f64::from(store.get(key::DH_MQ));
     assert!((mq / 50_000.0 - 1.0).abs() < 0.15, "m_q {mq}");
 
     // Refused, with the reason, exit status 1, nothing written.

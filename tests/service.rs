@@ -3,12 +3,10 @@
 //! real binary speaks the notification protocol the unit's `Type=notify` and `WatchdogSec=`
 //! rely on — READY=1, WATCHDOG=1 at half the period while it runs, STOPPING=1 on SIGTERM.
 
-mod support;
-
+use crate::support::{LIMIT, daemon_bin, report, tempdir};
 use std::os::unix::net::UnixDatagram;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-use support::{LIMIT, daemon_bin, report, tempdir};
 
 fn unit_text() -> String {
     std::fs::read_to_string(concat!(

@@ -4,8 +4,9 @@
 //! The target is "well under a second" (real-time factor above 1000). Run with
 //! `cargo bench -p depthhold-sitl --bench sim`.
 
-use depthhold_sitl::scenario::Scenario;
+use depthhold::params::key;
 use depthhold_sitl::sim;
+use depthhold_vehicle::scenario::Scenario;
 use std::path::Path;
 
 fn main() {
@@ -33,7 +34,7 @@ fn run_600_s_backstepping() -> f64 {
 fn run_600_s_pid() -> f64 {
     let s = scenario();
     let mut params = s.control.params.clone();
-    params.set("DH_LAW", 2.0).expect("law");
+    params.set(key::DH_LAW, 2.0).expect("law");
     sim::run_with(divan::black_box(&s), &params)
         .expect("run")
         .metrics
@@ -48,4 +49,15 @@ fn run_600_s_dive(bencher: divan::Bencher) {
     bencher
         .with_inputs(|| scenario_named("realistic-dive"))
         .bench_local_refs(|s| sim::run(divan::black_box(s)).expect("run").metrics.rms_m);
+}
+
+/// The record of the 600 s dive written as CSV (30 000 rows, 9.5 MB) to a sink: the part of
+/// `depthhold-sitl sim`'s process after the flight that the file format costs.
+#[divan::bench(sample_count = 20)]
+fn write_600_s_dive_csv(bencher: divan::Bencher) {
+    let run = sim::run(&scenario_named("realistic-dive")).expect("run");
+    bencher.bench_local(|| {
+        let mut out = std::io::sink();
+        sim::write_csv(&mut out, divan::black_box(&run.rows)).expect("write");
+    });
 }

@@ -16,11 +16,11 @@
 //! Linux only (reads `/proc`). Owns its temporary directory and the child; the SITL runs in
 //! this process so its CPU is not counted.
 
-use crate::serve::{Sitl, SitlConfig, SitlHandle};
-use crate::vehicle::world::WorldConfig;
 use depthhold::link::dialect::{MavCmd, MavMessage, MavResult, MavState};
 use depthhold::link::frame::{FrameEncoder, decode_datagram};
 use depthhold::link::messages::{command_long, companion_heartbeat, header};
+use depthhold_vehicle::autopilot::world::WorldConfig;
+use depthhold_vehicle::serve::{Sitl, SitlConfig, SitlHandle};
 use std::fs;
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
@@ -120,7 +120,7 @@ pub enum BenchError {
         source: std::io::Error,
     },
     #[error("SITL: {0}")]
-    Sitl(#[from] crate::serve::SitlError),
+    Sitl(#[from] depthhold_vehicle::serve::SitlError),
     #[error("{0}")]
     Failed(String),
 }

@@ -8,11 +8,11 @@
 //!   the JSON-physics backend as ArduPilot's SITL sends them (servo packets, repeats, gaps,
 //!   restarts). Every reply is one line of JSON framed by newlines with finite numbers.
 
-use crate::scenario::Scenario;
-use crate::serve::json::JsonBackend;
 use crate::sim;
-use crate::vehicle::params::sitl_store;
-use crate::vehicle::world::WorldConfig;
+use depthhold_vehicle::autopilot::params::sitl_store;
+use depthhold_vehicle::autopilot::world::WorldConfig;
+use depthhold_vehicle::scenario::Scenario;
+use depthhold_vehicle::serve::JsonBackend;
 use std::path::Path;
 use std::sync::OnceLock;
 

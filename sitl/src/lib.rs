@@ -1,19 +1,13 @@
-//! depthhold-sitl: everything simulated — the REMUS 100 plant, its sensors, the ArduSub-like
-//! vehicle over MAVLink, the ArduPilot JSON physics backend, the offline closed loop and the
-//! demo (the SITL and the real daemon over loopback MAVLink).
-//! Depends on `depthhold` (never the other way round).
+//! depthhold-sitl: the lab — the offline closed loop (`sim`: the daemon's own pilot on the
+//! simulated vehicle, metrics, sweeps, plots), `reproduce`'s studies and report (`study`), the
+//! demo (the SITL and the real daemon over loopback MAVLink), and `depthhold plot`'s reading of
+//! a run's log (`runlog`); the `depthhold-sitl` binary, which also serves the vehicle. The
+//! vehicle itself is `depthhold-vehicle`; this is the only package with plotters, rayon and
+//! indicatif. Depends on both, never the other way round.
 
-pub mod bathymetry;
-pub mod bench;
 pub mod demo;
+#[cfg(feature = "testing")]
 pub mod fuzzing;
-pub mod plant;
-pub mod rng;
 pub mod runlog;
-pub mod scenario;
-pub mod sensors;
-pub mod serve;
 pub mod sim;
 pub mod study;
-pub mod uart;
-pub mod vehicle;

@@ -1,13 +1,16 @@
 //! The `depthhold-sitl` command line: a thin layer over the library.
 
+mod bench;
+
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use depthhold::control::Law;
 use depthhold::params::ParamStore;
+use depthhold::params::key;
 use depthhold_sitl::demo::{self, DemoConfig, status::StatusLine};
-use depthhold_sitl::scenario::Scenario;
-use depthhold_sitl::serve::{JsonConfig, JsonPhysics, Sitl, SitlConfig};
 use depthhold_sitl::sim::{self, SimRun, report};
+use depthhold_vehicle::scenario::Scenario;
+use depthhold_vehicle::serve::{JsonConfig, JsonPhysics, Sitl, SitlConfig};
 use std::io::IsTerminal;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -127,8 +130,8 @@ fn cmd_uart(a: &UartArgs) -> Result<()> {
     let dir = a.dir.clone().unwrap_or_else(|| {
         std::env::temp_dir().join(format!("depthhold-uart-{}", std::process::id()))
     });
-    depthhold_sitl::uart::run(&depthhold_sitl::uart::UartOptions {
-        spec: depthhold_sitl::uart::line::LineSpec {
+    depthhold_vehicle::uart::run(&depthhold_vehicle::uart::UartOptions {
+        spec: depthhold_vehicle::uart::line::LineSpec {
             baud: a.baud,
             speedup: a.speedup,
             bit_error_rate: a.bit_errors,
@@ -267,10 +270,7 @@ fn prepare(c: &Common) -> Result<Scenario> {
         values.push((index, value));
     }
     if let Some(law) = c.law {
-        values.push((
-            params.index_of("DH_LAW").expect("DH_LAW exists"),
-            law.param_value() as f32,
-        ));
+        values.push((key::DH_LAW.index(), law.param_value() as f32));
     }
     params
         .set_all(&values)
@@ -280,7 +280,7 @@ fn prepare(c: &Common) -> Result<Scenario> {
 
 fn with_law(params: &ParamStore, law: Law) -> Result<ParamStore> {
     let mut p = params.clone();
-    p.set("DH_LAW", law.param_value() as f32)?;
+    p.set(key::DH_LAW, law.param_value() as f32)?;
     Ok(p)
 }
 
@@ -303,14 +303,14 @@ fn cmd_modes(a: &ModesArgs) -> Result<()> {
     let scenario = prepare(&a.common)?;
     let base = &scenario.control.params;
     let speeds = if a.speed.is_empty() {
-        vec![f64::from(base.get("DH_U0"))]
+        vec![f64::from(base.get(key::DH_U0))]
     } else {
         a.speed.clone()
     };
     for speed in speeds {
         let mut params = base.clone();
         params
-            .set("DH_U0", speed as f32)
+            .set(key::DH_U0, speed as f32)
             .map_err(|e| anyhow::anyhow!("DH_U0 {speed}: {e}"))?;
         let an = depthhold_sitl::study::stability::analyse(&scenario.vehicle, &params, a.depth)?;
         println!(
@@ -412,7 +412,7 @@ fn cmd_sweep(a: &SweepArgs) -> Result<()> {
     println!(
         "{} — law {}, seed {}: {points} runs in {:.1} s",
         scenario.name,
-        sim::law_name(Law::from_param(params.get_int("DH_LAW"))),
+        sim::law_name(Law::from_param(params.get_int(key::DH_LAW))),
         scenario.seed(),
         start.elapsed().as_secs_f64()
     );
@@ -680,7 +680,7 @@ fn cmd_bench(a: &BenchArgs) -> Result<()> {
             daemon.display()
         );
     }
-    let report = depthhold_sitl::bench::run(&depthhold_sitl::bench::BenchConfig {
+    let report = bench::run(&bench::BenchConfig {
         daemon,
         seconds: a.seconds,
         rate_hz: a.rate,

@@ -4,9 +4,11 @@
 //! (outliers, dropouts, latency) does to it; and what it does on a slope steeper than the
 //! reference may climb; and DH_ALT_MIN as depth hold's floor. The figures go to stderr.
 
+use crate::daemon_support::report;
 use depthhold::control::Law;
-use depthhold_sitl::scenario::Scenario;
+use depthhold::params::key;
 use depthhold_sitl::sim::{self, SimRun};
+use depthhold_vehicle::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
 fn path(name: &str) -> PathBuf {
@@ -22,14 +24,8 @@ fn scenario(name: &str, edit: impl Fn(String) -> String) -> Scenario {
 
 fn fly(s: &Scenario, law: Law) -> SimRun {
     let mut params = s.control.params.clone();
-    params.set("DH_LAW", law.param_value() as f32).unwrap();
+    params.set(key::DH_LAW, law.param_value() as f32).unwrap();
     sim::run_with(s, &params).unwrap_or_else(|e| panic!("{}: {e}", s.name))
-}
-
-/// A measured figure to the CI log (stderr: the harness does not capture it).
-fn report(line: &str) {
-    use std::io::Write;
-    let _ = writeln!(std::io::stderr(), "{line}");
 }
 
 fn figures(what: &str, run: &SimRun) -> String {
@@ -175,7 +171,7 @@ fn in_depth_hold_dh_alt_min_is_a_floor_over_the_seafloor() {
         last.z
     );
     let mut off = s.control.params.clone();
-    off.set("DH_ALT_FLOOR", 0.0).unwrap();
+    off.set(key::DH_ALT_FLOOR, 0.0).unwrap();
     let run = sim::run_with(&s, &off).unwrap();
     assert!(
         run.metrics.min_alt_m.unwrap() < 0.0,

@@ -4,12 +4,9 @@
 //! runs it. The cases users of altitude modes report as failures, each checked on the true
 //! state: a run of bad (long) readings, a lost range, a disarm and re-arm.
 
-mod daemon_support;
-mod serve_support;
-
-use daemon_support::{Rig, SURFACE_HPA, report, serial};
-use depthhold_sitl::scenario::Scenario;
-use depthhold_sitl::serve::{Sitl, SitlConfig, TrueState};
+use crate::daemon_support::{Rig, SURFACE_HPA, report, serial};
+use depthhold_vehicle::scenario::Scenario;
+use depthhold_vehicle::serve::{Sitl, SitlConfig, TrueState};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -34,7 +31,7 @@ fn start(extra: &[(&str, f32)]) -> (Rig, Scenario) {
     ];
     params.extend_from_slice(extra);
     let dir = tempfile::tempdir().unwrap();
-    let daemon = depthhold::daemon::run::spawn(daemon_support::daemon_options(
+    let daemon = depthhold::daemon::run::spawn(crate::daemon_support::daemon_options(
         sitl.local_addr(),
         dir.path(),
         &params,
@@ -61,10 +58,12 @@ fn through_the_sitl_it_climbs_the_step_and_rides_out_a_run_of_long_readings() {
     let _one = serial();
     let (mut rig, s) = start(&[]);
     rig.arm(true);
-    rig.wait_until("ENGAGED", daemon_support::ENGAGE_WAIT, |r| r.state() == 1);
+    rig.wait_until("ENGAGED", crate::daemon_support::ENGAGE_WAIT, |r| {
+        r.state() == 1
+    });
     let t0 = rig.sim_time();
     let settled = altitudes(&s, &rig.record_until(t0 + 40.0));
-    let before = daemon_support::rms(
+    let before = crate::daemon_support::rms(
         settled
             .iter()
             .filter(|x| x.0 > t0 + 20.0)
@@ -81,7 +80,8 @@ fn through_the_sitl_it_climbs_the_step_and_rides_out_a_run_of_long_readings() {
     // On over the 2 m step (150 m along track at 1.5 m/s: about 100 s in).
     let t2 = rig.sim_time();
     let step = altitudes(&s, &rig.record_until(t0 + 140.0));
-    let after = daemon_support::rms(step.iter().filter(|x| x.0 > t0 + 125.0).map(|x| x.1 - 5.0));
+    let after =
+        crate::daemon_support::rms(step.iter().filter(|x| x.0 > t0 + 125.0).map(|x| x.1 - 5.0));
     let low = lowest(&step);
     report(&format!(
         "altitude through the SITL at x10: RMS {:.1} cm before the step, {:.1} cm after it; \
@@ -105,7 +105,9 @@ fn a_lost_range_fails_safe_and_a_rearm_does_not_dive_to_the_seafloor() {
     let _one = serial();
     let (mut rig, s) = start(&[]);
     rig.arm(true);
-    rig.wait_until("ENGAGED", daemon_support::ENGAGE_WAIT, |r| r.state() == 1);
+    rig.wait_until("ENGAGED", crate::daemon_support::ENGAGE_WAIT, |r| {
+        r.state() == 1
+    });
     let t0 = rig.sim_time();
     rig.record_until(t0 + 20.0);
     // The sonar stops: FAILSAFE within DH_FS_TIMEOUT (0.5 s) and a little, saying why.
@@ -130,7 +132,7 @@ fn a_lost_range_fails_safe_and_a_rearm_does_not_dive_to_the_seafloor() {
     rig.arm(true);
     rig.wait_until(
         "ENGAGED after re-arming",
-        daemon_support::ENGAGE_WAIT,
+        crate::daemon_support::ENGAGE_WAIT,
         |r| r.state() == 1,
     );
     let t4 = rig.sim_time();

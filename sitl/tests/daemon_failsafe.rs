@@ -5,16 +5,13 @@
 //! estimator's gate and the hold carries on; DH_DEPTH_MAX and DH_FS_PITCH latch FAILSAFE with
 //! the surfacing command until DH_ENABLE is toggled.
 
-mod daemon_support;
-mod serve_support;
-
-use daemon_support::{Rig, serial};
+use crate::daemon_support::{Rig, serial};
 use depthhold::daemon::clock::PACE_WINDOW;
 use std::time::{Duration, Instant};
 
 const STERN: usize = 8;
 const PROP: usize = 10;
-const WAIT: Duration = daemon_support::ENGAGE_WAIT;
+const WAIT: Duration = crate::daemon_support::ENGAGE_WAIT;
 
 /// Engaged and settled at 10 m, at ×20.
 fn holding(extra: &[(&str, f32)]) -> Rig {
@@ -23,7 +20,7 @@ fn holding(extra: &[(&str, f32)]) -> Rig {
 
 /// Holding 10 m at `speedup`.
 fn holding_at(speedup: f64, extra: &[(&str, f32)]) -> Rig {
-    daemon_support::holding_at(speedup, extra)
+    crate::daemon_support::holding_at(speedup, extra)
 }
 
 fn neutral(r: &Rig) -> bool {

@@ -5,19 +5,16 @@
 //! limit and the pitch limit are `daemon_failsafe.rs`; the SITL restarted on the same port is
 //! `daemon_reconnect.rs`.
 
-mod daemon_support;
-mod serve_support;
-
-use daemon_support::{CsvRow, Rig, serial};
-use depthhold_sitl::serve::TrueState;
+use crate::daemon_support::{CsvRow, Rig, serial};
+use depthhold_vehicle::serve::TrueState;
 use std::time::Duration;
 
 const STERN: usize = 8;
-const WAIT: Duration = daemon_support::ENGAGE_WAIT;
+const WAIT: Duration = crate::daemon_support::ENGAGE_WAIT;
 
 /// Engaged and settled at 10 m at ×10, the daemon with `extra` parameters.
 fn holding(extra: &[(&str, f32)]) -> Rig {
-    daemon_support::holding_at(10.0, extra)
+    crate::daemon_support::holding_at(10.0, extra)
 }
 
 fn worst_error(trace: &[TrueState]) -> f64 {
@@ -33,8 +30,7 @@ fn said(rig: &Rig, what: &str) -> bool {
 }
 
 fn report(line: &str) {
-    use std::io::Write;
-    let _ = writeln!(std::io::stderr(), "fault matrix: {line}");
+    crate::daemon_support::report(&format!("fault matrix: {line}"));
 }
 
 /// Stop the daemon; its CSV rows from vehicle time `from` to the stop. Not its shutdown's: from
@@ -207,7 +203,7 @@ fn thirty_percent_loss_both_ways_holds_without_a_failsafe() {
     let t = rig.sim_time();
     let trace = rig.record_until(t + 60.0);
     let worst = worst_error(&trace[trace.len() / 6..]);
-    let rms = daemon_support::rms(trace.iter().map(|s| s.plant.depth() - 10.0));
+    let rms = crate::daemon_support::rms(trace.iter().map(|s| s.plant.depth() - 10.0));
     let not_engaged = stop_rows_from(&mut rig, t)
         .iter()
         .filter(|r| r.state != 1)
@@ -226,13 +222,14 @@ fn thirty_percent_loss_both_ways_holds_without_a_failsafe() {
 /// not ×10: 250 ms of latency leave 250 ms of DH_FS_TIMEOUT, which a 25 ms stall of a loaded
 /// machine at ×10 used up once in CI (a telemetry failsafe, 50 ticks not ENGAGED).
 fn hold_with_latency(rate_hz: f32, lag: f32) -> (f64, f64, Option<f64>) {
-    let mut rig = daemon_support::holding_at(5.0, &[("DH_RATE_HZ", rate_hz), ("DH_LAG_S", lag)]);
+    let mut rig =
+        crate::daemon_support::holding_at(5.0, &[("DH_RATE_HZ", rate_hz), ("DH_LAG_S", lag)]);
     rig.sitl.set_param("SIM_LATENCY_MS", 200.0).unwrap();
     rig.sitl.set_param("SIM_LATENCY_JIT", 50.0).unwrap();
     let t = rig.sim_time();
     let trace = rig.record_until(t + 60.0);
     let settled = &trace[trace.len() / 3..];
-    let rms = daemon_support::rms(settled.iter().map(|s| s.plant.depth() - 10.0));
+    let rms = crate::daemon_support::rms(settled.iter().map(|s| s.plant.depth() - 10.0));
     let texts = rig.all_texts();
     let measured = texts
         .rsplit("loop delay ")
@@ -258,7 +255,7 @@ fn the_predictor_on_a_quick_link_holds_as_well_as_none() {
         let mut rig = holding(&[("DH_LAG_S", lag)]);
         let t = rig.sim_time();
         let trace = rig.record_until(t + 40.0);
-        let rms = daemon_support::rms(trace.iter().map(|s| s.plant.depth() - 10.0));
+        let rms = crate::daemon_support::rms(trace.iter().map(|s| s.plant.depth() - 10.0));
         (rms, worst_error(&trace), rig.all_texts())
     };
     let (rms0, worst0, _) = hold(0.0);
@@ -385,7 +382,7 @@ fn an_autopilot_reboot_mid_hold_commands_nothing_until_re_armed() {
 fn a_stern_plane_jammed_at_five_degrees_latches_a_failsafe_that_rises_on_buoyancy() {
     let _one = serial();
     let mut rig = holding(&[]);
-    // Trimmed slightly positive as a vehicle is (DSTO's B − W = 3.34 N, auv-model.md 2.5):
+    // Trimmed slightly positive as a vehicle is (DSTO's B − W = 3.34 N, docs/reference/auv-model.md §2.5):
     // with fins that do not answer, its buoyancy is the way up.
     rig.sitl.set_param("SIM_BUOYANCY", 3.34).unwrap();
     let now = rig.sim_time();

@@ -1,12 +1,9 @@
 //! The daemon holding depth on the simulated REMUS 100: dive from the surface to 10 m and hold
 //! it for 120 simulated seconds (|error| < 10 cm from 60 s on, from the SITL's true depth);
-//! live re-tuning and a law switch over MAVLink without a jump in the fin command; and the
-//! same scenario at ×1 and ×50 tracking alike (RMS within 20 %).
+//! live re-tuning and a law switch over MAVLink without a jump in the fin command; the NPS AUV
+//! II with its own parameter file. (×1 against ×50 is a bench: `sitl/benches/speedup.rs`.)
 
-mod daemon_support;
-mod serve_support;
-
-use daemon_support::{Rig, SURFACE_HPA, rms, serial};
+use crate::daemon_support::{Rig, SURFACE_HPA, rms, serial};
 use std::time::Duration;
 
 #[test]
@@ -95,93 +92,9 @@ fn retuning_and_switching_laws_in_flight_do_not_kick_the_fin() {
     );
 }
 
-/// One run of the shared scenario: from rest at 10 m, hold 12 m for 40 simulated seconds. The
-/// RMS tracking error, and the longest wall-clock gap between two of the daemon's ticks.
-fn step_run(speedup: f64) -> (f64, f64) {
-    let mut rig = Rig::start(
-        10.0,
-        speedup,
-        &[("DH_DEPTH", 12.0), ("DH_SURF_PRESS", SURFACE_HPA)],
-    );
-    rig.arm(true);
-    rig.wait_until("ENGAGED", Duration::from_secs(10), |r| r.state() == 1);
-    let t0 = rig.sim_time();
-    let trace = rig.record_until(t0 + 40.0);
-    let achieved = rig.sitl.achieved_speedup();
-    // A shared two-core machine sometimes gives the SITL only ~x37 of x50 for a while; under
-    // 70 % the run is about the machine, not the daemon.
-    assert!(
-        achieved > 0.7 * speedup,
-        "the machine ran the SITL at x{achieved:.1} of x{speedup}: the comparison would be about it, not the daemon"
-    );
-    let rows = rig.stop_daemon();
-    let gap = rows
-        .windows(2)
-        .filter(|w| w[0].state == 1)
-        .map(|w| w[1].wall - w[0].wall)
-        .fold(0.0, f64::max);
-    // Tracking error against the daemon's own reference, from the true depth: the reference
-    // at each true sample's time is the last tick's z_d.
-    let mut k = 0;
-    let errors = trace.iter().filter_map(|s| {
-        while k + 1 < rows.len() && rows[k + 1].t <= s.time_s {
-            k += 1;
-        }
-        let r = rows.get(k)?;
-        (r.state == 1 && (s.time_s - r.t).abs() < 0.1).then(|| s.plant.depth() - r.z_d)
-    });
-    (rms(errors), gap)
-}
-
-/// The wall-clock gap between two daemon ticks beyond which an ×50 run measures the machine.
-const STALL: f64 = 0.010;
-
-/// At ×50 every wall-clock microsecond of the loop is 50 simulated ones: the comparison is
-/// about the daemon only if the machine keeps the SITL at ×50, which the run asserts (the
-/// SITL crate is optimised even in dev builds).
-#[test]
-fn tracks_as_well_at_fifty_times_real_time_as_at_real_time() {
-    let _one = serial();
-    let (slow, _) = step_run(1.0);
-    assert!(slow.is_finite(), "the real-time run gave no error samples");
-    assert!(slow < 0.1, "the real-time run tracks ({slow:.3} m RMS)");
-    // A run in which the machine held the daemon back for 10 ms of wall time (half a second of
-    // the vehicle's at ×50) measures the machine: a loaded CI gave ratios of 1.48–1.52 with
-    // 11 ms gaps, against 1.02–1.09 with the usual 0.6 ms. Such a run is flown again, up to
-    // four times; the comparison is made on the first run the machine did not stall, and on
-    // a machine that stalled all four, on the least stalled one against a looser bound.
-    let mut flights = Vec::new();
-    for _ in 0..4 {
-        let (fast, gap) = step_run(50.0);
-        eprintln!(
-            "x50: RMS {fast:.4} m, longest wall gap between ticks {:.1} ms",
-            1e3 * gap
-        );
-        assert!(fast.is_finite(), "the x50 run gave no error samples");
-        flights.push((fast, gap));
-        if gap <= STALL {
-            break;
-        }
-    }
-    let (fast, gap) = flights
-        .iter()
-        .copied()
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .expect("one flight");
-    let bound = if gap <= STALL { 1.2 } else { 1.6 };
-    let ratio = fast / slow;
-    eprintln!("RMS tracking error: x1 {slow:.4} m, x50 {fast:.4} m");
-    assert!(
-        (0.8..=bound).contains(&ratio),
-        "RMS tracking error ×1 {slow:.4} m, ×50 {fast:.4} m (ratio {ratio:.2}, bound {bound}; \
-         longest wall gap between the daemon's ticks {:.1} ms)",
-        1e3 * gap
-    );
-}
-
 #[test]
 fn holds_the_nps_auv2_through_the_sitl_with_its_own_parameter_file() {
-    use depthhold_sitl::serve::{Sitl, SitlConfig};
+    use depthhold_vehicle::serve::{Sitl, SitlConfig};
     use std::path::Path;
     let _one = serial();
     // The bundled SITL serving `sitl/scenarios/nps-auv2-buoyancy.toml` (the 5.4 t NPS AUV II,
@@ -204,7 +117,7 @@ fn holds_the_nps_auv2_through_the_sitl_with_its_own_parameter_file() {
         .collect();
     params.extend([("DH_DEPTH", 10.0), ("DH_SURF_PRESS", SURFACE_HPA)]);
     let dir = tempfile::tempdir().unwrap();
-    let daemon = depthhold::daemon::run::spawn(daemon_support::daemon_options(
+    let daemon = depthhold::daemon::run::spawn(crate::daemon_support::daemon_options(
         sitl.local_addr(),
         dir.path(),
         &params,
@@ -212,7 +125,9 @@ fn holds_the_nps_auv2_through_the_sitl_with_its_own_parameter_file() {
     .expect("daemon starts");
     let mut rig = Rig::from_parts(sitl, daemon, dir);
     rig.arm(true);
-    rig.wait_until("ENGAGED", daemon_support::ENGAGE_WAIT, |r| r.state() == 1);
+    rig.wait_until("ENGAGED", crate::daemon_support::ENGAGE_WAIT, |r| {
+        r.state() == 1
+    });
     let t0 = rig.sim_time();
     let trace = rig.record_until(t0 + 150.0);
     assert_eq!(rig.state(), 1, "still engaged");
@@ -223,7 +138,7 @@ fn holds_the_nps_auv2_through_the_sitl_with_its_own_parameter_file() {
         .collect();
     let worst = late.iter().fold(0.0f64, |m, e| m.max(e.abs()));
     let (hold_rms, speed) = (rms(late.iter().copied()), rig.truth().plant.nu[0]);
-    daemon_support::report(&format!(
+    crate::daemon_support::report(&format!(
         "NPS AUV II through the SITL at ×10, 500 N light: RMS {:.2} cm, worst {:.2} cm, u {speed:.2} m/s",
         hold_rms * 100.0,
         worst * 100.0

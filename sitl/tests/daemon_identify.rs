@@ -16,12 +16,10 @@
 //! REMUS itself, the fit giving Prestero's m_q and F_s back, is flown over pymavlink
 //! (`tests/python/test_identify.py`).
 
-mod daemon_support;
-mod serve_support;
-
-use daemon_support::{Rig, SURFACE_HPA, report, serial};
+use crate::daemon_support::{Rig, SURFACE_HPA, report, serial};
 use depthhold::params::ParamStore;
-use depthhold_sitl::serve::{Sitl, SitlConfig};
+use depthhold::params::key;
+use depthhold_vehicle::serve::{Sitl, SitlConfig};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -45,7 +43,7 @@ fn parm(path: &Path) -> Vec<(String, f32)> {
 fn wrong_vehicle() -> Vec<(String, f32)> {
     let remus = ParamStore::daemon();
     let mut out = parm(&root().join("../params/nps-auv2.parm"));
-    let ratio = remus.get("DH_MQ") / 50022.0;
+    let ratio = remus.get(key::DH_MQ) / 50022.0;
     for (name, value) in out.iter_mut() {
         if name == "DH_MQ"
             || name == "DH_FS"
@@ -53,7 +51,7 @@ fn wrong_vehicle() -> Vec<(String, f32)> {
             || name == "DH_NRR"
             || name.starts_with("DH_TH0_")
         {
-            *value = remus.get(name);
+            *value = remus.get(name.as_str());
         } else if ["DH_K3", "DH_CQ", "DH_GAMMA", "DH_TH_RADIUS"].contains(&name.as_str()) {
             *value *= ratio;
         }
@@ -79,7 +77,7 @@ fn spawn(config: SitlConfig, params: &[(String, f32)]) -> Rig {
     let sitl = Sitl::spawn(config).expect("SITL starts");
     let mut all: Vec<(&str, f32)> = params.iter().map(|(n, v)| (n.as_str(), *v)).collect();
     all.extend([("DH_DEPTH", 10.0), ("DH_SURF_PRESS", SURFACE_HPA)]);
-    let daemon = depthhold::daemon::run::spawn(daemon_support::daemon_options(
+    let daemon = depthhold::daemon::run::spawn(crate::daemon_support::daemon_options(
         sitl.local_addr(),
         dir.path(),
         &all,
@@ -248,7 +246,7 @@ fn settle(rig: &mut Rig) {
     let t = rig.sim_time();
     rig.record_until(t + 1.0);
     rig.set_daemon_param("DH_ENABLE", 1.0);
-    rig.wait_until("ENGAGED again", daemon_support::ENGAGE_WAIT, |r| {
+    rig.wait_until("ENGAGED again", crate::daemon_support::ENGAGE_WAIT, |r| {
         r.state() == 1
     });
     let t = rig.sim_time();
@@ -277,7 +275,7 @@ fn sine_rms(rig: &mut Rig, amp: f32) -> (f64, f64) {
         let to = Path::new(&dir).join(format!("sine-{n}.csv"));
         std::fs::copy(csv_of(rig.dir.path()), to).unwrap();
     }
-    let late: Vec<&daemon_support::CsvRow> = rows
+    let late: Vec<&crate::daemon_support::CsvRow> = rows
         .iter()
         .filter(|r| r.t >= from && r.state == 1)
         .collect();
@@ -291,13 +289,13 @@ fn sine_rms(rig: &mut Rig, amp: f32) -> (f64, f64) {
         .windows(2)
         .map(|w| w[1].wall - w[0].wall)
         .fold(0.0, f64::max);
-    (daemon_support::rms(late.iter().map(|r| r.x1)), gap)
+    (crate::daemon_support::rms(late.iter().map(|r| r.x1)), gap)
 }
 
 /// The offline simulator on `sitl/scenarios/nps-auv2-sine.toml` (10 + 5 sin 0.1 t) with
 /// `params` instead of the scenario's: RMS (m).
 fn sim_sine(params: Option<&ParamStore>) -> f64 {
-    use depthhold_sitl::scenario::Scenario;
+    use depthhold_vehicle::scenario::Scenario;
     let s = Scenario::load(&root().join("scenarios/nps-auv2-sine.toml")).expect("scenario");
     let run = match params {
         None => depthhold_sitl::sim::run(&s),
@@ -317,7 +315,9 @@ fn sim_sine(params: Option<&ParamStore>) -> f64 {
 fn engaged(config: SitlConfig, params: &[(String, f32)]) -> Rig {
     let mut rig = spawn(config, params);
     rig.arm(true);
-    rig.wait_until("ENGAGED", daemon_support::ENGAGE_WAIT, |r| r.state() == 1);
+    rig.wait_until("ENGAGED", crate::daemon_support::ENGAGE_WAIT, |r| {
+        r.state() == 1
+    });
     let t0 = rig.sim_time();
     rig.record_until(t0 + 30.0);
     rig

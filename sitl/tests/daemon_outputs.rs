@@ -4,10 +4,7 @@
 //! autopilot and says when its RC_CHANNELS_OVERRIDE will be ignored, and holds depth through
 //! RCIN outputs when its system id is the GCS's.
 
-mod daemon_support;
-mod serve_support;
-
-use daemon_support::{Rig, SURFACE_HPA, daemon_options, serial, sitl};
+use crate::daemon_support::{Rig, SURFACE_HPA, daemon_options, serial, sitl};
 use depthhold::daemon::run;
 use std::time::Duration;
 

@@ -3,12 +3,10 @@
 //! (component 192) beside the autopilot's; a set is echoed and persisted; a set breaking a
 //! cross-parameter rule is refused with the old value and a STATUSTEXT saying why.
 
-mod daemon_support;
-mod serve_support;
-
-use daemon_support::{Rig, serial};
+use crate::daemon_support::{Rig, serial};
 use depthhold::link::dialect::{self as apm, MavMessage};
 use depthhold::link::messages::{DAEMON_COMPID, field_text};
+use depthhold::params::key;
 use depthhold::params::{ParamStore, file};
 use std::collections::BTreeSet;
 use std::time::{Duration, Instant};
@@ -61,5 +59,8 @@ fn list_set_and_refuse_through_the_vehicle() {
     rig.stop_daemon();
     let mut saved = ParamStore::daemon();
     file::load(&path, &mut saved).unwrap();
-    assert_eq!((saved.get("DH_K1"), saved.get("DH_ALT_MIN")), (1.5, 1.5));
+    assert_eq!(
+        (saved.get(key::DH_K1), saved.get(key::DH_ALT_MIN)),
+        (1.5, 1.5)
+    );
 }

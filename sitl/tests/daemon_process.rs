@@ -2,12 +2,9 @@
 //! holding depth puts the fins and the propeller neutral — the SITL's SERVO_OUTPUT_RAW shows
 //! 1500 on the fin channels — and the process exits 0.
 
-mod daemon_support;
-mod serve_support;
-
-use daemon_support::{SURFACE_HPA, serial, sitl, spawn_daemon_process};
+use crate::daemon_support::{SURFACE_HPA, serial, sitl, spawn_daemon_process};
+use crate::serve_support::{Client, servo_outputs};
 use depthhold::link::dialect::{MavMessage, MavResult};
-use serve_support::{Client, servo_outputs};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -27,7 +24,7 @@ fn sigterm_puts_the_fins_neutral_and_exits_zero() {
         MavResult::MAV_RESULT_ACCEPTED,
         "SERVO_OUTPUT_RAW at 20 Hz"
     );
-    daemon_support::arm(&mut gcs, true);
+    crate::daemon_support::arm(&mut gcs, true);
     // Holding (heading for 12 m): the stern plane is away from neutral.
     let end = Instant::now() + Duration::from_secs(30);
     loop {

@@ -2,12 +2,9 @@
 //! when telemetry stops, forgets the silent autopilot, adopts the new one, asks it for
 //! telemetry again and holds depth on it once it is armed. It never exits meanwhile.
 
-mod daemon_support;
-mod serve_support;
-
-use daemon_support::{SURFACE_HPA, daemon_options, serial, sitl};
+use crate::daemon_support::{SURFACE_HPA, daemon_options, serial, sitl};
+use crate::serve_support::Client;
 use depthhold::daemon::run;
-use serve_support::Client;
 use std::time::{Duration, Instant};
 
 fn wait(what: &str, limit: Duration, mut cond: impl FnMut() -> bool) {
@@ -32,7 +29,7 @@ fn a_restarted_sitl_on_the_same_port_is_adopted_and_held() {
     .unwrap();
     let stats = daemon.stats().clone();
     let mut gcs = Client::gcs(addr);
-    let arm = |gcs: &mut Client| daemon_support::arm(gcs, true);
+    let arm = |gcs: &mut Client| crate::daemon_support::arm(gcs, true);
     arm(&mut gcs);
     wait("ENGAGED on the first SITL", Duration::from_secs(20), || {
         stats.state() == 1
@@ -94,7 +91,7 @@ fn a_restarted_sitl_on_the_same_port_is_adopted_and_held() {
     let rows = {
         let csv = stats.csv_path().unwrap();
         daemon.join().unwrap();
-        daemon_support::read_csv(&csv)
+        crate::daemon_support::read_csv(&csv)
     };
     // The second vehicle's rows begin where vehicle time went back.
     let restart = rows

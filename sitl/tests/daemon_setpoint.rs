@@ -3,14 +3,12 @@
 //! DH_DEPTH = 12 (echoed as PARAM_VALUE, like a PARAM_SET) and the vehicle goes there; one
 //! deeper than DH_DEPTH_MAX is refused with a STATUSTEXT and changes nothing.
 
-mod daemon_support;
-mod serve_support;
-
-use daemon_support::{Rig, SURFACE_HPA, serial};
+use crate::daemon_support::{Rig, SURFACE_HPA, serial};
 #[allow(deprecated)]
 use depthhold::link::dialect::MavFrame;
 use depthhold::link::dialect::{self as apm, MavMessage, PositionTargetTypemask};
 use depthhold::link::messages::{DAEMON_COMPID, field_text};
+use depthhold::params::key;
 use std::time::Duration;
 
 fn set_point(alt: f32) -> MavMessage {
@@ -69,7 +67,7 @@ fn a_set_point_from_the_ground_station_becomes_dh_depth_and_is_flown() {
     let mut saved = depthhold::params::ParamStore::daemon();
     depthhold::params::file::load(&path, &mut saved).unwrap();
     assert_eq!(
-        saved.get("DH_DEPTH"),
+        saved.get(key::DH_DEPTH),
         12.0,
         "the accepted set-point was persisted"
     );

@@ -11,12 +11,9 @@
 //! `DEPTHHOLD_SOAK_S` sets the vehicle seconds (default 1 300 in CI, 22 minutes; the issue's
 //! soak is 7 200), `DEPTHHOLD_SOAK_SPEEDUP` the SITL's speed-up (default 20: at ×50 a 10 ms stall of a loaded machine is half a second of stale fins, and the hold measured the machine — 0.73 → 1.83 cm once).
 
-mod daemon_support;
-mod serve_support;
-
-use daemon_support::{SURFACE_HPA, read_csv, rms, serial, sitl, spawn_daemon_process};
-use serve_support::Client;
-use std::io::Write as _;
+use crate::daemon_support::report;
+use crate::daemon_support::{SURFACE_HPA, read_csv, rms, serial, sitl, spawn_daemon_process};
+use crate::serve_support::Client;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
@@ -43,11 +40,6 @@ fn env_f64(name: &str, default: f64) -> f64 {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(default)
-}
-
-/// Written past the test harness's capture, so that the figures reach the CI log.
-fn report(line: &str) {
-    let _ = writeln!(std::io::stderr(), "{line}");
 }
 
 fn rss_kb(child: &Child) -> u64 {
@@ -106,7 +98,7 @@ fn soak(name: &str, extra: &str) -> Soak {
         &format!("DH_ENABLE 1\nDH_DEPTH 10\nDH_SURF_PRESS {SURFACE_HPA}\n{extra}"),
     );
     let mut gcs = Client::gcs(sitl.local_addr());
-    daemon_support::arm(&mut gcs, true);
+    crate::daemon_support::arm(&mut gcs, true);
     let t0 = sitl.true_state().time_s;
     let first_end = t0 + SETTLE_S + WINDOW_S;
     let t_end = t0 + vehicle_s;

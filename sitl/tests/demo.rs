@@ -7,17 +7,13 @@
 use std::path::Path;
 use std::process::Command;
 
-/// One demo at a time: each runs a SITL and a daemon flat out at x20. (At x30 the daemon's
-/// 0.5 s telemetry timeout is 17 ms of wall time, which a busy two-core machine sometimes
-/// misses: a failsafe that is right in vehicle time and spoils the demo's score.)
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    LOCK.lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-}
-
+/// One demo at a time, and none beside another daemon test (the lock they all take, now that
+/// they share one test binary): each runs a SITL and a daemon flat out at x20, where a 25 ms
+/// stall of a busy machine is half a second of stale telemetry — a failsafe that is right in
+/// vehicle time and spoils the demo's score (seen once beside two busy loops and the pytest
+/// lanes, when this test kept a lock of its own).
 fn demo(out: &Path, extra: &[&str]) -> (bool, String) {
-    let _one = serial();
+    let _one = crate::daemon_support::serial();
     let output = Command::new(env!("CARGO_BIN_EXE_depthhold-sitl"))
         .args(["demo", "--duration", "90", "--speedup", "20", "--out"])
         .arg(out)

@@ -5,10 +5,10 @@
 //! advance by 1/frame_rate per frame, the physics is the REMUS plant (started 2 m deep with
 //! no thrust it stays there, level), bad datagrams get no reply, and a restart resets it.
 
-use depthhold_sitl::sensors::SensorConfig;
-use depthhold_sitl::serve::{JsonBackend, JsonConfig, JsonPhysics};
-use depthhold_sitl::vehicle::params::sitl_store;
-use depthhold_sitl::vehicle::world::WorldConfig;
+use depthhold_vehicle::autopilot::params::sitl_store;
+use depthhold_vehicle::autopilot::world::WorldConfig;
+use depthhold_vehicle::sensors::SensorConfig;
+use depthhold_vehicle::serve::{JsonBackend, JsonConfig, JsonPhysics};
 use std::net::UdpSocket;
 use std::time::Duration;
 

@@ -2,7 +2,7 @@
 //! the consistent variant differs exactly where §2.5 says, and every bad file or override is an
 //! error that names the file, the key and the line.
 
-use depthhold_sitl::plant::{Coefficients, Model, ModelError, Origin};
+use depthhold_vehicle::plant::{Coefficients, Model, ModelError, Origin};
 use std::path::{Path, PathBuf};
 
 fn models_dir() -> PathBuf {

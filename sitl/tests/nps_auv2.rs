@@ -1,13 +1,13 @@
 //! The NPS AUV II plant (`sitl/models/nps-auv2.toml`, Healey & Lienard's form) against an
 //! independent re-implementation of the same equations (`sitl/tests/data/nps_auv2_check.py`,
-//! numpy, written from auv-model.md §4 and MSS `npsauv.m`; it reproduces MSS's derivative to
+//! numpy, written from docs/reference/auv-model.md §4 and MSS `npsauv.m`; it reproduces MSS's derivative to
 //! 4·10⁻¹⁶ on three states of MSS's own output). No published trim, step or turning numbers
 //! for this vehicle were found (README "Other vehicles"), so these are the comparison: the
 //! steady speed, the mass matrix, the linearised longitudinal and lateral eigenvalues, a trim
 //! with 500 N of buoyancy, a +5° stern-plane step and 10° / 20° turning circles. Conditions of
 //! the reference numbers: fins instant, shaft speed held, no current, RK4 at 100 Hz.
 
-use depthhold_sitl::plant::{
+use depthhold_vehicle::plant::{
     ActuatorCommand, ActuatorLimits, Environment, Euler, Hull, InitialState, InputVar, Model,
     Plant, PlantConfig, PlantState, Propulsion, StateVar, linearise, trim_level_flight,
 };
@@ -97,7 +97,7 @@ fn the_shipped_file_is_the_built_in_model_in_the_healey_lienard_form() {
 #[test]
 fn mass_matrix_and_the_pitch_numbers_of_section_4() {
     let m = nps().mass_matrix();
-    // m_q = I_y − ½ρL⁵ M_q̇ = 13 587 + 36 435 (auv-model.md §4).
+    // m_q = I_y − ½ρL⁵ M_q̇ = 13 587 + 36 435 (docs/reference/auv-model.md §4).
     close("m_q (kg m²)", m[(4, 4)], 50_022.3, 0.1);
     close("M11 (kg)", m[(0, 0)], 5443.43 + 76_299.5 * 7.6e-3, 0.1);
     close("M33 (kg)", m[(2, 2)], 5443.43 + 76_299.5 * 0.24, 0.5);
@@ -258,9 +258,9 @@ fn turning_circles_at_ten_and_twenty_degrees_of_rudder() {
     }
 }
 
-fn scenario(name: &str) -> depthhold_sitl::scenario::Scenario {
+fn scenario(name: &str) -> depthhold_vehicle::scenario::Scenario {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"));
-    depthhold_sitl::scenario::Scenario::load(&path).expect("scenario")
+    depthhold_vehicle::scenario::Scenario::load(&path).expect("scenario")
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! actuator limits and dynamics visible in the state, propeller modes, environment inputs,
 //! seeded noise moments, time keeping, and refusal of bad requests.
 
-use depthhold_sitl::plant::{
+use depthhold_vehicle::plant::{
     ActuatorCommand, ActuatorLimits, Environment, InitialState, Model, Plant, PlantConfig,
     PlantError, Propulsion, RollTorque,
 };

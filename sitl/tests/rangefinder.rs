@@ -4,17 +4,15 @@
 //! scenario keys (and bad ones refused by name), DISTANCE_SENSOR on the MAVLink face and
 //! `rng_1` in the JSON physics reply.
 
-mod serve_support;
-
+use crate::serve_support::Client;
 use depthhold::link::dialect::{MavDistanceSensor, MavMessage, MavResult, MavSensorOrientation};
-use depthhold_sitl::bathymetry::{Bathymetry, Profile};
-use depthhold_sitl::plant::{ActuatorCommand, Euler, InitialState, Model, Plant, PlantConfig};
-use depthhold_sitl::scenario::Scenario;
-use depthhold_sitl::sensors::{RangeStatus, RangefinderConfig, SensorConfig, Sensors};
-use depthhold_sitl::serve::{JsonBackend, Sitl, SitlConfig};
-use depthhold_sitl::vehicle::params::sitl_store;
-use depthhold_sitl::vehicle::world::{World, WorldConfig};
-use serve_support::Client;
+use depthhold_vehicle::autopilot::params::sitl_store;
+use depthhold_vehicle::autopilot::world::{World, WorldConfig};
+use depthhold_vehicle::bathymetry::{Bathymetry, Profile};
+use depthhold_vehicle::plant::{ActuatorCommand, Euler, InitialState, Model, Plant, PlantConfig};
+use depthhold_vehicle::scenario::Scenario;
+use depthhold_vehicle::sensors::{RangeStatus, RangefinderConfig, SensorConfig, Sensors};
+use depthhold_vehicle::serve::{JsonBackend, Sitl, SitlConfig};
 use std::path::Path;
 
 fn plant_at(depth: f64, attitude: Euler) -> Plant {
@@ -427,7 +425,7 @@ fn distance_sensor_is_streamed_downward_in_centimetres() {
     let mut count = 0;
     let mut now = start;
     while now < start + 3000 {
-        let d = gcs.next(serve_support::LIMIT).expect("telemetry");
+        let d = gcs.next(crate::serve_support::LIMIT).expect("telemetry");
         match &d.msg {
             MavMessage::ATTITUDE(a) => now = a.time_boot_ms,
             MavMessage::DISTANCE_SENSOR(_) => count += 1,
@@ -443,7 +441,7 @@ fn distance_sensor_is_streamed_downward_in_centimetres() {
     let start = gcs.vehicle_ms();
     let mut now = start;
     while now < start + 1000 {
-        let d = gcs.next(serve_support::LIMIT).expect("telemetry");
+        let d = gcs.next(crate::serve_support::LIMIT).expect("telemetry");
         match &d.msg {
             MavMessage::ATTITUDE(a) => now = a.time_boot_ms,
             MavMessage::DISTANCE_SENSOR(_) => panic!("DISTANCE_SENSOR from a failed sensor"),
@@ -466,7 +464,7 @@ fn without_a_rangefinder_no_distance_sensor_is_sent() {
     let start = gcs.vehicle_ms();
     let mut now = start;
     while now < start + 2000 {
-        let d = gcs.next(serve_support::LIMIT).expect("telemetry");
+        let d = gcs.next(crate::serve_support::LIMIT).expect("telemetry");
         match &d.msg {
             MavMessage::ATTITUDE(a) => now = a.time_boot_ms,
             MavMessage::DISTANCE_SENSOR(_) => panic!("DISTANCE_SENSOR without a rangefinder"),

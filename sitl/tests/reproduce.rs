@@ -2,13 +2,15 @@
 //! it promises, a worst draw's scenario file replays the run the report lists, and the
 //! Monte-Carlo results do not depend on `--jobs`.
 
-use depthhold_sitl::scenario::Scenario;
 use depthhold_sitl::sim;
 use depthhold_sitl::study::{self, QUICK_DRAWS, WORST, montecarlo};
+use depthhold_vehicle::scenario::Scenario;
 use std::process::Command;
 
 #[test]
 fn quick_writes_the_report_and_every_file_it_promises() {
+    // A batch on every core: not beside a daemon test flying against the wall clock.
+    let _one = crate::daemon_support::serial();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("reproduction");
     let status = Command::new(env!("CARGO_BIN_EXE_depthhold-sitl"))
@@ -130,6 +132,8 @@ fn a_map_point_is_its_scenario_and_trajectory_3_as_printed_loops() {
 
 #[test]
 fn the_results_do_not_depend_on_the_number_of_jobs() {
+    // A batch on every core: not beside a daemon test flying against the wall clock.
+    let _one = crate::daemon_support::serial();
     let one = study::montecarlo(3, 1).unwrap();
     let two = study::montecarlo(3, 2).unwrap();
     assert_eq!(one.len(), 3 * 3 * 3);
@@ -139,7 +143,7 @@ fn the_results_do_not_depend_on_the_number_of_jobs() {
     let draw = montecarlo::Draw::new(
         study::SEED,
         o.draw,
-        depthhold_sitl::plant::Coefficients::KEYS,
+        depthhold_vehicle::plant::Coefficients::KEYS,
     );
     let again = montecarlo::fly(study::SEED, &draw, o.reference, o.law).unwrap();
     assert_eq!(&again, o);

@@ -3,8 +3,9 @@
 //! vehicle-only loader the MAVLink SITL uses.
 
 use depthhold::control::Target;
-use depthhold_sitl::plant::{Model, RollTorque};
-use depthhold_sitl::scenario::{Scenario, ScenarioError, VehicleSetup};
+use depthhold::params::key;
+use depthhold_vehicle::plant::{Model, RollTorque};
+use depthhold_vehicle::scenario::{Scenario, ScenarioError, VehicleSetup};
 use std::path::Path;
 
 const FILE: &str = "test-scenario.toml";
@@ -192,7 +193,7 @@ fn omitted_keys_take_the_documented_defaults() {
     let v = &s.vehicle;
     assert_eq!(v.model.name(), "remus100");
     // At rest at the surface, the plant's default.
-    let surface = depthhold_sitl::plant::InitialState::at_surface(&Model::remus100(), 0.0);
+    let surface = depthhold_vehicle::plant::InitialState::at_surface(&Model::remus100(), 0.0);
     assert_eq!(v.initial, surface);
     assert_eq!(v.plant.stern.max, 15f64.to_radians());
     assert_eq!(v.plant.roll_torque, RollTorque::Propeller);
@@ -201,16 +202,16 @@ fn omitted_keys_take_the_documented_defaults() {
     // The daemon's defaults, with the estimator told the sensor's surface pressure.
     let p = &s.control.params;
     assert_eq!(
-        p.get("DH_K3"),
-        depthhold::params::ParamStore::daemon().get("DH_K3")
+        p.get(key::DH_K3),
+        depthhold::params::ParamStore::daemon().get(key::DH_K3)
     );
-    assert_eq!(p.get("DH_SURF_PRESS"), 1013.25);
-    assert!((p.get("DH_SPEC_GRAV") - 1.0307).abs() < 1e-4);
+    assert_eq!(p.get(key::DH_SURF_PRESS), 1013.25);
+    assert!((p.get(key::DH_SPEC_GRAV) - 1.0307).abs() < 1e-4);
     assert_eq!(s.control.rate_hz(), 50.0);
     assert_eq!(
         s.control.reference().target,
         Target::Hold {
-            depth: f64::from(p.get("DH_DEPTH"))
+            depth: f64::from(p.get(key::DH_DEPTH))
         }
     );
 }
@@ -274,7 +275,7 @@ fn every_section_reaches_the_plant_sensors_and_daemon() {
     assert_eq!((d.offset_nm, d.uniform_nm), (3.0, 4.0));
     assert_eq!(v.initial.position_ned.z, 12.0);
     assert_eq!(v.initial.nu[0], 1.5);
-    let e = depthhold_sitl::plant::Euler::from_quaternion(&v.initial.attitude);
+    let e = depthhold_vehicle::plant::Euler::from_quaternion(&v.initial.attitude);
     assert!((e.pitch.to_degrees() - 5.0).abs() < 1e-9 && (e.yaw.to_degrees() - 90.0).abs() < 1e-9);
     assert_eq!(v.plant.stern.max, 20f64.to_radians());
     assert!(v.plant.stern.rate_limit.is_none() && v.plant.stern.time_constant_s == 0.0);
@@ -285,8 +286,8 @@ fn every_section_reaches_the_plant_sensors_and_daemon() {
     assert_eq!(v.sensor_rates.pressure_hz, Some(10.0));
     assert!(!v.dvl);
     let p = &s.control.params;
-    assert_eq!((p.get("DH_K3"), p.get_int("DH_LAW")), (55.0, 1));
-    assert_eq!(p.get("DH_SURF_PRESS"), 1000.0);
+    assert_eq!((p.get(key::DH_K3), p.get_int(key::DH_LAW)), (55.0, 1));
+    assert_eq!(p.get(key::DH_SURF_PRESS), 1000.0);
     let r = s.control.reference.unwrap();
     assert!(r.raw);
     assert_eq!(
@@ -339,11 +340,31 @@ fn parameter_files_load_relative_to_the_scenario() {
     )
     .unwrap();
     let s = Scenario::load(&path).unwrap();
-    assert_eq!(s.control.params.get("DH_K1"), 2.0);
+    assert_eq!(s.control.params.get(key::DH_K1), 2.0);
     assert_eq!(
-        s.control.params.get("DH_K2"),
+        s.control.params.get(key::DH_K2),
         6.0,
         "[set] is applied after the files"
     );
     assert_eq!(s.control.param_files, vec![dir.path().join("p/g.parm")]);
+}
+
+/// `docs/scenarios.md` shows the format twice, a short file and every key with its default:
+/// both parse as they are printed, so a key renamed or removed here fails the test until the
+/// document follows.
+#[test]
+fn the_documented_formats_parse() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let doc = std::fs::read_to_string(root.join("../docs/scenarios.md")).unwrap();
+    let blocks: Vec<&str> = doc
+        .split("```toml\n")
+        .skip(1)
+        .map(|b| b.split("```").next().unwrap())
+        .collect();
+    assert_eq!(blocks.len(), 2, "the short file and the full one");
+    for block in blocks {
+        // As if the file sat beside the shipped ones (its `params` paths are relative to it).
+        let s = Scenario::parse(block, &root.join("scenarios/documented.toml"));
+        assert!(s.is_ok(), "docs/scenarios.md: {}", s.unwrap_err());
+    }
 }

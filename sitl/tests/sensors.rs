@@ -2,10 +2,10 @@
 //! noise of the stated size, quantisation, delay, dropout, the accelerometer's specific force,
 //! DVL axes, and refused configurations.
 
-use depthhold_sitl::plant::{
+use depthhold_vehicle::plant::{
     ActuatorCommand, Environment, Euler, InitialState, Model, Plant, PlantConfig,
 };
-use depthhold_sitl::sensors::{
+use depthhold_vehicle::sensors::{
     Dropout, DvlFrame, STANDARD_GRAVITY, SensorConfig, SensorError, Sensors,
 };
 use nalgebra::Vector3;
@@ -59,7 +59,7 @@ fn pressure_noise_is_two_centimetres_and_quantised_to_two_millimetres() {
         else {
             // Nothing old enough yet: the reading shows a sample 60 ms old.
             assert!(
-                t < depthhold_sitl::sensors::PRESSURE_DELAY_S,
+                t < depthhold_vehicle::sensors::PRESSURE_DELAY_S,
                 "a dropout at {t} s"
             );
             continue;

@@ -5,10 +5,8 @@
 //! the messages is `vehicle::faults`' unit tests; the daemon's reaction to each fault is
 //! `daemon_faults.rs`.)
 
-mod serve_support;
-
+use crate::serve_support::{Client, sitl_at};
 use depthhold::link::dialect::{MavCmd, MavMessage, MavResult};
-use serve_support::{Client, sitl_at};
 
 const ATTITUDE: u32 = 30;
 const SCALED_PRESSURE2: u32 = 137;
@@ -29,7 +27,9 @@ fn a_telemetry_stall_silences_the_streams_for_its_length() {
     let mut longest = 0;
     let mut values = Vec::new();
     while last < end {
-        let d = gcs.next(serve_support::LIMIT).expect("telemetry returns");
+        let d = gcs
+            .next(crate::serve_support::LIMIT)
+            .expect("telemetry returns");
         match &d.msg {
             MavMessage::ATTITUDE(a) => {
                 longest = longest.max(a.time_boot_ms - last);
@@ -63,7 +63,7 @@ fn a_depth_glitch_is_one_deep_sample_then_gone() {
     sitl.set_param("SIM_DEPTH_GLITCH", 3.0).unwrap();
     let mut samples = Vec::new();
     while samples.len() < 100 {
-        if let Some(d) = gcs.next(serve_support::LIMIT)
+        if let Some(d) = gcs.next(crate::serve_support::LIMIT)
             && let MavMessage::SCALED_PRESSURE2(p) = &d.msg
         {
             samples.push(depth(p.press_abs));
@@ -114,7 +114,7 @@ fn packet_loss_drops_about_its_share_and_latency_delays_in_vehicle_time() {
     gcs.wait_vehicle_ms(start);
     let (mut got, mut last) = (0u32, start);
     while last < start + 20_000 {
-        if let Some(d) = gcs.next(serve_support::LIMIT)
+        if let Some(d) = gcs.next(crate::serve_support::LIMIT)
             && let MavMessage::ATTITUDE(a) = &d.msg
         {
             got += 1;
@@ -137,7 +137,7 @@ fn packet_loss_drops_about_its_share_and_latency_delays_in_vehicle_time() {
     gcs.drain();
     let mut lags = Vec::new();
     while lags.len() < 50 {
-        if let Some(d) = gcs.next(serve_support::LIMIT)
+        if let Some(d) = gcs.next(crate::serve_support::LIMIT)
             && let MavMessage::ATTITUDE(a) = &d.msg
         {
             let now_ms = sitl.sim_time().as_millis() as f64;
@@ -155,7 +155,7 @@ fn packet_loss_drops_about_its_share_and_latency_delays_in_vehicle_time() {
 fn attitudes(gcs: &mut Client, n: usize) -> Vec<(u8, u32)> {
     let mut out = Vec::new();
     while out.len() < n {
-        if let Some(d) = gcs.next(serve_support::LIMIT)
+        if let Some(d) = gcs.next(crate::serve_support::LIMIT)
             && let MavMessage::ATTITUDE(a) = &d.msg
         {
             out.push((d.header.sequence, a.time_boot_ms));
@@ -189,7 +189,7 @@ fn duplication_reordering_incoming_loss_and_jitter_do_what_they_say() {
     gcs.drain();
     let mut seqs = Vec::new();
     while seqs.len() < 500 {
-        if let Some(d) = gcs.next(serve_support::LIMIT)
+        if let Some(d) = gcs.next(crate::serve_support::LIMIT)
             && d.header.system_id == 1
         {
             seqs.push(d.header.sequence);
@@ -220,7 +220,7 @@ fn duplication_reordering_incoming_loss_and_jitter_do_what_they_say() {
     let mut lags = Vec::new();
     let mut last = 0;
     while lags.len() < 200 {
-        if let Some(d) = gcs.next(serve_support::LIMIT)
+        if let Some(d) = gcs.next(crate::serve_support::LIMIT)
             && let MavMessage::ATTITUDE(a) = &d.msg
         {
             assert!(a.time_boot_ms > last, "out of order");

@@ -3,13 +3,11 @@
 //! valid frame behind the garbage in the same datagram is still answered, and a peer that
 //! sends only garbage is no client (it gets no telemetry).
 
-mod serve_support;
-
+use crate::serve_support::{Client, sitl_at};
 use depthhold::link::dialect::{MavCmd, MavMessage, MavResult};
 use depthhold::link::frame::FrameEncoder;
 use depthhold::link::messages::{command_long, header};
-use depthhold_sitl::rng::Rng;
-use serve_support::{Client, sitl_at};
+use depthhold_vehicle::rng::Rng;
 use std::net::UdpSocket;
 use std::time::Duration;
 
@@ -72,7 +70,9 @@ fn garbage_and_truncated_frames_do_not_disturb_the_streams() {
             gcs.send_raw(&junk);
             sent += 2;
         }
-        let d = gcs.next(serve_support::LIMIT).expect("telemetry goes on");
+        let d = gcs
+            .next(crate::serve_support::LIMIT)
+            .expect("telemetry goes on");
         if let MavMessage::ATTITUDE(a) = &d.msg {
             attitudes += 1;
             assert!(a.time_boot_ms > last || attitudes == 1);

@@ -2,13 +2,11 @@
 //! SUBMARINE on ARDUPILOTMEGA) that boots disarmed in MANUAL, arms and changes mode the way
 //! ArduSub answers, reports ArduPilot's capabilities, and refuses a baro calibration armed.
 
-mod serve_support;
-
+use crate::serve_support::{Client, sitl_at};
 use depthhold::link::dialect::{
     self as apm, MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavProtocolCapability, MavResult,
     MavState, MavType,
 };
-use serve_support::{Client, sitl_at};
 
 fn heartbeat(c: &mut Client) -> apm::HEARTBEAT_DATA {
     c.wait_for("vehicle HEARTBEAT", |d| match &d.msg {
@@ -43,7 +41,7 @@ fn heartbeats_come_at_one_hertz_of_vehicle_time() {
     let mut times = Vec::new();
     let mut last_ms = 0;
     while times.len() < 6 {
-        let d = gcs.next(serve_support::LIMIT).expect("telemetry");
+        let d = gcs.next(crate::serve_support::LIMIT).expect("telemetry");
         match &d.msg {
             MavMessage::ATTITUDE(a) => last_ms = a.time_boot_ms,
             MavMessage::HEARTBEAT(_) if d.header.component_id == 1 => times.push(last_ms),

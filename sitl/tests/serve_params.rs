@@ -4,14 +4,12 @@
 //! A read is answered to the one that asked only, a change announced to everyone, as ArduPilot
 //! answers on the requesting channel.
 
-mod serve_support;
-
+use crate::serve_support::{Client, sitl_at};
 use depthhold::link::dialect::{
     self as apm, MavCmd, MavMessage, MavResult, MavSeverity, PARAM_REQUEST_LIST_DATA,
 };
 use depthhold::link::messages::field_text;
-use depthhold_sitl::vehicle::params::SITL_DEFS;
-use serve_support::{Client, sitl_at};
+use depthhold_vehicle::autopilot::params::SITL_DEFS;
 use std::collections::BTreeSet;
 
 #[test]
@@ -37,7 +35,7 @@ fn a_set_is_echoed_and_a_refused_value_echoes_the_old_one() {
     let mut echoed = None;
     let mut warned = false;
     while echoed.is_none() || !warned {
-        let d = gcs.next(serve_support::LIMIT).expect("an answer");
+        let d = gcs.next(crate::serve_support::LIMIT).expect("an answer");
         match &d.msg {
             MavMessage::PARAM_VALUE(v) if field_text(&v.param_id) == "BARO2_GND_PRESS" => {
                 echoed = Some(v.param_value);
@@ -129,7 +127,7 @@ fn a_list_carries_every_parameter_once_after_the_banner() {
     let mut indices = BTreeSet::new();
     let mut banner = false;
     while indices.len() < SITL_DEFS.len() {
-        let d = gcs.next(serve_support::LIMIT).expect("the list");
+        let d = gcs.next(crate::serve_support::LIMIT).expect("the list");
         match &d.msg {
             MavMessage::STATUSTEXT(t) if field_text(&t.text).starts_with("ArduSub V") => {
                 assert!(indices.is_empty(), "the banner comes first");

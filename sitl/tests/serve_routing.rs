@@ -3,15 +3,14 @@
 //! through the vehicle, frames forwarded byte for byte; broadcasts reach everyone but their
 //! sender; the vehicle's own parameters stay its own.
 
-mod serve_support;
-
+use crate::serve_support::{Client, sitl_at};
 use depthhold::link::dialect::{self as apm, MavMessage, MavType, PARAM_REQUEST_LIST_DATA};
 use depthhold::link::frame::{FrameEncoder, decode_datagram};
 use depthhold::link::messages::{DAEMON_COMPID, companion_heartbeat, field_text, header};
 use depthhold::link::param_server::ParamServer;
 use depthhold::params::ParamStore;
+use depthhold::params::key;
 use mavlink::types::CharArray;
-use serve_support::{Client, sitl_at};
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -95,7 +94,10 @@ fn a_gcs_reaches_a_companions_parameters_through_the_sitl() {
         }
         _ => None,
     });
-    assert_eq!(value, depthhold::params::ParamStore::daemon().get("DH_K1"));
+    assert_eq!(
+        value,
+        depthhold::params::ParamStore::daemon().get(key::DH_K1)
+    );
 
     // Set it: the companion's echo comes back; the vehicle has no DH_K1 and says nothing.
     gcs.send(&MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
@@ -121,7 +123,7 @@ fn a_gcs_reaches_a_companions_parameters_through_the_sitl() {
     }));
     let (mut from_vehicle, mut from_daemon) = (false, false);
     while !(from_vehicle && from_daemon) {
-        let d = gcs.next(serve_support::LIMIT).expect("two lists");
+        let d = gcs.next(crate::serve_support::LIMIT).expect("two lists");
         if let MavMessage::PARAM_VALUE(v) = &d.msg {
             let name = field_text(&v.param_id);
             from_vehicle |= d.header.component_id == 1 && name.starts_with("SIM_");
@@ -151,7 +153,7 @@ fn broadcasts_reach_every_other_client_never_the_sender() {
     let t = a.vehicle_ms();
     let end = t + 2_000;
     loop {
-        let d = a.next(serve_support::LIMIT).expect("telemetry");
+        let d = a.next(crate::serve_support::LIMIT).expect("telemetry");
         assert_ne!(
             d.header.system_id, 200,
             "a broadcast came back to its sender"

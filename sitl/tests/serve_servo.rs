@@ -5,11 +5,9 @@
 //! and the one message per tick of DH_OUT_MODE 2, taken as depthhold-watchdog.lua takes it on
 //! ArduSub (overrides that lapse to SERVOn_TRIM).
 
-mod serve_support;
-
+use crate::serve_support::{Client, servo_outputs, sitl_at};
 use depthhold::link::dialect::{MavCmd, MavMessage, MavResult, RC_CHANNELS_OVERRIDE_DATA};
 use depthhold::link::messages::field_text;
-use serve_support::{Client, servo_outputs, sitl_at};
 
 const SERVO_OUTPUT_RAW: u32 = 36;
 

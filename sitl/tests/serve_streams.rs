@@ -6,10 +6,8 @@
 // REQUEST_DATA_STREAM is deprecated in MAVLink and still served by ArduSub.
 #![allow(deprecated)]
 
-mod serve_support;
-
+use crate::serve_support::{Client, sitl_at};
 use depthhold::link::dialect::{MavDataStream, MavMessage, MavResult, REQUEST_DATA_STREAM_DATA};
-use serve_support::{Client, sitl_at};
 use std::collections::BTreeMap;
 
 const ATTITUDE: u32 = 30;
@@ -25,7 +23,7 @@ fn count_over(c: &mut Client, window_ms: u32) -> BTreeMap<u32, usize> {
     let mut counts = BTreeMap::new();
     let mut now = start;
     while now < start + window_ms {
-        let d = c.next(serve_support::LIMIT).expect("telemetry");
+        let d = c.next(crate::serve_support::LIMIT).expect("telemetry");
         if d.header.component_id != 1 {
             continue;
         }
@@ -153,7 +151,9 @@ fn request_data_stream_sets_a_group_for_every_client() {
     let heartbeats = |c: &mut Client, n: usize, seen: &mut BTreeMap<u32, usize>| {
         let mut beats = 0;
         while beats < n {
-            let d = c.next(serve_support::LIMIT).expect("heartbeats go on");
+            let d = c
+                .next(crate::serve_support::LIMIT)
+                .expect("heartbeats go on");
             let id = mavlink::Message::message_id(&d.msg);
             beats += usize::from(id == 0 && d.header.component_id == 1);
             *seen.entry(id).or_default() += 1;
@@ -183,7 +183,7 @@ fn depth_comes_before_attitude_in_one_instant_and_matches_the_truth() {
     let mut last_depth_ms = None;
     let mut checked = 0;
     while checked < 100 {
-        let d = gcs.next(serve_support::LIMIT).expect("telemetry");
+        let d = gcs.next(crate::serve_support::LIMIT).expect("telemetry");
         match &d.msg {
             MavMessage::SCALED_PRESSURE2(p) => {
                 last_depth_ms = Some(p.time_boot_ms);

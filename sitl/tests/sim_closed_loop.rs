@@ -4,8 +4,9 @@
 //! what it really does.
 
 use depthhold::control::Law;
-use depthhold_sitl::scenario::Scenario;
+use depthhold::params::key;
 use depthhold_sitl::sim::{self, SimRun};
+use depthhold_vehicle::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
 fn scenarios_dir() -> PathBuf {
@@ -19,7 +20,7 @@ fn load(name: &str) -> Scenario {
 
 fn fly(scenario: &Scenario, law: Law) -> SimRun {
     let mut params = scenario.control.params.clone();
-    params.set("DH_LAW", law.param_value() as f32).unwrap();
+    params.set(key::DH_LAW, law.param_value() as f32).unwrap();
     sim::run_with(scenario, &params).unwrap_or_else(|e| panic!("{}: {e}", scenario.name))
 }
 
@@ -91,7 +92,7 @@ fn realistic_trajectory_2_is_tracked_within_5_cm() {
     let m = &run.metrics;
     assert!(!m.diverged);
     assert!(m.rms_m < 0.05, "RMS {} m", m.rms_m);
-    // The auv-model.md 7.2 anchor with gains (1, 4, 40) is 2.3 cm; the tuned preset beats it.
+    // The docs/reference/auv-model.md §7.2 anchor with gains (1, 4, 40) is 2.3 cm; the tuned preset beats it.
     assert!(
         m.rms_m < 0.023,
         "RMS {} m does not beat the 2.3 cm anchor",
@@ -106,7 +107,7 @@ fn realistic_dive_reaches_and_holds_10_m() {
     let run = fly(&s, Law::Backstepping);
     let m = &run.metrics;
     let settle = m.settle_s.expect("it settles");
-    // Anchors (auv-model.md 7.2, gains (1, 4, 40)): 7.2 % overshoot, 25.7 s to settle.
+    // Anchors (docs/reference/auv-model.md §7.2, gains (1, 4, 40)): 7.2 % overshoot, 25.7 s to settle.
     assert!(settle < 25.7, "settles at {settle} s");
     assert!(m.overshoot_pct.unwrap() < 7.2, "{m:?}");
     assert!(
@@ -196,7 +197,7 @@ fn the_buoyancy_offset_is_removed_by_the_pid_and_by_backstepping() {
         "d̂ = {d_hat} m/s, not the trim's upward heave"
     );
     let mut paper_step_1 = s.control.params.clone();
-    paper_step_1.set("DH_GAMMA_Z", 0.0).unwrap();
+    paper_step_1.set(key::DH_GAMMA_Z, 0.0).unwrap();
     let e = sim::run_with(&s, &paper_step_1)
         .unwrap()
         .metrics
@@ -344,7 +345,7 @@ fn a_slower_vehicle_holds_with_only_its_speed_changed() {
     }
     let s = load("realistic-slow-sine");
     let mut fixed = s.control.params.clone();
-    fixed.set("DH_GZ_SPD", 0.0).unwrap();
+    fixed.set(key::DH_GZ_SPD, 0.0).unwrap();
     let run = sim::run_with(&s, &fixed).unwrap();
     assert!(
         run.metrics.rms_m > 0.2 && run.metrics.fin_sat_pct > 30.0,
@@ -368,8 +369,8 @@ fn a_weak_propeller_in_a_head_current_still_flies_the_step() {
         "{ground} m/s over ground: not under the gate"
     );
     let mut closed = s.control.params.clone();
-    closed.set("DH_SPD_GATE", 1.0).unwrap();
-    closed.set("DH_U0", 3.0).unwrap();
+    closed.set(key::DH_SPD_GATE, 1.0).unwrap();
+    closed.set(key::DH_U0, 3.0).unwrap();
     let run = sim::run_with(&s, &closed).unwrap();
     let drift = run
         .rows
@@ -394,7 +395,7 @@ fn a_heavy_vehicle_engaged_at_rest_gets_up_to_speed_and_dives() {
 #[test]
 fn a_light_vehicle_dives_without_passing_the_pitch_limit() {
     let s = load("realistic-light-dive");
-    let limit = f64::from(s.control.params.get("DH_PITCH_MAX"));
+    let limit = f64::from(s.control.params.get(key::DH_PITCH_MAX));
     let m = fly(&s, Law::Backstepping).metrics;
     assert!(m.rms_m < 0.03 && m.max_pitch_deg <= limit + 3.0, "{m:?}");
 }
@@ -408,10 +409,10 @@ fn dh_spd_auto_raises_the_speed_of_a_vehicle_its_fins_cannot_carry() {
     let plain = fly(&s, Law::Backstepping);
     assert!(plain.metrics.rms_m > 1.0, "{:?}", plain.metrics);
     let mut auto = s.control.params.clone();
-    auto.set("DH_SPD_AUTO", 1.0).unwrap();
+    auto.set(key::DH_SPD_AUTO, 1.0).unwrap();
     let run = sim::run_with(&s, &auto).unwrap();
     let u = run.rows.last().unwrap().u;
-    let u_max = f64::from(auto.get("DH_U_MAX"));
+    let u_max = f64::from(auto.get(key::DH_U_MAX));
     assert!(run.metrics.rms_m < 0.03, "{:?}", run.metrics);
     assert!(u > 1.2 && u <= u_max, "flying {u} m/s");
 }
@@ -442,8 +443,8 @@ fn a_slow_weak_rudder_at_speed_settles_without_a_limit_cycle() {
     assert!(swing < 2.0, "the rudder swings {swing:.2} deg peak to peak");
     assert!(run.metrics.rms_m < 0.01, "{:?}", run.metrics);
     let mut fixed = s.control.params.clone();
-    fixed.set("DH_KR", 2.0).unwrap();
-    fixed.set("DH_KR_SPD", 0.0).unwrap();
+    fixed.set(key::DH_KR, 2.0).unwrap();
+    fixed.set(key::DH_KR_SPD, 0.0).unwrap();
     let run = sim::run_with(&s, &fixed).unwrap();
     let swing = rudder_swing(&run, 100.0).to_degrees();
     assert!(

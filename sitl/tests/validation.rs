@@ -1,15 +1,15 @@
-//! The plant against the independent regression numbers of auv-model.md §5.2 (and §3.4), under
+//! The plant against the independent regression numbers of docs/reference/auv-model.md §5.2 (and §3.4), under
 //! the conditions stated there: fins instant, thrust held, propeller roll torque 0, trims and
 //! linearisations at exactly 1.54 m/s with the thrust re-trimmed, u_ss checked in surge alone.
 //! Plus the plant's own promises: determinism, a unit quaternion, no NaN, a floating hull.
 
-use depthhold_sitl::plant::submerged_fraction;
-use depthhold_sitl::plant::{
+use depthhold_vehicle::plant::submerged_fraction;
+use depthhold_vehicle::plant::{
     ActuatorCommand, ActuatorLimits, Disturbance, Environment, Euler, InitialState, InputVar,
     Model, Plant, PlantConfig, PlantState, RollTorque, StateVar, linearise, trim_level_flight,
     trim_steady_dive,
 };
-use depthhold_sitl::sensors::{SensorConfig, SensorReadings, Sensors};
+use depthhold_vehicle::sensors::{SensorConfig, SensorReadings, Sensors};
 use nalgebra::{Complex, DMatrix, Vector3};
 
 const DEEP: f64 = 50.0;
@@ -267,7 +267,7 @@ fn trim_in_a_steady_dive_and_climb() {
     }
     assert_eq!(
         trim_steady_dive(&plant, 1.54, DEEP, f64::NAN, &calm),
-        Err(depthhold_sitl::plant::TrimError::BadRequest)
+        Err(depthhold_vehicle::plant::TrimError::BadRequest)
     );
 }
 
@@ -391,7 +391,7 @@ fn noisy_run(seed: u64) -> Vec<SensorReadings> {
         Plant::new(model.clone(), config, InitialState::at_depth(10.0, 1.54)).expect("plant");
     let mut sensor_config = SensorConfig::for_model(&model);
     sensor_config.seed = seed;
-    sensor_config.pressure.timing.dropout = depthhold_sitl::sensors::Dropout::Probability(0.1);
+    sensor_config.pressure.timing.dropout = depthhold_vehicle::sensors::Dropout::Probability(0.1);
     sensor_config.gyro.timing.delay_s = 0.05;
     let mut sensors = Sensors::new(sensor_config).expect("sensors");
     let mut disturbance = Disturbance::paper(seed);
@@ -581,7 +581,7 @@ fn dropped_from_above_the_water_a_buoyant_hull_falls_back_and_floats() {
             highest_after_entry = highest_after_entry.min(z);
         }
     }
-    let float_depth = depthhold_sitl::plant::floating_depth(299.0, 306.0, radius);
+    let float_depth = depthhold_vehicle::plant::floating_depth(299.0, 306.0, radius);
     eprintln!("drop: deepest {deepest:.3} m, then never above {highest_after_entry:.3} m");
     assert!(deepest < 1.5, "plunged to {deepest} m");
     assert!(highest_after_entry > -radius, "left the water again");

@@ -1,11 +1,11 @@
 //! The parameter estimate Θ̂ of the backstepping law and its update law (30) with the
-//! practical modifications of control-law.md: σ-modification, a ball projection around Θ0,
+//! practical modifications of docs/control-law.md (step 3): σ-modification, a ball projection around Θ0,
 //! and no wind-up while the fin is saturated. Owns Θ̂ only; the law that uses it lives in
 //! `backstepping.rs`.
 //!
 //! Update over a step `h` (Γ scalar):
 //! `dΘ̂/dt = Γ (x3 Φ − σ (Θ̂ − Θ0))`  — (30) with σ-modification (minus sign: the OCR's plus
-//! is the destabilising form, control-law.md). The leakage term is integrated implicitly,
+//! is the destabilising form, docs/control-law.md, "Step 3"). The leakage term is integrated implicitly,
 //! `Θ̂⁺ = (Θ̂ + hΓ(x3 Φ + σ Θ0)) / (1 + hΓσ)`, which is stable for any `h`, then:
 //! 1. anti-wind-up: if the fin is saturated and the change would push the unsaturated
 //!    command of (29) further past the limit, the change's component along Φ (the only part

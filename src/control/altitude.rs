@@ -1,5 +1,5 @@
-//! Altitude hold (DH_MODE 1): the depth the reference chases, from the seafloor estimate
-//! ([`crate::estimate::seafloor`]). Three answers, in this order:
+//! Altitude hold (DH_MODE 1): the depth the reference chases, from what the seafloor estimate
+//! (`estimate::seafloor`, which implements [`SeafloorView`]) says. Three answers, in this order:
 //! 1. **Pull up** — the newest readings all say the vehicle is below DH_ALT_MIN: the goal is
 //!    the depth at DH_ALT_MIN over the shallowest of them, whatever the estimate says.
 //! 2. **Track** — a reading within DH_FS_TIMEOUT: the estimated seafloor depth − DH_ALT.
@@ -13,7 +13,19 @@
 //! DH_DZ_MAX, DH_DZ_ACC and DH_DZ_JERK: a step in the bottom is climbed at DH_DZ_MAX at most.
 //! No goal is above the surface. Pure: time and the seafloor are passed in.
 
-use crate::estimate::seafloor::Seafloor;
+use crate::params::key;
+
+/// What the altitude laws read of a seafloor estimate (the estimator's `Seafloor` provides it;
+/// `control` imports nothing of the estimator).
+pub trait SeafloorView {
+    /// The estimated seafloor depth (m) and the time of the last reading that moved it.
+    fn estimate(&self) -> Option<(f64, f64)>;
+    /// The time of the newest reading, accepted or held.
+    fn last_reading(&self) -> Option<f64>;
+    /// The shallowest seafloor depth of the newest readings when each of them is no older
+    /// than `max_age` at `now` and says the altitude is below `alt_min`.
+    fn closest_recent(&self, now: f64, max_age: f64, alt_min: f64) -> Option<f64>;
+}
 
 /// DH_ALT, DH_ALT_MIN and DH_FS_TIMEOUT.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -29,9 +41,9 @@ pub struct AltitudeConfig {
 impl AltitudeConfig {
     pub fn from_params(p: &crate::params::ParamStore) -> Self {
         Self {
-            alt: f64::from(p.get("DH_ALT")),
-            alt_min: f64::from(p.get("DH_ALT_MIN")),
-            timeout: f64::from(p.get("DH_FS_TIMEOUT")),
+            alt: f64::from(p.get(key::DH_ALT)),
+            alt_min: f64::from(p.get(key::DH_ALT_MIN)),
+            timeout: f64::from(p.get(key::DH_FS_TIMEOUT)),
         }
     }
 }
@@ -58,7 +70,7 @@ impl AltitudeGoal {
 }
 
 /// The goal at vehicle time `now`.
-pub fn goal(cfg: &AltitudeConfig, seafloor: &Seafloor, now: f64) -> AltitudeGoal {
+pub fn goal(cfg: &AltitudeConfig, seafloor: &impl SeafloorView, now: f64) -> AltitudeGoal {
     if cfg.alt_min > 0.0
         && let Some(closest) = seafloor.closest_recent(now, cfg.timeout, cfg.alt_min)
     {
@@ -78,7 +90,7 @@ pub fn goal(cfg: &AltitudeConfig, seafloor: &Seafloor, now: f64) -> AltitudeGoal
 /// seafloor — the estimate's, or the closest of the newest readings when they all say the
 /// vehicle is below DH_ALT_MIN — while a reading is within DH_FS_TIMEOUT. `None`: DH_ALT_MIN 0,
 /// or no fresh range (the depth target alone).
-pub fn floor(cfg: &AltitudeConfig, seafloor: &Seafloor, now: f64) -> Option<f64> {
+pub fn floor(cfg: &AltitudeConfig, seafloor: &impl SeafloorView, now: f64) -> Option<f64> {
     if cfg.alt_min <= 0.0 || range_lost(cfg, seafloor, now) {
         return None;
     }
@@ -92,78 +104,8 @@ pub fn floor(cfg: &AltitudeConfig, seafloor: &Seafloor, now: f64) -> Option<f64>
 }
 
 /// Whether the range has been lost for DH_FS_TIMEOUT at `now` (never received counts).
-pub fn range_lost(cfg: &AltitudeConfig, seafloor: &Seafloor, now: f64) -> bool {
+pub fn range_lost(cfg: &AltitudeConfig, seafloor: &impl SeafloorView, now: f64) -> bool {
     seafloor
         .last_reading()
         .is_none_or(|t| now - t > cfg.timeout)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::estimate::seafloor::SeafloorConfig;
-
-    const CFG: AltitudeConfig = AltitudeConfig {
-        alt: 5.0,
-        alt_min: 1.5,
-        timeout: 0.5,
-    };
-
-    fn seafloor() -> Seafloor {
-        Seafloor::new(SeafloorConfig {
-            tau: 0.0,
-            gate: 1.0,
-            confirm: 3.0,
-        })
-    }
-
-    #[test]
-    fn tracks_the_seafloor_minus_the_altitude_then_is_lost() {
-        let mut s = seafloor();
-        assert_eq!(goal(&CFG, &s, 0.0), AltitudeGoal::Lost);
-        assert!(range_lost(&CFG, &s, 0.0));
-        s.on_range(1.0, 8.0, 12.0, 0.0, 0.0);
-        assert_eq!(goal(&CFG, &s, 1.2), AltitudeGoal::Track { depth: 15.0 });
-        assert!(!range_lost(&CFG, &s, 1.5));
-        assert_eq!(goal(&CFG, &s, 1.6), AltitudeGoal::Lost);
-        assert!(range_lost(&CFG, &s, 1.6));
-    }
-
-    #[test]
-    fn depth_holds_floor_is_dh_alt_min_over_a_fresh_seafloor() {
-        let mut s = seafloor();
-        assert_eq!(floor(&CFG, &s, 0.0), None, "no range: no floor");
-        s.on_range(0.0, 5.0, 10.0, 0.0, 0.0);
-        assert_eq!(floor(&CFG, &s, 0.2), Some(13.5));
-        s.on_range(0.1, 1.0, 14.0, 0.0, 0.0);
-        s.on_range(0.2, 1.2, 14.0, 0.0, 0.0);
-        assert_eq!(
-            floor(&CFG, &s, 0.3),
-            Some(13.5),
-            "the closer of estimate and readings"
-        );
-        assert_eq!(floor(&CFG, &s, 1.0), None, "the range lost");
-        let off = AltitudeConfig {
-            alt_min: 0.0,
-            ..CFG
-        };
-        s.on_range(1.1, 5.0, 10.0, 0.0, 0.0);
-        assert_eq!(floor(&off, &s, 1.2), None, "DH_ALT_MIN 0");
-    }
-
-    #[test]
-    fn below_the_floor_it_pulls_up_over_the_estimate() {
-        let mut s = seafloor();
-        s.on_range(0.0, 5.0, 10.0, 0.0, 0.0);
-        s.on_range(0.1, 1.0, 14.0, 0.0, 0.0);
-        s.on_range(0.2, 1.2, 14.0, 0.0, 0.0);
-        assert_eq!(goal(&CFG, &s, 0.2), AltitudeGoal::PullUp { depth: 13.5 });
-    }
-
-    #[test]
-    fn no_goal_above_the_surface() {
-        let mut s = seafloor();
-        s.on_range(0.0, 3.0, 0.5, 0.0, 0.0);
-        assert_eq!(goal(&CFG, &s, 0.0), AltitudeGoal::Track { depth: 0.0 });
-    }
 }

@@ -35,6 +35,7 @@ use super::{
     check_reference,
 };
 use crate::params::ParamStore;
+use crate::params::{Key, key};
 
 /// How far past DH_PITCH_MAX the pitch barrier stops the pitch (rad): 1°.
 pub const PITCH_MARGIN: f64 = std::f64::consts::PI / 180.0;
@@ -92,21 +93,21 @@ pub struct BacksteppingConfig {
     pub fin_tau: f64,
 }
 
-/// Θ0 parameter names in the order of (36).
-pub const THETA0_PARAMS: [&str; N_PHI] = [
-    "DH_TH0_UDOT",
-    "DH_TH0_WDOT",
-    "DH_TH0_UQ",
-    "DH_TH0_VP",
-    "DH_TH0_VR",
-    "DH_TH0_W",
-    "DH_TH0_WABSW",
-    "DH_TH0_WQ",
-    "DH_TH0_Q",
-    "DH_TH0_QABSQ",
-    "DH_TH0_RP",
-    "DH_TH0_SINT",
-    "DH_TH0_CTCP",
+/// Θ0 parameters in the order of (36).
+pub const THETA0_PARAMS: [Key; N_PHI] = [
+    key::DH_TH0_UDOT,
+    key::DH_TH0_WDOT,
+    key::DH_TH0_UQ,
+    key::DH_TH0_VP,
+    key::DH_TH0_VR,
+    key::DH_TH0_W,
+    key::DH_TH0_WABSW,
+    key::DH_TH0_WQ,
+    key::DH_TH0_Q,
+    key::DH_TH0_QABSQ,
+    key::DH_TH0_RP,
+    key::DH_TH0_SINT,
+    key::DH_TH0_CTCP,
 ];
 
 /// The heave-bias gain in force at speed `u0`: `γ_z min(1, (u0/u_t)²)` with `u_t` =
@@ -132,43 +133,43 @@ impl BacksteppingConfig {
     /// Read the law's parameters (DH_LAW = 1 selects the linearised variant; any other value
     /// the paper's law).
     pub fn from_params(p: &ParamStore) -> Self {
-        let g = |n: &str| f64::from(p.get(n));
+        let g = |n: Key| f64::from(p.get(n));
         let mut theta0 = [0.0; N_PHI];
         for (t, name) in theta0.iter_mut().zip(THETA0_PARAMS) {
             *t = g(name);
         }
         Self {
-            variant: if p.get_int("DH_LAW") == 1 {
+            variant: if p.get_int(key::DH_LAW) == 1 {
                 Variant::Linearised
             } else {
                 Variant::Sin
             },
-            k1: g("DH_K1"),
-            k2: g("DH_K2"),
-            k3: g("DH_K3"),
-            cq: g("DH_CQ"),
-            eps: g("DH_BL_EPS"),
-            mq: g("DH_MQ"),
-            fs: g("DH_FS"),
-            u0: g("DH_U0"),
-            pitch_max: g("DH_PITCH_MAX").to_radians(),
-            fin_max: g("DH_FIN_MAX").to_radians(),
-            x1_bound: g("DH_X1_BOUND"),
-            phi_mask: p.get_int("DH_PHI_MASK").max(0) as u32,
+            k1: g(key::DH_K1),
+            k2: g(key::DH_K2),
+            k3: g(key::DH_K3),
+            cq: g(key::DH_CQ),
+            eps: g(key::DH_BL_EPS),
+            mq: g(key::DH_MQ),
+            fs: g(key::DH_FS),
+            u0: g(key::DH_U0),
+            pitch_max: g(key::DH_PITCH_MAX).to_radians(),
+            fin_max: g(key::DH_FIN_MAX).to_radians(),
+            x1_bound: g(key::DH_X1_BOUND),
+            phi_mask: p.get_int(key::DH_PHI_MASK).max(0) as u32,
             adaptation: AdaptationConfig {
-                gamma: g("DH_GAMMA"),
-                sigma: g("DH_SIGMA"),
+                gamma: g(key::DH_GAMMA),
+                sigma: g(key::DH_SIGMA),
                 theta0,
-                radius: g("DH_TH_RADIUS"),
+                radius: g(key::DH_TH_RADIUS),
             },
             heave_bias: HeaveBiasConfig {
-                gamma: scheduled_gamma_z(g("DH_GAMMA_Z"), g("DH_U0"), g("DH_GZ_SPD")),
+                gamma: scheduled_gamma_z(g(key::DH_GAMMA_Z), g(key::DH_U0), g(key::DH_GZ_SPD)),
                 max: LemmaLimits::from_params(p).bias_max,
             },
             dive_speed: DiveSpeedConfig {
-                gamma: g("DH_GAMMA_U"),
+                gamma: g(key::DH_GAMMA_U),
             },
-            fin_tau: g("DH_FIN_TAU"),
+            fin_tau: g(key::DH_FIN_TAU),
         }
     }
 

@@ -13,6 +13,7 @@ use super::pid::{Pid, PidConfig};
 use super::regressor::N_PHI;
 use super::{DepthOutput, Measurement, RefSample};
 use crate::params::ParamStore;
+use crate::params::key;
 
 /// Time constant of the output blend after a law switch (s).
 pub const SWITCH_BLEND_TAU: f64 = 1.0;
@@ -69,7 +70,7 @@ pub struct DepthController {
 impl DepthController {
     pub fn new(p: &ParamStore) -> Self {
         Self {
-            law: Law::from_param(p.get_int("DH_LAW")),
+            law: Law::from_param(p.get_int(key::DH_LAW)),
             backstepping: Backstepping::from_params(p),
             pid: Pid::from_params(p),
             blend: None,
@@ -83,7 +84,7 @@ impl DepthController {
     pub fn set_params(&mut self, p: &ParamStore) {
         self.backstepping.set_params(p);
         self.pid.set_params(p);
-        self.set_law(Law::from_param(p.get_int("DH_LAW")));
+        self.set_law(Law::from_param(p.get_int(key::DH_LAW)));
     }
 
     /// Switch law (bumpless). The backstepping variant follows the law.

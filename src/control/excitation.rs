@@ -24,6 +24,7 @@
 
 use super::Measurement;
 use crate::params::ParamStore;
+use crate::params::{Key, key};
 
 /// The manoeuvre's settings (DH_IDENT_*), radians and seconds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,18 +53,18 @@ pub struct ExcitationConfig {
 
 impl ExcitationConfig {
     pub fn from_params(p: &ParamStore) -> Self {
-        let g = |n: &str| f64::from(p.get(n));
+        let g = |n: Key| f64::from(p.get(n));
         Self {
-            fin: g("DH_IDENT_DS").to_radians(),
-            pitch: g("DH_IDENT_PITCH").to_radians(),
-            yaw_rate: g("DH_IDENT_R").to_radians(),
-            band: g("DH_IDENT_BAND"),
-            phase_s: g("DH_IDENT_S"),
-            fin_max: g("DH_FIN_MAX").to_radians(),
-            stern_sign: if g("DH_FS") < 0.0 { -1.0 } else { 1.0 },
-            rudder_sign: if g("DH_BR") < 0.0 { -1.0 } else { 1.0 },
-            thrust_max: g("DH_THR_MAX"),
-            min_depth: g("DH_IDENT_MINZ"),
+            fin: g(key::DH_IDENT_DS).to_radians(),
+            pitch: g(key::DH_IDENT_PITCH).to_radians(),
+            yaw_rate: g(key::DH_IDENT_R).to_radians(),
+            band: g(key::DH_IDENT_BAND),
+            phase_s: g(key::DH_IDENT_S),
+            fin_max: g(key::DH_FIN_MAX).to_radians(),
+            stern_sign: if g(key::DH_FS) < 0.0 { -1.0 } else { 1.0 },
+            rudder_sign: if g(key::DH_BR) < 0.0 { -1.0 } else { 1.0 },
+            thrust_max: g(key::DH_THR_MAX),
+            min_depth: g(key::DH_IDENT_MINZ),
         }
     }
 }

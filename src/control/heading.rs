@@ -9,10 +9,11 @@
 //! ```
 //! (41) is the paper's law with `r` replaced by the rate error; with r_cmd = 0 it is (41) as
 //! printed. On REMUS `b_r = N_uuδr/(I_zz − N_ṙ) = −0.738` (δr > 0 gives a negative yaw moment,
-//! auv-model.md §5.3) and `N_r|r|' = −94/8.33`. The rudder is clipped to DH_FIN_MAX.
+//! docs/reference/auv-model.md §5.3) and `N_r|r|' = −94/8.33`. The rudder is clipped to DH_FIN_MAX.
 
 use super::{Fault, MIN_AUTHORITY, MIN_SPEED, Measurement, wrap_pi};
 use crate::params::ParamStore;
+use crate::params::{Key, key};
 
 /// Gains of (41) and of the heading hold.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,16 +38,16 @@ pub struct HeadingConfig {
 
 impl HeadingConfig {
     pub fn from_params(p: &ParamStore) -> Self {
-        let g = |n: &str| f64::from(p.get(n));
-        let hdg = g("DH_HDG");
+        let g = |n: Key| f64::from(p.get(n));
+        let hdg = g(key::DH_HDG);
         Self {
-            br: g("DH_BR"),
-            nrr: g("DH_NRR"),
-            kr: scheduled_kr(g("DH_KR"), g("DH_U0"), g("DH_KR_SPD")),
-            kpsi: g("DH_KPSI"),
-            yaw_rate_max: g("DH_YAWR_MAX").to_radians(),
-            u0: g("DH_U0"),
-            fin_max: g("DH_FIN_MAX").to_radians(),
+            br: g(key::DH_BR),
+            nrr: g(key::DH_NRR),
+            kr: scheduled_kr(g(key::DH_KR), g(key::DH_U0), g(key::DH_KR_SPD)),
+            kpsi: g(key::DH_KPSI),
+            yaw_rate_max: g(key::DH_YAWR_MAX).to_radians(),
+            u0: g(key::DH_U0),
+            fin_max: g(key::DH_FIN_MAX).to_radians(),
             heading: (hdg >= 0.0).then(|| wrap_pi(hdg.to_radians())),
         }
     }

@@ -7,7 +7,7 @@
 //! time; the step length is the difference of successive `t` (first call: 0; a `t` that does
 //! not advance integrates nothing). Imports nothing of the crate but `params`.
 //!
-//! Conventions (DESIGN.md, stated once here for the whole module): NED earth frame, body x
+//! Conventions (docs/architecture.md, stated once here for the whole module): NED earth frame, body x
 //! forward, y starboard, z down; depth `z` positive down (m); pitch `θ` nose-up positive;
 //! `δs > 0` gives a nose-down moment, so the law's `F_s` is signed (negative on REMUS);
 //! `δr > 0` gives a negative yaw moment. Radians inside; parameters typed in degrees are

@@ -1,5 +1,5 @@
 //! The peer baseline (DH_LAW = 2): a cascaded depth → pitch → stern-plane PID in the structure
-//! of Fossen's REMUS 100 `depthHeadingAutopilot` (auv-model.md §3.2), the law a user would pick
+//! of Fossen's REMUS 100 `depthHeadingAutopilot` (docs/reference/auv-model.md §3.2), the law a user would pick
 //! instead of backstepping. Owns its two integrators and rate-limit state; pure.
 //!
 //! In our signs (δs > 0 noses down, θ nose up, z down):
@@ -23,6 +23,7 @@ use super::{
     check_reference, rate_limit, wrap_pi,
 };
 use crate::params::ParamStore;
+use crate::params::{Key, key};
 
 /// Gains and limits of the cascade, SI and radians.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,19 +54,19 @@ pub struct PidConfig {
 
 impl PidConfig {
     pub fn from_params(p: &ParamStore) -> Self {
-        let g = |n: &str| f64::from(p.get(n));
-        let slew = g("DH_PID_SSLEW");
+        let g = |n: Key| f64::from(p.get(n));
+        let slew = g(key::DH_PID_SSLEW);
         Self {
-            kpz: g("DH_PID_KPZ"),
-            tiz: g("DH_PID_TIZ"),
-            kpt: g("DH_PID_KPT"),
-            kdt: g("DH_PID_KDT"),
-            kit: g("DH_PID_KIT"),
-            kw: g("DH_PID_KW"),
-            u0: g("DH_U0"),
-            pitch_max: g("DH_PITCH_MAX").to_radians(),
-            pitch_rate_max: g("DH_PID_TRATE").to_radians(),
-            fin_max: g("DH_FIN_MAX").to_radians(),
+            kpz: g(key::DH_PID_KPZ),
+            tiz: g(key::DH_PID_TIZ),
+            kpt: g(key::DH_PID_KPT),
+            kdt: g(key::DH_PID_KDT),
+            kit: g(key::DH_PID_KIT),
+            kw: g(key::DH_PID_KW),
+            u0: g(key::DH_U0),
+            pitch_max: g(key::DH_PITCH_MAX).to_radians(),
+            pitch_rate_max: g(key::DH_PID_TRATE).to_radians(),
+            fin_max: g(key::DH_FIN_MAX).to_radians(),
             stern_slew_max: if slew > 0.0 {
                 slew.to_radians()
             } else {

@@ -5,9 +5,9 @@
 //!
 //! Over the delay the vehicle is driven by the stern commands already sent (each acts a delay
 //! after its own sample), not by the one being computed, so the integration uses those:
-//! `m_q q̇ = ΦᵀΘ̂ + F_s u² δs` — the pitch equation the law adapts (control-law.md, (4) with
-//! (36)) — with `θ̇ = q cos φ − r sin φ` and `ż = −u sin θ + w cos θ cos φ`, u, w and the rates
-//! of the other axes held. A constant-rate extrapolation (θ + q·lag) without the commands in
+//! `m_q q̇ = ΦᵀΘ̂ + F_s u² δs` — the pitch equation the law adapts (the third of (6), with
+//! (36); docs/control-law.md, "The design model") — with `θ̇ = q cos φ − r sin φ` (4) and
+//! `ż = −u sin θ + w cos θ cos φ`, u, w and the rates of the other axes held. A constant-rate extrapolation (θ + q·lag) without the commands in
 //! flight was measured worse than none: it answers the same error twice.
 
 use super::{Measurement, N_PHI, Regressor};

@@ -33,10 +33,11 @@
 //! — which is what the offline simulator needs to reproduce the paper's runs exactly.
 //!
 //! The configuration is refused unless `DH_DZ_MAX < u0 sin θ_max` (Lemma 1 with the pitch
-//! clip needs `|ż_d| < u0 s`, control-law.md step 1) and every limit is positive.
+//! clip needs `|ż_d| < u0 s`, docs/control-law.md, "Step 1") and every limit is positive.
 
 use super::RefSample;
 use crate::params::ParamStore;
+use crate::params::{Key, key};
 
 /// Longest internal integration step of the follower (s).
 pub const SUBSTEP: f64 = 0.005;
@@ -120,13 +121,13 @@ impl LemmaLimits {
     }
 
     pub fn from_params(p: &ParamStore) -> Self {
-        let g = |n: &str| f64::from(p.get(n));
+        let g = |n: Key| f64::from(p.get(n));
         Self::at(
-            g("DH_U0"),
-            g("DH_PITCH_MAX").to_radians(),
-            g("DH_DZ_MAX"),
-            g("DH_DBIAS_MAX"),
-            g("DH_GAMMA_Z") > 0.0,
+            g(key::DH_U0),
+            g(key::DH_PITCH_MAX).to_radians(),
+            g(key::DH_DZ_MAX),
+            g(key::DH_DBIAS_MAX),
+            g(key::DH_GAMMA_Z) > 0.0,
         )
     }
 }
@@ -135,13 +136,13 @@ impl RefLimits {
     /// The limits in force: DH_DZ_MAX is a ceiling, lowered to what Lemma 1 leaves at DH_U0
     /// ([`LemmaLimits`]).
     pub fn from_params(p: &ParamStore) -> Self {
-        let g = |n: &str| f64::from(p.get(n));
+        let g = |n: Key| f64::from(p.get(n));
         Self {
             dz_max: LemmaLimits::from_params(p).dz_max,
-            acc_max: g("DH_DZ_ACC"),
-            jerk_max: g("DH_DZ_JERK"),
-            u0: g("DH_U0"),
-            pitch_max: g("DH_PITCH_MAX").to_radians(),
+            acc_max: g(key::DH_DZ_ACC),
+            jerk_max: g(key::DH_DZ_JERK),
+            u0: g(key::DH_U0),
+            pitch_max: g(key::DH_PITCH_MAX).to_radians(),
         }
     }
 
@@ -194,12 +195,12 @@ pub enum Target {
 impl Target {
     /// DH_TRAJ = 0: hold DH_DEPTH; 1: DH_DEPTH + DH_TRAJ_AMP sin(DH_TRAJ_OMG t).
     pub fn from_params(p: &ParamStore) -> Self {
-        let depth = f64::from(p.get("DH_DEPTH"));
-        if p.get_int("DH_TRAJ") == 1 {
+        let depth = f64::from(p.get(key::DH_DEPTH));
+        if p.get_int(key::DH_TRAJ) == 1 {
             Self::Sine {
                 mean: depth,
-                amplitude: f64::from(p.get("DH_TRAJ_AMP")),
-                omega: f64::from(p.get("DH_TRAJ_OMG")),
+                amplitude: f64::from(p.get(key::DH_TRAJ_AMP)),
+                omega: f64::from(p.get(key::DH_TRAJ_OMG)),
             }
         } else {
             Self::Hold { depth }

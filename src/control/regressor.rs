@@ -15,7 +15,7 @@
 //! The offline simulator knows the true state and may set all 13.
 //!
 //! The "w" term is `w` itself, so its Θ absorbs the speed: Prestero's Munk moment `M_uw u w`
-//! gives Θ_w = M_uw u0 (auv-model.md §5.4).
+//! gives Θ_w = M_uw u0 (docs/reference/auv-model.md §5.4).
 
 use super::{Fault, MIN_COS_ATTITUDE, Measurement};
 

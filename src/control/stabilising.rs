@@ -5,7 +5,7 @@
 //! no adaptation (`backstepping.rs` owns step 3, `heave_bias.rs` owns `d̂` and its update).
 //!
 //! Sin law, with `s = sin θ_max`, the bounded cross term `σ(x1) = L tanh(x1/L)`
-//! (control-law.md, "Checked numerically"; `L = 0` means `σ(x1) = x1`, the paper) and the
+//! (docs/control-law.md, "Checked numerically"; `L = 0` means `σ(x1) = x1`, the paper) and the
 //! heave-bias estimate `d̂` of the model `ż = −u0 sin θ + d` (beyond the paper, see below;
 //! `d̂ ≡ 0`, `γ_z = 0` is the paper's law exactly):
 //! ```text

@@ -12,7 +12,7 @@
 //! (conditional integration): the integral learns only within [`INTEGRAL_BAND`] of u0 and not
 //! while the thrust is clamped the way the error pushes it, and, as ArduPilot's AC_PID bounds
 //! its I term, its share of the command stays within half the propeller's range.
-//! On REMUS m_u = m − X_u̇ = 31.41 kg, X_u|u| = −1.62 kg/m (auv-model.md §5.3); the paper's
+//! On REMUS m_u = m − X_u̇ = 31.41 kg, X_u|u| = −1.62 kg/m (docs/reference/auv-model.md §5.3); the paper's
 //! ASUM numbers are 1/0.048 = 20.8 (it prints 20.665). The thrust is clamped to
 //! `0 ..= DH_THR_MAX` (the propeller does not reverse). With a non-finite speed the loop gives
 //! the trim thrust at u0 (`−X_u|u| u0²`) and a fault: it keeps the vehicle moving, and so keeps
@@ -20,6 +20,7 @@
 
 use super::{Fault, Measurement, StepClock};
 use crate::params::ParamStore;
+use crate::params::{Key, key};
 
 /// Gains of (39).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,14 +41,14 @@ pub struct SurgeConfig {
 
 impl SurgeConfig {
     pub fn from_params(p: &ParamStore) -> Self {
-        let g = |n: &str| f64::from(p.get(n));
+        let g = |n: Key| f64::from(p.get(n));
         Self {
-            mu: g("DH_MU"),
-            xuu: g("DH_XUU"),
-            ku: g("DH_KU"),
-            ki: g("DH_KU_I"),
-            u0: g("DH_U0"),
-            thrust_max: g("DH_THR_MAX"),
+            mu: g(key::DH_MU),
+            xuu: g(key::DH_XUU),
+            ku: g(key::DH_KU),
+            ki: g(key::DH_KU_I),
+            u0: g(key::DH_U0),
+            thrust_max: g(key::DH_THR_MAX),
         }
     }
 }

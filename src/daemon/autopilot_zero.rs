@@ -2,7 +2,7 @@
 //! density from the autopilot's own barometer calibration — ArduPilot's volatile, internal
 //! parameters `BARO{n}_GND_PRESS` (Pa) of the barometer the depth source reads
 //! (SCALED_PRESSURE → 1, SCALED_PRESSURE2 → 2, SCALED_PRESSURE3 → 3) and `BARO_SPEC_GRAV`
-//! (ardusub-mavlink.md §1.4) — so the daemon's depth and the one the ground station shows
+//! (docs/reference/ardusub-mavlink.md §1.4) — so the daemon's depth and the one the ground station shows
 //! from the autopilot are the same number, and a vehicle armed before the daemon could
 //! calibrate on its own still holds.
 //!

@@ -12,6 +12,7 @@
 //! it settles. The raised speed lasts until the hold disengages or a parameter changes.
 
 use crate::params::ParamStore;
+use crate::params::key;
 
 /// How long a speed is flown before its trim is judged (s): two of the trim's time constants.
 pub const SETTLE_S: f64 = 20.0;
@@ -34,9 +35,9 @@ pub struct EnvelopeConfig {
 impl EnvelopeConfig {
     pub fn from_params(p: &ParamStore) -> Self {
         Self {
-            auto: p.get_int("DH_SPD_AUTO") == 1,
-            u_max: f64::from(p.get("DH_U_MAX")),
-            fin_max: f64::from(p.get("DH_FIN_MAX")).to_radians(),
+            auto: p.get_int(key::DH_SPD_AUTO) == 1,
+            u_max: f64::from(p.get(key::DH_U_MAX)),
+            fin_max: f64::from(p.get(key::DH_FIN_MAX)).to_radians(),
         }
     }
 }

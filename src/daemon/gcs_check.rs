@@ -1,6 +1,6 @@
 //! RC_CHANNELS_OVERRIDE (DH_OUT_MODE 1) is accepted by ArduSub only from a GCS system id:
 //! MAV_GCS_SYSID (SYSID_MYGCS before 4.7, default 255) or the range up to MAV_GCS_SYSID_HI
-//! (ardusub-mavlink.md §0, §2.2). The daemon speaks with the autopilot's own system id, so it
+//! (docs/reference/ardusub-mavlink.md §0, §2.2). The daemon speaks with the autopilot's own system id, so it
 //! reads those parameters from the autopilot (both spellings) and says plainly whether its
 //! overrides will be obeyed. Pure: wall time in, requests and a verdict out.
 

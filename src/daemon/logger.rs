@@ -10,13 +10,15 @@
 //! writes a second and the file always ends up holding the last accepted state.
 //!
 //! Files of one run share a stem `depthhold-YYYYMMDD-HHMMSS` (UTC) under the log directory.
-//! Test seam: with `DEPTHHOLD_TEST_PAUSE_BEFORE_RENAME=<marker path>` in the environment, a
+//! Test seam (only in a build with the `testing` feature, which the package's tests enable and
+//! `cargo build` never does): with `DEPTHHOLD_TEST_PAUSE_BEFORE_RENAME=<marker path>`, a
 //! parameter save stops after the temporary file is written and fsynced and before it is
 //! renamed over the old file, creates the marker, and waits forever — so a test can kill the
 //! process at exactly the worst moment and check the old file survived.
 
 use super::log_budget;
-use super::report::{CSV_HEADER, TickRow, csv_row};
+use super::report::TickRow;
+use super::tick_csv::{csv_row, header};
 use crate::link::tlog::TlogWriter;
 use crate::params::ParamStore;
 use crate::params::file::{self, FileError};
@@ -63,7 +65,7 @@ pub enum LogMsg {
     },
     /// Write the parameter file (the newest queued store wins; see the module comment).
     SaveParams(Box<ParamStore>),
-    /// Keep the next signing timestamp (`run::SIGNING_TIMESTAMP_FILE` under the log directory).
+    /// Keep the next signing timestamp (`signing_clock::FILE` under the log directory).
     SigningTimestamp(u64),
     /// Flush everything and answer.
     Flush(mpsc::Sender<()>),
@@ -118,14 +120,19 @@ impl Logger {
         let mut csv = create(&csv_path)?;
         let mut lat = create(&lat_path)?;
         let header_ok =
-            writeln!(csv, "{CSV_HEADER}").and_then(|()| writeln!(lat, "seq,t,handed_ns,sent_ns"));
+            writeln!(csv, "{}", header()).and_then(|()| writeln!(lat, "seq,t,handed_ns,sent_ns"));
         if let Err(source) = header_ok {
             return Err(LogError::Create {
                 path: csv_path,
                 source,
             });
         }
-        let pause_marker = std::env::var_os(PAUSE_BEFORE_RENAME_ENV).map(PathBuf::from);
+        // The seam exists only in a build with the `testing` feature (the package's tests).
+        let pause_marker = if cfg!(feature = "testing") {
+            std::env::var_os(PAUSE_BEFORE_RENAME_ENV).map(PathBuf::from)
+        } else {
+            None
+        };
         let (tx, rx) = mpsc::channel();
         let saves = Arc::new(AtomicU64::new(0));
         let (failure_tx, save_failure) = tokio::sync::watch::channel(None);
@@ -135,7 +142,7 @@ impl Logger {
             csv_path: csv_path.clone(),
             lat_path,
             save_failure: failure_tx,
-            signing_path: cfg.dir.join(super::run::SIGNING_TIMESTAMP_FILE),
+            signing_path: cfg.dir.join(super::signing_clock::FILE),
             saves: saves.clone(),
             pending_save: None,
             csv,
@@ -352,7 +359,7 @@ impl Worker {
         };
         match reopen(&self.csv_path) {
             Ok(mut csv) => {
-                let _ = writeln!(csv, "{CSV_HEADER}");
+                let _ = writeln!(csv, "{}", header());
                 self.csv = csv;
             }
             Err(e) => warn!(error = %e, "tick log not rotated"),
@@ -438,6 +445,7 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::params::key;
 
     #[test]
     fn run_stems_are_utc_dates() {
@@ -483,12 +491,12 @@ mod tests {
         })
         .unwrap();
         let mut store = ParamStore::daemon();
-        store.set("DH_K1", 2.5).unwrap();
+        store.set(key::DH_K1, 2.5).unwrap();
         tx.send(LogMsg::SaveParams(Box::new(store))).unwrap();
         drop(tx);
         logger.close();
         let text = fs::read_to_string(&csv).unwrap();
-        assert_eq!(text.lines().next(), Some(CSV_HEADER));
+        assert_eq!(text.lines().next(), Some(header()));
         let stem = csv.file_stem().unwrap().to_string_lossy().into_owned();
         let lat = fs::read_to_string(csv.with_file_name(format!("{stem}-latency.csv"))).unwrap();
         assert_eq!(lat.lines().nth(1), Some("1,2.000,7000,12345"));
@@ -496,7 +504,7 @@ mod tests {
         assert!(tlog.len() > 8 + 12, "one entry");
         let mut back = ParamStore::daemon();
         file::load(&params, &mut back).unwrap();
-        assert_eq!(back.get("DH_K1"), 2.5);
+        assert_eq!(back.get(key::DH_K1), 2.5);
     }
 
     #[test]
@@ -559,7 +567,7 @@ mod tests {
         let tx = logger.sender();
         let mut store = ParamStore::daemon();
         for i in 1..=5000 {
-            store.set("DH_DEPTH", i as f32 / 100.0).unwrap();
+            store.set(key::DH_DEPTH, i as f32 / 100.0).unwrap();
             tx.send(LogMsg::SaveParams(Box::new(store.clone())))
                 .unwrap();
         }
@@ -572,7 +580,7 @@ mod tests {
         logger.close();
         let mut back = ParamStore::daemon();
         file::load(&params, &mut back).unwrap();
-        assert_eq!(back.get("DH_DEPTH"), 50.0, "the last change is on disk");
+        assert_eq!(back.get(key::DH_DEPTH), 50.0, "the last change is on disk");
         // Queued faster than the thread looks: one write per look, at most two looks here
         // (the one that found them, and close's).
         assert!((1..=2).contains(&saves), "5000 changes cost {saves} writes");

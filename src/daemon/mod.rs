@@ -7,10 +7,11 @@
 //! - `supervisor`: IDLE → ENGAGED → FAILSAFE.
 //! - `core`: everything the tick task decides, fed with messages and wall time.
 //! - `clock`, `telemetry`, `identity`, `authority`, `provenance`, `streams`, `outputs`, `setpoint`,
-//!   `gcs_check`, `autopilot_zero`, `report`: its parts, one job each.
+//!   `gcs_check`, `autopilot_zero`, `report`, `tick_csv`: its parts, one job each.
 //! - `log_budget`: which old log files go when the log directory is over its budget.
 //! - `line_budget`: what a serial line carries, and whether the daemon's traffic fits in it.
 //! - `loop_delay`: the sample-to-fin delay measured with TIMESYNC (DH_LAG_S −1).
+//! - `signing_clock`: the signing timestamp's file and the first timestamp after a restart.
 //!
 //! Impure parts: `run` (the tokio tasks: control, writer, parameters; signals), `logger`
 //! (the thread that writes the CSV, the .tlog, the latency log and the parameter file) and
@@ -34,6 +35,8 @@ pub mod provenance;
 pub mod report;
 pub mod run;
 pub mod setpoint;
+pub mod signing_clock;
 pub mod streams;
 pub mod supervisor;
 pub mod telemetry;
+pub mod tick_csv;

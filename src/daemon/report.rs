@@ -1,6 +1,7 @@
-//! What the daemon tells people: one CSV row per control tick for the local log, and the
-//! NAMED_VALUE_FLOAT reports for the ground station (`DH_ZD` reference, `DH_ZERR` = x1 =
-//! z − z_d, `DH_DS` stern command in degrees, `DH_THD` pitch command in degrees, `DH_STATE`).
+//! What the daemon tells people: one row per control tick for the local log (its CSV form is
+//! `tick_csv`), and the NAMED_VALUE_FLOAT reports for the ground station (`DH_ZD` reference,
+//! `DH_ZERR` = x1 = z − z_d, `DH_DS` stern command in degrees, `DH_THD` pitch command in
+//! degrees, `DH_STATE`).
 //! Pure formatting: no files, no sockets.
 
 use super::supervisor::State;
@@ -8,7 +9,6 @@ use crate::control::Fault;
 use crate::control::altitude::AltitudeGoal;
 use crate::link::messages::named_value_float;
 use mavlink::dialects::ardupilotmega::MavMessage;
-use std::fmt::Write as _;
 
 /// One control tick, as logged.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,79 +66,6 @@ pub struct TickRow {
     pub theta_dev: f64,
 }
 
-/// The altitude hold's goal as the CSV writes it: its name and depth.
-fn altitude_fields(g: Option<AltitudeGoal>) -> (&'static str, f64) {
-    match g {
-        None => ("", f64::NAN),
-        Some(AltitudeGoal::Track { depth }) => ("track", depth),
-        Some(AltitudeGoal::PullUp { depth }) => ("pull_up", depth),
-        Some(AltitudeGoal::Lost) => ("lost", f64::NAN),
-    }
-}
-
-/// The CSV header matching [`csv_row`].
-pub const CSV_HEADER: &str = "seq,t,wall,state,z,z_dot,pitch_deg,q_dps,u,w,z_d,z_d_dot,x1,x2_deg,x3_dps,theta_cmd_deg,stern_deg,rudder_deg,thrust_n,pwm_s,pwm_r,pwm_t,fault,frozen,glitches,z_noise,roll_deg,p_dps,r_dps,yaw_deg,ident,seafloor_m,alt_goal,alt_goal_m,d_hat,theta_dev";
-
-/// One CSV line (with newline) for a tick, appended to `out`.
-pub fn csv_row(r: &TickRow, out: &mut String) {
-    let d = f64::to_degrees;
-    let (goal, goal_m) = altitude_fields(r.altitude);
-    let _ = writeln!(
-        out,
-        "{},{:.3},{:.4},{},{:.4},{:.4},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{},{},{},{},{},{},{:.4},{:.3},{:.3},{:.3},{:.3},{},{:.3},{},{:.3},{:.5},{:.4}",
-        r.seq,
-        r.t,
-        r.wall,
-        r.state.name(),
-        r.z,
-        r.z_dot,
-        d(r.pitch),
-        d(r.q),
-        r.u,
-        r.w,
-        r.z_d,
-        r.z_d_dot,
-        r.x1,
-        d(r.x2),
-        d(r.x3),
-        d(r.theta_cmd),
-        d(r.stern),
-        d(r.rudder),
-        r.thrust,
-        r.pwm[0],
-        r.pwm[1],
-        r.pwm[2],
-        r.fault.map_or("", fault_code),
-        u8::from(r.adaptation_frozen),
-        r.glitches,
-        r.z_noise,
-        d(r.roll),
-        d(r.p),
-        d(r.r),
-        d(r.yaw),
-        r.ident,
-        r.seafloor,
-        goal,
-        goal_m,
-        r.d_hat,
-        r.theta_dev,
-    );
-}
-
-/// A short, comma-free name of a fault for the CSV.
-pub fn fault_code(f: Fault) -> &'static str {
-    match f {
-        Fault::NonFiniteTime => "non_finite_time",
-        Fault::NonFiniteMeasurement(_) => "non_finite_measurement",
-        Fault::NonFiniteReference(_) => "non_finite_reference",
-        Fault::TooSlow { .. } => "too_slow",
-        Fault::AttitudeSingular { .. } => "attitude_singular",
-        Fault::NoFinAuthority { .. } => "no_fin_authority",
-        Fault::NotEngaged => "not_engaged",
-        Fault::NoState => "no_state",
-    }
-}
-
 /// NAMED_VALUE_FLOATs in one report of a tick.
 pub const NAMED_VALUES: usize = 5;
 
@@ -161,11 +88,12 @@ pub fn named_values(time_boot_ms: u32, state: State, row: Option<&TickRow>) -> V
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::link::messages::field_text;
 
-    fn row() -> TickRow {
+    /// A tick with every field set (the CSV's tests use it too).
+    pub(crate) fn row() -> TickRow {
         TickRow {
             seq: 7,
             t: 12.34,
@@ -201,18 +129,6 @@ mod tests {
             d_hat: -0.012,
             theta_dev: 0.25,
         }
-    }
-
-    #[test]
-    fn csv_row_has_a_field_per_header_column() {
-        let mut s = String::new();
-        csv_row(&row(), &mut s);
-        assert!(s.ends_with('\n'));
-        let fields: Vec<&str> = s.trim_end().split(',').collect();
-        assert_eq!(fields.len(), CSV_HEADER.split(',').count());
-        assert_eq!(fields[3], "ENGAGED");
-        assert_eq!(fields[22], "too_slow");
-        assert_eq!(fields[19], "1347");
     }
 
     #[test]

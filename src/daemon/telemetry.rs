@@ -1,6 +1,6 @@
 //! What the daemon reads from the autopilot's telemetry: ATTITUDE, the depth source chosen by
 //! DH_DEPTH_SRC, and LOCAL_POSITION_NED's velocity, turned into samples in SI units (the
-//! conversions of ardusub-mavlink.md §1.3). Pure decoding: no state, no clock. Which message
+//! conversions of docs/reference/ardusub-mavlink.md §1.3). Pure decoding: no state, no clock. Which message
 //! ids to ask for at the control rate is decided here too, so the request and the decoding
 //! cannot disagree.
 
@@ -194,7 +194,7 @@ pub fn wanted_messages(depth: DepthSource) -> Vec<u32> {
     ids
 }
 
-/// The REQUEST_DATA_STREAM group that carries a message on ArduPilot (ardusub-mavlink.md §1.5),
+/// The REQUEST_DATA_STREAM group that carries a message on ArduPilot (docs/reference/ardusub-mavlink.md §1.5),
 /// for the fallback when SET_MESSAGE_INTERVAL is refused.
 #[allow(deprecated)]
 pub fn stream_of(message_id: u32) -> MavDataStream {

@@ -10,6 +10,7 @@ pub mod seafloor;
 
 use crate::control::Measurement;
 use crate::params::ParamStore;
+use crate::params::key;
 use depth_filter::{DepthFilter, DepthFilterConfig, SampleOutcome};
 use seafloor::{RangeOutcome, Seafloor, SeafloorConfig};
 
@@ -61,21 +62,21 @@ pub struct EstimatorConfig {
 
 impl EstimatorConfig {
     pub fn from_params(p: &ParamStore) -> Self {
-        let surf = f64::from(p.get("DH_SURF_PRESS"));
+        let surf = f64::from(p.get(key::DH_SURF_PRESS));
         Self {
-            spec_grav: f64::from(p.get("DH_SPEC_GRAV")),
+            spec_grav: f64::from(p.get(key::DH_SPEC_GRAV)),
             surface_hpa: (surf > 0.0).then_some(surf),
-            u0: f64::from(p.get("DH_U0")),
-            speed_timeout: f64::from(p.get("DH_FS_TIMEOUT")),
-            velocity_noise: f64::from(p.get("DH_EST_VNOISE")),
-            surge_mass: f64::from(p.get("DH_MU")),
-            surge_drag: f64::from(p.get("DH_XUU")),
-            depth_delay: f64::from(p.get("DH_EST_DELAY")),
+            u0: f64::from(p.get(key::DH_U0)),
+            speed_timeout: f64::from(p.get(key::DH_FS_TIMEOUT)),
+            velocity_noise: f64::from(p.get(key::DH_EST_VNOISE)),
+            surge_mass: f64::from(p.get(key::DH_MU)),
+            surge_drag: f64::from(p.get(key::DH_XUU)),
+            depth_delay: f64::from(p.get(key::DH_EST_DELAY)),
             depth: DepthFilterConfig {
-                noise_m: f64::from(p.get("DH_EST_ZNOISE")),
-                accel_noise: f64::from(p.get("DH_EST_ACC")),
-                gate_sigma: f64::from(p.get("DH_EST_GATE")),
-                max_reject_s: f64::from(p.get("DH_EST_JUMP")),
+                noise_m: f64::from(p.get(key::DH_EST_ZNOISE)),
+                accel_noise: f64::from(p.get(key::DH_EST_ACC)),
+                gate_sigma: f64::from(p.get(key::DH_EST_GATE)),
+                max_reject_s: f64::from(p.get(key::DH_EST_JUMP)),
             },
             seafloor: SeafloorConfig::from_params(p),
         }
@@ -506,7 +507,7 @@ impl Estimator {
             let [u, v, w] = ned_to_body(vn, att);
             return Some(state(u, v, w, true, true));
         }
-        // ż = −u sθ + v cθ sφ + w cθ cφ (control-law.md, last section), solved for w, with
+        // ż = −u sθ + v cθ sφ + w cθ cφ (docs/control-law.md, "The kinematics of the depth rate"), solved for w, with
         // u from the surge model (u0 without one) and v = 0.
         let u = self
             .speed_model
@@ -656,7 +657,7 @@ mod tests {
     fn a_delayed_depth_is_predicted_to_the_present() {
         // Diving at 0.2 m/s; each sample is 60 ms old when stamped (ArduSub's barometer).
         let mut p = ParamStore::daemon();
-        p.set("DH_EST_DELAY", 0.06).unwrap();
+        p.set(key::DH_EST_DELAY, 0.06).unwrap();
         let mut e = Estimator::new(EstimatorConfig::from_params(&p));
         e.on_attitude(0.0, Attitude::default());
         for i in 0..1000 {

@@ -13,6 +13,9 @@
 //! floor ([`Seafloor::closest_recent`]), which does not wait for the filter.
 //! Pure: vehicle time and the vehicle's depth and attitude are passed in.
 
+use crate::control::altitude::SeafloorView;
+use crate::params::key;
+
 /// Readings in a row that must say the vehicle is below the floor before it pulls up.
 pub const FLOOR_READINGS: usize = 2;
 /// Readings in a row beyond the gate on the shallow side before the bottom is believed
@@ -38,9 +41,9 @@ pub struct SeafloorConfig {
 impl SeafloorConfig {
     pub fn from_params(p: &crate::params::ParamStore) -> Self {
         Self {
-            tau: f64::from(p.get("DH_ALT_TAU")),
-            gate: f64::from(p.get("DH_ALT_GATE")),
-            confirm: f64::from(p.get("DH_ALT_CONFIRM")),
+            tau: f64::from(p.get(key::DH_ALT_TAU)),
+            gate: f64::from(p.get(key::DH_ALT_GATE)),
+            confirm: f64::from(p.get(key::DH_ALT_CONFIRM)),
         }
     }
 }
@@ -163,6 +166,18 @@ impl Seafloor {
     }
 }
 
+impl SeafloorView for Seafloor {
+    fn estimate(&self) -> Option<(f64, f64)> {
+        Self::estimate(self)
+    }
+    fn last_reading(&self) -> Option<f64> {
+        Self::last_reading(self)
+    }
+    fn closest_recent(&self, now: f64, max_age: f64, alt_min: f64) -> Option<f64> {
+        Self::closest_recent(self, now, max_age, alt_min)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -262,5 +277,76 @@ mod tests {
         s.on_range(1.0, 4.0, 10.0, 0.0, 0.0);
         let (z, _) = s.estimate().unwrap();
         assert!((z - (15.0 - (1.0 - (-1f64).exp()))).abs() < 1e-12, "{z}");
+    }
+}
+
+#[cfg(test)]
+mod altitude_tests {
+    //! The altitude laws of `control::altitude` on this estimator.
+    use super::{Seafloor, SeafloorConfig};
+    use crate::control::altitude::{AltitudeConfig, AltitudeGoal, floor, goal, range_lost};
+
+    const CFG: AltitudeConfig = AltitudeConfig {
+        alt: 5.0,
+        alt_min: 1.5,
+        timeout: 0.5,
+    };
+
+    fn seafloor() -> Seafloor {
+        Seafloor::new(SeafloorConfig {
+            tau: 0.0,
+            gate: 1.0,
+            confirm: 3.0,
+        })
+    }
+
+    #[test]
+    fn tracks_the_seafloor_minus_the_altitude_then_is_lost() {
+        let mut s = seafloor();
+        assert_eq!(goal(&CFG, &s, 0.0), AltitudeGoal::Lost);
+        assert!(range_lost(&CFG, &s, 0.0));
+        s.on_range(1.0, 8.0, 12.0, 0.0, 0.0);
+        assert_eq!(goal(&CFG, &s, 1.2), AltitudeGoal::Track { depth: 15.0 });
+        assert!(!range_lost(&CFG, &s, 1.5));
+        assert_eq!(goal(&CFG, &s, 1.6), AltitudeGoal::Lost);
+        assert!(range_lost(&CFG, &s, 1.6));
+    }
+
+    #[test]
+    fn depth_holds_floor_is_dh_alt_min_over_a_fresh_seafloor() {
+        let mut s = seafloor();
+        assert_eq!(floor(&CFG, &s, 0.0), None, "no range: no floor");
+        s.on_range(0.0, 5.0, 10.0, 0.0, 0.0);
+        assert_eq!(floor(&CFG, &s, 0.2), Some(13.5));
+        s.on_range(0.1, 1.0, 14.0, 0.0, 0.0);
+        s.on_range(0.2, 1.2, 14.0, 0.0, 0.0);
+        assert_eq!(
+            floor(&CFG, &s, 0.3),
+            Some(13.5),
+            "the closer of estimate and readings"
+        );
+        assert_eq!(floor(&CFG, &s, 1.0), None, "the range lost");
+        let off = AltitudeConfig {
+            alt_min: 0.0,
+            ..CFG
+        };
+        s.on_range(1.1, 5.0, 10.0, 0.0, 0.0);
+        assert_eq!(floor(&off, &s, 1.2), None, "DH_ALT_MIN 0");
+    }
+
+    #[test]
+    fn below_the_floor_it_pulls_up_over_the_estimate() {
+        let mut s = seafloor();
+        s.on_range(0.0, 5.0, 10.0, 0.0, 0.0);
+        s.on_range(0.1, 1.0, 14.0, 0.0, 0.0);
+        s.on_range(0.2, 1.2, 14.0, 0.0, 0.0);
+        assert_eq!(goal(&CFG, &s, 0.2), AltitudeGoal::PullUp { depth: 13.5 });
+    }
+
+    #[test]
+    fn no_goal_above_the_surface() {
+        let mut s = seafloor();
+        s.on_range(0.0, 3.0, 0.5, 0.0, 0.0);
+        assert_eq!(goal(&CFG, &s, 0.0), AltitudeGoal::Track { depth: 0.0 });
     }
 }

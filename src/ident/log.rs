@@ -1,8 +1,9 @@
 //! Reading a run for identification: the daemon's tick CSV (`logs/depthhold-*.csv`, columns
-//! by name, so older logs without the attitude columns are refused by name). Keeps the rows
+//! by name through `daemon::tick_csv`, so older logs without the attitude columns are refused by name). Keeps the rows
 //! while ENGAGED with every value a fit reads finite; splits them into segments at gaps.
 //! Owns the log format; knows nothing of the fits.
 
+use crate::daemon::tick_csv::{Col, Columns};
 use std::path::Path;
 
 /// One engaged tick, SI units and radians.
@@ -46,21 +47,22 @@ pub enum LogError {
     },
 }
 
-const COLUMNS: [&str; 14] = [
-    "t",
-    "state",
-    "z",
-    "pitch_deg",
-    "roll_deg",
-    "q_dps",
-    "p_dps",
-    "r_dps",
-    "u",
-    "w",
-    "stern_deg",
-    "rudder_deg",
-    "thrust_n",
-    "ident",
+/// The columns a fit reads, in the order of the values below.
+const COLUMNS: [Col; 14] = [
+    Col::T,
+    Col::State,
+    Col::Z,
+    Col::PitchDeg,
+    Col::RollDeg,
+    Col::QDps,
+    Col::PDps,
+    Col::RDps,
+    Col::U,
+    Col::W,
+    Col::SternDeg,
+    Col::RudderDeg,
+    Col::ThrustN,
+    Col::Ident,
 ];
 
 /// The engaged ticks of the CSV at `path`.
@@ -79,16 +81,12 @@ pub fn parse(text: &str, path: &str) -> Result<Vec<Sample>, LogError> {
     let Some((_, header)) = lines.next() else {
         return Err(LogError::Empty { path: path.into() });
     };
-    let names: Vec<&str> = header.split(',').map(str::trim).collect();
-    let mut at = [0usize; COLUMNS.len()];
-    for (slot, column) in at.iter_mut().zip(COLUMNS) {
-        *slot = names
-            .iter()
-            .position(|n| *n == column)
-            .ok_or(LogError::Column {
-                path: path.into(),
-                column,
-            })?;
+    let cols = Columns::parse(header);
+    if let Some(c) = cols.missing(&COLUMNS) {
+        return Err(LogError::Column {
+            path: path.into(),
+            column: c.name(),
+        });
     }
     let mut out = Vec::new();
     for (n, line) in lines {
@@ -97,11 +95,12 @@ pub fn parse(text: &str, path: &str) -> Result<Vec<Sample>, LogError> {
         }
         let fields: Vec<&str> = line.split(',').collect();
         let field = |i: usize| -> Result<&str, LogError> {
-            fields.get(at[i]).copied().ok_or_else(|| LogError::Line {
-                path: path.into(),
-                line: n + 1,
-                reason: format!("{} fields, no `{}`", fields.len(), COLUMNS[i]),
-            })
+            cols.field(&fields, COLUMNS[i])
+                .ok_or_else(|| LogError::Line {
+                    path: path.into(),
+                    line: n + 1,
+                    reason: format!("{} fields, no `{}`", fields.len(), COLUMNS[i].name()),
+                })
         };
         if field(1)? != "ENGAGED" {
             continue;
@@ -115,7 +114,7 @@ pub fn parse(text: &str, path: &str) -> Result<Vec<Sample>, LogError> {
             *slot = raw.parse().map_err(|_| LogError::Line {
                 path: path.into(),
                 line: n + 1,
-                reason: format!("`{}` is not a number: {raw:?}", COLUMNS[i]),
+                reason: format!("`{}` is not a number: {raw:?}", COLUMNS[i].name()),
             })?;
         }
         if !v.iter().all(|x| x.is_finite()) {

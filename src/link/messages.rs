@@ -22,7 +22,7 @@ pub const STATUSTEXT_LEN: usize = 50;
 /// Bytes in a NAMED_VALUE_FLOAT `name`.
 pub const NAMED_VALUE_LEN: usize = 10;
 /// `MAV_COMP_ID_ONBOARD_COMPUTER2`: the daemon's default component id (BlueOS already uses 191
-/// and 194; ardusub-mavlink.md §1.7).
+/// and 194; docs/reference/ardusub-mavlink.md §1.7).
 pub const DAEMON_COMPID: u8 = 192;
 /// `MAV_COMP_ID_AUTOPILOT1`.
 pub const AUTOPILOT_COMPID: u8 = 1;
@@ -78,7 +78,7 @@ pub fn field_text<const N: usize>(field: &CharArray<N>) -> std::borrow::Cow<'_, 
 }
 
 /// The MAVLink type a parameter kind is announced with. Integers travel C-cast in the float
-/// field (ArduPilot's encoding, ardusub-mavlink.md §3.2), announced as INT32.
+/// field (ArduPilot's encoding, docs/reference/ardusub-mavlink.md §3.2), announced as INT32.
 pub fn param_type(kind: ParamKind) -> MavParamType {
     match kind {
         ParamKind::Int => MavParamType::MAV_PARAM_TYPE_INT32,
@@ -127,7 +127,7 @@ pub fn heartbeat(
 }
 
 /// The companion computer's HEARTBEAT: MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, no
-/// mode flags (ardusub-mavlink.md §1.7).
+/// mode flags (docs/reference/ardusub-mavlink.md §1.7).
 pub fn companion_heartbeat(system_status: MavState) -> MavMessage {
     heartbeat(
         MavType::MAV_TYPE_ONBOARD_CONTROLLER,

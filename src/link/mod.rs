@@ -4,7 +4,6 @@
 //! - `messages`: builders for what we send, name/text helpers, a message's target.
 //! - `param_server`: the PARAM_* protocol over a `ParamStore`, ArduPilot style.
 //! - `ftp`: MAVLink FTP refused at once (we serve no files; ground stations then use PARAM_*).
-//! - `router`: ArduPilot's routing rules over an abstract client key.
 //! - `pin`: whom `udpin` listens to (the autopilot's address, pinned; re-pinning).
 //! - `signing`: MAVLink 2 signatures (keys, signing, checking, the replay rule).
 //! - `frame`: MAVLink frames ↔ bytes for a socket or device we own (a datagram's frames, a
@@ -27,7 +26,6 @@ pub mod inbox;
 pub mod messages;
 pub mod param_server;
 pub mod pin;
-pub mod router;
 pub mod signing;
 pub mod stream;
 pub mod tlog;

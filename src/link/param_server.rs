@@ -1,5 +1,5 @@
 //! The MAVLink parameter protocol (PARAM_REQUEST_LIST / _READ / PARAM_SET → PARAM_VALUE) over a
-//! `ParamStore`, as ArduPilot serves it (ardusub-mavlink.md §3): a pure state machine. It owns
+//! `ParamStore`, as ArduPilot serves it (docs/reference/ardusub-mavlink.md §3): a pure state machine. It owns
 //! the store and the list cursor; it never touches a socket, a file or a clock. The transport
 //! hands it what arrived and sends what it returns; the caller persists and applies changes.
 //!

@@ -260,6 +260,7 @@ pub fn write_atomic(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::params::key;
 
     fn tmpdir() -> tempfile::TempDir {
         tempfile::tempdir().expect("temp dir")
@@ -285,9 +286,9 @@ mod tests {
         let dir = tmpdir();
         let path = dir.path().join("dh.parm");
         let mut s = ParamStore::daemon();
-        s.set("DH_K3", 77.25).unwrap();
-        s.set("DH_LAW", 2.0).unwrap();
-        s.set("DH_BL_EPS", 0.1).unwrap();
+        s.set(key::DH_K3, 77.25).unwrap();
+        s.set(key::DH_LAW, 2.0).unwrap();
+        s.set(key::DH_BL_EPS, 0.1).unwrap();
         save(&path, &s, "test").unwrap();
         let mut back = ParamStore::daemon();
         load(&path, &mut back).unwrap();
@@ -301,9 +302,9 @@ mod tests {
         let text = "# saved by MAVProxy\nDH_K1            1.500000\nDH_K2,3.0\n\n  DH_LAW 0x1\nDH_STATE 1.000000\n";
         let mut s = ParamStore::daemon();
         load_str(Path::new("x.parm"), text, &mut s).unwrap();
-        assert_eq!(s.get("DH_K1"), 1.5);
-        assert_eq!(s.get("DH_K2"), 3.0);
-        assert_eq!(s.get("DH_LAW"), 1.0);
+        assert_eq!(s.get(key::DH_K1), 1.5);
+        assert_eq!(s.get(key::DH_K2), 3.0);
+        assert_eq!(s.get(key::DH_LAW), 1.0);
     }
 
     #[test]

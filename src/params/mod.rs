@@ -4,8 +4,12 @@
 //! (`table.rs`), the SITL vehicle's ArduPilot-style table, MAVLink PARAM_* and `.parm` files
 //! (`file.rs`). Owns no I/O except `file.rs`; knows nothing of MAVLink.
 
+mod document;
 pub mod file;
 pub mod table;
+
+pub use document::render_document;
+pub use table::key;
 
 use std::fmt;
 
@@ -14,6 +18,61 @@ use std::fmt;
 pub enum ParamKind {
     Float,
     Int,
+}
+
+/// A parameter named in code: its row in its table, found by index. The daemon's keys are
+/// `table::key::DH_*`, generated with the table's rows, so a misspelt name does not compile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Key {
+    index: u16,
+    name: &'static str,
+}
+
+impl Key {
+    pub const fn new(index: u16, name: &'static str) -> Self {
+        Self { index, name }
+    }
+
+    pub const fn name(self) -> &'static str {
+        self.name
+    }
+
+    pub const fn index(self) -> usize {
+        self.index as usize
+    }
+}
+
+/// How code names a parameter: by [`Key`] (its index, checked against the row's name) or, for
+/// tables without keys and names that arrive at run time, by `&str` (searched).
+pub trait ParamName: Copy + fmt::Display {
+    /// The parameter's index in `store`, if it has it.
+    fn locate(self, store: &ParamStore) -> Option<usize>;
+}
+
+impl ParamName for Key {
+    fn locate(self, store: &ParamStore) -> Option<usize> {
+        let d = store.table.defs.get(self.index())?;
+        // The same &'static str when the key is of this table; else compare the text.
+        (std::ptr::eq(d.name, self.name) || d.name == self.name).then_some(self.index())
+    }
+}
+
+impl ParamName for &str {
+    fn locate(self, store: &ParamStore) -> Option<usize> {
+        store.index_of(self)
+    }
+}
+
+impl ParamName for &String {
+    fn locate(self, store: &ParamStore) -> Option<usize> {
+        store.index_of(self)
+    }
+}
+
+impl fmt::Display for Key {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.pad(self.name)
+    }
 }
 
 /// One row of a parameter table.
@@ -124,17 +183,17 @@ impl ParamStore {
         self.index_of(name).map(|i| self.values[i])
     }
 
-    /// Value of a parameter the caller knows exists (a name from the table, in code).
-    /// Panics on a misspelt name: that is a programming error, caught by the first test.
-    pub fn get(&self, name: &str) -> f32 {
-        match self.index_of(name) {
+    /// Value of a parameter the caller knows exists: a [`Key`] of this store's table (read by
+    /// index), or a name. Panics on a name or key of another table: a programming error.
+    pub fn get(&self, name: impl ParamName) -> f32 {
+        match name.locate(self) {
             Some(i) => self.values[i],
             None => panic!("parameter {name} is not in the table"),
         }
     }
 
     /// Integer value (for `Int` parameters; a float is truncated toward zero).
-    pub fn get_int(&self, name: &str) -> i32 {
+    pub fn get_int(&self, name: impl ParamName) -> i32 {
         self.get(name) as i32
     }
 
@@ -188,9 +247,9 @@ impl ParamStore {
         self.write_checked(index, value)
     }
 
-    /// Set by name through the public rules. On `Err` nothing changes.
-    pub fn set(&mut self, name: &str, value: f32) -> Result<(), ParamError> {
-        let index = self.index_of(name).ok_or_else(|| ParamError::Unknown {
+    /// Set by key or name through the public rules. On `Err` nothing changes.
+    pub fn set(&mut self, name: impl ParamName, value: f32) -> Result<(), ParamError> {
+        let index = name.locate(self).ok_or_else(|| ParamError::Unknown {
             name: name.to_string(),
         })?;
         self.set_index(index, value)
@@ -198,8 +257,8 @@ impl ParamStore {
 
     /// Set a read-only parameter from inside the owning component (a measured value, a status).
     /// Range and kind still apply.
-    pub fn set_internal(&mut self, name: &str, value: f32) -> Result<(), ParamError> {
-        let index = self.index_of(name).ok_or_else(|| ParamError::Unknown {
+    pub fn set_internal(&mut self, name: impl ParamName, value: f32) -> Result<(), ParamError> {
+        let index = name.locate(self).ok_or_else(|| ParamError::Unknown {
             name: name.to_string(),
         })?;
         self.write_checked(index, value)
@@ -283,7 +342,7 @@ pub fn render_text(defs: &[ParamDef]) -> String {
     out
 }
 
-/// The parameter table as a Markdown table (embedded in the README).
+/// The parameter table as a Markdown table (the rows of `docs/parameters.md`).
 pub fn render_markdown(defs: &[ParamDef]) -> String {
     let mut out = String::from(
         "| idx | name | kind | default | min | max | units | description |\n\
@@ -309,15 +368,16 @@ pub fn render_markdown(defs: &[ParamDef]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::params::key;
 
     #[test]
     fn minus_zero_is_stored_as_zero() {
         // Found by the param_messages fuzz target: PARAM_SET DH_LAW −0 was kept as −0, saved
         // as "-0" and loaded back as +0 (fuzz/regressions/param_messages/).
         let mut s = ParamStore::daemon();
-        s.set("DH_LAW", -0.0).unwrap();
-        assert_eq!(s.get("DH_LAW").to_bits(), 0.0f32.to_bits());
-        s.set("DH_K1", -0.0).unwrap_or(());
+        s.set(key::DH_LAW, -0.0).unwrap();
+        assert_eq!(s.get(key::DH_LAW).to_bits(), 0.0f32.to_bits());
+        s.set(key::DH_K1, -0.0).unwrap_or(());
         assert!(
             s.values()
                 .iter()
@@ -328,18 +388,18 @@ mod tests {
     #[test]
     fn refuses_non_finite_out_of_range_wrong_kind_and_read_only() {
         let mut s = ParamStore::daemon();
-        let k1 = s.get("DH_K1");
-        let e = s.set("DH_K1", f32::NAN).unwrap_err();
+        let k1 = s.get(key::DH_K1);
+        let e = s.set(key::DH_K1, f32::NAN).unwrap_err();
         assert!(
             e.to_string().contains("DH_K1") && e.to_string().contains("finite"),
             "{e}"
         );
-        let e = s.set("DH_K1", 1.0e9).unwrap_err();
+        let e = s.set(key::DH_K1, 1.0e9).unwrap_err();
         assert!(
             e.to_string().contains("DH_K1") && e.to_string().contains("range"),
             "{e}"
         );
-        let e = s.set("DH_LAW", 1.5).unwrap_err();
+        let e = s.set(key::DH_LAW, 1.5).unwrap_err();
         assert!(
             e.to_string().contains("DH_LAW") && e.to_string().contains("integer"),
             "{e}"
@@ -347,7 +407,7 @@ mod tests {
         let e = s.set("DH_NOPE", 1.0).unwrap_err();
         assert!(e.to_string().contains("DH_NOPE"), "{e}");
         assert_eq!(
-            s.get("DH_K1").to_bits(),
+            s.get(key::DH_K1).to_bits(),
             k1.to_bits(),
             "a refused set changed the value"
         );
@@ -363,8 +423,8 @@ mod tests {
     #[test]
     fn accepts_valid_by_name_and_index() {
         let mut s = ParamStore::daemon();
-        s.set("DH_K3", 55.0).unwrap();
-        assert_eq!(s.get("DH_K3").to_bits(), 55.0f32.to_bits());
+        s.set(key::DH_K3, 55.0).unwrap();
+        assert_eq!(s.get(key::DH_K3).to_bits(), 55.0f32.to_bits());
         let i = s.index_of("DH_K2").unwrap();
         s.set_index(i, 3.5).unwrap();
         assert_eq!(s.get_index(i), Some(3.5));
@@ -372,51 +432,14 @@ mod tests {
     }
 
     #[test]
-    fn the_speed_alone_changes_in_any_order_and_the_dive_rate_in_force_follows_it() {
-        use crate::control::{LemmaLimits, RefLimits};
-        let mut s = ParamStore::daemon();
-        // DH_U0 0.9 alone (refused before until DH_DZ_MAX was lowered first) is taken, and a
-        // dive-rate ceiling above the pitch limit too: DH_DZ_MAX is a ceiling.
-        s.set("DH_U0", 0.9).unwrap();
-        s.set("DH_DZ_MAX", 2.0).unwrap();
-        s.set("DH_U0", 0.3).unwrap();
-        s.set("DH_U0", 2.2).unwrap();
-        let at = |u0: f32| {
-            let mut p = ParamStore::daemon();
-            p.set("DH_U0", u0).unwrap();
-            (LemmaLimits::from_params(&p), RefLimits::from_params(&p))
-        };
-        // At the tuning speed the operator's 0.5 m/s and 0.25 m/s are in force.
-        let (lemma, limits) = at(1.54);
-        assert_eq!((limits.dz_max, lemma.bias_max), (0.5, 0.25));
-        // Slower, Lemma 1 lowers the rate: |ż_d| + |d̂| stays below u0 sin θ_max, and the
-        // reference generator accepts what it is given.
-        for u0 in [0.3f32, 0.5, 0.8, 0.9, 1.0, 1.2, 2.2] {
-            let (lemma, limits) = at(u0);
-            let room = f64::from(u0) * 30f64.to_radians().sin();
-            assert!(limits.dz_max + lemma.bias_max < room, "{u0}: {lemma:?}");
-            assert!(
-                limits.dz_max > 0.0 && limits.dz_max <= 0.5,
-                "{u0}: {lemma:?}"
-            );
-            limits.validate().unwrap();
-        }
-        // 0.9 m/s: 0.45 m/s of room; d̂'s bound is at most half of it (0.225 of 0.25), and
-        // the rate 97 % of the rest.
-        let (lemma, limits) = at(0.9);
-        assert!((lemma.bias_max - 0.225).abs() < 1e-6, "{lemma:?}");
-        assert!((limits.dz_max - 0.97 * 0.225).abs() < 1e-6, "{limits:?}");
-    }
-
-    #[test]
     fn a_loop_delay_is_minus_one_or_a_time_nothing_between() {
         let mut s = ParamStore::daemon();
-        let e = s.set("DH_LAG_S", -0.5).unwrap_err();
+        let e = s.set(key::DH_LAG_S, -0.5).unwrap_err();
         assert!(e.to_string().contains("must be -1"), "{e}");
-        assert_eq!(s.get("DH_LAG_S"), 0.0, "refused: the old value stands");
-        s.set("DH_LAG_S", -1.0).unwrap();
-        s.set("DH_LAG_S", 0.25).unwrap();
-        assert!(s.set("DH_LAG_S", 1.5).is_err());
+        assert_eq!(s.get(key::DH_LAG_S), 0.0, "refused: the old value stands");
+        s.set(key::DH_LAG_S, -1.0).unwrap();
+        s.set(key::DH_LAG_S, 0.25).unwrap();
+        assert!(s.set(key::DH_LAG_S, 1.5).is_err());
     }
 
     #[test]

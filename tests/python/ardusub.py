@@ -35,6 +35,7 @@ import socket
 import statistics
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -90,12 +91,36 @@ def _udp_free(port):
 _next_instance = [10 + os.getpid() % 40]
 
 
+_held = {}
+
+
+def _claim(i):
+    """Hold instance `i` for this process (a lock file, released when the process ends):
+    two pytest processes side by side (`tests/run`'s lanes) never pick the same one."""
+    import fcntl
+    if i in _held:
+        return True
+    try:
+        f = open(Path(tempfile.gettempdir()) / f"depthhold-ardusub-instance-{i}.lock", "w")
+    except OSError:
+        return False
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.close()
+        return False
+    _held[i] = f
+    return True
+
+
 def free_instance():
-    """A SITL instance number whose fixed ports (JSON 9002+10I, RC 5501+10I) are free."""
+    """A SITL instance number whose fixed ports (JSON 9002+10I, RC 5501+10I) are free and
+    that no other process of the suite holds."""
     for _ in range(90):
         i = _next_instance[0]
         _next_instance[0] = 1 + i % 90
-        if _udp_free(9002 + 10 * i) and _udp_free(5501 + 10 * i) and _udp_free(9005 + 10 * i):
+        if (_udp_free(9002 + 10 * i) and _udp_free(5501 + 10 * i)
+                and _udp_free(9005 + 10 * i) and _claim(i)):
             return i
     raise RuntimeError("no free ArduSub SITL instance number")
 

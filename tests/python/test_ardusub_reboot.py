@@ -64,6 +64,13 @@ def test_ardusub_reboots_at_depth_and_the_daemon_keeps_its_zero(ardusub_rigs):
                           timeout=120)
     print(done.stdout)
     assert done.returncode == 0, done.stderr
-    assert "FAILSAFE" in done.stdout and done.stdout.count("ENGAGED") >= 2, done.stdout
+    # The log's phases: the hold, the daemon idle while the autopilot boots and is disarmed,
+    # the hold again. (A FAILSAFE row appears only if a tick closes between the telemetry going
+    # stale and the autopilot's disarmed heartbeat: timing, not behaviour; the STATUSTEXTs above
+    # are the behaviour.)
+    phases = [w[4] for w in (line.split() for line in done.stdout.splitlines())
+              if len(w) > 4 and w[0][0].isdigit() and w[1] == "–"]
+    assert phases.count("ENGAGED") >= 2 and "IDLE" in phases[phases.index("ENGAGED"):], \
+        done.stdout
     png = log.with_suffix(".png")
     assert png.stat().st_size > 50_000

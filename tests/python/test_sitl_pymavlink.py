@@ -57,6 +57,9 @@ def test_vehicle_time_runs_at_the_speedup(gcs, sitl):
     # Two vehicle seconds, read from the vehicle's clock.
     wait_vehicle_ms(gcs, start_ms + 2000)
     wall = time.monotonic() - wall_start
-    # 2 s of vehicle time at 10x is 0.2 s of wall time: never sooner (no bursts), and well
-    # before real time would have taken (loose: the machine may be busy).
-    assert 0.19 < wall < 1.5, f"2 vehicle seconds took {wall:.3f} s of wall time at {sitl.speedup}x"
+    # 2 s of vehicle time at 10x is 0.2 s of wall time: not all at once (no burst), and well
+    # before real time would have taken. Both bounds loose: the first sample read may have
+    # waited in a socket buffer on a busy machine (0.189 s was measured beside three other test
+    # lanes). The pacing itself, to the millisecond against the SITL's own clock, is
+    # `sitl/tests/serve_speedup.rs`'s.
+    assert 0.1 < wall < 1.5, f"2 vehicle seconds took {wall:.3f} s of wall time at {sitl.speedup}x"

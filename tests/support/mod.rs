@@ -5,8 +5,6 @@
 //! ground station" go out on the same socket with the GCS's header, as a router would forward
 //! them. Every wait is bounded.
 
-#![allow(dead_code)]
-
 use depthhold::link::dialect::{
     self as apm, MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, MavType,
 };
@@ -166,14 +164,6 @@ impl FakeVehicle {
     /// Send as the ground station (sysid 255, compid 190), through the vehicle's socket.
     pub fn send_as_gcs(&self, msg: MavMessage) {
         let _ = self.inject.send((header(255, 190), msg));
-    }
-
-    pub fn set(&self, f: impl FnOnce(&mut Shared)) {
-        f(&mut self.shared.lock().unwrap());
-    }
-
-    pub fn servo(&self, ch: usize) -> u16 {
-        self.shared.lock().unwrap().servo[ch - 1]
     }
 
     /// Received messages matching `pick`, from index `from` on.

@@ -4,11 +4,11 @@
 //! every frame it receives, so the caller can keep its own record. It neither waits nor decides:
 //! the demo's loop does that.
 
-use crate::serve::transient_recv_error;
 use depthhold::link::dialect::{self as apm, MavCmd, MavMessage, MavModeFlag, MavState, MavType};
 use depthhold::link::frame::{Decoded, FrameEncoder, decode_datagram_into};
 use depthhold::link::messages::{self, command_long, header, heartbeat};
 use depthhold::params::ParamKind;
+use depthhold_vehicle::serve::transient_recv_error;
 use std::net::{SocketAddr, UdpSocket};
 use std::time::Duration;
 

@@ -25,14 +25,15 @@ pub mod record;
 pub mod status;
 pub mod summary;
 
-use crate::serve::{Sitl, SitlConfig, SitlError, SitlHandle, TrueState};
 use crate::sim::{PlotError, law_name};
-use crate::vehicle::world::WorldConfig;
 use depthhold::control::Law;
 use depthhold::daemon::run::{self, DaemonHandle, RunError, RunOptions};
 use depthhold::link::dialect::{MavCmd, MavMessage, MavResult};
 use depthhold::link::messages::{AUTOPILOT_COMPID, DAEMON_COMPID, field_text};
+use depthhold::params::key;
 use depthhold::params::{ParamKind, ParamStore};
+use depthhold_vehicle::autopilot::world::WorldConfig;
+use depthhold_vehicle::serve::{Sitl, SitlConfig, SitlError, SitlHandle, TrueState};
 use gcs::{GCS_COMPID, GCS_SYSID, Gcs, GcsError};
 use record::LogReadError;
 use status::{Status, StatusLine};
@@ -248,8 +249,8 @@ pub fn run<W: Write>(config: &DemoConfig, status: StatusLine<W>) -> Result<Outco
         .sets
         .iter()
         .rev()
-        .find(|(n, _)| n == "DH_FIN_MAX")
-        .map_or_else(|| ParamStore::daemon().get("DH_FIN_MAX"), |(_, v)| *v);
+        .find(|(n, _)| n == key::DH_FIN_MAX.name())
+        .map_or_else(|| ParamStore::daemon().get(key::DH_FIN_MAX), |(_, v)| *v);
     let fin_max_deg =
         f64::from(sitl.param("SIM_FIN_MAX")?.unwrap_or(15.0)).min(f64::from(daemon_fin_max));
     let stern_ch = sitl.param("SIM_FIN_S_CH")?.unwrap_or(9.0) as usize;
@@ -400,8 +401,8 @@ impl<W: Write> Demo<'_, W> {
         self.wait_for("the daemon's HEARTBEAT through the vehicle", |d| {
             d.daemon_heard
         })?;
-        self.set_daemon_param("DH_DEPTH", DEPTH_M)?;
-        self.set_daemon_param("DH_LAW", self.config.law.param_value() as f32)?;
+        self.set_daemon_param(key::DH_DEPTH.name(), DEPTH_M)?;
+        self.set_daemon_param(key::DH_LAW.name(), self.config.law.param_value() as f32)?;
         for (name, value) in self.config.sets.clone() {
             self.set_daemon_param(&name, value)?;
         }
@@ -411,7 +412,7 @@ impl<W: Write> Demo<'_, W> {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
             [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         )?;
-        self.set_daemon_param("DH_ENABLE", 1.0)?;
+        self.set_daemon_param(key::DH_ENABLE.name(), 1.0)?;
         self.wait_for("ENGAGED", |d| d.daemon_state() == 1)?;
         self.phase = Phase::Hold;
         self.target = Target::Hold;
@@ -427,10 +428,10 @@ impl<W: Write> Demo<'_, W> {
                     "the hold has settled (|error| < {:.0} cm for {SETTLED_FOR_S:.0} s): sine next",
                     100.0 * SETTLED_M
                 ));
-                self.set_daemon_param("DH_TRAJ_AMP", SINE_AMP_M)?;
-                self.set_daemon_param("DH_TRAJ_OMG", SINE_OMEGA)?;
+                self.set_daemon_param(key::DH_TRAJ_AMP.name(), SINE_AMP_M)?;
+                self.set_daemon_param(key::DH_TRAJ_OMG.name(), SINE_OMEGA)?;
                 let from = self.sim_s();
-                self.set_daemon_param("DH_TRAJ", 1.0)?;
+                self.set_daemon_param(key::DH_TRAJ.name(), 1.0)?;
                 self.phase = Phase::Sine;
                 self.target = Target::Sine { from };
             }
@@ -450,7 +451,7 @@ impl<W: Write> Demo<'_, W> {
             .config
             .sets
             .iter()
-            .find(|(n, v)| n == "DH_SURF_PRESS" && *v > 0.0)
+            .find(|(n, v)| n == key::DH_SURF_PRESS.name() && *v > 0.0)
         {
             return Ok((f64::from(*hpa) - p.surface_hpa) / (p.rho * p.g / 100.0));
         }

@@ -1,12 +1,13 @@
 //! `depthhold plot LOG` (drawn here, in the lab, so the daemon links no plotting library):
 //! what an operator opens after a dive — the tick CSV of `depthhold run` read by its header
-//! (`depthhold::daemon::report::CSV_HEADER`), its `.tlog` beside it when there is one, a
+//! (`depthhold::daemon::tick_csv`), its `.tlog` beside it when there is one, a
 //! summary in text (RMS by phase, fin saturation, rejected samples, link statistics) and one
 //! PNG (`plot.rs`). A malformed line is counted and skipped, never a panic; a missing or empty
 //! log is an error that names the file.
 
 pub mod plot;
 
+use depthhold::daemon::tick_csv::{Col, Columns};
 use depthhold::link::MavMessage;
 use depthhold::link::tlog::read_tlog;
 use std::collections::BTreeMap;
@@ -73,49 +74,41 @@ pub fn read(path: &Path) -> Result<RunLog, RunLogError> {
         source,
     })?;
     let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-    let col = |n: &str| header.iter().position(|h| *h == n);
-    let (Some(ct), Some(cs), Some(cz), Some(czd), Some(cx1)) =
-        (col("t"), col("state"), col("z"), col("z_d"), col("x1"))
-    else {
+    let cols = Columns::parse(lines.next().unwrap_or(""));
+    if cols
+        .missing(&[Col::T, Col::State, Col::Z, Col::ZD, Col::X1])
+        .is_some()
+    {
         return Err(RunLogError::NotATickLog { path: name });
-    };
-    let opt = |n: &str| col(n);
-    let (cp, ctc, cst, cg, cd, cth) = (
-        opt("pitch_deg"),
-        opt("theta_cmd_deg"),
-        opt("stern_deg"),
-        opt("glitches"),
-        opt("d_hat"),
-        opt("theta_dev"),
-    );
+    }
     let mut log = RunLog {
         path: path.to_path_buf(),
         ..RunLog::default()
     };
     for line in lines {
         let f: Vec<&str> = line.split(',').collect();
-        if f.len() != header.len() {
+        if f.len() != cols.width() {
             log.bad_lines += 1;
             continue;
         }
-        let num = |c: Option<usize>| c.and_then(|c| f[c].parse::<f64>().ok()).unwrap_or(f64::NAN);
-        let Some(t) = f[ct].parse::<f64>().ok().filter(|t| t.is_finite()) else {
+        let num = |c: Col| cols.num(&f, c);
+        let t = num(Col::T);
+        if !t.is_finite() {
             log.bad_lines += 1;
             continue;
-        };
+        }
         log.ticks.push(Tick {
             t,
-            state: f[cs].to_string(),
-            z: num(Some(cz)),
-            z_d: num(Some(czd)),
-            x1: num(Some(cx1)),
-            pitch_deg: num(cp),
-            theta_cmd_deg: num(ctc),
-            stern_deg: num(cst),
-            glitches: num(cg),
-            d_hat: num(cd),
-            theta_dev: num(cth),
+            state: cols.field(&f, Col::State).unwrap_or("").to_string(),
+            z: num(Col::Z),
+            z_d: num(Col::ZD),
+            x1: num(Col::X1),
+            pitch_deg: num(Col::PitchDeg),
+            theta_cmd_deg: num(Col::ThetaCmdDeg),
+            stern_deg: num(Col::SternDeg),
+            glitches: num(Col::Glitches),
+            d_hat: num(Col::DHat),
+            theta_dev: num(Col::ThetaDev),
         });
     }
     if log.ticks.is_empty() {
@@ -343,7 +336,7 @@ mod tests {
     use super::*;
 
     fn csv(rows: &[&str]) -> String {
-        let mut s = String::from(depthhold::daemon::report::CSV_HEADER);
+        let mut s = String::from(depthhold::daemon::tick_csv::header());
         s.push('\n');
         for r in rows {
             s.push_str(r);

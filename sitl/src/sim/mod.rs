@@ -18,12 +18,14 @@
 //! A run stops early, `diverged`, when the depth error exceeds [`DIVERGED_M`] or the plant's
 //! state is not finite.
 
+mod decimal;
 mod metrics;
 pub(crate) mod plot;
 mod record;
 pub mod report;
 mod sweep;
 
+use depthhold::params::key;
 pub use metrics::{Metrics, STEADY_WINDOW_S};
 pub(crate) use plot::{BLUE_, GREEN_, GREY, ORANGE, Panel, RED_, draw_page, line};
 pub use plot::{PlotError, plot_compare, plot_run};
@@ -31,13 +33,13 @@ use record::Recorder;
 pub use record::{CSV_HEADER, Row, write_csv};
 pub use sweep::{GridAxis, SORT_KEYS, SweepResult, parse_grid, sort_key, sweep};
 
-use crate::plant::{ActuatorCommand, PlantError};
-use crate::scenario::{ReferenceSpec, Scenario};
-use crate::sensors::SensorError;
 use depthhold::control::{Law, Target};
 use depthhold::daemon::pilot::{Pilot, PilotError};
 use depthhold::estimate::Attitude;
 use depthhold::params::ParamStore;
+use depthhold_vehicle::plant::{ActuatorCommand, PlantError};
+use depthhold_vehicle::scenario::{ReferenceSpec, Scenario};
+use depthhold_vehicle::sensors::SensorError;
 use std::time::Instant;
 
 /// Depth error (m) beyond which a run counts as diverged and stops.
@@ -151,7 +153,7 @@ pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimE
     let rate = scenario
         .control
         .control_rate_hz
-        .unwrap_or_else(|| f64::from(params.get("DH_RATE_HZ")));
+        .unwrap_or_else(|| f64::from(params.get(key::DH_RATE_HZ)));
     if !(rate.is_finite() && rate > 0.0) {
         return Err(SimError::Rate(rate));
     }
@@ -181,7 +183,7 @@ pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimE
     let mut due_attitude = Due::new(vehicle.sensor_rates.attitude_hz);
     let mut due_dvl = Due::new(vehicle.sensor_rates.dvl_hz);
     let mut due_range = Due::new(sensors.config().rangefinder.as_ref().map(|r| r.rate_hz));
-    let hold_alt = (params.get_int("DH_MODE") == 1).then(|| f64::from(params.get("DH_ALT")));
+    let hold_alt = (params.get_int(key::DH_MODE) == 1).then(|| f64::from(params.get(key::DH_ALT)));
 
     let ticks = (scenario.duration_s * rate).round();
     if ticks.is_nan() || ticks > MAX_TICKS as f64 {
@@ -277,7 +279,7 @@ pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimE
     );
     Ok(SimRun {
         scenario: scenario.name.clone(),
-        law: Law::from_param(params.get_int("DH_LAW")),
+        law: Law::from_param(params.get_int(key::DH_LAW)),
         seed: scenario.seed(),
         reference,
         fin_max_rad: vehicle.plant.stern.max,

@@ -2,9 +2,10 @@
 //! errors and commands, Θ̂ — and its CSV form (header with units, fixed precision, so the same
 //! run gives the same bytes). Owns the column set; computes nothing but the row's own fields.
 
-use crate::plant::PlantState;
+use super::decimal::push_fixed;
 use depthhold::control::N_PHI;
 use depthhold::daemon::pilot::Tick;
+use depthhold_vehicle::plant::PlantState;
 use std::io::{self, Write};
 use std::sync::mpsc;
 
@@ -185,15 +186,38 @@ impl Recorder {
     }
 }
 
-/// Write the header and every row; six decimals (micro-units), deterministic.
+/// Write the header and every row; six decimals (micro-units), deterministic. The numbers are
+/// written by [`push_fixed`] (the bytes `{:.6}` writes, several times faster); a long record
+/// is formatted in two halves on two threads, written in order.
 pub fn write_csv(out: &mut impl Write, rows: &[Row]) -> io::Result<()> {
     writeln!(out, "{CSV_HEADER}")?;
+    if rows.len() < PARALLEL_ROWS {
+        return out.write_all(&format_rows(rows));
+    }
+    let (first, second) = rows.split_at(rows.len() / 2);
+    let (a, b) = std::thread::scope(|s| {
+        let later = s.spawn(|| format_rows(second));
+        let a = format_rows(first);
+        (a, later.join())
+    });
+    out.write_all(&a)?;
+    match b {
+        Ok(b) => out.write_all(&b),
+        // The formatter only pushes bytes; a panic there is a bug, written out as an error.
+        Err(_) => Err(io::Error::other("the CSV formatter failed")),
+    }
+}
+
+/// Below this many rows the record is formatted on one thread.
+const PARALLEL_ROWS: usize = 4096;
+
+/// The CSV lines of `rows`.
+fn format_rows(rows: &[Row]) -> Vec<u8> {
     let deg = f64::to_degrees;
+    let mut text = Vec::with_capacity(rows.len() * 320);
     for r in rows {
-        write!(
-            out,
-            "{:.4},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.6}",
-            r.t,
+        push_fixed(&mut text, r.t, 4);
+        for v in [
             r.z,
             r.z_d,
             r.z_target,
@@ -210,19 +234,27 @@ pub fn write_csv(out: &mut impl Write, rows: &[Row]) -> io::Result<()> {
             r.u,
             r.w,
             r.thrust,
-            u8::from(r.saturated),
-            r.adaptive_moment,
-        )?;
+        ] {
+            text.push(b',');
+            push_fixed(&mut text, v, 6);
+        }
+        text.extend_from_slice(if r.saturated { b",1," } else { b",0," });
+        push_fixed(&mut text, r.adaptive_moment, 6);
         for th in &r.theta_hat {
-            write!(out, ",{th:.6}")?;
+            text.push(b',');
+            push_fixed(&mut text, *th, 6);
         }
-        write!(out, ",{:.6},{:.4},", r.d_hat, r.x)?;
+        text.push(b',');
+        push_fixed(&mut text, r.d_hat, 6);
+        text.push(b',');
+        push_fixed(&mut text, r.x, 4);
+        text.push(b',');
         if r.seafloor.is_finite() {
-            write!(out, "{:.4}", r.seafloor)?;
+            push_fixed(&mut text, r.seafloor, 4);
         }
-        writeln!(out)?;
+        text.push(b'\n');
     }
-    Ok(())
+    text
 }
 
 #[cfg(test)]

@@ -3,8 +3,8 @@
 //! was tuned (`params/remus100.parm`). Owns the grid and the ordering; the runs are `run_with`.
 
 use super::{Metrics, SimError, run_with};
-use crate::scenario::Scenario;
 use depthhold::params::ParamStore;
+use depthhold_vehicle::scenario::Scenario;
 
 /// One axis of a grid: a parameter and its values.
 #[derive(Debug, Clone, PartialEq)]

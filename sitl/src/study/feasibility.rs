@@ -12,9 +12,10 @@
 //! heads north) takes its component off the water speed — a following current leaves a slow
 //! vehicle's fins little to work with — and a cross current only adds a crab angle.
 
-use crate::plant::{Environment, Plant, Trim, trim_steady_dive};
-use crate::scenario::Scenario;
 use depthhold::control::LemmaLimits;
+use depthhold::params::key;
+use depthhold_vehicle::plant::{Environment, Plant, Trim, trim_steady_dive};
+use depthhold_vehicle::scenario::Scenario;
 
 /// Stern-plane margin (°) under which a feasible draw is counted apart: noise, the paper's
 /// random moment and every transient must fit in it.
@@ -93,9 +94,9 @@ impl Feasibility {
 pub fn judge(scenario: &Scenario, rate_mps: f64, climbs: bool) -> Feasibility {
     let v = &scenario.vehicle;
     let params = &scenario.control.params;
-    let ground = f64::from(params.get("DH_U0"));
+    let ground = f64::from(params.get(key::DH_U0));
     let speed = (ground - v.environment.current_ned_m_s.x).max(MIN_WATER_SPEED);
-    let pitch_max = f64::from(params.get("DH_PITCH_MAX"));
+    let pitch_max = f64::from(params.get(key::DH_PITCH_MAX));
     let mut environment = Environment {
         current_ned_m_s: nalgebra::Vector3::zeros(),
         moment_noise_std_nm: nalgebra::Vector3::zeros(),
@@ -171,7 +172,7 @@ mod tests {
     fn shipped(name: &str, u0: Option<f32>) -> Scenario {
         let mut s = load(&scenario_file(name)).unwrap();
         if let Some(u) = u0 {
-            s.control.params.set("DH_U0", u).unwrap();
+            s.control.params.set(key::DH_U0, u).unwrap();
         }
         s
     }

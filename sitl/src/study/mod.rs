@@ -9,6 +9,7 @@
 //! order), so the committed report is exactly what the command writes.
 
 pub mod cdf;
+pub mod claims;
 pub mod feasibility;
 pub mod figures;
 pub mod heatmap;
@@ -19,11 +20,11 @@ mod report;
 pub mod stability;
 pub mod trajmap;
 
-use crate::plant::Coefficients;
-use crate::scenario::{Scenario, ScenarioError};
 use crate::sim::law_name;
 use crate::sim::{SimError, SimRun};
 use depthhold::params::ParamStore;
+use depthhold_vehicle::plant::Coefficients;
+use depthhold_vehicle::scenario::{Scenario, ScenarioError};
 use montecarlo::{Draw, LAWS, Outcome, Reference};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};

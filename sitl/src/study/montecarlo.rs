@@ -27,11 +27,11 @@
 
 use super::StudyError;
 use super::feasibility::{self, Class, Feasibility};
-use crate::plant::trim_level_flight;
-use crate::rng::Rng;
-use crate::scenario::Scenario;
 use crate::sim::law_name;
 use depthhold::control::{Law, RefLimits, ReferenceGenerator};
+use depthhold_vehicle::plant::trim_level_flight;
+use depthhold_vehicle::rng::Rng;
+use depthhold_vehicle::scenario::Scenario;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -244,10 +244,10 @@ pub fn scenario_text(
     };
     let s = super::parse(&at_rest, anchor(), &run_name(draw, reference))?;
     let v = &s.vehicle;
-    let trim = crate::plant::Plant::new(v.model.clone(), v.plant, v.initial)
+    let trim = depthhold_vehicle::plant::Plant::new(v.model.clone(), v.plant, v.initial)
         .ok()
         .and_then(|plant| {
-            let calm = crate::plant::Environment {
+            let calm = depthhold_vehicle::plant::Environment {
                 current_ned_m_s: nalgebra::Vector3::zeros(),
                 moment_noise_std_nm: nalgebra::Vector3::zeros(),
                 ..v.environment

@@ -3,14 +3,16 @@
 //! (two runs of the shipped `realistic-ramp` scenario).
 
 use super::ReproduceError;
+use super::claims;
 use super::feasibility::{Class, MARGIN_DEG};
 use super::figures::{self, FIGURES};
 use super::montecarlo::{Draw, FAIL_RMS_M, LAWS, LOOP_PITCH_DEG, Outcome, Reference, summarise};
-use super::paper::{self, PaperRuns, Preset, TRAJECTORIES};
+use super::paper::{PaperRuns, Preset, TRAJECTORIES};
 use super::trajmap::{self, Cell, Grid, LARGE_PITCH_DEG, MapSummary};
-use crate::scenario::{ReferenceSpec, Scenario};
 use crate::sim::{self, law_name};
 use depthhold::control::Target;
+use depthhold::params::key;
+use depthhold_vehicle::scenario::{ReferenceSpec, Scenario};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -58,7 +60,7 @@ impl RampEnd {
             raw: false,
         });
         let mut params = step.control.params.clone();
-        let _ = params.set("DH_DZ_MAX", 0.25);
+        let _ = params.set(key::DH_DZ_MAX, 0.25);
         let fly = |s: &Scenario, p| super::fly(s, p, "realistic-ramp");
         let end = |run: sim::SimRun| {
             let past =
@@ -455,7 +457,7 @@ fn paper_section(t: &mut String, i: &Inputs<'_>) {
         );
         let _ = writeln!(t, "| claim | paper's evidence | measured | verdict |");
         let _ = writeln!(t, "|---|---|---|---|");
-        for c in paper::claims(runs, &summary) {
+        for c in claims::claims(runs, &summary) {
             let _ = writeln!(
                 t,
                 "| {} | {} | {} | **{}** |",

@@ -11,11 +11,14 @@
 //! stern-command low-pass (when DH_FIN_TAU > 0). Lateral states stay zero: a symmetric hull in
 //! straight flight does not couple them into the vertical plane to first order.
 
-use crate::plant::{ActuatorCommand, Environment, Euler, Plant, PlantError, PlantState, Trim};
-use crate::plant::{TrimError, trim_level_flight};
-use crate::scenario::VehicleSetup;
 use depthhold::control::{Backstepping, Measurement, N_PHI, RefSample, SurgeController};
 use depthhold::params::ParamStore;
+use depthhold::params::key;
+use depthhold_vehicle::plant::{
+    ActuatorCommand, Environment, Euler, Plant, PlantError, PlantState, Trim,
+};
+use depthhold_vehicle::plant::{TrimError, trim_level_flight};
+use depthhold_vehicle::scenario::VehicleSetup;
 use nalgebra::DMatrix;
 
 /// How long the loop flies from trim to find its operating point (s).
@@ -217,18 +220,18 @@ pub fn analyse(
     params: &ParamStore,
     depth_m: f64,
 ) -> Result<Analysis, StabilityError> {
-    let rate = f64::from(params.get("DH_RATE_HZ"));
+    let rate = f64::from(params.get(key::DH_RATE_HZ));
     if !(rate.is_finite() && rate > 0.0) {
         return Err(StabilityError::Rate(rate));
     }
     let h = 1.0 / rate;
     let mut config = vehicle.plant;
-    config.roll_torque = crate::plant::RollTorque::Off;
+    config.roll_torque = depthhold_vehicle::plant::RollTorque::Off;
     let mut plant = Plant::new(vehicle.model.clone(), config, vehicle.initial)?;
     let mut environment = vehicle.environment;
     environment.moment_noise_std_nm = nalgebra::Vector3::zeros();
     environment.external_moment_nm = nalgebra::Vector3::zeros();
-    let speed = f64::from(params.get("DH_U0"));
+    let speed = f64::from(params.get(key::DH_U0));
     let trim = trim_level_flight(&plant, speed, depth_m, &environment)?;
     plant.set_state(&trim.state)?;
     let mut l = Loop {
@@ -321,7 +324,7 @@ fn modes_of(jacobian: &DMatrix<f64>, h: f64) -> Result<Vec<Mode>, StabilityError
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::Scenario;
+    use depthhold_vehicle::scenario::Scenario;
     use std::path::Path;
 
     fn realistic() -> Scenario {
@@ -332,7 +335,7 @@ mod tests {
     fn at(scenario: &Scenario, sets: &[(&str, f32)]) -> Analysis {
         let mut params = scenario.control.params.clone();
         for (name, value) in sets {
-            params.set(name, *value).unwrap();
+            params.set(*name, *value).unwrap();
         }
         analyse(&scenario.vehicle, &params, 10.0).unwrap()
     }

@@ -15,6 +15,7 @@ use super::montecarlo::{FAIL_RMS_M, LOOP_PITCH_DEG};
 use super::paper::{LAWS, Preset};
 use crate::sim::{SimRun, law_name};
 use depthhold::control::Law;
+use depthhold::params::key;
 use std::fmt::Write as _;
 
 /// The grid (full and `--quick`).
@@ -135,7 +136,7 @@ impl Case {
         match self.preset {
             Preset::Paper => 90.0,
             Preset::Realistic => {
-                f64::from(depthhold::params::ParamStore::daemon().get("DH_PITCH_MAX"))
+                f64::from(depthhold::params::ParamStore::daemon().get(key::DH_PITCH_MAX))
             }
         }
     }
@@ -186,9 +187,9 @@ impl Case {
             }
             Preset::Realistic => {
                 let defaults = depthhold::params::ParamStore::daemon();
-                let dz = f64::from(defaults.get("DH_DZ_MAX")).min(
+                let dz = f64::from(defaults.get(key::DH_DZ_MAX)).min(
                     u0 * self.pitch_max_deg().to_radians().sin()
-                        - f64::from(defaults.get("DH_DBIAS_MAX"))
+                        - f64::from(defaults.get(key::DH_DBIAS_MAX))
                         - 0.02,
                 );
                 let _ = writeln!(t, "params = [\"../../params/remus100.parm\"]\n");

@@ -3,16 +3,16 @@
 //! `udpout:` to it, and a ground station (`serve_support::Client`) that arms the vehicle and
 //! talks to the daemon through the SITL's router. Ground truth is the SITL's true state.
 //! Waits are in simulated time with a wall-clock limit; nothing sleeps in place of the vehicle.
-#![allow(dead_code)] // each test file uses a different part
 
 use crate::serve_support::{Client, LIMIT};
 use depthhold::daemon::run::{self, DaemonHandle, RunOptions};
+use depthhold::daemon::tick_csv::{Col, Columns};
 use depthhold::link::dialect::{self as apm, MavCmd, MavMessage, MavResult};
 use depthhold::link::frame::decode_datagram;
 use depthhold::link::messages::{DAEMON_COMPID, command_long, field_text};
 use depthhold::link::transport::LinkOptions;
-use depthhold_sitl::serve::{Sitl, SitlConfig, SitlHandle, TrueState};
-use depthhold_sitl::vehicle::world::WorldConfig;
+use depthhold_vehicle::autopilot::world::WorldConfig;
+use depthhold_vehicle::serve::{Sitl, SitlConfig, SitlHandle, TrueState};
 use mavlink::types::CharArray;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -309,37 +309,54 @@ pub struct CsvRow {
 pub fn read_csv(path: &PathBuf) -> Vec<CsvRow> {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
-    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
-    let (t, wall, st, z, zd, x1, ds, pwm, gl) = (
-        col("t"),
-        col("wall"),
-        col("state"),
-        col("z"),
-        col("z_d"),
-        col("x1"),
-        col("stern_deg"),
-        col("pwm_s"),
-        col("glitches"),
+    let cols = Columns::parse(lines.next().unwrap());
+    let needed = [
+        Col::T,
+        Col::Wall,
+        Col::State,
+        Col::Z,
+        Col::ZD,
+        Col::X1,
+        Col::SternDeg,
+        Col::PwmS,
+        Col::Glitches,
+    ];
+    assert_eq!(
+        cols.missing(&needed),
+        None,
+        "{}: a tick CSV",
+        path.display()
     );
     lines
         .map(|l| {
             let f: Vec<&str> = l.split(',').collect();
-            let num = |i: usize| f[i].parse::<f64>().unwrap_or(f64::NAN);
+            assert_eq!(
+                f.len(),
+                cols.width(),
+                "{}: a short row {l:?}",
+                path.display()
+            );
+            let num = |c: Col| cols.num(&f, c);
             CsvRow {
-                t: num(t),
-                wall: num(wall),
-                state: match f[st] {
-                    "IDLE" => 0,
-                    "ENGAGED" => 1,
+                t: num(Col::T),
+                wall: num(Col::Wall),
+                state: match cols.field(&f, Col::State) {
+                    Some("IDLE") => 0,
+                    Some("ENGAGED") => 1,
                     _ => 2,
                 },
-                z: num(z),
-                z_d: num(zd),
-                x1: num(x1),
-                stern_deg: num(ds),
-                pwm_s: f[pwm].parse().unwrap_or(0),
-                glitches: f[gl].parse().unwrap_or(0),
+                z: num(Col::Z),
+                z_d: num(Col::ZD),
+                x1: num(Col::X1),
+                stern_deg: num(Col::SternDeg),
+                pwm_s: cols
+                    .field(&f, Col::PwmS)
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(0),
+                glitches: cols
+                    .field(&f, Col::Glitches)
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(0),
             }
         })
         .collect()

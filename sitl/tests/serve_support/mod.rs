@@ -2,13 +2,12 @@
 //! ardupilotmega dialect): its own UDP socket on 127.0.0.1:0, its own identity and sequence,
 //! and helpers that wait for a message with a wall-clock limit (never a sleep that stands in
 //! for vehicle time: times are read from the vehicle's `time_boot_ms`).
-#![allow(dead_code)] // each test file uses a different part
 
 use depthhold::link::dialect::{self as apm, MavCmd, MavMessage, MavResult, MavState};
 use depthhold::link::frame::{Decoded, FrameEncoder, decode_datagram};
 use depthhold::link::messages::{command_long, companion_heartbeat, field_text, header};
-use depthhold_sitl::serve::{Sitl, SitlConfig, SitlHandle};
-use depthhold_sitl::vehicle::world::WorldConfig;
+use depthhold_vehicle::autopilot::world::WorldConfig;
+use depthhold_vehicle::serve::{Sitl, SitlConfig, SitlHandle};
 use mavlink::types::CharArray;
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
@@ -20,7 +19,7 @@ pub const LIMIT: Duration = Duration::from_secs(20);
 /// starting at rest at `depth` m.
 pub fn sitl_at(depth: f64, speedup: f64) -> SitlHandle {
     let mut world = WorldConfig::remus100().at_depth(depth);
-    world.sensors = depthhold_sitl::sensors::SensorConfig::ideal(&world.model);
+    world.sensors = depthhold_vehicle::sensors::SensorConfig::ideal(&world.model);
     Sitl::spawn(SitlConfig {
         speedup,
         world,
@@ -64,10 +63,6 @@ impl Client {
     /// A ground station: sysid 255, compid 190.
     pub fn gcs(sitl: SocketAddr) -> Self {
         Self::new(sitl, 255, 190)
-    }
-
-    pub fn addr(&self) -> SocketAddr {
-        self.socket.local_addr().unwrap()
     }
 
     pub fn send(&mut self, msg: &MavMessage) {

@@ -5,6 +5,7 @@ use super::design_model::{DesignModel, paper_config};
 use crate::control::backstepping::Backstepping;
 use crate::control::regressor::{Regressor, dot};
 use crate::control::{Measurement, RefSample};
+use crate::params::key;
 
 fn stuck_measurement() -> Measurement {
     // Deep, pitching up: x3 large, the command far beyond a 15° fin.
@@ -148,7 +149,7 @@ fn theta_hat_follows_a_prior_loaded_after_the_pitch_model() {
     let mut adapted = want;
     adapted[3] += 7.0;
     law.set_theta_hat(adapted);
-    p.set("DH_TH0_SINT", -1700.0).unwrap();
+    p.set(key::DH_TH0_SINT, -1700.0).unwrap();
     law.set_params(&p);
     let now = crate::control::backstepping::BacksteppingConfig::from_params(&p)
         .adaptation

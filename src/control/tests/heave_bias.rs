@@ -9,7 +9,7 @@ use crate::control::stabilising::{StabilisingConfig, StabilisingInput};
 use crate::control::{Measurement, RefSample};
 
 const DT: f64 = 1e-3;
-/// The trim of the +7 N buoyancy case: θ ≈ −2.5° with w ≈ −0.067 m/s (auv-model.md §5.2).
+/// The trim of the +7 N buoyancy case: θ ≈ −2.5° with w ≈ −0.067 m/s (docs/reference/auv-model.md §5.2).
 const BUOYANCY_TRIM_BIAS: f64 = -0.067;
 
 /// Fly `traj` from rest at the reference (x1 = 0, level, q = 0) with a bias `d`; return the

@@ -4,6 +4,7 @@
 use crate::control::RefSample;
 use crate::control::reference::{RefError, RefLimits, ReferenceGenerator, Target};
 use crate::params::ParamStore;
+use crate::params::key;
 
 fn limits() -> RefLimits {
     RefLimits::from_params(&ParamStore::daemon())
@@ -403,4 +404,41 @@ fn a_held_depth_is_reached_exactly_and_then_costs_no_sub_steps() {
         .unwrap();
     let moving = record(&mut g, 120.0, 0.02, 2.0);
     assert!(moving.last().unwrap().1.z > 10.01);
+}
+
+#[test]
+fn the_speed_alone_changes_in_any_order_and_the_dive_rate_in_force_follows_it() {
+    use crate::control::LemmaLimits;
+    let mut s = ParamStore::daemon();
+    // DH_U0 0.9 alone (refused before until DH_DZ_MAX was lowered first) is taken, and a
+    // dive-rate ceiling above the pitch limit too: DH_DZ_MAX is a ceiling.
+    s.set(key::DH_U0, 0.9).unwrap();
+    s.set(key::DH_DZ_MAX, 2.0).unwrap();
+    s.set(key::DH_U0, 0.3).unwrap();
+    s.set(key::DH_U0, 2.2).unwrap();
+    let at = |u0: f32| {
+        let mut p = ParamStore::daemon();
+        p.set(key::DH_U0, u0).unwrap();
+        (LemmaLimits::from_params(&p), RefLimits::from_params(&p))
+    };
+    // At the tuning speed the operator's 0.5 m/s and 0.25 m/s are in force.
+    let (lemma, limits) = at(1.54);
+    assert_eq!((limits.dz_max, lemma.bias_max), (0.5, 0.25));
+    // Slower, Lemma 1 lowers the rate: |ż_d| + |d̂| stays below u0 sin θ_max, and the
+    // reference generator accepts what it is given.
+    for u0 in [0.3f32, 0.5, 0.8, 0.9, 1.0, 1.2, 2.2] {
+        let (lemma, limits) = at(u0);
+        let room = f64::from(u0) * 30f64.to_radians().sin();
+        assert!(limits.dz_max + lemma.bias_max < room, "{u0}: {lemma:?}");
+        assert!(
+            limits.dz_max > 0.0 && limits.dz_max <= 0.5,
+            "{u0}: {lemma:?}"
+        );
+        limits.validate().unwrap();
+    }
+    // 0.9 m/s: 0.45 m/s of room; d̂'s bound is at most half of it (0.225 of 0.25), and
+    // the rate 97 % of the rest.
+    let (lemma, limits) = at(0.9);
+    assert!((lemma.bias_max - 0.225).abs() < 1e-6, "{lemma:?}");
+    assert!((limits.dz_max - 0.97 * 0.225).abs() < 1e-6, "{limits:?}");
 }

@@ -7,6 +7,7 @@ use crate::control::{
     PidConfig, RefSample, ReferenceGenerator, SurgeController, Target,
 };
 use crate::params::ParamStore;
+use crate::params::key;
 
 fn level(z: f64) -> Measurement {
     Measurement {
@@ -36,8 +37,8 @@ fn assert_safe(out: &DepthOutput, what: &str) {
 fn meaningless_inputs_give_neutral_fin_frozen_adaptation_and_a_reason() {
     for law in [0, 1, 2] {
         let mut p = ParamStore::daemon();
-        p.set("DH_LAW", law as f32).unwrap();
-        p.set("DH_GAMMA", 50.0).unwrap();
+        p.set(key::DH_LAW, law as f32).unwrap();
+        p.set(key::DH_GAMMA, 50.0).unwrap();
         let mut ctl = DepthController::new(&p);
         let good = Measurement {
             z: 6.0,
@@ -121,7 +122,7 @@ fn meaningless_inputs_give_neutral_fin_frozen_adaptation_and_a_reason() {
     }
     // No fin authority (F_s = 0).
     let mut p = ParamStore::daemon();
-    p.set("DH_FS", 0.0).unwrap();
+    p.set(key::DH_FS, 0.0).unwrap();
     let mut ctl = DepthController::new(&p);
     let out = ctl.step(0.0, &level(6.0), &hold(5.0));
     assert_safe(&out, "F_s = 0");
@@ -143,7 +144,7 @@ fn a_heave_term_needs_an_attitude_where_w_can_be_estimated() {
     );
     // Without the w terms the same attitude is flown.
     let mask = crate::params::table::PHI_MASK_DAEMON & !((1 << 5) | (1 << 6) | (1 << 7));
-    p.set("DH_PHI_MASK", mask as f32).unwrap();
+    p.set(key::DH_PHI_MASK, mask as f32).unwrap();
     ctl.set_params(&p);
     assert!(ctl.step(0.1, &m, &hold(5.0)).fault.is_none());
 }
@@ -240,7 +241,7 @@ fn law_switches_are_bumpless() {
         ] {
             p.set(name, value).unwrap();
         }
-        p.set("DH_LAW", from as f32).unwrap();
+        p.set(key::DH_LAW, from as f32).unwrap();
         let mut ctl = DepthController::new(&p);
         let mut model = DesignModel::remus().at(5.0, 0.0, 0.0);
         let r = hold(6.0);
@@ -253,7 +254,7 @@ fn law_switches_are_bumpless() {
             let t = k as f64 * dt;
             let m = model.measurement();
             if k == switch {
-                p.set("DH_LAW", to as f32).unwrap();
+                p.set(key::DH_LAW, to as f32).unwrap();
                 // What the new law alone would command now.
                 let mut alone = ctl.clone();
                 alone.set_params(&p);
@@ -297,7 +298,7 @@ fn live_gain_change_has_no_jump_beyond_the_gain() {
     // −Δk3 x3 / (F_s u0²) and nothing else.
     let mut p = ParamStore::daemon();
     // The stern-command low-pass holds its output when no time passes; this test reads the law.
-    p.set("DH_FIN_TAU", 0.0).unwrap();
+    p.set(key::DH_FIN_TAU, 0.0).unwrap();
     let mut ctl = DepthController::new(&p);
     let m = Measurement {
         q: 0.002,
@@ -311,8 +312,8 @@ fn live_gain_change_has_no_jump_beyond_the_gain() {
     let t = 49.0 * 0.02;
     let before = ctl.step(t, &m, &r);
     assert!(!before.saturated && before.x3 != 0.0, "{before:?}");
-    let k3_before = f64::from(p.get("DH_K3"));
-    p.set("DH_K3", 50.0).unwrap();
+    let k3_before = f64::from(p.get(key::DH_K3));
+    p.set(key::DH_K3, 50.0).unwrap();
     ctl.set_params(&p);
     let after = ctl.step(t, &m, &r);
     let c = ctl.backstepping_config();
@@ -326,21 +327,21 @@ fn live_gain_change_has_no_jump_beyond_the_gain() {
     // PID: a K_iθ change moves nothing (integrator in output units); a K_pθ change moves the
     // command by ΔK_pθ · e_θ.
     let mut p = ParamStore::daemon();
-    p.set("DH_LAW", 2.0).unwrap();
+    p.set(key::DH_LAW, 2.0).unwrap();
     let mut ctl = DepthController::new(&p);
     for k in 0..50 {
         ctl.step(k as f64 * 0.02, &m, &r);
     }
     let before = ctl.step(t, &m, &r);
-    p.set("DH_PID_KIT", 3.0).unwrap();
+    p.set(key::DH_PID_KIT, 3.0).unwrap();
     ctl.set_params(&p);
     let same = ctl.step(t, &m, &r);
     assert!(
         (same.stern - before.stern).abs() < 1e-12,
         "K_i change kicked the fin"
     );
-    let kpt_before = f64::from(p.get("DH_PID_KPT"));
-    p.set("DH_PID_KPT", kpt_before as f32 + 1.0).unwrap();
+    let kpt_before = f64::from(p.get(key::DH_PID_KPT));
+    p.set(key::DH_PID_KPT, kpt_before as f32 + 1.0).unwrap();
     ctl.set_params(&p);
     let after = ctl.step(t, &m, &r);
     let implied = 1.0 * before.x2;
@@ -350,7 +351,7 @@ fn live_gain_change_has_no_jump_beyond_the_gain() {
 #[test]
 fn freeze_and_reset_keep_or_restore_theta_hat() {
     let mut p = ParamStore::daemon();
-    p.set("DH_GAMMA", 20.0).unwrap();
+    p.set(key::DH_GAMMA, 20.0).unwrap();
     let mut ctl = DepthController::new(&p);
     let theta0 = *ctl.theta_hat();
     let m = Measurement {
@@ -381,7 +382,7 @@ fn freeze_and_reset_keep_or_restore_theta_hat() {
 #[test]
 fn surge_law_holds_speed_and_clamps_thrust() {
     let mut p = ParamStore::daemon();
-    p.set("DH_KU_I", 0.0).unwrap();
+    p.set(key::DH_KU_I, 0.0).unwrap();
     let mut surge = SurgeController::from_params(&p);
     let c = *surge.config();
     // At u0 the thrust is the drag −X_u|u| u0².
@@ -455,11 +456,11 @@ fn fly_surge(
 #[test]
 fn the_surge_integral_removes_the_speed_a_heavier_drag_takes_and_does_not_wind_up() {
     let mut p = ParamStore::daemon();
-    p.set("DH_KU_I", 0.1).unwrap();
-    let u0 = f64::from(p.get("DH_U0"));
+    p.set(key::DH_KU_I, 0.1).unwrap();
+    let u0 = f64::from(p.get(key::DH_U0));
     // 40 % more drag than the model: (39) alone settles short of u0; with the integral, at u0.
     let mut plain = p.clone();
-    plain.set("DH_KU_I", 0.0).unwrap();
+    plain.set(key::DH_KU_I, 0.0).unwrap();
     let (short, _) = fly_surge(
         &mut SurgeController::from_params(&plain),
         1.4,
@@ -532,9 +533,9 @@ fn heading_hold_turns_the_right_way_and_settles() {
 fn the_yaw_rate_gain_goes_with_the_speed_it_is_flown_at() {
     let mut p = ParamStore::daemon();
     assert_eq!(HeadingConfig::from_params(&p).kr, 4.0, "DH_KR at DH_KR_SPD");
-    p.set("DH_U0", 0.77).unwrap();
+    p.set(key::DH_U0, 0.77).unwrap();
     assert!((HeadingConfig::from_params(&p).kr - 2.0).abs() < 1e-6);
-    p.set("DH_KR_SPD", 0.0).unwrap();
+    p.set(key::DH_KR_SPD, 0.0).unwrap();
     assert_eq!(HeadingConfig::from_params(&p).kr, 4.0, "0: fixed");
 }
 
@@ -545,8 +546,8 @@ fn the_yaw_rate_gain_goes_with_the_speed_it_is_flown_at() {
 fn the_pitch_rate_command_stops_the_pitch_at_its_limit_and_lower_when_slow() {
     use crate::control::backstepping::{Backstepping, PITCH_MARGIN};
     let p = ParamStore::daemon();
-    let u0 = f64::from(p.get("DH_U0"));
-    let limit = f64::from(p.get("DH_PITCH_MAX")).to_radians();
+    let u0 = f64::from(p.get(key::DH_U0));
+    let limit = f64::from(p.get(key::DH_PITCH_MAX)).to_radians();
     let q_cmd = |theta: f64, u: f64, z: f64| {
         let mut law = Backstepping::from_params(&p);
         let m = Measurement {

@@ -19,6 +19,13 @@
 //! Set-points. An accepted SET_POSITION_TARGET_* becomes DH_DEPTH through the parameter task,
 //! so it is echoed as PARAM_VALUE, persisted, and applied at the next tick like a PARAM_SET.
 
+mod out;
+mod settings;
+
+use crate::params::key;
+pub use out::{Level, Notice, Out, Outgoing, ParamCmd};
+use settings::Settings;
+
 use super::authority::{Authority, Rule, Verdict as Authorised, change_to_us};
 use super::autopilot_zero::{AutopilotZero, ZeroEvent};
 use super::clock::{Pace, RateMeter, Repeats, Source, Stamp, TickClock, VehicleClock};
@@ -74,122 +81,10 @@ pub const ZERO_JUMP_M: f64 = 0.5;
 /// Prefix of every STATUSTEXT the daemon sends.
 pub const TEXT_PREFIX: &str = "DH: ";
 
-/// How serious a notice is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Level {
-    Info,
-    Warn,
-    Critical,
-}
-
-/// A line for the log (and, when `to_gcs`, a STATUSTEXT that has been queued already).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Notice {
-    pub level: Level,
-    pub text: String,
-    pub to_gcs: bool,
-}
-
-/// A message to send, with its header.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Outgoing {
-    pub header: MavHeader,
-    pub msg: MavMessage,
-    /// An actuator command computed by the tick closed during this call (for the latency
-    /// measurement: receipt of the closing ATTITUDE → the command is on the wire).
-    pub from_tick: bool,
-}
-
-/// A change the parameter task must make (it owns the store and the file).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum ParamCmd {
-    /// DH_STATE (read-only) follows the supervisor.
-    State(f32),
-    /// DH_DEPTH from an accepted set-point.
-    Depth(f32),
-    /// The adopted system id (the param server answers as it).
-    Sysid(u8),
-    /// DH_IDENT back to 0: the identification manoeuvre ended, was refused or aborted.
-    Ident(f32),
-}
-
-/// Everything one call produced. Reused between calls (`clear`) so the tick allocates little.
-#[derive(Debug, Default)]
-pub struct Out {
-    pub send: Vec<Outgoing>,
-    pub notices: Vec<Notice>,
-    pub rows: Vec<TickRow>,
-    pub params: Vec<ParamCmd>,
-    /// Sequence number of a tick closed during this call.
-    pub tick: Option<u64>,
-}
-
-impl Out {
-    pub fn clear(&mut self) {
-        self.send.clear();
-        self.notices.clear();
-        self.rows.clear();
-        self.params.clear();
-        self.tick = None;
-    }
-}
-
 #[derive(Debug, Clone, Copy)]
 struct Burst {
     remaining: u8,
     next: f64,
-}
-
-/// The values a parameter change can move that the core keeps itself.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Settings {
-    enabled: bool,
-    rate_hz: f64,
-    fs_timeout: f64,
-    /// DH_FS_FROZEN (s; 0 = off).
-    fs_frozen: f64,
-    depth_src: DepthSource,
-    nv_period: Option<f64>,
-    /// DH_BARO_AP: the depth zero comes from the autopilot.
-    baro_ap: bool,
-    /// DH_SYSID_ENFORCE and DH_GCS_SYSID.
-    sysid_enforce: bool,
-    gcs_sysid: u8,
-    /// DH_SIGN_TLM: with a key, the autopilot's unsigned telemetry is used too.
-    sign_tlm: bool,
-    /// DH_TLM_TRIM: stop what the daemon does not read (`None`: −1, on exactly on a serial
-    /// line, `Core::trim_on`).
-    tlm_trim: Option<bool>,
-    /// DH_LAG_S −1: the loop delay is measured (TIMESYNC).
-    lag_measured: bool,
-    /// DISTANCE_SENSOR asked for: altitude hold (DH_MODE 1) or depth hold's floor over the
-    /// seafloor (DH_ALT_FLOOR 1).
-    ranges: bool,
-}
-
-impl Settings {
-    fn from_params(p: &ParamStore) -> Self {
-        let nv = f64::from(p.get("DH_NV_RATE"));
-        Self {
-            enabled: p.get_int("DH_ENABLE") == 1,
-            rate_hz: f64::from(p.get("DH_RATE_HZ")),
-            fs_timeout: f64::from(p.get("DH_FS_TIMEOUT")),
-            fs_frozen: f64::from(p.get("DH_FS_FROZEN")),
-            depth_src: DepthSource::from_param(p.get_int("DH_DEPTH_SRC")),
-            nv_period: (nv > 0.0).then(|| 1.0 / nv),
-            baro_ap: p.get_int("DH_BARO_AP") == 1,
-            sysid_enforce: p.get_int("DH_SYSID_ENFORCE") == 1,
-            gcs_sysid: u8::try_from(p.get_int("DH_GCS_SYSID")).unwrap_or(255),
-            sign_tlm: p.get_int("DH_SIGN_TLM") == 1,
-            tlm_trim: match p.get_int("DH_TLM_TRIM") {
-                1 => Some(true),
-                0 => Some(false),
-                _ => None,
-            },
-            lag_measured: p.get("DH_LAG_S") < 0.0,
-            ranges: p.get_int("DH_MODE") == 1 || p.get_int("DH_ALT_FLOOR") == 1,
-        }
-    }
 }
 
 /// Where the daemon sends one received message (the rule of `daemon::run`'s receive loop, and of the datagram fuzz harness).
@@ -327,7 +222,7 @@ impl Core {
             depth_t: None,
             dropped_samples: 0,
             last_z_err: f64::NAN,
-            ident_at_start: params.get("DH_IDENT") != 0.0,
+            ident_at_start: params.get(key::DH_IDENT) != 0.0,
             gap: None,
             attitude_rate: RateMeter::new(RATE_WINDOW),
             depth_repeats: Repeats::default(),
@@ -533,7 +428,7 @@ impl Core {
             msg,
             self.identity.sysid(),
             self.identity.compid(),
-            f64::from(self.params.get("DH_DEPTH_MAX")),
+            f64::from(self.params.get(key::DH_DEPTH_MAX)),
         ) {
             SetPoint::NotForUs => {}
             SetPoint::Accepted { depth, from } => {

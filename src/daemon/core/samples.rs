@@ -3,6 +3,7 @@
 //! zero).
 
 use super::*;
+use crate::params::key;
 
 impl Core {
     pub(super) fn on_sample(&mut self, wall: f64, sample: Sample, out: &mut Out) {
@@ -373,7 +374,7 @@ impl Core {
                     let used = match est.zero_source() {
                         Some(ZeroSource::Parameter) => format!(
                             " (DH_SURF_PRESS {} hPa is used instead)",
-                            self.params.get("DH_SURF_PRESS")
+                            self.params.get(key::DH_SURF_PRESS)
                         ),
                         _ => String::new(),
                     };
@@ -412,7 +413,7 @@ impl Core {
                 self.pilot
                     .estimator_mut()
                     .set_autopilot_zero(ground, Some(spec_grav));
-                let own = self.params.get("DH_SPEC_GRAV");
+                let own = self.params.get(key::DH_SPEC_GRAV);
                 if (spec_grav / f64::from(own) - 1.0).abs() > SPEC_GRAV_WARN {
                     self.note(
                         Level::Warn,

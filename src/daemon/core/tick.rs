@@ -3,6 +3,7 @@
 //! parameters applied at a tick.
 
 use super::*;
+use crate::params::{Key, key};
 
 impl Core {
     pub(super) fn tick(&mut self, t: f64, wall: f64, out: &mut Out) {
@@ -72,7 +73,7 @@ impl Core {
             self.note(Level::Warn, &text, true, out);
         }
         if let Some(short) = self.pilot.take_shortfall() {
-            let u_max = self.params.get("DH_U_MAX");
+            let u_max = self.params.get(key::DH_U_MAX);
             self.note(Level::Warn, &short.text(f64::from(u_max)), true, out);
         }
         let mut commands = match output {
@@ -213,7 +214,7 @@ impl Core {
     }
 
     pub(super) fn describe(&self, to: State, cause: Cause) -> (Level, String) {
-        let depth = self.params.get("DH_DEPTH");
+        let depth = self.params.get(key::DH_DEPTH);
         match (to, cause) {
             (State::Engaged, Cause::Recovered) => (
                 Level::Info,
@@ -275,7 +276,7 @@ impl Core {
         // Measured below the speed gate the fins have too little authority (u²) to turn the
         // pitch in DH_FS_FIN_S: a vehicle getting up to speed from rest (after a surfacing
         // failsafe, say) is not a jammed plane.
-        let gate = f64::from(self.params.get("DH_SPD_GATE") * self.params.get("DH_U0"));
+        let gate = f64::from(self.params.get(key::DH_SPD_GATE) * self.params.get(key::DH_U0));
         // So is a vehicle the speed gate holds (it reopens 5 % of DH_U0 faster), where a DVL
         // measured it slow; without one the surge model's speed is the thrust's guess, and a
         // jammed plane must still latch.
@@ -340,12 +341,12 @@ impl Core {
     /// rate in force as NAMED_VALUE_FLOAT `DH_DZEFF` (m/s), once per change.
     pub(super) fn report_dive_rate(&mut self, p: &ParamStore, out: &mut Out) {
         let lemma = crate::control::LemmaLimits::from_params(p);
-        let ceiling = f64::from(p.get("DH_DZ_MAX"));
+        let ceiling = f64::from(p.get(key::DH_DZ_MAX));
         let rate = lemma.dz_max;
         let lowered = rate < ceiling;
         let previous = self.dive_rate.replace(rate);
         if previous.is_none_or(|r| (r - rate).abs() > 1e-6) && (lowered || previous.is_some()) {
-            let u0 = p.get("DH_U0");
+            let u0 = p.get(key::DH_U0);
             let text = if lowered {
                 format!(
                     "at {u0} m/s the reference dives at most {rate:.3} m/s, not DH_DZ_MAX {ceiling}: \
@@ -424,7 +425,7 @@ impl Core {
         if old_mode != self.outputs.config().mode {
             self.start_gcs_check(wall, out);
         }
-        let ident = (self.params.get("DH_IDENT"), p.get("DH_IDENT"));
+        let ident = (self.params.get(key::DH_IDENT), p.get(key::DH_IDENT));
         self.params = p;
         match ident {
             (0.0, 1.0) => self.start_identification(t, out),
@@ -445,11 +446,11 @@ impl Core {
     fn start_identification(&mut self, t: f64, out: &mut Out) {
         match self.pilot.start_identification(t) {
             Ok(()) => {
-                let g = |n: &str| self.params.get(n);
+                let g = |n: Key| self.params.get(n);
                 let text = format!(
                     "identification: stern, rudder, thrust relays, {} s each, within {} m",
-                    g("DH_IDENT_S"),
-                    g("DH_IDENT_BAND")
+                    g(key::DH_IDENT_S),
+                    g(key::DH_IDENT_BAND)
                 );
                 self.note(Level::Info, &text, true, out);
             }

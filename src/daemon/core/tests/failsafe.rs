@@ -1,0 +1,382 @@
+//! Stale, frozen and stalled telemetry, the latched limits, the stern-plane check.
+
+use super::*;
+
+#[test]
+fn telemetry_that_stops_goes_neutral_by_the_wall_clock_and_recovers_after_a_second() {
+    // Not the speed gate's business (it would freeze the adaptation while the surge model has
+    // the vehicle, engaged from rest, still slow).
+    let mut r = Rig::new(&[("DH_SPD_GATE", 0.0)]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(100, 5.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    r.take_sent();
+    r.silence(0.4);
+    assert_eq!(r.core.state(), State::Engaged, "not before DH_FS_TIMEOUT");
+    r.silence(0.2);
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::Stale));
+    let sent = r.take_sent();
+    assert_eq!(last_pwm(&sent, 9), Some(1500));
+    assert_eq!(last_pwm(&sent, 10), Some(1500));
+    assert_eq!(last_pwm(&sent, 11), Some(1500), "propeller neutral too");
+    assert!(statustexts(&sent).iter().any(|t| t.contains("FAILSAFE")));
+    assert!(r.core.pilot().depth_controller().adaptation_frozen());
+    // Data again: neutral for DH_FS_RECOVER, then engaged.
+    r.steps(45, 5.0, 0.0);
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::Stale));
+    assert!(servos(&r.take_sent()).iter().all(|(_, p)| *p == 1500));
+    r.steps(10, 5.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    assert!(!r.core.pilot().depth_controller().adaptation_frozen());
+}
+
+#[test]
+fn a_gap_in_vehicle_time_is_stale_even_when_the_wall_clock_hardly_moved() {
+    // A SITL at ×50: 0.8 s of vehicle time pass (its frames lost) in 16 ms of wall time,
+    // less than the wall-clock watchdog's 20 ms.
+    let mut r = Rig::new(&[]);
+    r.wall_per_s = 1.0 / 50.0;
+    r.boot();
+    r.heartbeat(true);
+    r.steps(100, 5.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    r.ms += 800;
+    r.wall += 0.016;
+    r.seq = r.seq.wrapping_add(80);
+    // The counter jumped with the lost frames: the third frame in order after it is taken.
+    r.steps(2, 5.0, 0.0);
+    assert_eq!(
+        r.core.state(),
+        State::Failsafe(Failsafe::Stale),
+        "the data was 0.8 s old before these samples came"
+    );
+    r.steps(55, 5.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged, "1 s of fresh data");
+    // Depth stops while attitude goes on: stale in vehicle time at the next ticks.
+    for _ in 0..30 {
+        r.ms += 20;
+        let ms = r.ms;
+        r.msg(MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+            time_boot_ms: ms,
+            ..apm::ATTITUDE_DATA::DEFAULT
+        }));
+    }
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::Stale));
+}
+
+#[test]
+fn the_depth_limit_latches_and_surfaces_until_enable_is_toggled() {
+    let mut r = Rig::new(&[("DH_DEPTH_MAX", 12.0)]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(50, 10.0, 0.0);
+    r.take_sent();
+    r.steps(10, 12.5, -0.1);
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::DepthLimit));
+    assert!(
+        statustexts(&r.sent)
+            .iter()
+            .any(|t| t.contains("DH_DEPTH_MAX"))
+    );
+    // Nose down: the surfacing command pitches up (δs < 0 → below trim) with the propeller on.
+    let sent = r.take_sent();
+    assert!(last_pwm(&sent, 9).unwrap() < 1500);
+    assert!(last_pwm(&sent, 11).unwrap() > 1500);
+    // Shallow again: still latched.
+    r.steps(200, 3.0, 0.0);
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::DepthLimit));
+    r.set_param("DH_ENABLE", 0.0);
+    r.step(3.0, 0.0);
+    assert_eq!(r.core.state(), State::Idle);
+    r.set_param("DH_ENABLE", 1.0);
+    r.step(3.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+}
+
+#[test]
+fn the_pitch_limit_latches() {
+    let mut r = Rig::new(&[("DH_FS_PITCH", 30.0)]);
+    r.boot();
+    r.heartbeat(true);
+    r.steps(20, 10.0, 0.0);
+    r.step(10.0, 35f64.to_radians());
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::PitchLimit));
+    r.steps(100, 10.0, 0.0);
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::PitchLimit));
+}
+
+#[test]
+fn a_reading_that_stands_still_is_stale_and_comes_back_when_it_moves() {
+    let mut r = Rig::new(&[("DH_FS_FROZEN", 1.0)]);
+    r.boot();
+    r.heartbeat(true);
+    // Live readings: depth and pitch change every sample.
+    let live = |k: u32| (5.0 + 1e-3 * f64::from(k % 7), 1e-4 * f64::from(k % 5));
+    for k in 0..100 {
+        let (z, p) = live(k);
+        r.step(z, p);
+    }
+    assert_eq!(r.core.state(), State::Engaged);
+    // The pressure sensor hangs (the same value, new stamps) while attitude goes on.
+    for k in 0..60 {
+        r.step(5.0, live(k).1);
+    }
+    assert_eq!(
+        r.core.state(),
+        State::Failsafe(Failsafe::Stale),
+        "1.2 s frozen"
+    );
+    assert!(
+        r.texts()
+            .iter()
+            .any(|t| t.contains("depth has not changed"))
+    );
+    for k in 0..30 {
+        let (z, p) = live(k);
+        r.step(z, p);
+    }
+    assert_eq!(
+        r.core.state(),
+        State::Failsafe(Failsafe::Stale),
+        "0.6 s < DH_FS_RECOVER"
+    );
+    for k in 0..30 {
+        let (z, p) = live(k);
+        r.step(z, p);
+    }
+    assert_eq!(r.core.state(), State::Engaged, "recovered");
+    // Attitude hangs while depth moves: stale as well.
+    for k in 0..45 {
+        r.step(live(k).0, 0.0);
+    }
+    assert_eq!(r.core.state(), State::Engaged, "0.9 s frozen: not yet");
+    for k in 0..15 {
+        r.step(live(k).0, 0.0);
+    }
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::Stale));
+    assert!(
+        r.texts()
+            .iter()
+            .any(|t| t.contains("attitude has not changed"))
+    );
+}
+
+/// Engaged at 10 m, level, with a 1° fin limit; then 4 s of the script's pitch `pitch_deg(t)`.
+/// The law asks for level pitch: a pitch off level puts the plane at its limit.
+fn a_plane_at_its_limit(pitch_deg: impl Fn(f64) -> f64) -> Rig {
+    let mut r = Rig::new(&[("DH_FS_FIN_S", 2.0), ("DH_FIN_MAX", 1.0)]);
+    r.boot();
+    // At 10 m before arming, so the hold starts there (the surge model, from rest, has the
+    // speed gate hold the depth it engaged at for the first seconds).
+    r.steps(100, 10.0, 0.0);
+    r.heartbeat(true);
+    r.steps(100, 10.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    r.take_sent();
+    for k in 0..200 {
+        r.step(10.0, pitch_deg(0.02 * f64::from(k + 1)).to_radians());
+    }
+    r
+}
+
+/// A dive engaged while the vehicle coasts slowly (a DVL measures 0.4 m/s, under the speed
+/// gate): the plane at its limit with the pitch not answering is no jam — the fins have no
+/// authority at that speed — so the fin check does not latch; the same vehicle at speed would.
+#[test]
+fn a_plane_at_its_limit_below_the_speed_gate_is_not_taken_for_a_jam() {
+    let mut r = Rig::new(&[("DH_FS_FIN_S", 2.0), ("DH_FIN_MAX", 1.0)]);
+    r.boot();
+    r.steps(100, 10.0, 0.0);
+    r.heartbeat(true);
+    for k in 0..400 {
+        let pitch = if k < 100 {
+            0.0
+        } else {
+            0.7 * 0.02 * f64::from(k - 99)
+        };
+        r.step(10.0, pitch.to_radians());
+        let ms = r.ms;
+        r.msg(MavMessage::LOCAL_POSITION_NED(
+            apm::LOCAL_POSITION_NED_DATA {
+                time_boot_ms: ms,
+                vx: 0.4,
+                z: 10.0,
+                ..apm::LOCAL_POSITION_NED_DATA::DEFAULT
+            },
+        ));
+    }
+    let at_limit = r.rows[r.rows.len() - 200..]
+        .iter()
+        .filter(|row| row.stern.abs() >= 0.95_f64.to_radians())
+        .count();
+    assert!(at_limit > 150, "at the limit {at_limit} of 200 ticks");
+    assert_eq!(r.core.state(), State::Engaged, "{:?}", r.texts());
+}
+
+#[test]
+fn a_stern_plane_that_turns_the_pitch_its_way_is_left_alone() {
+    // Nose up 10° in a second, then falling back at 2°/s as the plane at its limit asks.
+    let r = a_plane_at_its_limit(|t| {
+        if t < 1.0 {
+            10.0 * t
+        } else {
+            10.0 - 2.0 * (t - 1.0)
+        }
+    });
+    // The longest run of ticks at the limit: longer than DH_FS_FIN_S, so the pitch's answer
+    // is what kept it engaged.
+    let (mut run, mut longest) = (0, 0);
+    for row in &r.rows[r.rows.len() - 200..] {
+        run = if row.stern.abs() >= 0.95_f64.to_radians() {
+            run + 1
+        } else {
+            0
+        };
+        longest = longest.max(run);
+    }
+    assert!(longest > 125, "at the limit for {longest} ticks in a row");
+    assert_eq!(r.core.state(), State::Engaged, "{:?}", r.texts());
+}
+
+/// A heavy vehicle too slow for its fins: the plane at its limit holds the pitch at a trim
+/// beyond its travel, turning neither way. That is no jam — latching would stop the
+/// propeller and sink it — so the hold stays engaged for twice DH_FS_FIN_S at the limit,
+/// whether the pitch answered first or was steady from the start; a pitch turning against
+/// the plane for DH_FS_FIN_S latches all the same.
+#[test]
+fn a_stern_plane_at_its_limit_with_the_pitch_steady_is_no_jam() {
+    // Nose up 5° in half a second, back 1° in the next half (the plane's answer), then
+    // steady at 4° with the plane still at its limit (the law asks for level).
+    let answered = |t: f64| {
+        if t < 0.5 {
+            10.0 * t
+        } else if t < 1.0 {
+            5.0 - 2.0 * (t - 0.5)
+        } else {
+            4.0
+        }
+    };
+    for (name, pitch) in [
+        ("answered, then steady", &answered as &dyn Fn(f64) -> f64),
+        ("steady throughout", &|_| 4.0),
+    ] {
+        let r = a_plane_at_its_limit(pitch);
+        let at_limit = r.rows[r.rows.len() - 150..]
+            .iter()
+            .filter(|row| row.stern.abs() >= 0.95_f64.to_radians())
+            .count();
+        assert_eq!(
+            at_limit, 150,
+            "{name}: premise: the plane at its limit for 3 s"
+        );
+        assert_eq!(r.core.state(), State::Engaged, "{name}: {:?}", r.texts());
+    }
+    // The same, then the pitch turning against the plane at 1°/s: latched.
+    let against = |t: f64| {
+        if t < 1.0 {
+            answered(t)
+        } else {
+            4.0 + (t - 1.0)
+        }
+    };
+    let r = a_plane_at_its_limit(against);
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::FinResponse));
+}
+
+#[test]
+fn a_stern_plane_that_does_not_answer_latches_neutral_with_the_propeller_stopped() {
+    // The plane at its limit nose-down, the pitch rising on at 0.7°/s all the same.
+    let mut r = a_plane_at_its_limit(|t| 0.7 * t);
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::FinResponse));
+    let latched = r
+        .rows
+        .iter()
+        .position(|row| row.state == State::Failsafe(Failsafe::FinResponse))
+        .unwrap();
+    let pushing = r.rows[..latched]
+        .iter()
+        .rev()
+        .take_while(|row| row.stern.abs() >= 0.95_f64.to_radians())
+        .count();
+    assert!(
+        (95..=105).contains(&pushing),
+        "latched after {pushing} ticks at the limit (DH_FS_FIN_S 2 s = 100)"
+    );
+    assert!(
+        r.texts()
+            .iter()
+            .any(|t| t.contains("DH_FS_FIN_S") && t.contains("propeller stopped")),
+        "{:?}",
+        r.texts()
+    );
+    // Neutral on every channel it drives, and it stays so (latched) whatever the pitch does.
+    r.steps(100, 10.0, 0.0);
+    let cmds = servos(&r.take_sent());
+    assert!(!cmds.is_empty());
+    let last: std::collections::BTreeMap<u8, u16> = cmds.into_iter().collect();
+    assert!(last.values().all(|&p| p == 1500), "{last:?}");
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::FinResponse));
+}
+
+/// The daemon stopped for 205 ms of wall time at ×20 (4.1 s of vehicle time; a SIGSTOP, a
+/// swapped-out process): the 205 samples buffered meanwhile arrive back to back. It does not
+/// command on the old ones — only the last half second's (DH_FS_TIMEOUT) run a tick — and
+/// says so once; at ×20 in steady flight nothing is skipped.
+#[test]
+fn after_a_stall_the_backlog_is_skipped_to_the_newest_samples() {
+    let mut r = Rig::new(&[]);
+    r.wall_per_s = 0.05;
+    r.heartbeat(false);
+    r.steps(200, 0.0, 0.0);
+    r.heartbeat(true);
+    // 1.5 s of wall time: the pace (×20) is measured over 1 s windows.
+    r.steps(1500, 10.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    let steady = r.rows.len();
+    r.steps(100, 10.0, 0.0);
+    assert_eq!(
+        r.rows.len() - steady,
+        100,
+        "every tick runs in steady flight at ×20"
+    );
+    assert!(!r.texts().iter().any(|t| t.contains("backlog")));
+    // The stall: wall time passes, nothing runs (no timer either); then the backlog.
+    r.wall += 0.205;
+    let before = r.rows.len();
+    r.wall_per_s = 1e-5;
+    r.steps(205, 10.0, 0.0);
+    let ran = r.rows.len() - before;
+    assert!(
+        (20..=30).contains(&ran),
+        "{ran} ticks ran on the 205 buffered samples"
+    );
+    r.wall_per_s = 0.05;
+    r.steps(50, 10.0, 0.0);
+    let said: Vec<String> = r
+        .texts()
+        .into_iter()
+        .filter(|t| t.contains("backlog"))
+        .collect();
+    assert_eq!(said.len(), 1, "{said:?}");
+    assert!(said[0].contains("skipped"), "{said:?}");
+    // The vehicle's clock paused instead (a SITL waiting for its physics): wall time
+    // passes, then samples come at their usual spacing — at most the first is skipped.
+    r.steps(200, 10.0, 0.0);
+    r.wall += 0.205;
+    let before = r.rows.len();
+    r.steps(50, 10.0, 0.0);
+    assert!(
+        r.rows.len() - before >= 49,
+        "{} of 50",
+        r.rows.len() - before
+    );
+    // The socket overflowed instead: 4.8 s of samples lost, the first after them new. The
+    // jump is a gap in the telemetry: the failsafe takes it.
+    r.steps(300, 10.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    r.wall += 0.205;
+    r.ms += 4_800;
+    r.step(10.0, 0.0);
+    assert_eq!(r.core.state(), State::Failsafe(Failsafe::Stale));
+}
