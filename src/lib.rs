@@ -9,8 +9,6 @@
 pub mod control;
 pub mod daemon;
 pub mod estimate;
-#[cfg(feature = "testing")]
-pub mod fuzzing;
 pub mod ident;
 pub mod link;
 pub mod params;

@@ -281,6 +281,50 @@ fn only_the_lab_links_plotters_rayon_and_indicatif() {
     );
 }
 
+/// The testkit is for tests: no product crate depends on it, and it links the daemon's
+/// library alone (the daemon's tests use it, so what it links shows in `cargo tree -p
+/// depthhold`: neither the vehicle nor the lab with their plotting and batch crates).
+#[test]
+fn the_testkit_is_a_dev_dependency_of_the_daemon_alone() {
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let section = |manifest: &str, name: &str| -> String {
+        let text = std::fs::read_to_string(repo.join(manifest)).unwrap();
+        text.split(&format!("\n[{name}]\n"))
+            .nth(1)
+            .unwrap_or("")
+            .split("\n[")
+            .next()
+            .unwrap_or("")
+            .to_string()
+    };
+    for manifest in ["Cargo.toml", "sitl/Cargo.toml", "sitl/vehicle/Cargo.toml"] {
+        let deps = section(manifest, "dependencies");
+        assert!(
+            deps.contains("mavlink") || deps.contains("depthhold"),
+            "{manifest}: read"
+        );
+        assert!(
+            !deps.contains("depthhold-testkit"),
+            "{manifest} depends on the testkit outside [dev-dependencies]"
+        );
+    }
+    assert!(section("Cargo.toml", "dev-dependencies").contains("depthhold-testkit"));
+    let kit = section("testkit/Cargo.toml", "dependencies");
+    assert!(
+        kit.contains("depthhold.workspace"),
+        "the testkit's dependencies: {kit}"
+    );
+    for other in [
+        "depthhold-vehicle",
+        "depthhold-sitl",
+        "plotters",
+        "rayon",
+        "indicatif",
+    ] {
+        assert!(!kit.contains(other), "the testkit links {other}");
+    }
+}
+
 /// With `autotests = false`, a test file not declared in its `integration.rs` would never be
 /// compiled: every one is.
 #[test]

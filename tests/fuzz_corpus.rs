@@ -1,10 +1,10 @@
 //! The fuzz corpora replayed (`fuzz/corpus/TARGET/`, and `fuzz/regressions/TARGET/` where a
 //! crash the fuzzer once found is kept): every input through the same entry point the fuzz
-//! harness drives (`depthhold::fuzzing`), none may panic. The corpora are what cargo-afl kept
+//! harness drives (`depthhold_testkit::fuzz`), none may panic. The corpora are what cargo-afl kept
 //! as covering something new, so this replays the fuzzer's reach in seconds on stable Rust,
 //! without AFL.
 
-use depthhold::fuzzing::{self, replay_corpus};
+use depthhold_testkit::fuzz::{self as fuzzing, replay_corpus};
 
 #[test]
 fn datagrams_into_a_live_engaged_daemon() {

@@ -8,8 +8,8 @@
 //!
 //! `cargo bench -p depthhold-sitl --bench speedup` (about 2 minutes: the ×1 flight is 50 s).
 
-// The integration tests' rigs, of which this uses a part.
-#![allow(dead_code)]
+// The integration tests' rigs, of which this uses a part (and not all they re-export).
+#![allow(dead_code, unused_imports)]
 
 #[path = "../tests/daemon_support/mod.rs"]
 mod daemon_support;

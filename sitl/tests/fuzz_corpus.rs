@@ -2,8 +2,8 @@
 //! every input through the entry point its harness drives (`depthhold_sitl::fuzzing`); none
 //! may panic. See the daemon's `tests/fuzz_corpus.rs`.
 
-use depthhold::fuzzing::replay_corpus;
 use depthhold_sitl::fuzzing;
+use depthhold_testkit::fuzz::replay_corpus;
 
 #[test]
 fn scenario_files() {

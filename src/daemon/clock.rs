@@ -273,6 +273,12 @@ impl Pace {
     pub fn get(&self) -> f64 {
         self.pace
     }
+
+    /// Start the next window at the next sample, keeping the pace measured so far (after a
+    /// backlog, whose samples say nothing of the pace: [`Self::sample`] was not given them).
+    pub fn restart_window(&mut self) {
+        self.anchor = None;
+    }
 }
 
 /// How long (vehicle time) a stream has sent the very same value: a live sensor's noise

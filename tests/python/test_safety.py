@@ -137,18 +137,20 @@ def test_disarm_goes_idle_with_neutral_fins_and_rearm_engages(rigs):
 
 
 def test_after_the_daemon_stalls_it_commands_from_the_newest_sample(rigs):
-    """The daemon stopped for 205 ms of wall time (SIGSTOP) beside the SITL at ×20: 4.1 s of
-    vehicle time of telemetry waits in its socket. It does not command on those samples one
-    tick after the other: the old ones are skipped, said once, and the ticks resume from the
-    newest."""
+    """The daemon stopped (SIGSTOP) beside the SITL at ×20 while 4.1 s of vehicle time pass
+    (205 ms of wall time at full speed; longer on a loaded machine): that telemetry waits in
+    its socket. It does not command on those samples one tick after the other: the old ones
+    are skipped, said once, and the ticks resume from the newest."""
     rig = rigs(depth=10.0, speedup=20)
     g = rig.gcs
     t0 = rig.engage()
     g.run_until(t0 + 30)
     since = g.t
     os.killpg(rig.daemon.pid, signal.SIGSTOP)
-    time.sleep(0.205)
-    os.killpg(rig.daemon.pid, signal.SIGCONT)
+    try:
+        g.run_until(g.t + 4.1)
+    finally:
+        os.killpg(rig.daemon.pid, signal.SIGCONT)
     _, _, said = g.text("backlog", since=since)
     g.run_until(g.t + 10)
     rows = [r for r in csv.DictReader(open(sorted(

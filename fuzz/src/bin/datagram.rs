@@ -1,4 +1,4 @@
-//! Fuzz target `datagram`: see `depthhold::fuzzing::datagram`.
+//! Fuzz target `datagram`: see `depthhold_testkit::fuzz::datagram`.
 fn main() {
-    afl::fuzz!(|data: &[u8]| depthhold::fuzzing::datagram(data));
+    afl::fuzz!(|data: &[u8]| depthhold_testkit::fuzz::datagram(data));
 }

@@ -1,4 +1,4 @@
-//! Fuzz target `param_messages`: see `depthhold::fuzzing::param_messages`.
+//! Fuzz target `param_messages`: see `depthhold_testkit::fuzz::param_messages`.
 fn main() {
-    afl::fuzz!(|data: &[u8]| depthhold::fuzzing::param_messages(data));
+    afl::fuzz!(|data: &[u8]| depthhold_testkit::fuzz::param_messages(data));
 }

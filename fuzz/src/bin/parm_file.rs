@@ -1,4 +1,4 @@
-//! Fuzz target `parm_file`: see `depthhold::fuzzing::parm_file`.
+//! Fuzz target `parm_file`: see `depthhold_testkit::fuzz::parm_file`.
 fn main() {
-    afl::fuzz!(|data: &[u8]| depthhold::fuzzing::parm_file(data));
+    afl::fuzz!(|data: &[u8]| depthhold_testkit::fuzz::parm_file(data));
 }

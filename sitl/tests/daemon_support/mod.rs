@@ -26,9 +26,9 @@ pub fn serial() -> std::sync::MutexGuard<'static, ()> {
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
-/// The SITL's surface pressure (hPa): tests that start under water give it to the daemon
-/// (DH_SURF_PRESS), as an operator would after a dive-start.
-pub const SURFACE_HPA: f32 = 1013.25;
+/// The SITL's surface pressure (hPa), as the parameters take it: tests that start under water
+/// give it to the daemon (DH_SURF_PRESS), as an operator would after a dive-start.
+pub const SURFACE_HPA: f32 = depthhold_testkit::SURFACE_HPA as f32;
 
 /// A SITL with its default (noisy) sensors, seeded, starting at rest at `depth` m.
 pub fn sitl(depth: f64, speedup: f64, listen: Option<SocketAddr>) -> SitlHandle {
@@ -362,51 +362,7 @@ pub fn read_csv(path: &PathBuf) -> Vec<CsvRow> {
         .collect()
 }
 
-/// Root mean square.
-pub fn rms(v: impl IntoIterator<Item = f64>) -> f64 {
-    let (s, n) = v
-        .into_iter()
-        .fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
-    (s / n.max(1) as f64).sqrt()
-}
-
-/// The `depthhold` binary: `DEPTHHOLD_BIN` when set (`tests/run` points it at the one that
-/// `cargo test --workspace` builds before it runs any test), else this build profile's,
-/// built first if needed (the sitl package's tests do not build the other package's binary
-/// by themselves, and a lone `cargo build` of it compiles the shared crates again with other
-/// features).
-pub fn depthhold_bin() -> PathBuf {
-    if let Some(bin) = std::env::var_os("DEPTHHOLD_BIN") {
-        let bin = PathBuf::from(bin);
-        assert!(bin.exists(), "DEPTHHOLD_BIN={} missing", bin.display());
-        return bin;
-    }
-    let exe = std::env::current_exe().unwrap();
-    // target/<profile>/deps/<test> → target/<profile>/depthhold
-    let profile_dir = exe.parent().and_then(|d| d.parent()).unwrap().to_path_buf();
-    let release = profile_dir.file_name().is_some_and(|n| n == "release");
-    let mut cmd = std::process::Command::new(env!("CARGO"));
-    cmd.args([
-        "build",
-        "-j1",
-        "-q",
-        "-p",
-        "depthhold",
-        "--bin",
-        "depthhold",
-    ]);
-    if release {
-        cmd.arg("--release");
-    }
-    let target_dir = profile_dir.parent().unwrap();
-    cmd.env("CARGO_TARGET_DIR", target_dir)
-        .current_dir(env!("CARGO_MANIFEST_DIR"));
-    let status = cmd.status().expect("run cargo build");
-    assert!(status.success(), "cargo build of depthhold failed");
-    let bin = profile_dir.join("depthhold");
-    assert!(bin.exists(), "{} missing", bin.display());
-    bin
-}
+pub use depthhold_testkit::{daemon_bin, report, rms};
 
 /// Arm or disarm through `gcs`, retransmitting as the MAVLink command protocol does (a
 /// datagram may be lost, e.g. to a vehicle that has only just started).
@@ -442,7 +398,7 @@ pub fn spawn_daemon_process(
 ) -> std::process::Child {
     let file = dir.join("dh.parm");
     std::fs::write(&file, params).unwrap();
-    std::process::Command::new(depthhold_bin())
+    std::process::Command::new(daemon_bin())
         .arg("run")
         .arg("--connect")
         .arg(format!("udpout:{addr}"))
@@ -454,11 +410,4 @@ pub fn spawn_daemon_process(
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap()
-}
-
-/// A measured figure to the CI log: straight to stderr, which the test harness does not
-/// capture (an `eprintln!` of a passing test never shows).
-pub fn report(line: &str) {
-    use std::io::Write;
-    let _ = writeln!(std::io::stderr(), "{line}");
 }

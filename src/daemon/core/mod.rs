@@ -110,6 +110,17 @@ pub fn route(msg: &MavMessage) -> Route {
     }
 }
 
+/// Telemetry being skipped after a stall (`Core::backlog_age`): ticks skipped, the oldest
+/// sample's age (vehicle s), the first skipped sample's vehicle and wall time, and whether
+/// the last one came slowly (not back to back).
+#[derive(Debug, Clone, Copy)]
+struct Backlog {
+    skipped: u64,
+    oldest: f64,
+    first: (f64, f64),
+    slow: bool,
+}
+
 /// The daemon's state machine. See the module comment.
 #[derive(Debug, Clone)]
 pub struct Core {
@@ -139,9 +150,9 @@ pub struct Core {
     kept_zero_hpa: Option<f64>,
     refused_zero: Option<f64>,
     /// The last tick commanded: its vehicle time, wall time and the pace then; and the
-    /// backlog being skipped (ticks, oldest sample's age), `backlog_age`.
+    /// backlog being skipped (`backlog_age`).
     tick_anchor: Option<(f64, f64, f64)>,
-    backlog: Option<(u64, f64)>,
+    backlog: Option<Backlog>,
     burst: Option<Burst>,
     /// Wall time each stream was last received.
     attitude_wall: Option<f64>,

@@ -13,7 +13,6 @@ impl Core {
                     return;
                 };
                 let prev_wall = self.attitude_wall.replace(wall);
-                self.pace.sample(wall, t);
                 self.note_gap(self.attitude_t, t);
                 self.attitude_t = Some(t);
                 self.attitude_repeats.sample(t, attitude);
@@ -21,19 +20,35 @@ impl Core {
                 if let Some(rate) = self.attitude_rate.sample(t) {
                     self.check_rate(wall, 0, "ATTITUDE", rate, out);
                 }
-                if self.ticks.closes(t) {
-                    match self.backlog_age(t, wall, prev_wall) {
-                        Some(age) => {
-                            let b = self.backlog.get_or_insert((0, 0.0));
-                            b.0 += 1;
-                            b.1 = b.1.max(age);
-                        }
-                        None => {
-                            self.end_backlog(out);
-                            self.tick(t, wall, out);
-                            self.tick_anchor = Some((t, wall, self.pace.get()));
-                        }
+                let closes = self.ticks.closes(t);
+                let skip = if closes {
+                    self.backlog_age(t, wall, prev_wall)
+                } else {
+                    None
+                };
+                // The pace is measured on samples as they come, not on a backlog's (its first
+                // sample would read slow, the rest fast, for a window each).
+                if skip.is_none() && self.backlog.is_none() {
+                    self.pace.sample(wall, t);
+                }
+                match skip {
+                    Some((age, fast)) => {
+                        let b = self.backlog.get_or_insert(Backlog {
+                            skipped: 0,
+                            oldest: 0.0,
+                            first: (t, wall),
+                            slow: false,
+                        });
+                        b.skipped += 1;
+                        b.oldest = b.oldest.max(age);
+                        b.slow = !fast;
                     }
+                    None if closes => {
+                        self.end_backlog(out);
+                        self.tick(t, wall, out);
+                        self.tick_anchor = Some((t, wall, self.pace.get()));
+                    }
+                    None => {}
                 }
             }
             Sample::Pressure { ms, hpa } => {
@@ -164,27 +179,43 @@ impl Core {
 
     /// Vehicle time restarted (reboot, or another autopilot): estimator and reference start
     /// again, Θ̂ is kept; an engaged hold becomes a telemetry failsafe until data is good.
-    /// How old (vehicle s) a sample closing a tick is, when it comes out of a backlog: the
-    /// daemon or its link stalled, and the samples buffered meanwhile arrive older than
-    /// DH_FS_TIMEOUT by the vehicle time the wall clock says has passed since the last tick —
-    /// the first after the stall's gap, the rest back to back (within a quarter of a tick's
-    /// wall time). No command is made on those: the tick waits for the newest. Samples that
-    /// come at their usual spacing are never skipped, however late (the vehicle's clock
-    /// slowed or paused: the next tick re-anchors).
-    fn backlog_age(&self, t: f64, wall: f64, prev_wall: Option<f64>) -> Option<f64> {
+    /// How old (vehicle s) a sample closing a tick is, when it comes out of a backlog, and
+    /// whether it came fast (after the stall's gap, or back to back): the daemon or its link
+    /// stalled, and the samples buffered meanwhile arrive older than DH_FS_TIMEOUT by the
+    /// vehicle time the wall clock says has passed since the last tick — the first after the
+    /// stall's gap, the rest back to back (within a quarter of a tick's wall time). A reader
+    /// preempted mid-backlog (a loaded machine) makes one pair of them come slower: one such
+    /// sample is bridged while the backlog as a whole still covers vehicle time faster than
+    /// twice the pace; a second in a row ends it. No command is made on those: the tick waits
+    /// for the newest. Samples that come at their usual spacing are never skipped, however
+    /// late, but for that one (the vehicle's clock slowed or paused: the next tick
+    /// re-anchors).
+    fn backlog_age(&self, t: f64, wall: f64, prev_wall: Option<f64>) -> Option<(f64, bool)> {
         let (t0, w0, pace) = self.tick_anchor?;
         let pace = pace.max(1e-3);
         let timeout = self.settings.fs_timeout;
+        let age = t0 + (wall - w0) * pace - t;
+        if age <= timeout {
+            return None;
+        }
         let since = prev_wall.map_or(f64::INFINITY, |p| wall - p);
         let burst = since < 0.25 * self.ticks.period() / pace;
         let after_gap = since > timeout / pace;
-        let age = t0 + (wall - w0) * pace - t;
-        (age > timeout && (burst || after_gap)).then_some(age)
+        let fast = burst || after_gap;
+        let bridged = self.backlog.as_ref().is_some_and(|b| {
+            let (t1, w1) = b.first;
+            !b.slow && t - t1 > 2.0 * pace * (wall - w1)
+        });
+        (fast || bridged).then_some((age, fast))
     }
 
     /// A backlog ended: say how many ticks it skipped, once.
     fn end_backlog(&mut self, out: &mut Out) {
-        if let Some((skipped, oldest)) = self.backlog.take() {
+        if let Some(Backlog {
+            skipped, oldest, ..
+        }) = self.backlog.take()
+        {
+            self.pace.restart_window();
             self.note(
                 Level::Warn,
                 &format!(

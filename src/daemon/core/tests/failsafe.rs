@@ -360,6 +360,27 @@ fn after_a_stall_the_backlog_is_skipped_to_the_newest_samples() {
         .collect();
     assert_eq!(said.len(), 1, "{said:?}");
     assert!(said[0].contains("skipped"), "{said:?}");
+    // The same stall, the daemon itself preempted for 10 ms half-way through reading the
+    // backlog (a loaded machine): it goes on skipping to the newest — to the samples of the
+    // last DH_FS_TIMEOUT less the 0.2 s of vehicle time the preemption added (about 15).
+    // Read as fresh after the preemption, the second half would make 105 ticks back to back. (After 1.5 s of wall
+    // time again: the pace is measured over 1 s windows.)
+    r.steps(1500, 10.0, 0.0);
+    r.wall += 0.205;
+    let before = r.rows.len();
+    r.wall_per_s = 1e-5;
+    r.steps(100, 10.0, 0.0);
+    r.wall += 0.01;
+    r.steps(105, 10.0, 0.0);
+    let ran = r.rows.len() - before;
+    assert!(
+        (5..=25).contains(&ran),
+        "{ran} ticks ran on the 205 buffered samples, read in two halves"
+    );
+    r.wall_per_s = 0.05;
+    r.steps(50, 10.0, 0.0);
+    let said = r.texts().iter().filter(|t| t.contains("backlog")).count();
+    assert_eq!(said, 2, "each backlog said once");
     // The vehicle's clock paused instead (a SITL waiting for its physics): wall time
     // passes, then samples come at their usual spacing — at most the first is skipped.
     r.steps(200, 10.0, 0.0);

@@ -19,7 +19,7 @@ mod lag_and_ident;
 mod link;
 mod zero;
 
-const SURFACE_HPA: f64 = 1013.25;
+use depthhold_testkit::SURFACE_HPA;
 
 struct Rig {
     core: Core,

@@ -1,5 +1,5 @@
 //! The entry points of the daemon's fuzz harnesses (`fuzz/`, run with cargo-afl) and of the
-//! test that replays their corpora (`tests/fuzz_corpus.rs`): each takes arbitrary bytes down
+//! test that replays their corpora (`tests/fuzz_corpus.rs`, [`replay_corpus`]): each takes arbitrary bytes down
 //! the real code path — no copy of it — and checks what must hold whatever the bytes are. A
 //! panic (or an abort on a broken invariant) is the finding; returning is a pass.
 //!
@@ -14,14 +14,14 @@
 //! - [`parm_file`]: the `.parm` parser and loader on arbitrary text; a file that loads
 //!   renders and loads again to the same store.
 
-use crate::daemon::core::{Core, Out, Route, route};
-use crate::daemon::outputs::{PWM_MAX, PWM_MIN};
-use crate::estimate::PA_PER_M_FRESH;
-use crate::link::frame::decode_datagram;
-use crate::link::messages::{self, DAEMON_COMPID, PARAM_ID_LEN};
-use crate::link::param_server::ParamServer;
-use crate::params::key;
-use crate::params::{ParamStore, file};
+use depthhold::daemon::core::{Core, Out, Route, route};
+use depthhold::daemon::outputs::{PWM_MAX, PWM_MIN};
+use depthhold::estimate::PA_PER_M_FRESH;
+use depthhold::link::frame::decode_datagram;
+use depthhold::link::messages::{self, DAEMON_COMPID, PARAM_ID_LEN};
+use depthhold::link::param_server::ParamServer;
+use depthhold::params::key;
+use depthhold::params::{ParamStore, file};
 use mavlink::Message;
 use mavlink::dialects::ardupilotmega::{
     self as apm, MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, MavType,
@@ -29,7 +29,6 @@ use mavlink::dialects::ardupilotmega::{
 use std::path::Path;
 use std::sync::OnceLock;
 
-const SURFACE_HPA: f32 = 1013.25;
 /// Wall seconds between control ticks of the live state (50 Hz).
 const TICK_S: f64 = 0.02;
 
@@ -82,7 +81,7 @@ fn live() -> &'static Live {
                     MavMessage::PARAM_REQUEST_READ(r) => {
                         let name = messages::field_text(&r.param_id).into_owned();
                         let value = match name.as_str() {
-                            "BARO2_GND_PRESS" => SURFACE_HPA * 100.0,
+                            "BARO2_GND_PRESS" => (crate::SURFACE_HPA * 100.0) as f32,
                             "BARO_SPEC_GRAV" => grav,
                             _ => return None,
                         };
@@ -132,7 +131,8 @@ fn live() -> &'static Live {
             let pitch = 0.01 * (f64::from(k) * 0.05).sin();
             let pressure = MavMessage::SCALED_PRESSURE2(apm::SCALED_PRESSURE2_DATA {
                 time_boot_ms: live.ms,
-                press_abs: SURFACE_HPA + (z * PA_PER_M_FRESH * f64::from(grav) / 100.0) as f32,
+                press_abs: (crate::SURFACE_HPA + z * PA_PER_M_FRESH * f64::from(grav) / 100.0)
+                    as f32,
                 temperature: 1500,
                 ..apm::SCALED_PRESSURE2_DATA::DEFAULT
             });
@@ -150,7 +150,7 @@ fn live() -> &'static Live {
 
 /// Whether the live state is what the datagram harness claims to start from.
 pub fn live_state_is_engaged() -> bool {
-    live().core.state() == crate::daemon::supervisor::State::Engaged
+    live().core.state() == depthhold::daemon::supervisor::State::Engaged
 }
 
 /// One datagram into the live daemon (see the module comment).
@@ -322,7 +322,7 @@ pub fn parm_file(data: &[u8]) {
 /// fuzzer found, kept) through `run`, for the tests: panics naming the first file that
 /// panics, and when the corpus is empty. Returns how many inputs ran.
 pub fn replay_corpus(target: &str, run: fn(&[u8])) -> usize {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fuzz");
     let mut files = Vec::new();
     for dir in ["corpus", "regressions"] {
         if let Ok(entries) = std::fs::read_dir(root.join(dir).join(target)) {
