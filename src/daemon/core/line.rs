@@ -93,7 +93,7 @@ impl Core {
     /// and a full line said once.
     pub fn on_line_counts(&mut self, rx: u64, tx: u64, out: &mut Out) {
         let trim = self.trim_on();
-        let Some(t) = self.attitude_t else { return };
+        let Some(t) = self.attitude.t else { return };
         let Some(state) = self.line.as_mut() else {
             return;
         };

@@ -18,13 +18,22 @@
 //!
 //! Set-points. An accepted SET_POSITION_TARGET_* becomes DH_DEPTH through the parameter task,
 //! so it is echoed as PARAM_VALUE, persisted, and applied at the next tick like a PARAM_SET.
+//!
+//! Files. `samples.rs` takes telemetry in (stamps, gaps, rates, a stall's backlog, reboots,
+//! adoption), `tick.rs` runs a tick and applies parameters, `actuation.rs` sends the outputs,
+//! `zero.rs` the depth zero (its own state, `zero::ZeroState`), `line.rs` a serial line's
+//! budget (its own, `line::LineState`), `settings.rs` the parameters read once per change.
+//! Each telemetry stream's record is a `Stream`; the parts with state of their own own it.
 
 mod out;
 mod settings;
+mod zero;
 
 use crate::params::key;
 pub use out::{Level, Notice, Out, Outgoing, ParamCmd};
 use settings::Settings;
+use zero::ZeroState;
+pub use zero::{SPEC_GRAV_WARN, ZERO_JUMP_M};
 
 use super::authority::{Authority, Rule, Verdict as Authorised, change_to_us};
 use super::autopilot_zero::{AutopilotZero, ZeroEvent};
@@ -48,7 +57,7 @@ use crate::link::messages::{
 use crate::params::ParamStore;
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::{
-    MavCmd, MavMessage, MavResult, MavSeverity, MavState, TIMESYNC_DATA,
+    MavCmd, MavMessage, MavResult, MavSeverity, MavState, PARAM_VALUE_DATA, TIMESYNC_DATA,
 };
 
 /// A measured telemetry rate below this fraction of DH_RATE_HZ is reported.
@@ -66,18 +75,12 @@ pub const TIMER_MAX: f64 = 0.25;
 pub const WATCHDOG_MIN_WALL: f64 = 0.02;
 /// Wall seconds without any autopilot after which the log says so (and again as often).
 pub const ABSENCE_REPORT: f64 = 10.0;
-/// The autopilot's specific gravity is reported when it differs from DH_SPEC_GRAV by more
-/// than this fraction.
-pub const SPEC_GRAV_WARN: f64 = 0.002;
 /// The alignment of the depth to the autopilot's own is logged after this many samples.
 pub const ALIGN_REPORT_AFTER: u32 = 25;
 /// Shortest wall time between two HEARTBEATs (they are 1 Hz of vehicle time).
 pub const HEARTBEAT_MIN_WALL: f64 = 0.1;
 /// Message kinds DH_TLM_TRIM stops at most (ArduSub sends about 30 the daemon does not read).
 pub const TRIM_MAX: usize = 64;
-/// Metres of water the autopilot's ground pressure may rise above the zero in use and still be
-/// the surface (weather moves it by centimetres); more is an autopilot zeroed underwater.
-pub const ZERO_JUMP_M: f64 = 0.5;
 /// Prefix of every STATUSTEXT the daemon sends.
 pub const TEXT_PREFIX: &str = "DH: ";
 
@@ -107,6 +110,27 @@ pub fn route(msg: &MavMessage) -> Route {
         | MavMessage::FILE_TRANSFER_PROTOCOL(_) => Route::Params,
         m if Core::wants(m) => Route::Core,
         _ => Route::Dropped,
+    }
+}
+
+/// One telemetry stream as received: the wall time it last came, the vehicle time of its last
+/// sample, its rate, and how long its value has repeated itself (a hung sensor).
+#[derive(Debug, Clone)]
+struct Stream<T> {
+    wall: Option<f64>,
+    t: Option<f64>,
+    rate: RateMeter,
+    repeats: Repeats<T>,
+}
+
+impl<T: Default> Default for Stream<T> {
+    fn default() -> Self {
+        Self {
+            wall: None,
+            t: None,
+            rate: RateMeter::new(RATE_WINDOW),
+            repeats: Repeats::default(),
+        }
     }
 }
 
@@ -143,26 +167,18 @@ pub struct Core {
     signing: bool,
     /// A serial line's capacity and use (`None`: a network link).
     line: Option<line::LineState>,
-    /// The autopilot's depth zero (DH_BARO_AP with a pressure source and an autopilot).
-    zero: Option<AutopilotZero>,
-    /// The autopilot's ground pressure in use (hPa), kept through its reboots, and the last
-    /// one refused as zeroed underwater (`refuses_zero`).
-    kept_zero_hpa: Option<f64>,
-    refused_zero: Option<f64>,
+    /// The depth zero: the autopilot's, kept, refused (`zero.rs`).
+    zero: ZeroState,
     /// The last tick commanded: its vehicle time, wall time and the pace then; and the
     /// backlog being skipped (`backlog_age`).
     tick_anchor: Option<(f64, f64, f64)>,
     backlog: Option<Backlog>,
     burst: Option<Burst>,
-    /// Wall time each stream was last received.
-    attitude_wall: Option<f64>,
-    depth_wall: Option<f64>,
+    /// What has come of each stream (`Stream`): attitude and depth.
+    attitude: Stream<Attitude>,
+    depth: Stream<f64>,
     /// Vehicle seconds per wall second, from the attitude stream.
     pace: Pace,
-    /// Vehicle time of the last sample of each stream, and whether the gap before a sample
-    /// exceeded DH_FS_TIMEOUT since the last tick (a stall seen only once data returns).
-    attitude_t: Option<f64>,
-    depth_t: Option<f64>,
     /// Telemetry samples dropped as late (reordered) or repeated (duplicated) datagrams.
     dropped_samples: u64,
     /// Depth minus reference at the last tick that controlled (NaN otherwise).
@@ -170,14 +186,12 @@ pub struct Core {
     /// DH_IDENT was 1 in the parameters the daemon started with (a manoeuvre cut short by a
     /// stop): set back to 0 at the first tick, so it reads as what is flying.
     ident_at_start: bool,
+    /// The longest gap between two samples of a stream since the last tick, when it exceeded
+    /// DH_FS_TIMEOUT (a stall seen only once data returns).
     gap: Option<f64>,
-    attitude_rate: RateMeter,
-    /// How long depth and attitude have repeated themselves (a hung sensor), and whether
-    /// the log has said so since they last moved.
-    depth_repeats: Repeats<f64>,
-    attitude_repeats: Repeats<Attitude>,
+    /// Whether the log has said that depth or attitude repeat themselves, since they last moved.
     frozen_said: bool,
-    depth_rate: RateMeter,
+    /// Whether each stream's rate (attitude, depth) is said to be low.
     rate_low: [bool; 2],
     next_heartbeat: f64,
     next_nv: f64,
@@ -190,8 +204,6 @@ pub struct Core {
     /// The newest estimate (from the last tick), for the watchdog's decisions.
     last_state: Option<VehicleState>,
     seq: u64,
-    /// Told the operator that the surface pressure cannot be calibrated while armed.
-    calibration_blocked_said: bool,
     /// An autopilot was adopted before (a later adoption restarts vehicle time).
     had_autopilot: bool,
     /// Shutting down: only forced (neutral) commands go out.
@@ -220,26 +232,18 @@ impl Core {
             provenance: Provenance::default(),
             signing: false,
             line: None,
-            zero: None,
-            kept_zero_hpa: None,
-            refused_zero: None,
+            zero: ZeroState::default(),
             tick_anchor: None,
             backlog: None,
             burst: None,
-            attitude_wall: None,
-            depth_wall: None,
+            attitude: Stream::default(),
+            depth: Stream::default(),
             pace: Pace::new(),
-            attitude_t: None,
-            depth_t: None,
             dropped_samples: 0,
             last_z_err: f64::NAN,
             ident_at_start: params.get(key::DH_IDENT) != 0.0,
             gap: None,
-            attitude_rate: RateMeter::new(RATE_WINDOW),
-            depth_repeats: Repeats::default(),
-            attitude_repeats: Repeats::default(),
             frozen_said: false,
-            depth_rate: RateMeter::new(RATE_WINDOW),
             rate_low: [false; 2],
             next_heartbeat: 0.0,
             next_nv: 0.0,
@@ -249,7 +253,6 @@ impl Core {
             lag_said: None,
             last_state: None,
             seq: 0,
-            calibration_blocked_said: false,
             had_autopilot: false,
             stopping: false,
             report_absence_at: ABSENCE_REPORT,
@@ -505,9 +508,7 @@ impl Core {
                 if let Some(c) = self.gcs_check.as_mut() {
                     c.on_param_value(p);
                 }
-                if let Some(e) = self.zero.as_mut().and_then(|z| z.on_param_value(p)) {
-                    self.on_zero_event(e, out);
-                }
+                self.zero_param_value(p, out);
             }
             _ => {
                 if let Some(sample) = telemetry::decode(msg, self.settings.depth_src) {
@@ -612,7 +613,7 @@ impl Core {
             None => at(self.report_absence_at),
         }
         let timeout = self.wall_timeout();
-        for w in [self.attitude_wall, self.depth_wall].into_iter().flatten() {
+        for w in [self.attitude.wall, self.depth.wall].into_iter().flatten() {
             at(w + timeout);
         }
         next
@@ -626,7 +627,7 @@ impl Core {
     /// Are control ticks running (ATTITUDE received within the watchdog's timeout)?
     fn ticking(&self, wall: f64) -> bool {
         let timeout = self.wall_timeout();
-        self.attitude_wall.is_some_and(|w| wall - w <= timeout)
+        self.attitude.wall.is_some_and(|w| wall - w <= timeout)
     }
 
     /// NAMED_VALUE_FLOAT reports when due (DH_NV_RATE, wall time).

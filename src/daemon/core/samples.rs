@@ -3,7 +3,6 @@
 //! zero).
 
 use super::*;
-use crate::params::key;
 
 impl Core {
     pub(super) fn on_sample(&mut self, wall: f64, sample: Sample, out: &mut Out) {
@@ -12,12 +11,12 @@ impl Core {
                 let Some(t) = self.stamp(wall, Source::Attitude, ms, out) else {
                     return;
                 };
-                let prev_wall = self.attitude_wall.replace(wall);
-                self.note_gap(self.attitude_t, t);
-                self.attitude_t = Some(t);
-                self.attitude_repeats.sample(t, attitude);
+                let prev_wall = self.attitude.wall.replace(wall);
+                self.note_gap(self.attitude.t, t);
+                self.attitude.t = Some(t);
+                self.attitude.repeats.sample(t, attitude);
                 self.pilot.estimator_mut().on_attitude(t, attitude);
-                if let Some(rate) = self.attitude_rate.sample(t) {
+                if let Some(rate) = self.attitude.rate.sample(t) {
                     self.check_rate(wall, 0, "ATTITUDE", rate, out);
                 }
                 let closes = self.ticks.closes(t);
@@ -55,26 +54,11 @@ impl Core {
                 let Some(t) = self.stamp(wall, Source::Depth, ms, out) else {
                     return;
                 };
-                self.depth_wall = Some(wall);
+                self.depth.wall = Some(wall);
                 self.count_depth(wall, t, out);
-                self.depth_repeats.sample(t, hpa);
+                self.depth.repeats.sample(t, hpa);
                 if self.pilot.estimator().surface_hpa().is_none() {
-                    if self.zero.as_ref().is_some_and(AutopilotZero::is_pending) {
-                        // The autopilot's zero is on its way: an own calibration would only
-                        // be replaced by it.
-                        return;
-                    }
-                    // Calibrate only at the surface: while the autopilot says disarmed.
-                    if self.identity.autopilot().is_none() || self.identity.armed() {
-                        if self.identity.armed() && !self.calibration_blocked_said {
-                            self.calibration_blocked_said = true;
-                            self.note(
-                                Level::Warn,
-                                "surface pressure unknown and the vehicle is armed: set DH_SURF_PRESS or disarm at the surface",
-                                true,
-                                out,
-                            );
-                        }
+                    if !self.may_calibrate(out) {
                         return;
                     }
                     self.pilot.estimator_mut().on_pressure(t, hpa);
@@ -101,9 +85,9 @@ impl Core {
                         None => return,
                     },
                 };
-                self.depth_wall = Some(wall);
+                self.depth.wall = Some(wall);
                 self.count_depth(wall, t, out);
-                self.depth_repeats.sample(t, z);
+                self.depth.repeats.sample(t, z);
                 self.pilot.estimator_mut().on_depth(t, z);
             }
             Sample::Range { ms, m } => {
@@ -148,9 +132,9 @@ impl Core {
     }
 
     pub(super) fn count_depth(&mut self, wall: f64, t: f64, out: &mut Out) {
-        self.note_gap(self.depth_t, t);
-        self.depth_t = Some(t);
-        if let Some(rate) = self.depth_rate.sample(t) {
+        self.note_gap(self.depth.t, t);
+        self.depth.t = Some(t);
+        if let Some(rate) = self.depth.rate.sample(t) {
             let name = self.settings.depth_src.name();
             self.check_rate(wall, 1, name, rate, out);
         }
@@ -232,15 +216,15 @@ impl Core {
         self.backlog = None;
         self.pilot.reboot();
         self.loop_delay.reset();
-        self.attitude_t = None;
-        self.depth_t = None;
+        self.attitude.t = None;
+        self.depth.t = None;
         self.gap = None;
         self.ticks.reset();
         self.supervisor.reset_clock();
-        self.attitude_rate.reset();
-        self.depth_repeats.reset();
-        self.attitude_repeats.reset();
-        self.depth_rate.reset();
+        self.attitude.rate.reset();
+        self.depth.repeats.reset();
+        self.attitude.repeats.reset();
+        self.depth.rate.reset();
         self.note(
             Level::Warn,
             &format!("{why}: estimator and reference restarted, adaptation kept"),
@@ -322,151 +306,6 @@ impl Core {
         self.had_autopilot = true;
         self.start_gcs_check(wall, out);
         self.start_zero(out);
-    }
-
-    /// Ask the autopilot for its depth zero when DH_BARO_AP and a pressure source say so;
-    /// forget any zero of an earlier autopilot or setting.
-    pub(super) fn start_zero(&mut self, out: &mut Out) {
-        self.pilot.estimator_mut().set_autopilot_zero(None, None);
-        let instance = self.settings.depth_src.baro_instance();
-        self.zero = match (self.settings.baro_ap, instance, self.identity.autopilot()) {
-            (true, Some(n), Some(ap)) => Some(AutopilotZero::new(n, (ap.sysid, ap.compid))),
-            _ => None,
-        };
-        self.poll_zero(None, out);
-    }
-
-    /// The zero's requests due at vehicle time `t` (`None`: before any tick).
-    pub(super) fn poll_zero(&mut self, t: Option<f64>, out: &mut Out) {
-        let Some(z) = self.zero.as_mut() else {
-            return;
-        };
-        let mut msgs = Vec::new();
-        let event = z.poll(t, &mut msgs);
-        self.send_all(msgs, out);
-        if let Some(e) = event {
-            self.on_zero_event(e, out);
-        }
-    }
-
-    /// A ground pressure well above the zero in use (more than [`ZERO_JUMP_M`] of water) is
-    /// an autopilot that zeroed underwater — booted at depth, it calibrates where it is —
-    /// not the surface moving: the zero in use is kept (through reboots of the autopilot),
-    /// and the operator told once, until the autopilot's zero is near ours again. Returns
-    /// whether `hpa` was refused.
-    fn refuses_zero(
-        &mut self,
-        name: &str,
-        hpa: f64,
-        spec_grav: Option<f64>,
-        out: &mut Out,
-    ) -> bool {
-        let grav = spec_grav.unwrap_or(self.pilot.estimator().spec_grav());
-        let Some(kept) = self.kept_zero_hpa else {
-            self.kept_zero_hpa = Some(hpa);
-            return false;
-        };
-        let above_m = (hpa - kept) * 100.0 / (PA_PER_M_FRESH * grav);
-        if above_m <= ZERO_JUMP_M {
-            self.kept_zero_hpa = Some(hpa);
-            self.refused_zero = None;
-            return false;
-        }
-        self.pilot.estimator_mut().set_autopilot_ground(kept);
-        if self.refused_zero.replace(hpa).is_none() {
-            self.note(
-                Level::Warn,
-                &format!(
-                    "the autopilot zeroed its depth {above_m:.1} m down ({name} {kept:.1} -> {hpa:.1} hPa: booted underwater?): depthhold keeps {kept:.1} hPa, so its depth and the autopilot's differ by {above_m:.1} m"
-                ),
-                true,
-                out,
-            );
-        }
-        true
-    }
-
-    pub(super) fn on_zero_event(&mut self, event: ZeroEvent, out: &mut Out) {
-        let Some(name) = self.zero.as_ref().map(|z| z.ground_name().to_string()) else {
-            return;
-        };
-        match event {
-            ZeroEvent::Ground { zero, first } => {
-                if self.refuses_zero(&name, zero.surface_hpa, zero.spec_grav, out) {
-                    return;
-                }
-                let before = self.pilot.estimator().surface_hpa();
-                self.pilot
-                    .estimator_mut()
-                    .set_autopilot_zero(Some(zero.surface_hpa), zero.spec_grav);
-                let est = self.pilot.estimator();
-                let grav = est.spec_grav();
-                if first {
-                    let used = match est.zero_source() {
-                        Some(ZeroSource::Parameter) => format!(
-                            " (DH_SURF_PRESS {} hPa is used instead)",
-                            self.params.get(key::DH_SURF_PRESS)
-                        ),
-                        _ => String::new(),
-                    };
-                    self.note(
-                        Level::Info,
-                        &format!(
-                            "surface pressure calibrated: {:.2} hPa by the autopilot ({name}), specific gravity {}{used}",
-                            zero.surface_hpa,
-                            short(grav)
-                        ),
-                        true,
-                        out,
-                    );
-                } else if let Some(b) = before {
-                    let moved = (b - zero.surface_hpa) * 100.0 / (PA_PER_M_FRESH * grav);
-                    self.note(
-                        Level::Info,
-                        &format!(
-                            "the autopilot re-zeroed: {name} {:.2} hPa (depth {:+.1} cm)",
-                            zero.surface_hpa,
-                            100.0 * moved
-                        ),
-                        false,
-                        out,
-                    );
-                }
-            }
-            ZeroEvent::SpecGrav { zero, spec_grav } => {
-                // A refused ground pressure stays refused: the kept one goes with the new
-                // specific gravity.
-                let ground = if self.refused_zero.is_some() {
-                    self.kept_zero_hpa
-                } else {
-                    zero.map(|z| z.surface_hpa)
-                };
-                self.pilot
-                    .estimator_mut()
-                    .set_autopilot_zero(ground, Some(spec_grav));
-                let own = self.params.get(key::DH_SPEC_GRAV);
-                if (spec_grav / f64::from(own) - 1.0).abs() > SPEC_GRAV_WARN {
-                    self.note(
-                        Level::Warn,
-                        &format!(
-                            "the autopilot's BARO_SPEC_GRAV {} is used, not DH_SPEC_GRAV {own}: depths differ by {:.1} %; set BARO_SPEC_GRAV to the water's",
-                            short(spec_grav),
-                            100.0 * (f64::from(own) / spec_grav - 1.0)
-                        ),
-                        true,
-                        out,
-                    );
-                }
-            }
-            ZeroEvent::Absent => self.note(
-                Level::Warn,
-                &format!(
-                    "the autopilot did not tell its {name}: depth zero from our own calibration while disarmed (or DH_SURF_PRESS)"
-                ),
-                true,
-                out,
-            ),
-        }
     }
 
     pub(super) fn request_streams(&mut self, wall: f64, out: &mut Out) {
@@ -558,10 +397,4 @@ impl Core {
         self.gcs_check = Some(check);
         self.send_all(reqs, out);
     }
-}
-
-/// A specific gravity as a person writes it: 1.024, not 1.0240000486 (an f32 widened).
-fn short(v: f64) -> String {
-    let s = format!("{v:.4}");
-    s.trim_end_matches('0').trim_end_matches('.').to_string()
 }

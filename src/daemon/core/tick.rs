@@ -308,8 +308,8 @@ impl Core {
         if limit <= 0.0 {
             return false;
         }
-        let depth = self.depth_repeats.unchanged_for(t);
-        let attitude = self.attitude_repeats.unchanged_for(t);
+        let depth = self.depth.repeats.unchanged_for(t);
+        let attitude = self.attitude.repeats.unchanged_for(t);
         let frozen = depth > limit || attitude > limit;
         if frozen && !self.frozen_said {
             self.frozen_said = true;
@@ -333,7 +333,7 @@ impl Core {
     pub(super) fn wall_fresh(&self, wall: f64) -> bool {
         let timeout = self.wall_timeout();
         let fresh = |w: Option<f64>| w.is_some_and(|w| wall - w <= timeout);
-        fresh(self.attitude_wall) && fresh(self.depth_wall)
+        fresh(self.attitude.wall) && fresh(self.depth.wall)
     }
 
     /// Say when the dive rate in force is not the operator's DH_DZ_MAX — Lemma 1 lowered it
@@ -398,8 +398,8 @@ impl Core {
             self.ticks.set_rate(self.settings.rate_hz);
         }
         if old.rate_hz != self.settings.rate_hz || old.depth_src != self.settings.depth_src {
-            self.attitude_rate.reset();
-            self.depth_rate.reset();
+            self.attitude.rate.reset();
+            self.depth.rate.reset();
             self.request_streams(wall, out);
         } else if self.settings.ranges && !old.ranges && self.identity.autopilot().is_some() {
             let mut msgs = Vec::new();
@@ -408,9 +408,7 @@ impl Core {
             self.send_all(msgs, out);
         }
         if old.baro_ap != self.settings.baro_ap || old.depth_src != self.settings.depth_src {
-            // Another sensor's zero: nothing kept from the last one.
-            self.kept_zero_hpa = None;
-            self.start_zero(out);
+            self.restart_zero(out);
         }
         if self.trim_under(&old) && !self.trim_on() {
             self.restore_trimmed(wall, out);
