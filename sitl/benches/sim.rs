@@ -41,7 +41,7 @@ fn run_600_s_pid() -> f64 {
         .rms_m
 }
 
-/// The 600 s dive, timed alone: the scenario is read outside the timed run, so the
+/// The 600 s dive, timed alone: the scenario is read outside the timed run, so the
 /// figure is the closed loop and its record (what `sim --json` reports as `wall_s`) plus the
 /// metrics. 20 000× real time is 30 ms.
 #[divan::bench(sample_count = 30)]
@@ -60,4 +60,27 @@ fn write_600_s_dive_csv(bencher: divan::Bencher) {
         let mut out = std::io::sink();
         sim::write_csv(&mut out, divan::black_box(&run.rows)).expect("write");
     });
+}
+
+/// The 600 s dive with its CSV formatted on another thread while it flies (what
+/// `depthhold-sitl sim` does): against `run_600_s_dive`, what the CSV adds to the flight.
+#[divan::bench(sample_count = 30)]
+fn run_600_s_dive_with_csv(bencher: divan::Bencher) {
+    bencher
+        .with_inputs(|| scenario_named("realistic-dive"))
+        .bench_local_refs(|s| {
+            let (run, csv) =
+                sim::run_with_csv(divan::black_box(s), &s.control.params).expect("run");
+            (run.metrics.rms_m, csv.len())
+        });
+}
+
+/// The 600 s dive's six-panel PNG (1400 × 1860 px), drawn and encoded to a file: what the
+/// plot adds to `depthhold-sitl sim` (drawn beside the CSV's writing).
+#[divan::bench(sample_count = 20)]
+fn plot_600_s_dive(bencher: divan::Bencher) {
+    let run = sim::run(&scenario_named("realistic-dive")).expect("run");
+    let dir = tempfile::tempdir().expect("temp dir");
+    let png = dir.path().join("dive.png");
+    bencher.bench_local(|| sim::plot_run(divan::black_box(&run), &png).expect("plot"));
 }

@@ -11,7 +11,7 @@ use depthhold_sitl::demo::{self, DemoConfig, status::StatusLine};
 use depthhold_sitl::sim::{self, SimRun, report};
 use depthhold_vehicle::scenario::Scenario;
 use depthhold_vehicle::serve::{JsonConfig, JsonPhysics, Sitl, SitlConfig};
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write as _};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -284,19 +284,36 @@ fn with_law(params: &ParamStore, law: Law) -> Result<ParamStore> {
     Ok(p)
 }
 
-fn write_outputs(run: &SimRun, out: &Path, stem: &str, plot: bool) -> Result<Vec<PathBuf>> {
+/// The run's CSV (`text`, when it was formatted during the flight: `sim::run_with_csv`) and,
+/// with `plot`, its PNG, drawn on another thread meanwhile.
+fn write_outputs(
+    run: &SimRun,
+    text: Option<&[u8]>,
+    out: &Path,
+    stem: &str,
+    plot: bool,
+) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let csv = out.join(format!("{stem}.csv"));
-    let file = std::fs::File::create(&csv).with_context(|| csv.display().to_string())?;
-    let mut w = std::io::BufWriter::new(file);
-    sim::write_csv(&mut w, &run.rows).with_context(|| csv.display().to_string())?;
-    let mut written = vec![csv];
-    if plot {
-        let png = out.join(format!("{stem}.png"));
-        sim::plot_run(run, &png)?;
-        written.push(png);
-    }
-    Ok(written)
+    let png = out.join(format!("{stem}.png"));
+    std::thread::scope(|s| {
+        let drawn = plot.then(|| s.spawn(|| sim::plot_run(run, &png)));
+        let file = std::fs::File::create(&csv).with_context(|| csv.display().to_string())?;
+        let mut w = std::io::BufWriter::new(file);
+        match text {
+            Some(text) => w.write_all(text).and_then(|()| w.flush()),
+            None => sim::write_csv(&mut w, &run.rows).and_then(|()| w.flush()),
+        }
+        .with_context(|| csv.display().to_string())?;
+        let mut written = vec![csv.clone()];
+        if let Some(drawn) = drawn {
+            drawn
+                .join()
+                .map_err(|_| anyhow::anyhow!("{}: the plot failed", png.display()))??;
+            written.push(png.clone());
+        }
+        Ok(written)
+    })
 }
 
 fn cmd_modes(a: &ModesArgs) -> Result<()> {
@@ -355,7 +372,7 @@ fn cmd_sim(a: &SimArgs) -> Result<()> {
             let params = with_law(&scenario.control.params, law)?;
             let run = sim::run_with(&scenario, &params)?;
             let stem = format!("{}-{}", scenario.name, sim::law_name(law));
-            write_outputs(&run, &a.out, &stem, !a.no_plot)?;
+            write_outputs(&run, None, &a.out, &stem, !a.no_plot)?;
             runs.push(run);
         }
         println!(
@@ -383,8 +400,8 @@ fn cmd_sim(a: &SimArgs) -> Result<()> {
         }
         return Ok(());
     }
-    let run = sim::run(&scenario)?;
-    let written = write_outputs(&run, &a.out, &scenario.name, !a.no_plot)?;
+    let (run, text) = sim::run_with_csv(&scenario, &scenario.control.params)?;
+    let written = write_outputs(&run, Some(&text), &a.out, &scenario.name, !a.no_plot)?;
     println!("{}", report::summary(&run));
     let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     println!("  wrote {}", names.join(", "));

@@ -62,6 +62,8 @@ pub enum SimError {
         max = MAX_TICKS
     )]
     TooLong { ticks: f64 },
+    #[error("the CSV formatter failed")]
+    Formatter,
 }
 
 /// The most ticks a run records: 4.32 M rows (1.3 GB), a day at 50 Hz.
@@ -148,6 +150,30 @@ pub fn run(scenario: &Scenario) -> Result<SimRun, SimError> {
 
 /// Fly `scenario` with `params` in place of its own daemon parameters.
 pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimError> {
+    fly(scenario, params, None)
+}
+
+/// [`run_with`], and the run's CSV (the bytes [`write_csv`] writes), formatted on another
+/// thread while the flight goes on, so that a long run's CSV costs hardly more than its flight.
+pub fn run_with_csv(
+    scenario: &Scenario,
+    params: &ParamStore,
+) -> Result<(SimRun, Vec<u8>), SimError> {
+    let (tap, rows) = std::sync::mpsc::channel();
+    std::thread::scope(|s| {
+        let formatter = s.spawn(move || record::CsvFormatter::run(&rows));
+        let run = fly(scenario, params, Some(tap));
+        // The formatter only pushes bytes; a panic there is a bug, reported as one.
+        let csv = formatter.join().map_err(|_| SimError::Formatter)?;
+        Ok((run?, csv))
+    })
+}
+
+fn fly(
+    scenario: &Scenario,
+    params: &ParamStore,
+    tap: Option<std::sync::mpsc::Sender<Vec<Row>>>,
+) -> Result<SimRun, SimError> {
     let wall = Instant::now();
     let vehicle = &scenario.vehicle;
     let rate = scenario
@@ -191,6 +217,9 @@ pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimE
     }
     let ticks = ticks as u64;
     let mut record = Recorder::new(ticks as usize + 1);
+    if let Some(tap) = tap {
+        record = record.tapped(tap);
+    }
     let mut diverged = false;
     let z0 = plant.state().depth();
     for k in 0..=ticks {

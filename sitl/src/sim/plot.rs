@@ -153,18 +153,33 @@ fn draw_panel<DB: DrawingBackend>(
         .bold_line_style(RGBColor(205, 205, 205))
         .draw()
         .map_err(|e| e.to_string())?;
+    let (columns, rows) = chart.plotting_area().dim_in_pixel();
+    let pixel_y = (y1 - y0) / f64::from(rows.max(1));
     for line in &panel.lines {
         let style = ShapeStyle::from(&line.color).stroke_width(line.width);
         let color = line.color;
         let width = line.width;
-        let points = line.points.iter().copied().filter(|p| p.1.is_finite());
+        let points = thin(line.points, t0, t1, f64::from(columns.max(1)));
         let anno = if line.dashed {
             chart
                 .draw_series(DashedLineSeries::new(points, 8, 6, style))
                 .map_err(|e| e.to_string())?
         } else {
+            // A solid line `width` pixels thick as that many one-pixel lines a pixel apart:
+            // plotters draws a thick line as a polygon with mitred joins, whose spikes at a
+            // noisy record's sharp turns run out of the chart (and cost most of the drawing).
+            let thin_style = ShapeStyle::from(&line.color).stroke_width(1);
+            for k in 1..width {
+                let dy = f64::from(k) * pixel_y;
+                chart
+                    .draw_series(LineSeries::new(
+                        points.iter().map(|&(x, y)| (x, y + dy)),
+                        thin_style,
+                    ))
+                    .map_err(|e| e.to_string())?;
+            }
             chart
-                .draw_series(LineSeries::new(points, style))
+                .draw_series(LineSeries::new(points, thin_style))
                 .map_err(|e| e.to_string())?
         };
         if !line.label.is_empty() {
@@ -187,6 +202,43 @@ fn draw_panel<DB: DrawingBackend>(
             .map_err(|e| e.to_string())?;
     }
     Ok(())
+}
+
+/// The points of a line as a chart `columns` pixels wide over `t0..t1` draws them: a run of
+/// consecutive points in one pixel column becomes its first, lowest, highest and last point,
+/// in the order they came, which covers the same pixels as the whole run (a 600 s record at
+/// 50 Hz is 30 000 points on 1 300 columns; a thick line is a polygon per segment). Points
+/// with a non-finite value are left out.
+fn thin(points: &[(f64, f64)], t0: f64, t1: f64, columns: f64) -> Vec<(f64, f64)> {
+    let scale = columns / (t1 - t0).max(1e-9);
+    let column = |x: f64| ((x - t0) * scale).floor();
+    let mut out = Vec::with_capacity(points.len().min(4 * columns as usize + 4));
+    let finite: Vec<usize> = (0..points.len())
+        .filter(|&i| points[i].1.is_finite())
+        .collect();
+    let mut start = 0;
+    while start < finite.len() {
+        let col = column(points[finite[start]].0);
+        let mut end = start + 1;
+        while end < finite.len() && column(points[finite[end]].0) == col {
+            end += 1;
+        }
+        let run = &finite[start..end];
+        let by_y = |a: &&usize, b: &&usize| points[**a].1.total_cmp(&points[**b].1);
+        let lo = *run.iter().min_by(by_y).unwrap_or(&run[0]);
+        let hi = *run.iter().max_by(by_y).unwrap_or(&run[0]);
+        let mut keep = [run[0], lo.min(hi), lo.max(hi), run[run.len() - 1]];
+        keep.sort_unstable();
+        let mut last = None;
+        for i in keep {
+            if last != Some(i) {
+                out.push(points[i]);
+                last = Some(i);
+            }
+        }
+        start = end;
+    }
+    out
 }
 
 fn series(run: &SimRun, f: impl Fn(&super::Row) -> f64) -> Vec<(f64, f64)> {
@@ -510,4 +562,49 @@ fn lines_of<'a>(runs: &[SimRun], data: &'a [Vec<(f64, f64)>], with_metrics: bool
             points: pts,
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::thin;
+
+    #[test]
+    fn thinning_keeps_each_columns_extremes_in_order() {
+        // 1 000 points of a sine over 10 columns: at most 4 per column, the extremes kept.
+        let points: Vec<(f64, f64)> = (0..1000)
+            .map(|i| {
+                let x = f64::from(i) / 100.0;
+                (x, (7.0 * x).sin())
+            })
+            .collect();
+        let thinned = thin(&points, 0.0, 10.0, 10.0);
+        assert!(thinned.len() <= 40, "{}", thinned.len());
+        assert!(thinned.windows(2).all(|w| w[0].0 <= w[1].0), "in order");
+        for col in 0..10 {
+            let inside = |p: &&(f64, f64)| p.0.floor() as i32 == col;
+            let all: Vec<f64> = points.iter().filter(inside).map(|p| p.1).collect();
+            let kept: Vec<f64> = thinned.iter().filter(inside).map(|p| p.1).collect();
+            let max = |v: &[f64]| v.iter().copied().fold(f64::MIN, f64::max);
+            let min = |v: &[f64]| v.iter().copied().fold(f64::MAX, f64::min);
+            assert_eq!(max(&all), max(&kept), "column {col}");
+            assert_eq!(min(&all), min(&kept), "column {col}");
+        }
+        assert_eq!(thinned.first(), points.first());
+        assert_eq!(thinned.last(), points.last());
+    }
+
+    #[test]
+    fn thinning_drops_non_finite_values_and_keeps_a_sparse_line() {
+        let points = [
+            (0.0, 1.0),
+            (0.5, f64::NAN),
+            (3.0, 2.0),
+            (9.0, f64::INFINITY),
+            (9.5, 3.0),
+        ];
+        assert_eq!(
+            thin(&points, 0.0, 10.0, 1000.0),
+            vec![(0.0, 1.0), (3.0, 2.0), (9.5, 3.0)]
+        );
+    }
 }

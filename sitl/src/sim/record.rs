@@ -127,7 +127,13 @@ impl Row {
 pub(crate) struct Recorder {
     rows: Vec<Row>,
     arriving: Option<mpsc::Receiver<Vec<Row>>>,
+    /// Where a copy of every [`TAP_ROWS`] new rows goes as they are recorded (the CSV's
+    /// formatter, on the other core: [`CsvFormatter`]), and how many have gone.
+    tap: Option<(mpsc::Sender<Vec<Row>>, usize)>,
 }
+
+/// Rows a tap is sent at a time (600 kB).
+const TAP_ROWS: usize = 2048;
 
 /// Records smaller than this are filled directly.
 const HELPER_BYTES: usize = 1 << 20;
@@ -143,6 +149,7 @@ impl Recorder {
             return Self {
                 rows: Vec::with_capacity(capacity),
                 arriving: None,
+                tap: None,
             };
         }
         let (sender, arriving) = mpsc::sync_channel(1);
@@ -161,6 +168,22 @@ impl Recorder {
         Self {
             rows: Vec::with_capacity(FIRST_ROWS.min(capacity)),
             arriving: spawned.ok().map(|_| arriving),
+            tap: None,
+        }
+    }
+
+    /// Send a copy of the rows to `tap` as they are recorded, [`TAP_ROWS`] at a time, the
+    /// last ones by [`Self::into_rows`].
+    pub(crate) fn tapped(mut self, tap: mpsc::Sender<Vec<Row>>) -> Self {
+        self.tap = Some((tap, 0));
+        self
+    }
+
+    fn send_tap(&mut self) {
+        if let Some((tap, sent)) = &mut self.tap {
+            // A formatter that has gone (it failed) only loses its CSV, not the run.
+            let _ = tap.send(self.rows[*sent..].to_vec());
+            *sent = self.rows.len();
         }
     }
 
@@ -179,9 +202,23 @@ impl Recorder {
             }
         }
         self.rows.push(row);
+        if self
+            .tap
+            .as_ref()
+            .is_some_and(|(_, sent)| self.rows.len() - sent >= TAP_ROWS)
+        {
+            self.send_tap();
+        }
     }
 
-    pub(crate) fn into_rows(self) -> Vec<Row> {
+    pub(crate) fn into_rows(mut self) -> Vec<Row> {
+        if self
+            .tap
+            .as_ref()
+            .is_some_and(|(_, sent)| self.rows.len() > *sent)
+        {
+            self.send_tap();
+        }
         self.rows
     }
 }
@@ -208,15 +245,40 @@ pub fn write_csv(out: &mut impl Write, rows: &[Row]) -> io::Result<()> {
     }
 }
 
+/// The CSV of a record formatted while it is recorded: the rows a [`Recorder`]'s tap sends,
+/// formatted on a thread of their own as they come (the bytes of [`write_csv`], header and
+/// all, once the tap's sender is gone).
+pub(crate) struct CsvFormatter;
+
+impl CsvFormatter {
+    /// Format what arrives on `rows` until its senders are gone.
+    pub(crate) fn run(rows: &mpsc::Receiver<Vec<Row>>) -> Vec<u8> {
+        let mut text = Vec::new();
+        text.extend_from_slice(CSV_HEADER.as_bytes());
+        text.push(b'\n');
+        for chunk in rows {
+            format_rows_into(&mut text, &chunk);
+        }
+        text
+    }
+}
+
 /// Below this many rows the record is formatted on one thread.
 const PARALLEL_ROWS: usize = 4096;
 
 /// The CSV lines of `rows`.
 fn format_rows(rows: &[Row]) -> Vec<u8> {
+    let mut text = Vec::new();
+    format_rows_into(&mut text, rows);
+    text
+}
+
+/// The CSV lines of `rows`, after what `text` holds.
+fn format_rows_into(text: &mut Vec<u8>, rows: &[Row]) {
     let deg = f64::to_degrees;
-    let mut text = Vec::with_capacity(rows.len() * 320);
+    text.reserve(rows.len() * 320);
     for r in rows {
-        push_fixed(&mut text, r.t, 4);
+        push_fixed(text, r.t, 4);
         for v in [
             r.z,
             r.z_d,
@@ -236,25 +298,24 @@ fn format_rows(rows: &[Row]) -> Vec<u8> {
             r.thrust,
         ] {
             text.push(b',');
-            push_fixed(&mut text, v, 6);
+            push_fixed(text, v, 6);
         }
         text.extend_from_slice(if r.saturated { b",1," } else { b",0," });
-        push_fixed(&mut text, r.adaptive_moment, 6);
+        push_fixed(text, r.adaptive_moment, 6);
         for th in &r.theta_hat {
             text.push(b',');
-            push_fixed(&mut text, *th, 6);
+            push_fixed(text, *th, 6);
         }
         text.push(b',');
-        push_fixed(&mut text, r.d_hat, 6);
+        push_fixed(text, r.d_hat, 6);
         text.push(b',');
-        push_fixed(&mut text, r.x, 4);
+        push_fixed(text, r.x, 4);
         text.push(b',');
         if r.seafloor.is_finite() {
-            push_fixed(&mut text, r.seafloor, 4);
+            push_fixed(text, r.seafloor, 4);
         }
         text.push(b'\n');
     }
-    text
 }
 
 #[cfg(test)]
@@ -291,6 +352,30 @@ mod tests {
             let rows = recorder.into_rows();
             assert_eq!(rows.len(), pushed);
             assert!(rows.iter().enumerate().all(|(k, r)| *r == row(k)));
+        }
+    }
+
+    /// The CSV formatted from a tapped record while it fills is the CSV of the whole record:
+    /// the same bytes, for a record shorter than a tap, one of several taps (with the helper's
+    /// memory arriving mid-way) and one of an exact multiple of a tap.
+    #[test]
+    fn a_tapped_record_formats_to_the_bytes_of_write_csv() {
+        for pushed in [5, 3 * TAP_ROWS + 17, 4 * TAP_ROWS] {
+            let (tap, arriving) = mpsc::channel();
+            let formatter = std::thread::spawn(move || CsvFormatter::run(&arriving));
+            let mut recorder = Recorder::new(pushed).tapped(tap);
+            for k in 0..pushed {
+                recorder.push(Row {
+                    seafloor: if k % 2 == 0 { 30.0 } else { f64::NAN },
+                    ..row(k)
+                });
+            }
+            let rows = recorder.into_rows();
+            let streamed = formatter.join().unwrap();
+            let mut whole = Vec::new();
+            write_csv(&mut whole, &rows).unwrap();
+            assert_eq!(streamed.len(), whole.len(), "{pushed} rows");
+            assert!(streamed == whole, "{pushed} rows: the bytes differ");
         }
     }
 }
