@@ -6,9 +6,7 @@
 //! them. Every wait is bounded (by [`LIMIT`] of wall time: a daemon that never answers).
 
 use crate::{LIMIT, SURFACE_HPA};
-use depthhold::link::dialect::{
-    self as apm, MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, MavType,
-};
+use depthhold::link::dialect::{self as apm, MavCmd, MavMessage, MavResult, MavState};
 use depthhold::link::frame::{FrameEncoder, decode_datagram};
 use depthhold::link::messages::{self, header};
 use depthhold::link::{MavHeader, MavlinkVersion};
@@ -108,13 +106,7 @@ impl FakeVehicle {
                             let ms = st.time_boot_ms;
                             let mut msgs = Vec::new();
                             if n % 50 == 1 {
-                                msgs.push(messages::heartbeat(
-                                    MavType::MAV_TYPE_SUBMARINE,
-                                    MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                    if st.armed { MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED } else { MavModeFlag::empty() },
-                                    19,
-                                    MavState::MAV_STATE_STANDBY,
-                                ));
+                                msgs.push(crate::ardusub_heartbeat(st.armed, MavState::MAV_STATE_STANDBY));
                             }
                             if !st.silent {
                                 msgs.push(MavMessage::SCALED_PRESSURE2(apm::SCALED_PRESSURE2_DATA {

@@ -23,9 +23,7 @@ use depthhold::link::param_server::ParamServer;
 use depthhold::params::key;
 use depthhold::params::{ParamStore, file};
 use mavlink::Message;
-use mavlink::dialects::ardupilotmega::{
-    self as apm, MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, MavType,
-};
+use mavlink::dialects::ardupilotmega::{self as apm, MavCmd, MavMessage, MavResult, MavState};
 use std::path::Path;
 use std::sync::OnceLock;
 
@@ -58,19 +56,7 @@ fn live() -> &'static Live {
         };
         let mut ap = messages::header(1, messages::AUTOPILOT_COMPID);
         let mut out = Out::default();
-        let heartbeat = |armed: bool| {
-            messages::heartbeat(
-                MavType::MAV_TYPE_SUBMARINE,
-                MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
-                if armed {
-                    MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED
-                } else {
-                    MavModeFlag::empty()
-                },
-                19,
-                MavState::MAV_STATE_ACTIVE,
-            )
-        };
+        let heartbeat = |armed: bool| crate::ardusub_heartbeat(armed, MavState::MAV_STATE_ACTIVE);
         // The autopilot's answers to what the daemon sent: its barometer's zero for the
         // parameter reads, an ACCEPTED for each command (the stream-rate requests).
         let answers = |out: &mut Out| -> Vec<MavMessage> {

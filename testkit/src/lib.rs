@@ -6,7 +6,7 @@
 //! - [`fuzz`]: the daemon's fuzz entry points (`fuzz/` runs them under cargo-afl) and
 //!   [`fuzz::replay_corpus`], which the tests use to replay the corpora on stable Rust;
 //! - [`daemon_bin`]: the `depthhold` binary a test runs as a child process;
-//! - [`report`], [`rms`], [`SURFACE_HPA`], [`LIMIT`].
+//! - [`ardusub_heartbeat`], [`report`], [`rms`], [`SURFACE_HPA`], [`LIMIT`].
 //!
 //! It depends on the daemon's library only (not on the simulated vehicle nor the lab), so that
 //! the daemon's own tests can use it and `cargo tree -p depthhold` stays free of the lab's
@@ -17,6 +17,8 @@
 pub mod autopilot;
 pub mod fuzz;
 
+use depthhold::link::dialect::{MavAutopilot, MavMessage, MavModeFlag, MavState, MavType};
+use depthhold::link::messages;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -28,6 +30,22 @@ pub const LIMIT: Duration = Duration::from_secs(20);
 /// autopilot and of the SITL, and what tests that start under water give the daemon as
 /// DH_SURF_PRESS, as an operator would after a dive-start.
 pub const SURFACE_HPA: f64 = 1013.25;
+
+/// ArduSub's HEARTBEAT: a submarine of the ArduPilot autopilot in custom mode 19 (ArduSub's
+/// MANUAL), armed or not, in `state`.
+pub fn ardusub_heartbeat(armed: bool, state: MavState) -> MavMessage {
+    messages::heartbeat(
+        MavType::MAV_TYPE_SUBMARINE,
+        MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        if armed {
+            MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED
+        } else {
+            MavModeFlag::empty()
+        },
+        19,
+        state,
+    )
+}
 
 /// A line for the CI log even from a passing test: straight to the process's stderr, which
 /// the test harness does not capture (it captures `eprintln!`). For measured figures, counts

@@ -173,15 +173,8 @@ impl Rig {
     fn heartbeat(&mut self, armed: bool) {
         self.armed = Some(armed);
         self.next_heartbeat_ms = self.ms + 1000;
-        self.msg(messages::heartbeat(
-            MavType::MAV_TYPE_SUBMARINE,
-            MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
-            if armed {
-                MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED
-            } else {
-                MavModeFlag::empty()
-            },
-            19,
+        self.msg(depthhold_testkit::ardusub_heartbeat(
+            armed,
             MavState::MAV_STATE_STANDBY,
         ));
     }
