@@ -62,16 +62,18 @@ fn write_600_s_dive_csv(bencher: divan::Bencher) {
     });
 }
 
-/// The 600 s dive with its CSV formatted on another thread while it flies (what
-/// `depthhold-sitl sim` does): against `run_600_s_dive`, what the CSV adds to the flight.
+/// The 600 s dive with its CSV formatted and written (to a sink) on another thread while it
+/// flies, as `depthhold-sitl sim` does: against `run_600_s_dive`, what the CSV adds to the
+/// flight.
 #[divan::bench(sample_count = 30)]
 fn run_600_s_dive_with_csv(bencher: divan::Bencher) {
     bencher
         .with_inputs(|| scenario_named("realistic-dive"))
         .bench_local_refs(|s| {
-            let (run, csv) =
-                sim::run_with_csv(divan::black_box(s), &s.control.params).expect("run");
-            (run.metrics.rms_m, csv.len())
+            let run =
+                sim::run_with_csv(divan::black_box(s), &s.control.params, &mut std::io::sink())
+                    .expect("run");
+            run.metrics.rms_m
         });
 }
 

@@ -284,15 +284,8 @@ fn with_law(params: &ParamStore, law: Law) -> Result<ParamStore> {
     Ok(p)
 }
 
-/// The run's CSV (`text`, when it was formatted during the flight: `sim::run_with_csv`) and,
-/// with `plot`, its PNG, drawn on another thread meanwhile.
-fn write_outputs(
-    run: &SimRun,
-    text: Option<&[u8]>,
-    out: &Path,
-    stem: &str,
-    plot: bool,
-) -> Result<Vec<PathBuf>> {
+/// The run's CSV and, with `plot`, its PNG, drawn on another thread meanwhile.
+fn write_outputs(run: &SimRun, out: &Path, stem: &str, plot: bool) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let csv = out.join(format!("{stem}.csv"));
     let png = out.join(format!("{stem}.png"));
@@ -300,20 +293,49 @@ fn write_outputs(
         let drawn = plot.then(|| s.spawn(|| sim::plot_run(run, &png)));
         let file = std::fs::File::create(&csv).with_context(|| csv.display().to_string())?;
         let mut w = std::io::BufWriter::new(file);
-        match text {
-            Some(text) => w.write_all(text).and_then(|()| w.flush()),
-            None => sim::write_csv(&mut w, &run.rows).and_then(|()| w.flush()),
-        }
-        .with_context(|| csv.display().to_string())?;
+        sim::write_csv(&mut w, &run.rows)
+            .and_then(|()| w.flush())
+            .with_context(|| csv.display().to_string())?;
         let mut written = vec![csv.clone()];
         if let Some(drawn) = drawn {
-            drawn
-                .join()
-                .map_err(|_| anyhow::anyhow!("{}: the plot failed", png.display()))??;
+            join_plot(drawn, &png)?;
             written.push(png.clone());
         }
         Ok(written)
     })
+}
+
+/// A run whose CSV is written while it flies (`sim::run_with_csv`), then its PNG. A run that
+/// fails takes its partial CSV with it.
+fn fly_with_outputs(scenario: &Scenario, out: &Path, plot: bool) -> Result<(SimRun, Vec<PathBuf>)> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let csv = out.join(format!("{}.csv", scenario.name));
+    let file = std::fs::File::create(&csv).with_context(|| csv.display().to_string())?;
+    let run = match sim::run_with_csv(scenario, &scenario.control.params, &mut &file) {
+        Ok(run) => run,
+        Err(e) => {
+            drop(file);
+            let _ = std::fs::remove_file(&csv);
+            return Err(e).with_context(|| csv.display().to_string());
+        }
+    };
+    let mut written = vec![csv];
+    if plot {
+        let png = out.join(format!("{}.png", scenario.name));
+        sim::plot_run(&run, &png)?;
+        written.push(png);
+    }
+    Ok((run, written))
+}
+
+fn join_plot(
+    drawn: std::thread::ScopedJoinHandle<'_, Result<(), sim::PlotError>>,
+    png: &Path,
+) -> Result<()> {
+    drawn
+        .join()
+        .map_err(|_| anyhow::anyhow!("{}: the plot failed", png.display()))??;
+    Ok(())
 }
 
 fn cmd_modes(a: &ModesArgs) -> Result<()> {
@@ -372,7 +394,7 @@ fn cmd_sim(a: &SimArgs) -> Result<()> {
             let params = with_law(&scenario.control.params, law)?;
             let run = sim::run_with(&scenario, &params)?;
             let stem = format!("{}-{}", scenario.name, sim::law_name(law));
-            write_outputs(&run, None, &a.out, &stem, !a.no_plot)?;
+            write_outputs(&run, &a.out, &stem, !a.no_plot)?;
             runs.push(run);
         }
         println!(
@@ -400,8 +422,7 @@ fn cmd_sim(a: &SimArgs) -> Result<()> {
         }
         return Ok(());
     }
-    let (run, text) = sim::run_with_csv(&scenario, &scenario.control.params)?;
-    let written = write_outputs(&run, Some(&text), &a.out, &scenario.name, !a.no_plot)?;
+    let (run, written) = fly_with_outputs(&scenario, &a.out, !a.no_plot)?;
     println!("{}", report::summary(&run));
     let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     println!("  wrote {}", names.join(", "));

@@ -40,6 +40,7 @@ use depthhold::params::ParamStore;
 use depthhold_vehicle::plant::{ActuatorCommand, PlantError};
 use depthhold_vehicle::scenario::{ReferenceSpec, Scenario};
 use depthhold_vehicle::sensors::SensorError;
+use std::io::Write;
 use std::time::Instant;
 
 /// Depth error (m) beyond which a run counts as diverged and stops.
@@ -62,8 +63,8 @@ pub enum SimError {
         max = MAX_TICKS
     )]
     TooLong { ticks: f64 },
-    #[error("the CSV formatter failed")]
-    Formatter,
+    #[error("CSV: {0}")]
+    Csv(std::io::Error),
 }
 
 /// The most ticks a run records: 4.32 M rows (1.3 GB), a day at 50 Hz.
@@ -153,19 +154,24 @@ pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimE
     fly(scenario, params, None)
 }
 
-/// [`run_with`], and the run's CSV (the bytes [`write_csv`] writes), formatted on another
-/// thread while the flight goes on, so that a long run's CSV costs hardly more than its flight.
+/// [`run_with`], its CSV (the bytes [`write_csv`] writes) written to `out` on another thread
+/// while the flight goes on, so that a long run's CSV costs hardly more than its flight. A
+/// run that fails leaves what was written so far.
 pub fn run_with_csv(
     scenario: &Scenario,
     params: &ParamStore,
-) -> Result<(SimRun, Vec<u8>), SimError> {
+    out: &mut (impl Write + Send),
+) -> Result<SimRun, SimError> {
     let (tap, rows) = std::sync::mpsc::channel();
     std::thread::scope(|s| {
-        let formatter = s.spawn(move || record::CsvFormatter::run(&rows));
+        let writer = s.spawn(move || record::CsvFormatter::run(&rows, out));
         let run = fly(scenario, params, Some(tap));
-        // The formatter only pushes bytes; a panic there is a bug, reported as one.
-        let csv = formatter.join().map_err(|_| SimError::Formatter)?;
-        Ok((run?, csv))
+        // The writer only formats and writes; a panic there is a bug, reported as one.
+        writer
+            .join()
+            .map_err(|_| SimError::Csv(std::io::Error::other("the CSV writer failed")))?
+            .map_err(SimError::Csv)?;
+        run
     })
 }
 

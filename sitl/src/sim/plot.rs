@@ -280,27 +280,62 @@ pub(crate) fn draw_page(
     register_font_once()?;
     let fail = draw_err(path);
     let height = TITLE_HEIGHT + PANEL_HEIGHT * panels.len() as u32;
-    let root = BitMapBackend::new(path, (WIDTH, height)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
-    let (head, body) = root.split_vertically(TITLE_HEIGHT);
-    head.draw(&Text::new(
-        title.to_string(),
-        (20, 8),
-        (FAMILY, 22).into_font().color(&BLACK),
-    ))
-    .map_err(|e| fail(e.to_string()))?;
-    head.draw(&Text::new(
-        subtitle.to_string(),
-        (20, 36),
-        (FAMILY, 15).into_font().color(&GREY),
-    ))
-    .map_err(|e| fail(e.to_string()))?;
-    let areas = body.split_evenly((panels.len(), 1));
-    for (area, panel) in areas.iter().zip(panels) {
-        draw_panel(area, panel, 0.0, t1.max(1e-3)).map_err(&fail)?;
+    // White RGB rows: the title's, then each panel's, drawn on a backend of their own so that
+    // the panels draw on two threads at once.
+    let row_bytes = 3 * WIDTH as usize;
+    let mut pixels = vec![255u8; row_bytes * height as usize];
+    let (head_px, body_px) = pixels.split_at_mut(row_bytes * TITLE_HEIGHT as usize);
+    {
+        let head = BitMapBackend::with_buffer(head_px, (WIDTH, TITLE_HEIGHT)).into_drawing_area();
+        head.draw(&Text::new(
+            title.to_string(),
+            (20, 8),
+            (FAMILY, 22).into_font().color(&BLACK),
+        ))
+        .map_err(|e| fail(e.to_string()))?;
+        head.draw(&Text::new(
+            subtitle.to_string(),
+            (20, 36),
+            (FAMILY, 15).into_font().color(&GREY),
+        ))
+        .map_err(|e| fail(e.to_string()))?;
+        head.present().map_err(|e| fail(e.to_string()))?;
     }
-    root.present().map_err(|e| fail(e.to_string()))?;
-    Ok(())
+    // Every other panel to each thread (the busy panels, noisy records, are the lower ones).
+    let (mut even, mut odd): (Vec<_>, Vec<_>) = body_px
+        .chunks_mut(row_bytes * PANEL_HEIGHT as usize)
+        .zip(panels)
+        .enumerate()
+        .partition(|(i, _)| i % 2 == 0);
+    let draw = |jobs: &mut [(usize, (&mut [u8], &Panel<'_>))]| -> Result<(), String> {
+        for (_, (px, panel)) in jobs {
+            let area = BitMapBackend::with_buffer(px, (WIDTH, PANEL_HEIGHT)).into_drawing_area();
+            draw_panel(&area, panel, 0.0, t1.max(1e-3))?;
+            area.present().map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    };
+    let (a, b) = std::thread::scope(|s| {
+        let later = s.spawn(|| draw(&mut odd));
+        (draw(&mut even), later.join())
+    });
+    a.map_err(&fail)?;
+    b.map_err(|_| fail("a panel's drawing failed".into()))?
+        .map_err(&fail)?;
+    write_png(path, &pixels, WIDTH, height).map_err(fail)
+}
+
+/// `pixels` (RGB rows) as a PNG file, fast compression with the filter chosen per row (what
+/// plotters' own file backend writes).
+fn write_png(path: &Path, pixels: &[u8], width: u32, height: u32) -> Result<(), String> {
+    use image::ImageEncoder as _;
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    let file = std::fs::File::create(path).map_err(|e| e.to_string())?;
+    let mut out = std::io::BufWriter::new(file);
+    PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive)
+        .write_image(pixels, width, height, image::ColorType::Rgb8)
+        .map_err(|e| e.to_string())?;
+    std::io::Write::flush(&mut out).map_err(|e| e.to_string())
 }
 
 fn subtitle_of(run: &SimRun) -> String {

@@ -245,21 +245,23 @@ pub fn write_csv(out: &mut impl Write, rows: &[Row]) -> io::Result<()> {
     }
 }
 
-/// The CSV of a record formatted while it is recorded: the rows a [`Recorder`]'s tap sends,
-/// formatted on a thread of their own as they come (the bytes of [`write_csv`], header and
-/// all, once the tap's sender is gone).
+/// The CSV of a record written while it is recorded: the rows a [`Recorder`]'s tap sends,
+/// formatted and written to `out` on a thread of their own as they come (the bytes of
+/// [`write_csv`], header and all, once the tap's sender is gone), through one buffer of a
+/// tap's size.
 pub(crate) struct CsvFormatter;
 
 impl CsvFormatter {
-    /// Format what arrives on `rows` until its senders are gone.
-    pub(crate) fn run(rows: &mpsc::Receiver<Vec<Row>>) -> Vec<u8> {
+    /// Format and write what arrives on `rows` until its senders are gone.
+    pub(crate) fn run(rows: &mpsc::Receiver<Vec<Row>>, out: &mut impl Write) -> io::Result<()> {
+        writeln!(out, "{CSV_HEADER}")?;
         let mut text = Vec::new();
-        text.extend_from_slice(CSV_HEADER.as_bytes());
-        text.push(b'\n');
         for chunk in rows {
+            text.clear();
             format_rows_into(&mut text, &chunk);
+            out.write_all(&text)?;
         }
-        text
+        out.flush()
     }
 }
 
@@ -362,7 +364,10 @@ mod tests {
     fn a_tapped_record_formats_to_the_bytes_of_write_csv() {
         for pushed in [5, 3 * TAP_ROWS + 17, 4 * TAP_ROWS] {
             let (tap, arriving) = mpsc::channel();
-            let formatter = std::thread::spawn(move || CsvFormatter::run(&arriving));
+            let formatter = std::thread::spawn(move || {
+                let mut text = Vec::new();
+                CsvFormatter::run(&arriving, &mut text).map(|()| text)
+            });
             let mut recorder = Recorder::new(pushed).tapped(tap);
             for k in 0..pushed {
                 recorder.push(Row {
@@ -371,7 +376,7 @@ mod tests {
                 });
             }
             let rows = recorder.into_rows();
-            let streamed = formatter.join().unwrap();
+            let streamed = formatter.join().unwrap().unwrap();
             let mut whole = Vec::new();
             write_csv(&mut whole, &rows).unwrap();
             assert_eq!(streamed.len(), whole.len(), "{pushed} rows");
