@@ -59,12 +59,17 @@ fn wrong_vehicle() -> Vec<(String, f32)> {
     out
 }
 
-/// The NPS AUV II scenario the identification and the holds fly (x10, seed 3): its plant and
-/// sensors (the daemon makes the reference).
+/// The NPS AUV II scenario the identification and the holds fly (seed 3): its plant and
+/// sensors (the daemon makes the reference). At ×4: the SITL keeps its pace by the wall clock,
+/// so a loaded machine's 10 ms stall is a tenth of a second of the vehicle's at ×10 — in the
+/// manoeuvre the fits read and in the sine flown after them (a run beside two busy loops
+/// identified a model that flew the sine at 16.5 cm where the same test had given 3.2 cm).
+const SPEEDUP: f64 = 4.0;
+
 fn nps_sitl() -> SitlConfig {
     SitlConfig {
         listen: std::net::SocketAddr::from(([127, 0, 0, 1], 0)),
-        speedup: 10.0,
+        speedup: SPEEDUP,
         scenario: Some(root().join("scenarios/nps-auv2-sine.toml")),
         seed: Some(3),
         ..SitlConfig::default()
@@ -120,7 +125,7 @@ fn fly_manoeuvre(rig: &mut Rig, phase_s: f64) -> bool {
         ended(r) || r.sim_time() > t1 + 3.0 * phase_s + 20.0
     });
     let texts = rig.all_texts().replace(" DH: ", " ");
-    // 15 s more (1.5 s of wall at x10): the daemon's log, flushed every wall second, then
+    // 15 s more (4 s of wall at x4): the daemon's log, flushed every wall second, then
     // holds the manoeuvre's end.
     let t2 = rig.sim_time();
     rig.record_until(t2 + 15.0);
@@ -192,9 +197,9 @@ fn identified(
 
 /// A fresh SITL and daemon on the wrong model, engaged, the manoeuvre flown and its log
 /// fitted: the rig, whether the manoeuvre completed, and the fit. A fit that fails is said and
-/// flown once more from the start: on a loaded machine a stall at x10 is seconds of vehicle
-/// time with the fins late (CI once: m_q's restoring term came out of the wrong sign), and
-/// the longest wall gap of each manoeuvre is printed to tell.
+/// flown once more from the start: on a loaded machine a stall at a speed-up is a long time
+/// of the vehicle's with the fins late (CI once, at x10: m_q's restoring term came out of the
+/// wrong sign), and the longest wall gap of each manoeuvre is printed to tell.
 fn identified_afresh(start: &[(String, f32)]) -> (Rig, bool, depthhold::ident::Identified) {
     let mut failed = None;
     for attempt in 1..=2 {
@@ -353,7 +358,7 @@ fn identified_on_the_nps_auv2_from_remus_parameters_it_holds_as_the_true_ones_do
     let mut rig = engaged(nps_sitl(), &parm(&root().join("../params/nps-auv2.parm")));
     let (rms_true, gap_true) = sine_rms(&mut rig, 5.0);
     report(&format!(
-        "identify: 10 + 5 sin 0.1 t through the SITL at x10: identified {:.2} cm, \
+        "identify: 10 + 5 sin 0.1 t through the SITL at x{SPEEDUP}: identified {:.2} cm, \
          hand-entered {:.2} cm (longest wall gaps between ticks {:.1} / {:.1} ms)",
         rms_loaded * 100.0,
         rms_true * 100.0,

@@ -6,7 +6,7 @@
 //! types are shared with the demo's plot (`crate::demo`).
 
 use super::{SimRun, law_name};
-use depthhold::control::Target;
+use depthhold::control::{N_PHI, Target};
 use depthhold::params::table::PHI_TERMS;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
@@ -374,39 +374,64 @@ pub fn plot_run(run: &SimRun, path: &Path) -> Result<(), PlotError> {
     }
     let t1 = run.rows.last().map_or(0.0, |r| r.t);
     let deg = f64::to_degrees;
-    let z = series(run, |r| r.z);
-    let z_d = series(run, |r| r.z_d);
-    let z_target = series(run, |r| r.z_target);
-    let err = series(run, |r| r.error());
     let band = run.metrics.settle_band_m;
     let band_hi = constant(run, band);
     let band_lo = constant(run, -band);
-    let theta = series(run, |r| deg(r.theta));
-    let theta_d = series(run, |r| deg(r.theta_d));
-    let stern = series(run, |r| deg(r.stern));
-    let stern_cmd = series(run, |r| deg(r.stern_cmd));
     let lim_hi = constant(run, deg(run.fin_max_rad));
     let lim_lo = constant(run, -deg(run.fin_max_rad));
-    let moment = series(run, |r| r.adaptive_moment);
     let first = run.rows[0].theta_hat;
     // The Θ̂ terms that moved, largest change first (at most six, for a legible legend).
-    let mut moved: Vec<(usize, f64)> = (0..first.len())
-        .map(|i| {
-            let change = run
-                .rows
-                .iter()
-                .map(|r| (r.theta_hat[i] - first[i]).abs())
-                .fold(0.0, f64::max);
-            (i, change)
-        })
+    let mut change = [0.0_f64; N_PHI];
+    for r in &run.rows {
+        for (c, (th, th0)) in change.iter_mut().zip(r.theta_hat.iter().zip(&first)) {
+            *c = c.max((th - th0).abs());
+        }
+    }
+    let mut moved: Vec<(usize, f64)> = change
+        .into_iter()
+        .enumerate()
         .filter(|(_, c)| *c > 1e-9)
         .collect();
     moved.sort_by(|a, b| b.1.total_cmp(&a.1));
     moved.truncate(6);
-    let theta_hat: Vec<(usize, Vec<(f64, f64)>)> = moved
+    // Every line in one pass over the record (one pass a line read it 15 times: 9 MB for a
+    // 600 s run at 50 Hz).
+    let n = run.rows.len();
+    let mut lines: [Vec<(f64, f64)>; 9] = std::array::from_fn(|_| Vec::with_capacity(n));
+    let mut theta_hat: Vec<(usize, Vec<(f64, f64)>)> = moved
         .iter()
-        .map(|&(i, _)| (i, series(run, |r| r.theta_hat[i] - first[i])))
+        .map(|&(i, _)| (i, Vec::with_capacity(n)))
         .collect();
+    for r in &run.rows {
+        let values = [
+            r.z,
+            r.z_d,
+            r.z_target,
+            r.error(),
+            deg(r.theta),
+            deg(r.theta_d),
+            deg(r.stern),
+            deg(r.stern_cmd),
+            r.adaptive_moment,
+        ];
+        for (line, v) in lines.iter_mut().zip(values) {
+            line.push((r.t, v));
+        }
+        for (i, pts) in &mut theta_hat {
+            pts.push((r.t, r.theta_hat[*i] - first[*i]));
+        }
+    }
+    let [
+        z,
+        z_d,
+        z_target,
+        err,
+        theta,
+        theta_d,
+        stern,
+        stern_cmd,
+        moment,
+    ] = lines;
 
     let seafloor = seafloor_of(run);
     let mut depth_lines = vec![line("true depth z", BLUE_, 2, false, &z)];

@@ -161,8 +161,6 @@ impl Core {
         }
     }
 
-    /// Vehicle time restarted (reboot, or another autopilot): estimator and reference start
-    /// again, Θ̂ is kept; an engaged hold becomes a telemetry failsafe until data is good.
     /// How old (vehicle s) a sample closing a tick is, when it comes out of a backlog, and
     /// whether it came fast (after the stall's gap, or back to back): the daemon or its link
     /// stalled, and the samples buffered meanwhile arrive older than DH_FS_TIMEOUT by the
@@ -211,6 +209,8 @@ impl Core {
         }
     }
 
+    /// Vehicle time restarted (reboot, or another autopilot): estimator and reference start
+    /// again, Θ̂ is kept; an engaged hold becomes a telemetry failsafe until data is good.
     pub(super) fn vehicle_restarted(&mut self, wall: f64, why: &str, out: &mut Out) {
         self.tick_anchor = None;
         self.backlog = None;
