@@ -305,20 +305,27 @@ fn write_outputs(run: &SimRun, out: &Path, stem: &str, plot: bool) -> Result<Vec
     })
 }
 
-/// A run whose CSV is written while it flies (`sim::run_with_csv`), then its PNG. A run that
-/// fails takes its partial CSV with it.
+/// A run whose CSV is written while it flies (`sim::run_with_csv`), then its PNG. The CSV is
+/// written beside its name and renamed once whole: a run that fails leaves the last good
+/// CSV of that name as it was.
 fn fly_with_outputs(scenario: &Scenario, out: &Path, plot: bool) -> Result<(SimRun, Vec<PathBuf>)> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let csv = out.join(format!("{}.csv", scenario.name));
-    let file = std::fs::File::create(&csv).with_context(|| csv.display().to_string())?;
-    let run = match sim::run_with_csv(scenario, &scenario.control.params, &mut &file) {
+    let partial = out.join(format!(".{}.csv.partial", scenario.name));
+    let file = std::fs::File::create(&partial).with_context(|| partial.display().to_string())?;
+    let flown = sim::run_with_csv(scenario, &scenario.control.params, &mut &file);
+    drop(file);
+    let run = match flown {
         Ok(run) => run,
         Err(e) => {
-            drop(file);
-            let _ = std::fs::remove_file(&csv);
-            return Err(e).with_context(|| csv.display().to_string());
+            let _ = std::fs::remove_file(&partial);
+            return Err(match e {
+                sim::SimError::Csv(_) => anyhow::Error::new(e).context(csv.display().to_string()),
+                other => other.into(),
+            });
         }
     };
+    std::fs::rename(&partial, &csv).with_context(|| csv.display().to_string())?;
     let mut written = vec![csv];
     if plot {
         let png = out.join(format!("{}.png", scenario.name));

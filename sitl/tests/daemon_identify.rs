@@ -121,7 +121,9 @@ fn fly_manoeuvre(rig: &mut Rig, phase_s: f64) -> bool {
         t.matches("identification").count() > before + 1
             && (t.contains("identification done") || t.contains("identification aborted"))
     };
-    rig.wait_until("the manoeuvre's end", Duration::from_secs(120), |r| {
+    // Six times the wall time the manoeuvre takes at SPEEDUP, and at least 120 s.
+    let limit = Duration::from_secs_f64((6.0 * (3.0 * phase_s + 20.0) / SPEEDUP).max(120.0));
+    rig.wait_until("the manoeuvre's end", limit, |r| {
         ended(r) || r.sim_time() > t1 + 3.0 * phase_s + 20.0
     });
     let texts = rig.all_texts().replace(" DH: ", " ");

@@ -251,17 +251,23 @@ impl Pace {
             self.anchor = Some((wall, t));
             return;
         };
-        let span = wall - w0;
-        if span >= PACE_WINDOW {
-            let p = (t - t0) / span;
-            self.pace = if p.is_finite() && p >= PACE_MIN {
-                p.min(PACE_MAX)
-            } else {
-                1.0
-            };
-            self.anchor = Some((wall, t));
-            self.measured = true;
+        if wall - w0 >= PACE_WINDOW {
+            self.measure(w0, t0, wall, t);
         }
+    }
+
+    /// The pace from `(w0, t0)` to `(wall, t)` (wall and vehicle times), taken whatever the
+    /// span (a window shorter than [`PACE_WINDOW`] when nothing better is known); the next
+    /// window starts there.
+    pub fn measure(&mut self, w0: f64, t0: f64, wall: f64, t: f64) {
+        let p = (t - t0) / (wall - w0);
+        self.pace = if p.is_finite() && p >= PACE_MIN {
+            p.min(PACE_MAX)
+        } else {
+            1.0
+        };
+        self.anchor = Some((wall, t));
+        self.measured = true;
     }
 
     /// A window has been measured (until then [`Self::get`] is 1 by default, not measured).

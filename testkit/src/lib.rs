@@ -63,11 +63,11 @@ pub fn rms(v: impl IntoIterator<Item = f64>) -> f64 {
     (s / n.max(1) as f64).sqrt()
 }
 
-/// The `depthhold` binary: `DEPTHHOLD_BIN` when set (`tests/run` points it at the one that
-/// `cargo test --workspace` builds before it runs any test), else the one beside the running
-/// test's build profile (`target/<profile>/depthhold`, which `cargo test` of the daemon's
-/// package builds), built first if missing (the other packages' tests do not build it by
-/// themselves).
+/// The `depthhold` binary, for the tests of the packages other than the daemon's (which use
+/// `env!("CARGO_BIN_EXE_depthhold")`): `DEPTHHOLD_BIN` when set (`tests/run` points it at the
+/// one that `cargo test --workspace` builds before it runs any test), else this build
+/// profile's, built first (`cargo build` is a no-op when it is up to date: another package's
+/// tests do not build the daemon's binary by themselves, and an old one must not be run).
 pub fn daemon_bin() -> PathBuf {
     if let Some(bin) = std::env::var_os("DEPTHHOLD_BIN") {
         let bin = PathBuf::from(bin);
@@ -82,9 +82,6 @@ pub fn daemon_bin() -> PathBuf {
         .expect("a test binary under target/<profile>/deps")
         .to_path_buf();
     let bin = profile_dir.join("depthhold");
-    if bin.exists() {
-        return bin;
-    }
     let release = profile_dir.file_name().is_some_and(|n| n == "release");
     let mut cmd = std::process::Command::new(env!("CARGO"));
     cmd.args([

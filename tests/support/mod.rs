@@ -1,10 +1,14 @@
 //! The rigs of this package's integration tests: the shared ones come from
-//! `depthhold-testkit` (the scripted autopilot, the binary locator, `report`); what only these
-//! tests use is here.
+//! `depthhold-testkit` (the scripted autopilot, `report`); what only these tests use is here.
 
 pub use depthhold_testkit::autopilot::{FakeVehicle, param_set, statustext, value_of};
-pub use depthhold_testkit::{LIMIT, daemon_bin, report};
-use std::path::Path;
+pub use depthhold_testkit::{LIMIT, report};
+use std::path::{Path, PathBuf};
+
+/// The `depthhold` binary of this build (the one `cargo test` built for these tests).
+pub fn daemon_bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_depthhold"))
+}
 
 /// A temporary directory for one test.
 pub fn tempdir() -> tempfile::TempDir {

@@ -156,29 +156,32 @@ pub fn run_with(scenario: &Scenario, params: &ParamStore) -> Result<SimRun, SimE
 
 /// [`run_with`], its CSV (the bytes [`write_csv`] writes) written to `out` on another thread
 /// while the flight goes on, so that a long run's CSV costs hardly more than its flight. A
-/// run that fails leaves what was written so far.
+/// run that fails leaves a partial CSV in `out` (the caller discards it).
 pub fn run_with_csv(
     scenario: &Scenario,
     params: &ParamStore,
     out: &mut (impl Write + Send),
 ) -> Result<SimRun, SimError> {
-    let (tap, rows) = std::sync::mpsc::channel();
+    // A few taps in flight at most: a slow disk holds the flight back rather than a second
+    // copy of the record piling up in the queue.
+    let (tap, rows) = std::sync::mpsc::sync_channel(4);
     std::thread::scope(|s| {
         let writer = s.spawn(move || record::CsvFormatter::run(&rows, out));
         let run = fly(scenario, params, Some(tap));
         // The writer only formats and writes; a panic there is a bug, reported as one.
-        writer
+        let written = writer
             .join()
-            .map_err(|_| SimError::Csv(std::io::Error::other("the CSV writer failed")))?
-            .map_err(SimError::Csv)?;
-        run
+            .map_err(|_| SimError::Csv(std::io::Error::other("the CSV writer failed")));
+        let run = run?;
+        written?.map_err(SimError::Csv)?;
+        Ok(run)
     })
 }
 
 fn fly(
     scenario: &Scenario,
     params: &ParamStore,
-    tap: Option<std::sync::mpsc::Sender<Vec<Row>>>,
+    tap: Option<std::sync::mpsc::SyncSender<Vec<Row>>>,
 ) -> Result<SimRun, SimError> {
     let wall = Instant::now();
     let vehicle = &scenario.vehicle;

@@ -165,9 +165,11 @@ fn draw_panel<DB: DrawingBackend>(
                 .draw_series(DashedLineSeries::new(points, 8, 6, style))
                 .map_err(|e| e.to_string())?
         } else {
-            // A solid line `width` pixels thick as that many one-pixel lines a pixel apart:
-            // plotters draws a thick line as a polygon with mitred joins, whose spikes at a
-            // noisy record's sharp turns run out of the chart (and cost most of the drawing).
+            // A solid line `width` pixels thick as that many one-pixel lines a pixel apart
+            // vertically (a steep stretch stays a pixel wide): plotters draws a thick line as a
+            // polygon with mitred joins, whose spikes at a noisy record's sharp turns run out
+            // of the chart (and cost most of the drawing). Dashed lines are smooth references
+            // and keep plotters' own.
             let thin_style = ShapeStyle::from(&line.color).stroke_width(1);
             for k in 1..width {
                 let dy = f64::from(k) * pixel_y;
@@ -208,7 +210,7 @@ fn draw_panel<DB: DrawingBackend>(
 /// consecutive points in one pixel column becomes its first, lowest, highest and last point,
 /// in the order they came, which covers the same pixels as the whole run (a 600 s record at
 /// 50 Hz is 30 000 points on 1 300 columns; a thick line is a polygon per segment). Points
-/// with a non-finite value are left out.
+/// whose value (y) is not finite are left out.
 fn thin(points: &[(f64, f64)], t0: f64, t1: f64, columns: f64) -> Vec<(f64, f64)> {
     let scale = columns / (t1 - t0).max(1e-9);
     let column = |x: f64| ((x - t0) * scale).floor();

@@ -129,7 +129,7 @@ pub(crate) struct Recorder {
     arriving: Option<mpsc::Receiver<Vec<Row>>>,
     /// Where a copy of every [`TAP_ROWS`] new rows goes as they are recorded (the CSV's
     /// formatter, on the other core: [`CsvFormatter`]), and how many have gone.
-    tap: Option<(mpsc::Sender<Vec<Row>>, usize)>,
+    tap: Option<(mpsc::SyncSender<Vec<Row>>, usize)>,
 }
 
 /// Rows a tap is sent at a time (600 kB).
@@ -174,7 +174,7 @@ impl Recorder {
 
     /// Send a copy of the rows to `tap` as they are recorded, [`TAP_ROWS`] at a time, the
     /// last ones by [`Self::into_rows`].
-    pub(crate) fn tapped(mut self, tap: mpsc::Sender<Vec<Row>>) -> Self {
+    pub(crate) fn tapped(mut self, tap: mpsc::SyncSender<Vec<Row>>) -> Self {
         self.tap = Some((tap, 0));
         self
     }
@@ -363,7 +363,7 @@ mod tests {
     #[test]
     fn a_tapped_record_formats_to_the_bytes_of_write_csv() {
         for pushed in [5, 3 * TAP_ROWS + 17, 4 * TAP_ROWS] {
-            let (tap, arriving) = mpsc::channel();
+            let (tap, arriving) = mpsc::sync_channel(4);
             let formatter = std::thread::spawn(move || {
                 let mut text = Vec::new();
                 CsvFormatter::run(&arriving, &mut text).map(|()| text)

@@ -20,17 +20,14 @@ impl Core {
                     self.check_rate(wall, 0, "ATTITUDE", rate, out);
                 }
                 let closes = self.ticks.closes(t);
-                let skip = if closes {
-                    self.backlog_age(t, wall, prev_wall)
-                } else {
-                    None
-                };
+                let stale = self.backlog_age(t, wall, prev_wall);
                 // The pace is measured on samples as they come, not on a backlog's (its first
-                // sample would read slow, the rest fast, for a window each).
-                if skip.is_none() && self.backlog.is_none() {
+                // sample would read slow, the rest fast, for a window each), whether or not
+                // they close a tick (a stream faster than DH_RATE_HZ).
+                if stale.is_none() && self.backlog.is_none() {
                     self.pace.sample(wall, t);
                 }
-                match skip {
+                match stale.filter(|_| closes) {
                     Some((age, fast)) => {
                         let b = self.backlog.get_or_insert(Backlog {
                             skipped: 0,
@@ -43,7 +40,7 @@ impl Core {
                         b.slow = !fast;
                     }
                     None if closes => {
-                        self.end_backlog(out);
+                        self.end_backlog(t, wall, out);
                         self.tick(t, wall, out);
                         self.tick_anchor = Some((t, wall, self.pace.get()));
                     }
@@ -171,13 +168,19 @@ impl Core {
     /// twice the pace; a second in a row ends it. No command is made on those: the tick waits
     /// for the newest. Samples that come at their usual spacing are never skipped, however
     /// late, but for that one (the vehicle's clock slowed or paused: the next tick
-    /// re-anchors).
+    /// re-anchors). A backlog lasts at most DH_FS_TIMEOUT of wall time (a queue drains in
+    /// milliseconds; samples still "late" by then are a vehicle clock that slowed by more
+    /// than the pace anchored before, each after a "gap": the hold must not stop ticking).
     fn backlog_age(&self, t: f64, wall: f64, prev_wall: Option<f64>) -> Option<(f64, bool)> {
         let (t0, w0, pace) = self.tick_anchor?;
         let pace = pace.max(1e-3);
         let timeout = self.settings.fs_timeout;
         let age = t0 + (wall - w0) * pace - t;
-        if age <= timeout {
+        let overlong = self
+            .backlog
+            .as_ref()
+            .is_some_and(|b| wall - b.first.1 > timeout);
+        if age <= timeout || overlong {
             return None;
         }
         let since = prev_wall.map_or(f64::INFINITY, |p| wall - p);
@@ -191,21 +194,33 @@ impl Core {
         (fast || bridged).then_some((age, fast))
     }
 
-    /// A backlog ended: say how many ticks it skipped, once.
-    fn end_backlog(&mut self, out: &mut Out) {
+    /// A backlog ended at the sample of `t` received at `wall`: say how many ticks it
+    /// skipped, once. One that lasted beyond DH_FS_TIMEOUT of wall time was no queue but a
+    /// vehicle clock slower than the pace anchored (`backlog_age`): its samples measure the
+    /// pace there is.
+    fn end_backlog(&mut self, t: f64, wall: f64, out: &mut Out) {
         if let Some(Backlog {
-            skipped, oldest, ..
+            skipped,
+            oldest,
+            first,
+            ..
         }) = self.backlog.take()
         {
-            self.pace.restart_window();
-            self.note(
-                Level::Warn,
-                &format!(
+            let (t1, w1) = first;
+            let text = if wall - w1 > self.settings.fs_timeout {
+                let before = self.pace.get();
+                self.pace.measure(w1, t1, wall, t);
+                format!(
+                    "vehicle clock slower than measured (x{before:.1} -> x{:.1}): {skipped} control tick(s) skipped as late meanwhile",
+                    self.pace.get()
+                )
+            } else {
+                self.pace.restart_window();
+                format!(
                     "telemetry backlog after a stall: {skipped} control tick(s) skipped on samples up to {oldest:.1} s old; commanding from the newest"
-                ),
-                true,
-                out,
-            );
+                )
+            };
+            self.note(Level::Warn, &text, true, out);
         }
     }
 

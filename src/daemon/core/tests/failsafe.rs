@@ -319,6 +319,39 @@ fn a_stern_plane_that_does_not_answer_latches_neutral_with_the_propeller_stopped
     assert_eq!(r.core.state(), State::Failsafe(Failsafe::FinResponse));
 }
 
+/// The vehicle's clock falls from ×20 to ×0.5 (a SITL starved of its core): every sample
+/// comes 40 ms of wall time after the last, more than DH_FS_TIMEOUT at the pace measured (25
+/// ms), so each reads as the first after a stall. The hold does not stop ticking on them: the
+/// "backlog" ends after DH_FS_TIMEOUT of wall time, the pace is measured on its samples, said,
+/// and every tick runs from then on.
+#[test]
+fn a_vehicle_clock_that_slows_down_is_not_a_backlog_for_ever() {
+    let mut r = Rig::new(&[]);
+    r.wall_per_s = 0.05;
+    r.heartbeat(false);
+    r.steps(200, 0.0, 0.0);
+    r.heartbeat(true);
+    r.steps(1500, 10.0, 0.0);
+    assert_eq!(r.core.state(), State::Engaged);
+    r.wall_per_s = 2.0;
+    let before = r.rows.len();
+    r.steps(50, 10.0, 0.0); // 2 s of wall time
+    let first = r.rows.len() - before;
+    let before = r.rows.len();
+    r.steps(50, 10.0, 0.0);
+    let then = r.rows.len() - before;
+    assert!(first >= 30, "{first} of the first 50 ticks ran");
+    assert_eq!(then, 50, "every tick once the pace is known");
+    assert_eq!(r.core.state(), State::Engaged, "{:?}", r.texts());
+    let said: Vec<String> = r
+        .texts()
+        .into_iter()
+        .filter(|t| t.contains("vehicle clock slower"))
+        .collect();
+    assert_eq!(said.len(), 1, "{:?}", r.texts());
+    assert!(!r.texts().iter().any(|t| t.contains("backlog")));
+}
+
 /// The daemon stopped for 205 ms of wall time at ×20 (4.1 s of vehicle time; a SIGSTOP, a
 /// swapped-out process): the 205 samples buffered meanwhile arrive back to back. It does not
 /// command on the old ones — only the last half second's (DH_FS_TIMEOUT) run a tick — and
