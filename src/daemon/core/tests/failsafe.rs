@@ -319,13 +319,9 @@ fn a_stern_plane_that_does_not_answer_latches_neutral_with_the_propeller_stopped
     assert_eq!(r.core.state(), State::Failsafe(Failsafe::FinResponse));
 }
 
-/// The vehicle's clock falls from ×20 to ×0.5 (a SITL starved of its core): every sample
-/// comes 40 ms of wall time after the last, more than DH_FS_TIMEOUT at the pace measured (25
-/// ms), so each reads as the first after a stall. The hold does not stop ticking on them: the
-/// "backlog" ends after DH_FS_TIMEOUT of wall time, the pace is measured on its samples, said,
-/// and every tick runs from then on.
-#[test]
-fn a_vehicle_clock_that_slows_down_is_not_a_backlog_for_ever() {
+/// A rig beside a SITL at ×20, engaged at 10 m, after 1.5 s of wall time (the pace is
+/// measured over 1 s windows).
+fn engaged_at_x20() -> Rig {
     let mut r = Rig::new(&[]);
     r.wall_per_s = 0.05;
     r.heartbeat(false);
@@ -333,6 +329,17 @@ fn a_vehicle_clock_that_slows_down_is_not_a_backlog_for_ever() {
     r.heartbeat(true);
     r.steps(1500, 10.0, 0.0);
     assert_eq!(r.core.state(), State::Engaged);
+    r
+}
+
+/// The vehicle's clock falls from ×20 to ×0.5 (a SITL starved of its core): every sample
+/// comes 40 ms of wall time after the last, more than DH_FS_TIMEOUT at the pace measured (25
+/// ms), so each reads as the first after a stall. The hold does not stop ticking on them: the
+/// "backlog" ends after DH_FS_TIMEOUT of wall time, the pace is measured on its samples, said,
+/// and every tick runs from then on.
+#[test]
+fn a_vehicle_clock_that_slows_down_is_not_a_backlog_for_ever() {
+    let mut r = engaged_at_x20();
     r.wall_per_s = 2.0;
     let before = r.rows.len();
     r.steps(50, 10.0, 0.0); // 2 s of wall time
@@ -358,14 +365,7 @@ fn a_vehicle_clock_that_slows_down_is_not_a_backlog_for_ever() {
 /// says so once; at ×20 in steady flight nothing is skipped.
 #[test]
 fn after_a_stall_the_backlog_is_skipped_to_the_newest_samples() {
-    let mut r = Rig::new(&[]);
-    r.wall_per_s = 0.05;
-    r.heartbeat(false);
-    r.steps(200, 0.0, 0.0);
-    r.heartbeat(true);
-    // 1.5 s of wall time: the pace (×20) is measured over 1 s windows.
-    r.steps(1500, 10.0, 0.0);
-    assert_eq!(r.core.state(), State::Engaged);
+    let mut r = engaged_at_x20();
     let steady = r.rows.len();
     r.steps(100, 10.0, 0.0);
     assert_eq!(
