@@ -434,6 +434,18 @@ fn a_stern_plane_jammed_at_five_degrees_latches_a_failsafe_that_rises_on_buoyanc
     ));
     assert!(latched_at < 5.0, "{latched_at:.1} s");
     assert!(said(&rig, "DH_FS_FIN_S"), "{}", rig.all_texts());
+    // The share of the plane's moment the daemon's pitch model found missing: a jam, most.
+    let texts = rig.all_texts().replace("DH: ", "");
+    let missing: f64 = texts
+        .split(" % of its moment missing")
+        .next()
+        .and_then(|s| s.rsplit(' ').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no share said: {texts}"));
+    report(&format!(
+        "stern plane jammed at +5 deg: {missing:.0} % of its moment missing on the pitch model"
+    ));
+    assert!(missing > 50.0, "{missing} %");
     // Coasting a few metres along the jam while the propeller winds down (measured 3.0 m;
     // with the propeller on it was 43 m in 60 s), then rising on buoyancy.
     assert!(

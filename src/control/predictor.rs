@@ -21,6 +21,25 @@ pub struct PitchModel<'a> {
     pub regressor: Regressor,
 }
 
+impl PitchModel<'_> {
+    /// The pitch acceleration the model gives at `m` with the stern plane at `fin` (rad):
+    /// `q̇ = (ΦᵀΘ̂ + F_s u² δs) / m_q`. `None` when m_q is not positive, the regressor cannot
+    /// be evaluated on `m`, or the result is not finite.
+    pub fn q_dot(&self, m: &Measurement, fin: f64) -> Option<f64> {
+        if self.mq <= 0.0 {
+            return None;
+        }
+        let phi = self.regressor.evaluate(m).ok()?;
+        let moment: f64 = phi.iter().zip(self.theta_hat).map(|(a, b)| a * b).sum();
+        Some((moment + self.fs * m.u * m.u * fin) / self.mq).filter(|q| q.is_finite())
+    }
+
+    /// The stern plane's own part of [`Self::q_dot`] at `m` (rad/s²): `F_s u² δs / m_q`.
+    pub fn fin_q_dot(&self, m: &Measurement, fin: f64) -> f64 {
+        self.fs * m.u * m.u * fin / self.mq
+    }
+}
+
 /// Longest integration step (s).
 const STEP: f64 = 0.01;
 
@@ -42,11 +61,9 @@ pub fn predict(
     let (sf, cf) = m.phi.sin_cos();
     let mut x = *m;
     for k in 0..steps {
-        let Ok(phi) = model.regressor.evaluate(&x) else {
+        let Some(q_dot) = model.q_dot(&x, fin(k as f64 * h)) else {
             return x;
         };
-        let moment: f64 = phi.iter().zip(model.theta_hat).map(|(a, b)| a * b).sum();
-        let q_dot = (moment + model.fs * x.u * x.u * fin(k as f64 * h)) / model.mq;
         let theta_dot = x.q * cf - x.r * sf;
         // Midpoint in θ and q for the depth rate; Euler in q.
         let theta_mid = x.theta + 0.5 * h * theta_dot;

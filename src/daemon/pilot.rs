@@ -500,20 +500,25 @@ impl Pilot {
         };
     }
 
+    /// The backstepping law's pitch model as it stands: its m_q, F_s, regressor and Θ̂ (the
+    /// prior while the PID flies).
+    pub fn pitch_model(&self) -> PitchModel<'_> {
+        let cfg = self.depth.backstepping_config();
+        PitchModel {
+            mq: cfg.mq,
+            fs: cfg.fs,
+            theta_hat: self.depth.theta_hat(),
+            regressor: Regressor::new(cfg.phi_mask),
+        }
+    }
+
     /// `meas` (sampled at `t`) carried DH_LAG_S forward on the law's pitch model, driven by
     /// the commands in flight: the one of the tick `lag` before each instant.
     fn predicted(&self, t: f64, meas: &Measurement) -> Measurement {
         if self.lead <= 0.0 {
             return *meas;
         }
-        let cfg = self.depth.backstepping_config();
-        let model = PitchModel {
-            mq: cfg.mq,
-            fs: cfg.fs,
-            theta_hat: self.depth.theta_hat(),
-            regressor: Regressor::new(cfg.phi_mask),
-        };
-        predict(meas, &model, self.lead, |s| {
+        predict(meas, &self.pitch_model(), self.lead, |s| {
             self.in_flight.at(t + s - self.lead)
         })
     }

@@ -33,6 +33,11 @@
 use crate::params::key;
 use std::fmt;
 
+mod fin_check;
+
+use fin_check::FinRun;
+pub use fin_check::{FIN_AGAINST, FIN_MISSING, PitchAccel};
+
 /// Why the supervisor is in FAILSAFE.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Failsafe {
@@ -199,12 +204,12 @@ pub struct Inputs {
     pub fin_push: f64,
     /// Pitch rate q (rad/s, the law's frame); read only when `fresh && finite`.
     pub pitch_rate: f64,
+    /// The law's pitch model with the stern command in effect (the fin check's judge);
+    /// `None` without one.
+    pub pitch_model: Option<PitchAccel>,
     /// Altitude hold with no range for DH_FS_TIMEOUT.
     pub range_lost: bool,
 }
-
-/// The pitch rate (rad/s) against a stern plane at its limit that shows it does not act.
-pub const FIN_AGAINST: f64 = 0.5 * std::f64::consts::PI / 180.0;
 
 #[derive(Debug, Clone)]
 pub struct Supervisor {
@@ -215,9 +220,12 @@ pub struct Supervisor {
     good_since: Option<f64>,
     /// Vehicle time since which the depth has been off its reference beyond DH_FS_TRACK.
     off_track_since: Option<f64>,
-    /// Since when (vehicle time) and on which side the stern plane has been at its limit
-    /// with the pitch rate never turning that way.
-    fin_against: Option<(f64, f64)>,
+    /// The run of ticks the stern plane has been at its limit on one side with the pitch
+    /// rate never turning that way.
+    fin_against: Option<FinRun>,
+    /// The share of the plane's moment missing when the fin check last latched (`None`: the
+    /// pitch alone judged).
+    fin_missing: Option<f64>,
 }
 
 impl Supervisor {
@@ -229,6 +237,7 @@ impl Supervisor {
             good_since: None,
             off_track_since: None,
             fin_against: None,
+            fin_missing: None,
         }
     }
 
@@ -247,6 +256,12 @@ impl Supervisor {
     /// The latched failsafe waiting for DH_ENABLE to be toggled, if any.
     pub fn latch(&self) -> Option<Failsafe> {
         self.latch
+    }
+
+    /// The share of the stern plane's moment the pitch model found missing when the fin check
+    /// latched; `None` when the pitch alone judged (no model).
+    pub fn fin_missing(&self) -> Option<f64> {
+        self.fin_missing
     }
 
     /// The output of the current state.
@@ -353,8 +368,8 @@ impl Supervisor {
     }
 
     /// Whether an engaged hold has had its stern plane at its limit on one side for
-    /// DH_FS_FIN_S with the pitch turning against it by FIN_AGAINST all that time (judged at
-    /// ticks only).
+    /// DH_FS_FIN_S with the pitch turning against it by FIN_AGAINST all that time, and the
+    /// pitch model finds the plane's moment missing (judged at ticks only; `fin_check`).
     fn fin_against(&mut self, t: Option<f64>, i: &Inputs) -> bool {
         let Some(t) = t else {
             return false;
@@ -366,10 +381,17 @@ impl Supervisor {
             self.fin_against = None;
             return false;
         }
-        match self.fin_against {
-            Some((since, s)) if s == side => t - since >= self.limits.fin_s,
+        match &mut self.fin_against {
+            Some(run) if run.side == side => {
+                run.extend(t, i.pitch_model);
+                let jammed = run.jammed(t, i.pitch_rate, self.limits.fin_s);
+                if jammed {
+                    self.fin_missing = run.missing(i.pitch_rate);
+                }
+                jammed
+            }
             _ => {
-                self.fin_against = Some((t, side));
+                self.fin_against = Some(FinRun::start(t, side, i.pitch_rate, i.pitch_model));
                 false
             }
         }

@@ -229,7 +229,7 @@ daemon_table! {
     f DH_EST_JUMP = (98, 1.5, 0.02, 60.0, "s", "depth samples beyond the gate for this long are a real jump, not a glitch (meanwhile the depth is stale)"),
     f DH_FS_TRACK = (99, 2.0, 0.0, 100.0, "m", "engaged with the depth this far off its reference for DH_FS_TRACK_S latches FAILSAFE (surfacing); 0 = off"),
     f DH_FS_TRACK_S = (100, 3.0, 0.1, 600.0, "s", "how long the depth may be off its reference by DH_FS_TRACK"),
-    f DH_FS_FIN_S = (101, 2.0, 0.0, 60.0, "s", "the stern plane at its limit this long with the pitch turning against it latches FAILSAFE (jammed or disconnected: fins neutral, propeller stopped, rise on buoyancy); at its limit with the pitch steady is no jam; 0 = off"),
+    f DH_FS_FIN_S = (101, 2.0, 0.0, 60.0, "s", "the stern plane at its limit this long with the pitch turning against it and over half of its moment missing on the law's pitch model latches FAILSAFE (jammed or disconnected: fins neutral, propeller stopped, rise on buoyancy); a plane that gives its moment, too weak for the trim, is no jam; 0 = off"),
     f DH_LAG_S = (102, 0.0, -1.0, 1.0, "s", "the loop's delay from a telemetry sample to the fins acting on it: the laws run on the state and reference predicted that far ahead, over the commands still in flight; 0 = none, -1 = measured with TIMESYNC (no other negative value)"),
     // --- identification manoeuvre (`depthhold identify` fits its log) ---
     i DH_IDENT = (103, 0, 0, 1, "", "1 = fly the identification manoeuvre now (engaged, below DH_IDENT_MINZ): stern-plane, rudder and thrust relays, then back to the hold; the daemon sets it back to 0 when done or aborted"),

@@ -7,6 +7,7 @@ trim when the daemon is killed. Skipped, with the reason, without an ArduSub SIT
 
 import bisect
 import math
+import re
 import statistics
 import time
 
@@ -287,19 +288,25 @@ def test_ardusub_a_jammed_stern_plane_latches_the_fins_at_trim_and_the_propeller
     assert rig.physics.set("SIM_FIN_STUCK", 2) == 2
     jam = rig.physics.truth()["t"]
     # The STATUSTEXT comes in chunks: its first names the failsafe, a later one the parameter.
-    t_latch, _, text = g.text("FAILSAFE latched: stern plane", since=jam - 0.5)
-    _, _, why = g.text("DH_FS_FIN_S", since=t_latch)
+    t_latch, _, _ = g.text("FAILSAFE latched: stern plane", since=jam - 0.5)
+    g.text("DH_FS_FIN_S", since=t_latch)
     g.run_until(t_latch + 60)
     # Read after the run: the physics' truth log may not have reached the latch yet.
     z_latch = rig.physics.depth_at(t_latch)
     z_end = rig.physics.depth_at(t_latch + 59)
     deepest = max(rig.physics.depth_at(t_latch + 0.5 * k) for k in range(118))
     after = [r for r in servos if r[0] >= t_latch + 0.5]
-    print(f"\njammed at +5 deg: latched {t_latch - jam:.1f} s after ({text!r} {why!r}); depth "
+    # The share of the plane's moment the daemon's pitch model found missing (a jam: most).
+    said = " ".join(x[2].removeprefix("DH: ") for x in g.texts
+                    if x[1] == DAEMON and t_latch <= x[0] <= t_latch + 1)
+    share = re.search(r"(\d+) % of its moment missing", said)
+    print(f"\njammed at +5 deg: latched {t_latch - jam:.1f} s after, "
+          f"{share and share.group(1)} % of the moment missing; depth "
           f"{z_latch:.2f} m then, deepest {deepest:.2f} m, {z_end:.2f} m 59 s later; "
           f"{len(after)} SERVO_OUTPUT_RAW after, all at trim: "
           f"{all(r[1:] == (TRIM, TRIM, TRIM) for r in after)}")
     assert t_latch - jam < 5.0
+    assert share and int(share.group(1)) > 50, said
     assert len(after) > 100 and all(r[1:] == (TRIM, TRIM, TRIM) for r in after), after[:3]
     assert deepest < z_latch + 5.0
     assert z_end < z_latch - 1.0
@@ -497,4 +504,51 @@ def test_ardusub_holds_while_the_speed_is_changed_in_mid_hold(ardusub_rigs):
         assert worst < 0.03, figures
         assert abs(u - float(name)) < 0.05, figures
     # A latched failsafe is the hold's; a telemetry one can be the loaded machine's.
+    assert not [x for x in g.texts if x[0] >= t0 and "FAILSAFE latched" in x[2]], g.texts
+
+
+def test_ardusub_a_vehicle_too_heavy_for_its_speed_is_told_and_sped_up_without_a_latch(
+        ardusub_rigs):
+    """6 N heavy at 1.0 m/s behind the real ArduSub: the hold disengaged for 2 s while the
+    vehicle is made heavy and DH_U0 set to 1.0, then engaged again at 5 m. The stern plane at
+    its limit does not carry it: the nose turns against the plane for seconds, as behind a
+    jammed one, and the fin check (DH_FS_FIN_S 2 s, as shipped) finds the plane's moment on
+    its pitch model — no latch (before, fins neutral and the propeller stopped: it sank). The
+    daemon says the trim in numbers and, with DH_SPD_AUTO 1, flies faster (within DH_U_MAX)
+    and holds."""
+    rig = ardusub_rigs(params={"DH_SPD_AUTO": 1})
+    g = rig.gcs
+    t0 = rig.engage()
+    g.run_until(t0 + 60)
+    assert g.set_param("DH_ENABLE", 0) == 0
+    assert rig.physics.set("SIM_BUOYANCY", -6.0) == pytest.approx(-6.0)
+    assert g.set_param("DH_U0", 1.0) == 1.0
+    g.run_until(g.t + 2)
+    assert g.set_param("DH_ENABLE", 1) == 1
+    t1 = g.t
+    t_told, _, told = g.text("the stern plane trims at", since=t1, limit_s=120)
+    g.run_until(t_told + 150)
+    said = " ".join(x[2].removeprefix("DH: ") for x in g.texts if x[0] >= t_told - 1)
+    # The longest run of engaged ticks with the plane at its limit and the pitch turning
+    # against it by 0.5 deg/s (the fin check's premise; F_s < 0: a plane at +limit pushes
+    # the nose down).
+    run = longest = 0
+    for r in rig.ticks(until=g.t):
+        stern = float(r["stern_deg"])
+        against = (r["state"] == "ENGAGED" and float(r["t"]) >= t1 and abs(stern) >= 14.25
+                   and float(r["q_dps"]) * math.copysign(1, stern) >= 0.5)
+        run = run + 1 if against else 0
+        longest = max(longest, run)
+    zero = rig.zero(g.t - 60, g.t)
+    errors = rig.hold_errors(g.t - 60, g.t, zero)
+    rows = [r for r in rig.physics.rows() if g.t - 60 <= r["t"] <= g.t]
+    u = statistics.fmean(r["u"] for r in rows)
+    print(f"\n{told!r} {t_told - t1:.0f} s after engaging; the plane at its limit with the "
+          f"pitch against it for {longest / 50:.1f} s; last 60 s: RMS {100 * rms(errors):.2f} "
+          f"cm, worst {100 * max(map(abs, errors)):.2f} cm at {u:.3f} m/s")
+    assert longest >= 100, f"premise: {longest} ticks against the plane (DH_FS_FIN_S: 100)"
+    assert "at 1.00 m/s" in told and "raise DH_U0 to" in said and "DH_SPD_AUTO" in said, said
+    assert len(errors) >= 0.9 * 50 * 60, f"{len(errors)} ticks"
+    assert 1.15 < u <= 2.0, u
+    assert rms(errors) < 0.03
     assert not [x for x in g.texts if x[0] >= t0 and "FAILSAFE latched" in x[2]], g.texts

@@ -68,12 +68,11 @@ def test_the_speed_changed_in_mid_hold_keeps_the_depth(rigs):
 def test_a_vehicle_too_heavy_for_its_speed_is_told_and_dh_spd_auto_speeds_it_up(rigs):
     """6 N heavy at 1.0 m/s: the stern plane's travel does not carry it there. The daemon says
     so in numbers; with DH_SPD_AUTO 1 it raises the speed (within DH_U_MAX) and holds. The fin
-    check (DH_FS_FIN_S) is off: with the plane at its nose-up limit the nose still drops for
-    2 s — the pitch turning against the plane, as behind a jammed one — and it would latch
-    first (12 s after engaging, before the trim has settled for the envelope's judgement):
-    fins neutral, propeller stopped, and a heavy vehicle sinks. Telling the two apart needs
-    the pitch model (the pitch acceleration the fin should give against the one measured)."""
-    rig = rigs(depth=10.0, params={"DH_U0": 1.0, "DH_SPD_AUTO": 1, "DH_FS_FIN_S": 0})
+    check (DH_FS_FIN_S, 2 s as shipped) is on: the plane at its limit, the nose turns against
+    it for seconds, as behind a jammed plane, but the law's pitch model finds the plane's
+    moment there (a few % missing; a jam misses all of it), so it does not latch — latched, it
+    would stop the propeller and the heavy vehicle would sink."""
+    rig = rigs(depth=10.0, params={"DH_U0": 1.0, "DH_SPD_AUTO": 1})
     g = rig.gcs
     speeds = speed_recorder(g)
     assert g.set_param("SIM_BUOYANCY", -6.0, component=1) == -6.0
@@ -88,3 +87,4 @@ def test_a_vehicle_too_heavy_for_its_speed_is_told_and_dh_spd_auto_speeds_it_up(
     assert "at 1.00 m/s" in told and "raise DH_U0 to" in said and "DH_SPD_AUTO" in said, said
     assert 1.15 < speed <= 2.0, speed
     assert rms(held) < 0.03
+    assert not [x for x in g.texts if x[0] >= t0 and "FAILSAFE latched" in x[2]], g.texts

@@ -33,6 +33,7 @@ impl Core {
             depth_error: self.last_z_err,
             fin_push: 0.0,
             pitch_rate: f64::NAN,
+            pitch_model: None,
             range_lost: false,
         };
         let step = self.supervisor.step(None, &inputs);

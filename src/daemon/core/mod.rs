@@ -47,7 +47,9 @@ use super::provenance::{self, Provenance};
 use super::report::{TickRow, named_values};
 use super::setpoint::{self, SetPoint};
 use super::streams::StreamRequester;
-use super::supervisor::{Cause, Failsafe, Inputs, Limits, Output, State, Step, Supervisor};
+use super::supervisor::{
+    Cause, Failsafe, Inputs, Limits, Output, PitchAccel, State, Step, Supervisor,
+};
 use super::telemetry::{self, DepthSource, Sample};
 use crate::estimate::{Attitude, PA_PER_M_FRESH, VehicleState, ZeroSource};
 use crate::link::messages::{

@@ -47,6 +47,7 @@ impl Core {
             depth_error: self.last_z_err,
             fin_push: self.fin_push(),
             pitch_rate: state.map_or(f64::NAN, |s| s.attitude.q),
+            pitch_model: state.and_then(|s| self.pitch_accel(&s)),
             range_lost: self.pilot.range_lost(t),
         };
         self.last_state = state;
@@ -253,8 +254,14 @@ impl Core {
                 self.supervisor.limits().track_s
             ),
             Failsafe::FinResponse => format!(
-                "FAILSAFE latched: stern plane at its limit for {} s and the pitch turning against it (DH_FS_FIN_S: jammed?): fins neutral, propeller stopped, rising on buoyancy until DH_ENABLE is toggled",
-                self.supervisor.limits().fin_s
+                "FAILSAFE latched: stern plane at its limit for {} s and the pitch turning against it{} (DH_FS_FIN_S: jammed?): fins neutral, propeller stopped, rising on buoyancy until DH_ENABLE is toggled",
+                self.supervisor.limits().fin_s,
+                self.supervisor
+                    .fin_missing()
+                    .map_or(String::new(), |m| format!(
+                        ", {:.0} % of its moment missing",
+                        100.0 * m
+                    ))
             ),
             Failsafe::PitchLimit => format!(
                 "FAILSAFE latched: pitch {:.0} deg beyond DH_FS_PITCH {:.0} deg: surfacing until DH_ENABLE is toggled",
@@ -262,6 +269,17 @@ impl Core {
                 self.supervisor.limits().pitch_max.to_degrees()
             ),
         }
+    }
+
+    /// The law's pitch model at the state `s` with the stern command in effect (the last
+    /// tick's), for the fin check.
+    fn pitch_accel(&self, s: &VehicleState) -> Option<PitchAccel> {
+        let stern = self.last_row?.stern;
+        let model = self.pilot.pitch_model();
+        let m = s.measurement();
+        let expected = model.q_dot(&m, stern)?;
+        let fin = model.fin_q_dot(&m, stern);
+        fin.is_finite().then_some(PitchAccel { expected, fin })
     }
 
     /// The stern-plane command in effect (the last tick's) as the supervisor's `fin_push`: the

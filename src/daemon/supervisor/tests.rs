@@ -25,6 +25,7 @@ fn good() -> Inputs {
         depth_error: 0.0,
         fin_push: 0.0,
         pitch_rate: 0.0,
+        pitch_model: None,
         range_lost: false,
     }
 }

@@ -1,6 +1,7 @@
 //! Stale, frozen and stalled telemetry, the latched limits, the stern-plane check.
 
 use super::*;
+use crate::daemon::supervisor::FIN_AGAINST;
 
 #[test]
 fn telemetry_that_stops_goes_neutral_by_the_wall_clock_and_recovers_after_a_second() {
@@ -163,9 +164,16 @@ fn a_reading_that_stands_still_is_stale_and_comes_back_when_it_moves() {
 }
 
 /// Engaged at 10 m, level, with a 1° fin limit; then 4 s of the script's pitch `pitch_deg(t)`.
-/// The law asks for level pitch: a pitch off level puts the plane at its limit.
+/// The law asks for level pitch: a pitch off level puts the plane at its limit. The law's
+/// pitch model is the fins' moment alone (no regressor term), so a pitch turning against the
+/// plane is one the model does not explain (the vehicle's own moments judged:
+/// `a_plane_at_its_limit_against_a_moment_the_model_knows_…`).
 fn a_plane_at_its_limit(pitch_deg: impl Fn(f64) -> f64) -> Rig {
-    let mut r = Rig::new(&[("DH_FS_FIN_S", 2.0), ("DH_FIN_MAX", 1.0)]);
+    let mut r = Rig::new(&[
+        ("DH_FS_FIN_S", 2.0),
+        ("DH_FIN_MAX", 1.0),
+        ("DH_PHI_MASK", 0.0),
+    ]);
     r.boot();
     // At 10 m before arming, so the hold starts there (the surge model, from rest, has the
     // speed gate hold the depth it engaged at for the first seconds).
@@ -304,9 +312,9 @@ fn a_stern_plane_that_does_not_answer_latches_neutral_with_the_propeller_stopped
         "latched after {pushing} ticks at the limit (DH_FS_FIN_S 2 s = 100)"
     );
     assert!(
-        r.texts()
-            .iter()
-            .any(|t| t.contains("DH_FS_FIN_S") && t.contains("propeller stopped")),
+        r.texts().iter().any(|t| t.contains("DH_FS_FIN_S")
+            && t.contains("propeller stopped")
+            && t.contains("% of its moment missing")),
         "{:?}",
         r.texts()
     );
@@ -433,4 +441,99 @@ fn after_a_stall_the_backlog_is_skipped_to_the_newest_samples() {
     r.ms += 4_800;
     r.step(10.0, 0.0);
     assert_eq!(r.core.state(), State::Failsafe(Failsafe::Stale));
+}
+
+/// A vehicle with a nose-up moment of 2 N m that its model knows (DH_PHI_MASK: the cos θ cos φ
+/// term alone, DH_TH0_CTCP 2), more than its stern plane carries at its 5° limit (F_s U² δ =
+/// 1.27 N m at 1.54 m/s): flown by a pitch plant `m_q q̇ = M + F_s U² δs` with the plane at
+/// the command in effect, or jammed at neutral. Engaged at 10 m, level; a DVL measures the
+/// speed. Returns the rig after 6 s and the share of the moment missing it reported, if any.
+fn flown_against_a_moment(jammed: bool) -> Rig {
+    const U: f64 = 1.54;
+    const M: f64 = 2.0;
+    const MQ: f64 = 40.0;
+    let mut r = Rig::new(&[
+        ("DH_FS_FIN_S", 2.0),
+        ("DH_FIN_MAX", 5.0),
+        ("DH_PHI_MASK", 4096.0),
+        ("DH_TH0_CTCP", M as f32),
+        ("DH_MQ", MQ as f32),
+    ]);
+    let fs = f64::from(r.store.get(key::DH_FS));
+    let dvl = |r: &mut Rig, theta: f64| {
+        let ms = r.ms;
+        r.msg(MavMessage::LOCAL_POSITION_NED(
+            apm::LOCAL_POSITION_NED_DATA {
+                time_boot_ms: ms,
+                vx: (U * theta.cos()) as f32,
+                vz: (-U * theta.sin()) as f32,
+                z: 10.0,
+                ..apm::LOCAL_POSITION_NED_DATA::DEFAULT
+            },
+        ));
+    };
+    r.boot();
+    for _ in 0..100 {
+        r.step(10.0, 0.0);
+        dvl(&mut r, 0.0);
+    }
+    r.heartbeat(true);
+    for _ in 0..100 {
+        r.step(10.0, 0.0);
+        dvl(&mut r, 0.0);
+    }
+    assert_eq!(r.core.state(), State::Engaged);
+    let (mut theta, mut q) = (0.0_f64, 0.0_f64);
+    for _ in 0..300 {
+        let stern = match r.rows.last() {
+            Some(row) if !jammed && row.state == State::Engaged => row.stern,
+            _ => 0.0,
+        };
+        q += 0.02 * (M + fs * U * U * stern) / MQ;
+        theta += 0.02 * q;
+        r.step(10.0, theta);
+        dvl(&mut r, theta);
+    }
+    r
+}
+
+/// The pitch turns against the plane at its limit for longer than DH_FS_FIN_S in both
+/// flights; only the one whose plane gives none of the moment it is commanded latches (the
+/// heavy vehicle's case: a plane that works, too weak for the trim — the propeller stopped
+/// would sink it).
+#[test]
+fn a_plane_at_its_limit_against_a_moment_the_model_knows_is_no_jam_and_a_jammed_one_is() {
+    let working = flown_against_a_moment(false);
+    let pushing = working.rows[working.rows.len() - 200..]
+        .iter()
+        .filter(|row| row.stern.abs() >= 0.95 * 5f64.to_radians())
+        .count();
+    let turning = working.rows[working.rows.len() - 200..]
+        .iter()
+        .filter(|row| row.q > FIN_AGAINST)
+        .count();
+    assert_eq!(
+        (pushing, turning),
+        (200, 200),
+        "premise: at the limit and turning against it for the last 4 s"
+    );
+    assert_eq!(
+        working.core.state(),
+        State::Engaged,
+        "{:?}",
+        working.texts()
+    );
+    let jammed = flown_against_a_moment(true);
+    assert_eq!(jammed.core.state(), State::Failsafe(Failsafe::FinResponse));
+    let said = jammed.texts().join(" ");
+    let missing: f64 = said
+        .split(" % of its moment missing")
+        .next()
+        .and_then(|s| s.rsplit(' ').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("{said}"));
+    assert!(
+        (90.0..=110.0).contains(&missing),
+        "{missing} % missing: {said}"
+    );
 }
