@@ -435,13 +435,8 @@ fn a_stern_plane_jammed_at_five_degrees_latches_a_failsafe_that_rises_on_buoyanc
     assert!(latched_at < 5.0, "{latched_at:.1} s");
     assert!(said(&rig, "DH_FS_FIN_S"), "{}", rig.all_texts());
     // The share of the plane's moment the daemon's pitch model found missing: a jam, most.
-    let texts = rig.all_texts().replace("DH: ", "");
-    let missing: f64 = texts
-        .split(" % of its moment missing")
-        .next()
-        .and_then(|s| s.rsplit(' ').next())
-        .and_then(|s| s.parse().ok())
-        .unwrap_or_else(|| panic!("no share said: {texts}"));
+    let missing = depthhold_testkit::moment_missing(&rig.all_texts())
+        .unwrap_or_else(|| panic!("no share said: {}", rig.all_texts()));
     report(&format!(
         "stern plane jammed at +5 deg: {missing:.0} % of its moment missing on the pitch model"
     ));

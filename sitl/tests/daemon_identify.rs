@@ -37,22 +37,24 @@ fn parm(path: &Path) -> Vec<(String, f32)> {
 }
 
 /// params/nps-auv2.parm with its pitch and yaw model replaced by REMUS's (params/remus100.parm
-/// and the daemon's defaults), and the gains that scale with m_q scaled to REMUS's m_q: the
-/// same tuning for the wrong vehicle. The actuator wiring and the surge numbers stay the
+/// and the daemon's defaults), its robust gain REMUS's, and the gains that scale with m_q
+/// scaled to REMUS's m_q: the same tuning for the wrong vehicle. The actuator wiring and the surge numbers stay the
 /// vehicle's (they are what a team knows of its own propulsion and fins).
 fn wrong_vehicle() -> Vec<(String, f32)> {
     let remus = ParamStore::daemon();
     let mut out = parm(&root().join("../params/nps-auv2.parm"));
     let ratio = remus.get(key::DH_MQ) / 50022.0;
     for (name, value) in out.iter_mut() {
+        // DH_CQ too: the file's is set by its own plane's moment, not scaled with m_q.
         if name == "DH_MQ"
             || name == "DH_FS"
             || name == "DH_BR"
             || name == "DH_NRR"
+            || name == "DH_CQ"
             || name.starts_with("DH_TH0_")
         {
             *value = remus.get(name.as_str());
-        } else if ["DH_K3", "DH_CQ", "DH_GAMMA", "DH_TH_RADIUS"].contains(&name.as_str()) {
+        } else if ["DH_K3", "DH_GAMMA", "DH_TH_RADIUS"].contains(&name.as_str()) {
             *value *= ratio;
         }
     }

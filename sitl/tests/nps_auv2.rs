@@ -312,3 +312,53 @@ fn the_daemons_law_holds_the_nps_auv2_with_its_own_parameters_and_not_with_remus
         sine.rms_m
     );
 }
+
+/// Kicked (docs/control-law.md, "The envelope"): 32 starts of the NPS AUV II in a 10 m hold —
+/// pitch ±5, ±9°, pitch rate ±3, ±6°/s, 0.4 m off either way, at 1.45 m/s — on its own
+/// parameters, scored from 150 s. With the robust gain DH_CQ at 3000 N m, more than the stern
+/// plane's whole moment, 17 of them cycled, the plane banging between its ±20° (RMS 10.45 cm
+/// median, fins saturated 83 %); at the file's 1500 N m every start settles, as the PID peer's do.
+#[test]
+fn every_kicked_start_of_the_nps_auv2_settles_without_a_pitch_cycle() {
+    use depthhold::control::Law;
+    use depthhold::params::key;
+    use depthhold_sitl::sim;
+    let base = scenario("nps-auv2-kicked");
+    let mut worst: (f64, f64, String) = (0.0, 0.0, String::new());
+    for pitch in [-9.0_f64, -5.0, 5.0, 9.0] {
+        for q in [-6.0_f64, -3.0, 3.0, 6.0] {
+            for depth in [9.6, 10.4] {
+                let mut s = base.clone();
+                let thrust = s.vehicle.initial.thrust_n;
+                s.vehicle.initial = InitialState::at_depth(depth, 1.45).with_attitude(Euler::new(
+                    0.0,
+                    pitch.to_radians(),
+                    0.0,
+                ));
+                s.vehicle.initial.nu[4] = q.to_radians();
+                s.vehicle.initial.thrust_n = thrust;
+                let name = format!("pitch {pitch}°, q {q}°/s, {depth} m");
+                let m = sim::run(&s).expect("run").metrics;
+                let mut pid = s.control.params.clone();
+                pid.set(key::DH_LAW, Law::Pid.param_value() as f32).unwrap();
+                let peer = sim::run_with(&s, &pid).expect("run").metrics;
+                assert!(
+                    !m.diverged && m.rms_m < 0.01 && m.fin_sat_pct < 5.0,
+                    "{name}: RMS {:.2} cm, fins saturated {:.1} % (the PID peer {:.2} cm)",
+                    100.0 * m.rms_m,
+                    m.fin_sat_pct,
+                    100.0 * peer.rms_m
+                );
+                if m.rms_m > worst.0 {
+                    worst = (m.rms_m, peer.rms_m, name);
+                }
+            }
+        }
+    }
+    eprintln!(
+        "nps-auv2 kicked starts: worst RMS {:.2} cm ({}; the PID peer {:.2} cm)",
+        100.0 * worst.0,
+        worst.2,
+        100.0 * worst.1
+    );
+}

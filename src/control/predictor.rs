@@ -22,21 +22,22 @@ pub struct PitchModel<'a> {
 }
 
 impl PitchModel<'_> {
-    /// The pitch acceleration the model gives at `m` with the stern plane at `fin` (rad):
-    /// `q̇ = (ΦᵀΘ̂ + F_s u² δs) / m_q`. `None` when m_q is not positive, the regressor cannot
-    /// be evaluated on `m`, or the result is not finite.
+    /// The moment of the regressor at `m`, `ΦᵀΘ̂` (N m); `None` when the regressor cannot be
+    /// evaluated on `m` or the result is not finite.
+    pub fn moment(&self, m: &Measurement) -> Option<f64> {
+        let phi = self.regressor.evaluate(m).ok()?;
+        let moment: f64 = phi.iter().zip(self.theta_hat).map(|(a, b)| a * b).sum();
+        moment.is_finite().then_some(moment)
+    }
+
+    /// The pitch acceleration the model gives at `m` with the stern plane at `fin` (rad), at
+    /// the measured speed: `q̇ = (ΦᵀΘ̂ + F_s u² δs) / m_q`. `None` when m_q is not positive,
+    /// the regressor cannot be evaluated on `m`, or the result is not finite.
     pub fn q_dot(&self, m: &Measurement, fin: f64) -> Option<f64> {
         if self.mq <= 0.0 {
             return None;
         }
-        let phi = self.regressor.evaluate(m).ok()?;
-        let moment: f64 = phi.iter().zip(self.theta_hat).map(|(a, b)| a * b).sum();
-        Some((moment + self.fs * m.u * m.u * fin) / self.mq).filter(|q| q.is_finite())
-    }
-
-    /// The stern plane's own part of [`Self::q_dot`] at `m` (rad/s²): `F_s u² δs / m_q`.
-    pub fn fin_q_dot(&self, m: &Measurement, fin: f64) -> f64 {
-        self.fs * m.u * m.u * fin / self.mq
+        Some((self.moment(m)? + self.fs * m.u * m.u * fin) / self.mq).filter(|q| q.is_finite())
     }
 }
 

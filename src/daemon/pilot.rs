@@ -500,8 +500,8 @@ impl Pilot {
         };
     }
 
-    /// The backstepping law's pitch model as it stands: its m_q, F_s, regressor and Θ̂ (the
-    /// prior while the PID flies).
+    /// The backstepping law's pitch model as it stands: its m_q, F_s, regressor and Θ̂ (what
+    /// it last adapted to, or the prior after a reset; the PID does not adapt it).
     pub fn pitch_model(&self) -> PitchModel<'_> {
         let cfg = self.depth.backstepping_config();
         PitchModel {
@@ -510,6 +510,12 @@ impl Pilot {
             theta_hat: self.depth.theta_hat(),
             regressor: Regressor::new(cfg.phi_mask),
         }
+    }
+
+    /// The stern command acting on the vehicle at sample time `t`: the one of the newest tick
+    /// at or before `t` − DH_LAG_S (the previous tick's when there is no delay).
+    pub fn stern_acting(&self, t: f64) -> f64 {
+        self.in_flight.at(t - self.lead)
     }
 
     /// `meas` (sampled at `t`) carried DH_LAG_S forward on the law's pitch model, driven by

@@ -19,14 +19,17 @@
 //!    → latch FAILSAFE(Tracking): surface (the hold has lost its authority: a stern plane
 //!    that does not answer its servo, a vehicle far too heavy).
 //! 9. ENGAGED with the stern plane commanded at its limit on one side for DH_FS_FIN_S while
-//!    the pitch turns *against* it by FIN_AGAINST all that time → latch FAILSAFE(FinResponse):
+//!    the pitch turns *against* it by FIN_AGAINST all that time, and over the last DH_FS_FIN_S
+//!    the law's pitch model finds more than FIN_MISSING of the plane's moment missing (or
+//!    cannot tell: `supervisor/fin_check.rs`) → latch FAILSAFE(FinResponse):
 //!    fins neutral and the propeller stopped, to rise on the vehicle's buoyancy (a stern plane
 //!    jammed or disconnected: the vehicle pitches the other way, so this sees it before the
 //!    depth is far off; the fins cannot surface it, and the propeller would drive it along
 //!    the jam — 43 m deeper in 60 s behind a plane jammed 5° nose-down). A plane at its limit
-//!    with the pitch steady is no jam: a heavy vehicle too slow for its fins trims there, and
-//!    stopping its propeller would sink it (the envelope check speaks of that one; a plane
-//!    jammed where the pitch stays put is DH_FS_TRACK's once the depth runs off).
+//!    that gives its moment is no jam, whichever way the pitch turns: a heavy vehicle too slow
+//!    for its fins trims there, and stopping its propeller would sink it (the envelope check
+//!    speaks of that one; a plane jammed where the pitch stays put is DH_FS_TRACK's once the
+//!    depth runs off).
 //! 10. Otherwise all is well: IDLE engages at once; a recoverable FAILSAFE engages only after
 //!     DH_FS_RECOVER seconds (vehicle time) of uninterrupted good data; ENGAGED stays.
 
@@ -36,7 +39,7 @@ use std::fmt;
 mod fin_check;
 
 use fin_check::FinRun;
-pub use fin_check::{FIN_AGAINST, FIN_MISSING, PitchAccel};
+pub use fin_check::{FIN_AGAINST, FIN_FLOOR, FIN_MISSING, PitchAccel};
 
 /// Why the supervisor is in FAILSAFE.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -383,10 +386,10 @@ impl Supervisor {
         }
         match &mut self.fin_against {
             Some(run) if run.side == side => {
-                run.extend(t, i.pitch_model);
-                let jammed = run.jammed(t, i.pitch_rate, self.limits.fin_s);
+                run.extend(t, i.pitch_rate, i.pitch_model, self.limits.fin_s);
+                let jammed = run.jammed(t, self.limits.fin_s);
                 if jammed {
-                    self.fin_missing = run.missing(i.pitch_rate);
+                    self.fin_missing = run.missing();
                 }
                 jammed
             }

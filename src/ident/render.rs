@@ -48,11 +48,18 @@ pub fn report(id: &Identified) -> String {
 pub(super) const SCALE_WITH_MQ: [Key; 4] =
     [key::DH_K3, key::DH_CQ, key::DH_GAMMA, key::DH_TH_RADIUS];
 
+/// The largest share of the stern plane's whole moment at DH_U0, `|F_s| u0² δ_max`, that the
+/// robust gain DH_CQ is written at. Scaled with m_q alone, a heavy vehicle with weak fins got a
+/// robust term that asked more than the plane's travel (the NPS AUV II: 3000 N m, 122 %), and
+/// a kick of a few degrees set the plane banging between its limits in a pitch cycle
+/// (docs/vehicles.md).
+pub const CQ_SHARE: f64 = 0.6;
+
 /// The `.parm` text of the identified values. With `current` (the parameters the vehicle
 /// flew with) the gains of [`SCALE_WITH_MQ`] are scaled by the new m_q over its DH_MQ; Θ0
 /// terms the fit does not determine, or determines no better than to ±50 %, are set to 0
 /// (the adaptation finds them), and the damping of [`PITCH_DAMPING`] is written at the upper
-/// end of its interval.
+/// end of its interval; DH_CQ is at most [`CQ_SHARE`] of the identified plane's moment.
 pub fn render_parm(id: &Identified, current: Option<&ParamStore>, source: &str) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "# depthhold identify {source}");
@@ -118,12 +125,29 @@ pub fn render_parm(id: &Identified, current: Option<&ParamStore>, source: &str) 
             "# gains scaled with m_q: x {} (DH_MQ was {old})",
             significant(ratio)
         );
+        let fs = id
+            .pitch
+            .values
+            .iter()
+            .find(|v| v.name == key::DH_FS.name())
+            .map_or(f64::NAN, |v| v.value);
+        let u0 = f64::from(p.get(key::DH_U0));
+        let fin_max = f64::from(p.get(key::DH_FIN_MAX)).to_radians();
+        let cq_max = CQ_SHARE * fs.abs() * u0 * u0 * fin_max;
         for name in SCALE_WITH_MQ {
-            let _ = writeln!(
-                out,
-                "{name:<16} {}",
-                significant(f64::from(p.get(name)) * ratio)
-            );
+            let scaled = f64::from(p.get(name)) * ratio;
+            if name == key::DH_CQ && scaled > cq_max {
+                let _ = writeln!(
+                    out,
+                    "# DH_CQ {} scaled: written at {:.0} % of the stern plane's moment at DH_U0 {u0} m/s, |DH_FS| u0^2 DH_FIN_MAX = {} N m",
+                    significant(scaled),
+                    100.0 * CQ_SHARE,
+                    significant(cq_max / CQ_SHARE)
+                );
+                let _ = writeln!(out, "{name:<16} {}", significant(cq_max));
+                continue;
+            }
+            let _ = writeln!(out, "{name:<16} {}", significant(scaled));
         }
     }
     out

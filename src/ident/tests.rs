@@ -166,6 +166,20 @@ fn a_relay_log_of_a_known_model_gives_it_back_and_a_hold_is_refused() {
         .expect("loads");
     let ratio = f64::from(current.get(key::DH_MQ)) / 8.33;
     assert!((f64::from(current.get(key::DH_K3)) / (15.0 * ratio) - 1.0).abs() < 1e-4);
+    // The robust gain, scaled with m_q (0.5 × 6 000 = 3 000 N m), would ask more than this
+    // weak plane's whole moment: written at 60 % of it.
+    let defaults = ParamStore::daemon();
+    let (u0, fin) = (
+        f64::from(defaults.get(key::DH_U0)),
+        f64::from(defaults.get(key::DH_FIN_MAX)).to_radians(),
+    );
+    let moment = got("DH_FS").abs() * u0 * u0 * fin;
+    let cq = f64::from(current.get(key::DH_CQ));
+    assert!(
+        0.5 * ratio > moment && (cq / (0.6 * moment) - 1.0).abs() < 1e-3,
+        "DH_CQ {cq} against the plane's {moment} N m"
+    );
+    assert!(text.contains("DH_CQ") && text.contains("of the stern plane's moment"));
     // The pitch damping goes in at its interval's upper end: never more cancelled than
     // the fit allows the vehicle to have.
     assert!(text.contains("written at its interval's upper end"));

@@ -63,6 +63,18 @@ pub fn rms(v: impl IntoIterator<Item = f64>) -> f64 {
     (s / n.max(1) as f64).sqrt()
 }
 
+/// The share (%) of the stern plane's moment that the fin check's STATUSTEXT says is missing
+/// ("… 97 % of its moment missing …"), in `texts`: the daemon's STATUSTEXTs joined by spaces,
+/// with or without each chunk's "DH: " prefix.
+pub fn moment_missing(texts: &str) -> Option<f64> {
+    let texts = texts.replace("DH: ", "");
+    let before = texts.split(" % of its moment missing").next()?;
+    if before.len() == texts.len() {
+        return None;
+    }
+    before.rsplit(' ').next()?.parse().ok()
+}
+
 /// The `depthhold` binary, for the tests of the packages other than the daemon's (which use
 /// `env!("CARGO_BIN_EXE_depthhold")`): `DEPTHHOLD_BIN` when set (`tests/run` points it at the
 /// one that `cargo test --workspace` builds before it runs any test), else this build

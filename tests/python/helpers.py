@@ -267,3 +267,18 @@ def wait_vehicle_ms(conn, ms: int):
 def rms(values):
     values = list(values)
     return math.sqrt(sum(v * v for v in values) / len(values)) if values else math.nan
+
+
+def longest_against_the_plane(ticks, since, limit_deg):
+    """The longest run (s, at 50 Hz) of engaged ticks from vehicle time `since` with the stern
+    plane within 5 % of its limit `limit_deg` and the pitch turning against it by 0.5 deg/s:
+    the fin check's premise (DH_FS_FIN_S). F_s < 0: a plane at +limit pushes the nose down."""
+    run = longest = 0
+    for r in ticks:
+        stern = float(r["stern_deg"])
+        against = (r["state"] == "ENGAGED" and float(r["t"]) >= since
+                   and abs(stern) >= 0.95 * limit_deg
+                   and float(r["q_dps"]) * math.copysign(1, stern) >= 0.5)
+        run = run + 1 if against else 0
+        longest = max(longest, run)
+    return longest / 50

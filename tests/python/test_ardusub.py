@@ -15,7 +15,7 @@ import pytest
 
 from ardusub import SPEEDUP, request_servo_outputs, tick_log
 from conftest import param_table
-from helpers import DAEMON, M, rms
+from helpers import DAEMON, M, longest_against_the_plane, rms
 
 TRIM = 1500
 
@@ -529,24 +529,15 @@ def test_ardusub_a_vehicle_too_heavy_for_its_speed_is_told_and_sped_up_without_a
     t_told, _, told = g.text("the stern plane trims at", since=t1, limit_s=120)
     g.run_until(t_told + 150)
     said = " ".join(x[2].removeprefix("DH: ") for x in g.texts if x[0] >= t_told - 1)
-    # The longest run of engaged ticks with the plane at its limit and the pitch turning
-    # against it by 0.5 deg/s (the fin check's premise; F_s < 0: a plane at +limit pushes
-    # the nose down).
-    run = longest = 0
-    for r in rig.ticks(until=g.t):
-        stern = float(r["stern_deg"])
-        against = (r["state"] == "ENGAGED" and float(r["t"]) >= t1 and abs(stern) >= 14.25
-                   and float(r["q_dps"]) * math.copysign(1, stern) >= 0.5)
-        run = run + 1 if against else 0
-        longest = max(longest, run)
+    longest = longest_against_the_plane(rig.ticks(until=g.t), t1, 15.0)
     zero = rig.zero(g.t - 60, g.t)
     errors = rig.hold_errors(g.t - 60, g.t, zero)
     rows = [r for r in rig.physics.rows() if g.t - 60 <= r["t"] <= g.t]
     u = statistics.fmean(r["u"] for r in rows)
     print(f"\n{told!r} {t_told - t1:.0f} s after engaging; the plane at its limit with the "
-          f"pitch against it for {longest / 50:.1f} s; last 60 s: RMS {100 * rms(errors):.2f} "
+          f"pitch against it for {longest:.1f} s; last 60 s: RMS {100 * rms(errors):.2f} "
           f"cm, worst {100 * max(map(abs, errors)):.2f} cm at {u:.3f} m/s")
-    assert longest >= 100, f"premise: {longest} ticks against the plane (DH_FS_FIN_S: 100)"
+    assert longest >= 2.0, f"premise: {longest} s against the plane (DH_FS_FIN_S 2 s)"
     assert "at 1.00 m/s" in told and "raise DH_U0 to" in said and "DH_SPD_AUTO" in said, said
     assert len(errors) >= 0.9 * 50 * 60, f"{len(errors)} ticks"
     assert 1.15 < u <= 2.0, u

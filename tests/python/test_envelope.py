@@ -5,7 +5,8 @@ parameter editor (DH_U0 alone, nothing else). The truth is the SITL's GLOBAL_POS
 
 import math
 
-from helpers import rms
+from ardusub import tick_log
+from helpers import longest_against_the_plane, rms
 
 
 def speed_recorder(g):
@@ -82,8 +83,10 @@ def test_a_vehicle_too_heavy_for_its_speed_is_told_and_dh_spd_auto_speeds_it_up(
     said = " ".join(x[2] for x in g.texts if x[0] >= t_told - 1)
     held = [d - 10 for _, d in g.depths(g.t - 60, g.t)]
     speed = mean_between(speeds, g.t - 60, g.t)
-    print(f"\n{told!r} at {t_told - t0:.0f} s; last 60 s: RMS {100 * rms(held):.2f} cm at "
-          f"{speed:.3f} m/s")
+    longest = longest_against_the_plane(tick_log(rig.log_dir, g, until=t_told), t0, 15.0)
+    print(f"\n{told!r} at {t_told - t0:.0f} s; the plane at its limit with the pitch against "
+          f"it for {longest:.1f} s; last 60 s: RMS {100 * rms(held):.2f} cm at {speed:.3f} m/s")
+    assert longest >= 2.0, f"premise: {longest} s against the plane (DH_FS_FIN_S 2 s)"
     assert "at 1.00 m/s" in told and "raise DH_U0 to" in said and "DH_SPD_AUTO" in said, said
     assert 1.15 < speed <= 2.0, speed
     assert rms(held) < 0.03

@@ -65,15 +65,17 @@ def f32(value):
 
 def wrong_vehicle():
     """params/nps-auv2.parm with its pitch and yaw model replaced by REMUS's (the daemon's
-    defaults) and the gains that scale with m_q scaled by REMUS's m_q over the NPS AUV II's:
-    the same tuning for the wrong vehicle (`wrong_vehicle()` of the Rust test)."""
+    defaults), its robust gain REMUS's (the file's is set by its own plane's moment), and the
+    gains that scale with m_q scaled by REMUS's m_q over the NPS AUV II's: the same tuning for
+    the wrong vehicle (`wrong_vehicle()` of the Rust test)."""
     remus = {name: default for _, name, default in param_table()}
     ratio = f32(remus["DH_MQ"]) / MQ_TRUE
     out = parm_file(NPS_PARM)
     for name in out:
-        if name in ("DH_MQ", "DH_FS", "DH_BR", "DH_NRR") or name.startswith("DH_TH0_"):
+        if (name in ("DH_MQ", "DH_FS", "DH_BR", "DH_NRR", "DH_CQ")
+                or name.startswith("DH_TH0_")):
             out[name] = remus[name]
-        elif name in ("DH_K3", "DH_CQ", "DH_GAMMA", "DH_TH_RADIUS"):
+        elif name in ("DH_K3", "DH_GAMMA", "DH_TH_RADIUS"):
             out[name] *= ratio
     return out
 

@@ -47,7 +47,7 @@ impl Core {
             depth_error: self.last_z_err,
             fin_push: self.fin_push(),
             pitch_rate: state.map_or(f64::NAN, |s| s.attitude.q),
-            pitch_model: state.and_then(|s| self.pitch_accel(&s)),
+            pitch_model: state.and_then(|s| self.pitch_accel(t, &s)),
             range_lost: self.pilot.range_lost(t),
         };
         self.last_state = state;
@@ -271,15 +271,18 @@ impl Core {
         }
     }
 
-    /// The law's pitch model at the state `s` with the stern command in effect (the last
-    /// tick's), for the fin check.
-    fn pitch_accel(&self, s: &VehicleState) -> Option<PitchAccel> {
-        let stern = self.last_row?.stern;
+    /// The law's pitch model at the state `s` (sampled at `t`) with the stern command acting
+    /// then, for the fin check: `(ΦᵀΘ̂ + F_s u0² δs) / m_q` with the law's u0, in whose frame Θ̂
+    /// adapts (flown at another speed, Θ̂ takes up `F_s (u² − u0²) δs` of the trim).
+    fn pitch_accel(&self, t: f64, s: &VehicleState) -> Option<PitchAccel> {
         let model = self.pilot.pitch_model();
-        let m = s.measurement();
-        let expected = model.q_dot(&m, stern)?;
-        let fin = model.fin_q_dot(&m, stern);
-        fin.is_finite().then_some(PitchAccel { expected, fin })
+        let u0 = self.pilot.depth_controller().backstepping_config().u0;
+        if model.mq <= 0.0 {
+            return None;
+        }
+        let fin = model.fs * u0 * u0 * self.pilot.stern_acting(t) / model.mq;
+        let expected = model.moment(&s.measurement())? / model.mq + fin;
+        (fin.is_finite() && expected.is_finite()).then_some(PitchAccel { expected, fin })
     }
 
     /// The stern-plane command in effect (the last tick's) as the supervisor's `fin_push`: the

@@ -526,12 +526,7 @@ fn a_plane_at_its_limit_against_a_moment_the_model_knows_is_no_jam_and_a_jammed_
     let jammed = flown_against_a_moment(true);
     assert_eq!(jammed.core.state(), State::Failsafe(Failsafe::FinResponse));
     let said = jammed.texts().join(" ");
-    let missing: f64 = said
-        .split(" % of its moment missing")
-        .next()
-        .and_then(|s| s.rsplit(' ').next())
-        .and_then(|s| s.parse().ok())
-        .unwrap_or_else(|| panic!("{said}"));
+    let missing = depthhold_testkit::moment_missing(&said).unwrap_or_else(|| panic!("{said}"));
     assert!(
         (90.0..=110.0).contains(&missing),
         "{missing} % missing: {said}"
