@@ -34,15 +34,17 @@ pub const FIN_MISSING: f64 = 0.5;
 /// over the window for the model to judge it: 1°/s.
 pub const FIN_FLOOR: f64 = 2.0 * FIN_AGAINST;
 
-/// Ticks kept in a window at the most (a minute at 100 Hz and more).
+/// Ticks kept in a window at the most (a minute at 100 Hz; at DH_RATE_HZ 400 the window
+/// shortens to 20 s).
 const WINDOW_MAX: usize = 8192;
 
-/// The law's pitch model at one tick (rad/s²), with the stern command in effect.
+/// The law's pitch model at one tick (rad/s²), with the stern command acting then, in the
+/// law's frame (u0, in which Θ̂ adapts).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PitchAccel {
-    /// The pitch acceleration expected, `(ΦᵀΘ̂ + F_s u² δs) / m_q`.
+    /// The pitch acceleration expected, `(ΦᵀΘ̂ + F_s u0² δs) / m_q`.
     pub expected: f64,
-    /// The stern plane's part of it, `F_s u² δs / m_q`.
+    /// The stern plane's part of it, `F_s u0² δs / m_q`.
     pub fin: f64,
 }
 
