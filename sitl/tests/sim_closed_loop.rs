@@ -4,7 +4,7 @@
 //! what it really does.
 
 use depthhold::control::Law;
-use depthhold::params::key;
+use depthhold::params::{Key, key};
 use depthhold_sitl::sim::{self, SimRun};
 use depthhold_vehicle::scenario::Scenario;
 use std::path::{Path, PathBuf};
@@ -323,8 +323,9 @@ fn bad_command_lines_are_refused_with_the_reason() {
 
 /// Below the speed the preset was tuned at, with only DH_U0 changed: the adaptive law holds
 /// within 3 cm (holds) / 5 cm (sines) and no worse than the PID peer. Before the heave-bias
-/// gain followed the speed, the 1.0 m/s sine limit-cycled at 45 cm with the fin saturated 64 %
-/// of the time (the PID: 1.6 cm); with the gain fixed it still does.
+/// gain followed the speed and the cross term was bounded at 0.1 m, the 1.0 m/s sine
+/// limit-cycled at 45 cm with the fin saturated 64 % of the time (the PID: 1.6 cm); with the
+/// gain fixed and the old 0.5 m bound it still does, and either cure alone ends the cycle.
 #[test]
 fn a_slower_vehicle_holds_with_only_its_speed_changed() {
     for (name, bound) in [
@@ -344,14 +345,28 @@ fn a_slower_vehicle_holds_with_only_its_speed_changed() {
         );
     }
     let s = load("realistic-slow-sine");
-    let mut fixed = s.control.params.clone();
-    fixed.set(key::DH_GZ_SPD, 0.0).unwrap();
-    let run = sim::run_with(&s, &fixed).unwrap();
+    let with = |changes: &[(Key, f32)]| {
+        let mut p = s.control.params.clone();
+        for &(k, v) in changes {
+            p.set(k, v).unwrap();
+        }
+        sim::run_with(&s, &p).unwrap().metrics
+    };
+    let before = with(&[(key::DH_GZ_SPD, 0.0), (key::DH_X1_BOUND, 0.5)]);
     assert!(
-        run.metrics.rms_m > 0.2 && run.metrics.fin_sat_pct > 30.0,
-        "the fixed gain no longer limit-cycles: {:?}",
-        run.metrics
+        before.rms_m > 0.2 && before.fin_sat_pct > 30.0,
+        "the fixed gain with the 0.5 m bound no longer limit-cycles: {before:?}"
     );
+    for (cure, change) in [
+        ("the 0.1 m bound (gain fixed)", (key::DH_GZ_SPD, 0.0)),
+        ("the scheduled gain (bound 0.5 m)", (key::DH_X1_BOUND, 0.5)),
+    ] {
+        let m = with(&[change]);
+        assert!(
+            m.rms_m < 0.05 && m.fin_sat_pct < 10.0,
+            "{cure} alone: {m:?}"
+        );
+    }
 }
 
 /// A weak propeller against a head current: slow over ground, at speed through the water. The

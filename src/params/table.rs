@@ -130,7 +130,7 @@ daemon_table! {
     i DH_LAW = (12, 0, 0, 2, "", "0 backstepping (sin), 1 linearised backstepping (44)-(46), 2 cascaded PID"),
     f DH_DEPTH = (13, 5.0, 0.0, 6000.0, "m", "depth set-point, positive down"),
     f DH_DZ_MAX = (14, 0.5, 0.01, 10.0, "m/s", "ceiling of the reference's dive/climb rate: the rate in force is at most 0.97 of what DH_U0 sin(DH_PITCH_MAX) leaves beside the heave-bias bound (Lemma 1), so a slower vehicle dives slower"),
-    f DH_X1_BOUND = (15, 0.5, 0.0, 100.0, "m", "L of the bounded cross term L tanh(x1/L); 0 = unbounded"),
+    f DH_X1_BOUND = (15, 0.1, 0.0, 100.0, "m", "L of the bounded cross term L tanh(x1/L); 0 = unbounded"),
     f DH_DZ_ACC = (16, 0.1, 0.001, 10.0, "m/s^2", "max vertical acceleration of the reference"),
     f DH_DZ_JERK = (17, 0.1, 0.001, 100.0, "m/s^3", "max vertical jerk of the reference"),
     i DH_PHI_MASK = (18, PHI_MASK_DAEMON, 0, 8191, "bits", "regressor terms of (36) in use, bit n = term n"),

@@ -17,8 +17,8 @@ use depthhold::params::key;
 use depthhold_vehicle::plant::{Environment, Plant, Trim, trim_steady_dive};
 use depthhold_vehicle::scenario::Scenario;
 
-/// Stern-plane margin (°) under which a feasible draw is counted apart: noise, the paper's
-/// random moment and every transient must fit in it.
+/// Margin (°) of stern plane, or of pitch under DH_PITCH_MAX, under which a feasible draw is
+/// counted apart: noise, the paper's random moment and every transient must fit in it.
 pub const MARGIN_DEG: f64 = 3.0;
 
 /// The slowest water speed trimmed at (m/s): a current as fast as the vehicle leaves it none.
@@ -33,7 +33,7 @@ pub enum Class {
     /// Level flight is trimmable, the reference's dive or climb rate is not (the stern plane,
     /// or a pitch beyond DH_PITCH_MAX).
     InfeasibleAtRate,
-    /// Feasible with less than [`MARGIN_DEG`] of stern plane to spare.
+    /// Feasible with less than [`MARGIN_DEG`] of stern plane, or of pitch, to spare.
     Marginal,
     Feasible,
 }
@@ -145,7 +145,7 @@ pub fn judge(scenario: &Scenario, rate_mps: f64, climbs: bool) -> Feasibility {
     let travel = v.plant.stern.max.min(-v.plant.stern.min).to_degrees();
     let class = if !reachable {
         Class::InfeasibleAtRate
-    } else if stern_worst > travel - MARGIN_DEG {
+    } else if stern_worst > travel - MARGIN_DEG || pitch_at_rate > pitch_max - MARGIN_DEG {
         Class::Marginal
     } else {
         Class::Feasible
@@ -197,5 +197,23 @@ mod tests {
         assert!(slower.stern_level_deg.abs() > 15.0);
         let dive = dive_rate_in_force(&shipped("realistic-traj2", Some(0.8)));
         assert!(dive < 0.5 && dive > 0.1, "{dive}");
+    }
+
+    #[test]
+    fn a_rate_that_takes_the_pitch_within_three_degrees_of_its_limit_is_marginal() {
+        // 0.5 m/s down and up: about 25° of pitch at 1.2 m/s, more at 1.1, past 30° at 1.0.
+        let judged: Vec<Feasibility> = [1.2, 1.1, 1.05, 1.0]
+            .iter()
+            .map(|&u| judge(&shipped("realistic-traj2", Some(u)), 0.5, true))
+            .collect();
+        let near = judged
+            .iter()
+            .find(|j| (30.0 - MARGIN_DEG..30.0).contains(&j.pitch_at_rate_deg))
+            .expect("a speed whose sine takes the pitch within 3° of DH_PITCH_MAX");
+        assert!(near.stern_worst_deg < 15.0 - MARGIN_DEG, "{near:?}");
+        assert_eq!(near.class, Class::Marginal, "{near:?}");
+        let far = &judged[0];
+        assert!(far.pitch_at_rate_deg < 30.0 - MARGIN_DEG, "{far:?}");
+        assert_eq!(far.class, Class::Feasible, "{far:?}");
     }
 }

@@ -124,7 +124,7 @@ fn by_class(t: &mut String, i: &Inputs<'_>) {
          thrust), **infeasible at the reference's rate** (the sine's 0.5 m/s down and up, the \
          ramp's 0.3 m/s, the dive at the rate limit the daemon has in force at that speed: the \
          stern plane cannot hold that steady dive, or its pitch is beyond DH_PITCH_MAX), \
-         **margin under {MARGIN_DEG}°** (feasible with less than that to spare), and \
+         **margin under {MARGIN_DEG}°** (feasible with less than that of stern plane, or of pitch under DH_PITCH_MAX, to spare), and \
          **feasible**. Failed runs of each class (failed / runs):\n"
     );
     let head: Vec<&str> = Class::ALL.iter().map(|c| c.label()).collect();
