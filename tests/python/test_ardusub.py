@@ -18,6 +18,8 @@ from conftest import param_table
 from helpers import DAEMON, M, longest_against_the_plane, rms
 
 TRIM = 1500
+# The comparison with the bundled SITL flies at half the suite's speed-up (see its test).
+COMPARE_SPEEDUP = SPEEDUP // 2
 
 
 def std(values):
@@ -447,9 +449,12 @@ def hold_then_sine(g, t0, truth_at, ticks):
 
 def test_ardusub_and_the_bundled_sitl_give_the_same_figures(ardusub_rigs, rigs):
     """The same daemon test on both vehicles at the same speed-up (hold 10 m, then the
-    sine): the figures of the bundled SITL are within 30 % of the real ArduSub's."""
+    sine): the figures of the bundled SITL are within 30 % of the real ArduSub's. At half
+    the suite's speed-up: the daemon's scheduling delay on a loaded machine is vehicle time
+    multiplied by the speed-up, and at 8x it moved ArduSub's figure by up to +40 % (0.56 ->
+    0.70-0.79 cm with two other busy processes) while the lighter bundled run kept its own."""
     params = {"DH_DEPTH": 10, "DH_TRAJ_AMP": 2, "DH_TRAJ_OMG": 0.1}
-    real = ardusub_rigs(params=params)
+    real = ardusub_rigs(params=params, speedup=COMPARE_SPEEDUP)
     t0 = real.engage()
     zero = {}
 
