@@ -17,6 +17,7 @@ pub mod montecarlo;
 pub mod paper;
 mod progress;
 mod report;
+pub mod spread;
 pub mod stability;
 pub mod trajmap;
 
