@@ -25,6 +25,16 @@ fn quick_writes_the_report_and_every_file_it_promises() {
     );
     let report = std::fs::read_to_string(dir.path().join("reproduction.md")).unwrap();
     assert!(report.contains("`--quick` run"), "{report}");
+    // The linearised loop of every draw: none of those that can fly level and settle unstable.
+    let spread = report
+        .lines()
+        .find(|l| l.starts_with("| the trim solver lets fly level ("))
+        .unwrap_or_else(|| panic!("no linearised-loop table in {report}"));
+    assert_eq!(
+        spread.split('|').nth(3).map(str::trim),
+        Some("0"),
+        "{spread}"
+    );
     // Every figure and file the report links exists and is what it says.
     let links: Vec<&str> = report
         .split("](")

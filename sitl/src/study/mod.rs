@@ -266,6 +266,7 @@ pub fn reproduce(options: &Options) -> Result<Written, ReproduceError> {
             worst.push((path, o));
         }
     }
+    let spread: Vec<spread::DrawModes> = (0..draws).map(|i| spread::draw_modes(SEED, i)).collect();
     let ramp = report::RampEnd::measure()?;
     let report_file = report_path(out);
     let text = report::render(&report::Inputs {
@@ -277,6 +278,7 @@ pub fn reproduce(options: &Options) -> Result<Written, ReproduceError> {
         worst: &worst,
         draws_of: &draws_of,
         ramp: &ramp,
+        spread: &spread,
         paper: &paper_runs,
         grid: &grid,
         cells: &cells,

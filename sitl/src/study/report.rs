@@ -8,6 +8,7 @@ use super::feasibility::{Class, MARGIN_DEG};
 use super::figures::{self, FIGURES};
 use super::montecarlo::{Draw, FAIL_RMS_M, LAWS, LOOP_PITCH_DEG, Outcome, Reference, summarise};
 use super::paper::{PaperRuns, Preset, TRAJECTORIES};
+use super::spread::{self, DrawModes};
 use super::trajmap::{self, Cell, Grid, LARGE_PITCH_DEG, MapSummary};
 use crate::sim::{self, law_name};
 use depthhold::control::Target;
@@ -27,6 +28,8 @@ pub(super) struct Inputs<'a> {
     /// The draw of each outcome's `draw` index.
     pub draws_of: &'a [Draw],
     pub ramp: &'a RampEnd,
+    /// The linearised loop of each draw.
+    pub spread: &'a [DrawModes],
     /// The paper's experiment, one per preset.
     pub paper: &'a [PaperRuns],
     pub grid: &'a Grid,
@@ -364,6 +367,8 @@ pub(super) fn render(i: &Inputs<'_>) -> String {
         }
     }
 
+    spread_section(&mut t, i.spread);
+
     let r = i.ramp;
     let _ = writeln!(t, "\n## A ramp's end\n");
     let _ = writeln!(
@@ -400,6 +405,49 @@ pub(super) fn render(i: &Inputs<'_>) -> String {
          max 44 cm; measured at the commit before the change)."
     );
     t
+}
+
+fn spread_section(t: &mut String, spread: &[DrawModes]) {
+    let _ = writeln!(t, "\n## The linearised loop over the draws\n");
+    let _ = writeln!(
+        t,
+        "Each draw held level at {} m, settled for 600 s from its level trim and linearised \
+         over one control tick (`sitl/src/study/spread.rs`; the plant, the fin's lag and \
+         travel, the backstepping law with Θ̂ and d̂, the surge loop; not the sensors). A \
+         linearisation counts only where the loop settled onto an equilibrium, the plane inside \
+         its travel and the depth within {} cm: ended at a limit it is an open loop's. ζ is the \
+         least damped oscillating mode's under {} rad/s.\n",
+        spread::DEPTH_M,
+        100.0 * spread::SETTLED_M,
+        spread::OMEGA_MAX
+    );
+    let _ = writeln!(
+        t,
+        "| draws | analysed (settled) | unstable | did not settle | no eigenvalues | ζ median | ζ least | ζ ≥ 0.7 |"
+    );
+    let _ = writeln!(t, "|---|---:|---:|---:|---:|---:|---:|---:|");
+    for (name, keep) in [
+        (
+            "the trim solver lets fly level",
+            &[Class::Marginal, Class::Feasible][..],
+        ),
+        ("all", &Class::ALL[..]),
+    ] {
+        let s = spread::summarise(spread, keep);
+        let _ = writeln!(
+            t,
+            "| {name} ({}) | {} | {} | {} | {} | {:.2} | {:.3} | {} of {} |",
+            s.draws,
+            s.settled,
+            s.unstable,
+            s.not_settled,
+            s.failed,
+            s.zeta_median,
+            s.zeta_min,
+            s.zeta_at_least_07,
+            s.zeta_counted
+        );
+    }
 }
 
 fn paper_section(t: &mut String, i: &Inputs<'_>) {
