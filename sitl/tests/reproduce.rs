@@ -30,11 +30,9 @@ fn quick_writes_the_report_and_every_file_it_promises() {
         .lines()
         .find(|l| l.starts_with("| the trim solver lets fly level ("))
         .unwrap_or_else(|| panic!("no linearised-loop table in {report}"));
-    assert_eq!(
-        spread.split('|').nth(3).map(str::trim),
-        Some("0"),
-        "{spread}"
-    );
+    let cell = |n: usize| spread.split('|').nth(n).map(str::trim).unwrap_or("");
+    assert!(cell(2).parse::<usize>().is_ok_and(|n| n > 0), "{spread}");
+    assert_eq!(cell(3), "0", "{spread}");
     // Every figure and file the report links exists and is what it says.
     let links: Vec<&str> = report
         .split("](")

@@ -435,13 +435,13 @@ class ArduSubRig:
             assert time.monotonic() < end, f"ArduSub refused to arm: {result}"
             g.run_until(g.t + 0.5)
 
-    def engage(self):
-        """Arm ArduSub and set DH_ENABLE = 1 through it; the vehicle time the daemon said
-        ENGAGED."""
+    def engage(self, tries=3):
+        """Arm ArduSub and set DH_ENABLE = 1 through it (PARAM_SET sent up to `tries` times,
+        1 s of vehicle time apart); the vehicle time the daemon said ENGAGED."""
         g = self.gcs
         since = g.t
         self.arm()
-        assert g.set_param("DH_ENABLE", 1) == 1
+        assert g.set_param("DH_ENABLE", 1, tries=tries) == 1
         t, _, _ = g.text("ENGAGED", since=since)
         return t
 

@@ -218,7 +218,10 @@ def test_ardusub_serial_a_full_line_is_said_with_what_to_set(ardusub_rigs):
     naming DH_TLM_TRIM 1, and what ArduSub then delivers per message is printed."""
     rig = ardusub_rigs(serial=57600, scripts=True, params={"DH_OUT_MODE": 2, "DH_TLM_TRIM": 0})
     g = rig.gcs
-    t0 = rig.engage()
+    # On the line this test fills on purpose ArduSub drops what does not fit, a PARAM_VALUE
+    # too (three PARAM_SETs went unanswered once in CI): the ground station retries, as
+    # QGroundControl does.
+    t0 = rig.engage(tries=10)
     _, _, said = g.text("fills", since=t0 - 5, limit_s=120)
     g.run_until(g.t + 20)
     delivered = line_traffic(rig, g.t)["autopilot"]

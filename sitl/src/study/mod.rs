@@ -266,7 +266,9 @@ pub fn reproduce(options: &Options) -> Result<Written, ReproduceError> {
             worst.push((path, o));
         }
     }
-    let spread: Vec<spread::DrawModes> = (0..draws).map(|i| spread::draw_modes(SEED, i)).collect();
+    let spread = (0..draws)
+        .map(|i| spread::draw_modes(SEED, i))
+        .collect::<Result<Vec<_>, _>>()?;
     let ramp = report::RampEnd::measure()?;
     let report_file = report_path(out);
     let text = report::render(&report::Inputs {

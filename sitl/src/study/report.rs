@@ -413,9 +413,10 @@ fn spread_section(t: &mut String, spread: &[DrawModes]) {
         t,
         "Each draw held level at {} m, settled for 600 s from its level trim and linearised \
          over one control tick (`sitl/src/study/spread.rs`; the plant, the fin's lag and \
-         travel, the backstepping law with Θ̂ and d̂, the surge loop; not the sensors). A \
-         linearisation counts only where the loop settled onto an equilibrium, the plane inside \
-         its travel and the depth within {} cm: ended at a limit it is an open loop's. ζ is the \
+         travel, the backstepping law with Θ̂ and d̂, the surge loop; not the sensors nor the \
+         draw's pitch moment). A linearisation counts only where the settling flight ended with \
+         the plane inside its travel and the depth within {} cm; ended at a limit, off the \
+         depth or faulted, the loop did not settle (an unstable loop ends there). ζ is the \
          least damped oscillating mode's under {} rad/s.\n",
         spread::DEPTH_M,
         100.0 * spread::SETTLED_M,
@@ -423,7 +424,7 @@ fn spread_section(t: &mut String, spread: &[DrawModes]) {
     );
     let _ = writeln!(
         t,
-        "| draws | analysed (settled) | unstable | did not settle | no eigenvalues | ζ median | ζ least | ζ ≥ 0.7 |"
+        "| draws | analysed (settled) | unstable | did not settle | no operating point or eigenvalues | ζ median | ζ least | ζ ≥ 0.7 |"
     );
     let _ = writeln!(t, "|---|---:|---:|---:|---:|---:|---:|---:|");
     for (name, keep) in [

@@ -4,15 +4,20 @@
 //! Owns the per-draw verdict and its summary; the operating point and the modes are
 //! `stability::analyse`'s.
 //!
-//! A linearisation is the loop's only where the loop has settled onto an equilibrium: the
-//! plane inside its travel and the depth on the reference. Where the settling flight ended
-//! with the plane at a limit (a draw that cannot trim level, or a loop still cycling), the
-//! Jacobian is that of an open loop and says nothing of the law; those draws are counted
-//! apart, as are those whose eigenvalues the solver does not find.
+//! A linearisation is the loop's only where the settling flight ended with the plane inside
+//! its travel and the depth within [`SETTLED_M`] of the reference. Where it ended with the
+//! plane at a limit, off the depth, or faulted (a draw that cannot trim level, or a loop that
+//! diverged or still cycles at the limit), the Jacobian would be an open loop's: those draws
+//! count as not settled — an unstable loop shows there, not as an unstable linearisation, so
+//! the test bounds that count too. A loop still cycling inside the travel and within the
+//! depth band is linearised where it is, and its growing mode counts as unstable. Draws
+//! without an operating point or eigenvalues are counted apart. The analysis flies without the
+//! draw's pitch moment (`stability.rs`); the class (`feasibility::judge`) includes its mean.
 
+use super::StudyError;
 use super::feasibility::{self, Class};
 use super::montecarlo::{Draw, Reference, scenario};
-use super::stability::{Analysis, analyse};
+use super::stability::{Analysis, StabilityError, analyse};
 use depthhold::control::Law;
 use depthhold_vehicle::plant::Coefficients;
 
@@ -50,28 +55,24 @@ pub struct DrawModes {
 }
 
 /// Linearise draw `index` of the study named by `seed`.
-pub fn draw_modes(seed: u64, index: usize) -> DrawModes {
+pub fn draw_modes(seed: u64, index: usize) -> Result<DrawModes, StudyError> {
     let draw = Draw::new(seed, index, Coefficients::KEYS);
-    let failed = |why| DrawModes {
-        draw: index,
-        u0_mps: draw.u0_mps,
-        class: Class::InfeasibleLevel,
-        verdict: Verdict::Failed(why),
-    };
-    let Ok(s) = scenario(seed, &draw, Reference::Sine, Law::Backstepping) else {
-        return failed("scenario");
-    };
-    let class = feasibility::judge(&s, 0.0, false).class;
+    let s = scenario(seed, &draw, Reference::Sine, Law::Backstepping)?;
     let verdict = match analyse(&s.vehicle, &s.control.params, DEPTH_M) {
         Ok(a) => verdict_of(&a),
-        Err(super::stability::StabilityError::Eigenvalues) => Verdict::Failed("eigenvalues"),
-        Err(_) => Verdict::Failed("operating point"),
+        // Diverged or faulted while settling: the loop did not settle.
+        Err(StabilityError::Fault(_) | StabilityError::Plant(_)) => Verdict::NotSettled,
+        Err(StabilityError::Eigenvalues) => Verdict::Failed("eigenvalues"),
+        Err(StabilityError::Trim(_) | StabilityError::Rate(_)) => {
+            Verdict::Failed("operating point")
+        }
     };
-    DrawModes {
-        class,
+    Ok(DrawModes {
+        draw: index,
+        u0_mps: draw.u0_mps,
+        class: feasibility::judge(&s, 0.0, false).class,
         verdict,
-        ..failed("")
-    }
+    })
 }
 
 fn verdict_of(a: &Analysis) -> Verdict {
@@ -101,6 +102,7 @@ pub struct Summary {
     pub zeta_counted: usize,
 }
 
+/// The figures over the draws of `all` whose class is one of `keep`.
 pub fn summarise(all: &[DrawModes], keep: &[Class]) -> Summary {
     let mine: Vec<&DrawModes> = all.iter().filter(|d| keep.contains(&d.class)).collect();
     let mut zetas = Vec::new();
@@ -142,20 +144,16 @@ mod tests {
 
     /// The study's first 100 vehicles: every one the trim solver lets fly level and whose
     /// loop settles is linearly stable, and most of them settle and are analysed (so the test
-    /// cannot pass on an empty set).
+    /// cannot pass on an empty set), and few fail to settle (an unstable loop ends there).
     #[test]
     fn every_settled_vehicle_of_the_spread_that_can_fly_level_is_linearly_stable() {
-        let all: Vec<DrawModes> = (0..100).map(|i| draw_modes(SEED, i)).collect();
-        let flyable = [Class::Marginal, Class::Feasible];
-        let s = summarise(&all, &flyable);
+        let all: Vec<DrawModes> = (0..100).map(|i| draw_modes(SEED, i).unwrap()).collect();
+        let s = summarise(&all, &[Class::Marginal, Class::Feasible]);
         println!("first 100 draws, level flight within the travel: {s:?}");
-        for d in &all {
-            if let Verdict::Settled { stable: false, .. } = d.verdict {
-                assert!(!flyable.contains(&d.class), "{d:?}");
-            }
-        }
         assert_eq!(s.unstable, 0, "{s:?}");
         assert!(s.draws >= 70 && s.settled * 10 >= s.draws * 7, "{s:?}");
+        // 3 of 87 today: more is a loop that no longer settles where it can fly.
+        assert!(s.not_settled * 20 <= s.draws, "{s:?}");
         assert!(s.zeta_min > 0.0 && s.zeta_median > 0.3, "{s:?}");
     }
 }
