@@ -488,3 +488,30 @@ fn a_turn_at_speed_leaves_the_depth_hold_alone() {
         "the rudder swings {swing:.2} deg after the turn"
     );
 }
+
+/// The cross term bounded at what the stern plane can brake (DH_X1_BOUND 0.1 m): Monte-Carlo
+/// draw 89 (a 1.6 N heavy REMUS at 1.17 m/s, its coefficients perturbed) on the 2 → 30 m ramp
+/// at 0.3 m/s. At the old 0.5 m the cross term asked more pitch rate than the plane could stop,
+/// and the vehicle cycled ±30° in pitch (72 cm RMS, the plane at its limit 63 % of the time).
+#[test]
+fn a_perturbed_vehicle_follows_the_ramp_without_a_pitch_cycle() {
+    use depthhold_sitl::study::SEED;
+    use depthhold_sitl::study::montecarlo::{Draw, Reference, scenario};
+    let draw = Draw::new(SEED, 89, depthhold_vehicle::plant::Coefficients::KEYS);
+    let s = scenario(SEED, &draw, Reference::Ramp, Law::Backstepping).unwrap();
+    let with = |bound: f32| {
+        let mut p = s.control.params.clone();
+        p.set(key::DH_X1_BOUND, bound).unwrap();
+        sim::run_with(&s, &p).unwrap().metrics
+    };
+    let now = with(0.1);
+    assert!(
+        now.rms_m < 0.1 && now.fin_sat_pct < 20.0 && now.max_pitch_deg < 30.0,
+        "{now:?}"
+    );
+    let before = with(0.5);
+    assert!(
+        before.rms_m > 0.5 && before.fin_sat_pct > 40.0,
+        "{before:?}"
+    );
+}
