@@ -15,8 +15,9 @@
 //! through a first-order low-pass `δ⁺ = δ + h/(τ + h) (δ_clipped − δ)` (beyond the paper: it
 //! takes the tick-to-tick sensor noise out of the servo command; saturation and anti-wind-up are
 //! judged on the law's own command). The law uses the nominal `u0` (the speed the surge loop
-//! holds) in (14), (24) and (29), as the paper does; the measured `u` feeds Φ (the `u q` term)
-//! and the speed floor of the safe output.
+//! holds) in (14), (24) and (29), as the paper does, unless steps 1–2 are told to dive at
+//! another speed ([`Backstepping::dive_speed_at`]: DH_KALPHA, DH_UW_DIVE, DH_GAMMA_U); the
+//! measured `u` feeds Φ (the `u q` term) and the speed floor of the safe output.
 //!
 //! Order within a step: errors and Φ from the measurement; the unsaturated command with the
 //! current Θ̂ and d̂ decides whether the fin is saturated; Θ̂ and d̂ are integrated over the
@@ -25,7 +26,7 @@
 //! are evaluated once; with τ = 0 too, the command is the paper's law's, bit for bit.
 
 use super::adaptation::{Adaptation, AdaptationConfig};
-use super::dive_speed::{DiveSpeed, DiveSpeedConfig};
+use super::dive_speed::{DiveSpeed, DiveSpeedConfig, FACTOR_MAX, FACTOR_MIN};
 use super::heave_bias::{HeaveBias, HeaveBiasConfig};
 use super::reference::LemmaLimits;
 use super::regressor::{N_PHI, Regressor, dot};
@@ -89,6 +90,12 @@ pub struct BacksteppingConfig {
     pub heave_bias: HeaveBiasConfig,
     /// γ_u of the dive-speed estimate û (beyond the paper).
     pub dive_speed: DiveSpeedConfig,
+    /// k_α, the share of the dive speed the hull's angle of attack takes back (DH_KALPHA):
+    /// steps 1–2 run at `(1 − k_α) κ̂ u` (beyond the paper; 0 = u0 itself).
+    pub k_alpha: f64,
+    /// Steps 1–2 at the measured water speed `Measurement::u_water` instead of u0
+    /// (DH_UW_DIVE; beyond the paper).
+    pub water_dive: bool,
     /// Time constant of the first-order low-pass on the stern command (s); 0 = off.
     pub fin_tau: f64,
 }
@@ -169,6 +176,8 @@ impl BacksteppingConfig {
             dive_speed: DiveSpeedConfig {
                 gamma: g(key::DH_GAMMA_U),
             },
+            k_alpha: g(key::DH_KALPHA),
+            water_dive: p.get_int(key::DH_UW_DIVE) == 1,
             fin_tau: g(key::DH_FIN_TAU),
         }
     }
@@ -351,9 +360,9 @@ impl Backstepping {
             return Err(Fault::NoFinAuthority { authority });
         }
         let x1 = meas.z - reference.z; // (10)
-        // Steps 1 and 2 at the dive speed û = κ̂ u0 (u0 itself while γ_u = 0).
+        // Steps 1 and 2 at the dive speed û (u0 itself in the paper's law).
         let steps = StabilisingConfig {
-            u0: self.dive_speed.factor() * c.u0,
+            u0: self.dive_speed_at(meas),
             ..self.steps
         };
         // The instant's trigonometry, shared by Φ (36) and steps 1 and 2.
@@ -455,6 +464,32 @@ impl Backstepping {
                 .sum(),
             fault: None,
         })
+    }
+
+    /// The dive speed û of steps 1–2 for `meas`: `(1 − k_α) κ̂ u`, with u the measured water
+    /// speed (DH_UW_DIVE, when known) or u0, within [`FACTOR_MIN`]..[`FACTOR_MAX`] of u0.
+    ///
+    /// Why (beyond the paper): what the pitch moves the vehicle up or down by is the speed
+    /// through the water, not the nominal one — a current along the track adds `c sin θ` to the
+    /// heave over ground and as much to the surge, so `ż ≈ −u_w sin θ + w_w cos θ` — less the
+    /// share `k_α` the angle of attack takes back (`w_w ≈ k_α u_w sin θ` in a steady dive:
+    /// docs/control-law.md, "Step 1 at the dive speed through the water").
+    pub fn dive_speed_at(&self, meas: &Measurement) -> f64 {
+        let c = &self.cfg;
+        let water = meas.u_water;
+        let u = if c.water_dive && water.is_finite() && water > 0.0 {
+            water
+        } else {
+            c.u0
+        };
+        let k_alpha = c.k_alpha / (u * u);
+        let share = if k_alpha.is_finite() {
+            (1.0 - k_alpha).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let dive = share * self.dive_speed.factor() * u;
+        dive.clamp(FACTOR_MIN * c.u0, FACTOR_MAX * c.u0)
     }
 
     /// The pitch barrier (beyond the paper): α1's clip keeps the pitch *command* within

@@ -75,6 +75,9 @@ pub struct Measurement {
     pub u_dot: f64,
     /// Heave acceleration, m/s² (0 when unknown).
     pub w_dot: f64,
+    /// Surge speed through the water, m/s, from the surge model (the propeller's thrust
+    /// against the hull's drag); 0 when unknown. Step 1's dive speed (`backstepping.rs`).
+    pub u_water: f64,
 }
 
 /// One sample of the depth reference: `z_d` and its first three time derivatives.

@@ -594,7 +594,10 @@ impl Pilot {
                 altitude,
             };
         };
-        let meas = s.measurement();
+        let meas = Measurement {
+            u_water: self.estimator.water_speed(t).unwrap_or(0.0),
+            ..s.measurement()
+        };
         let (excite, ident_end) = self.excite(t, &meas);
         let stern_taken = excite.is_some_and(|x| x.stern.is_some());
         self.depth

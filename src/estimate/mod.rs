@@ -148,6 +148,7 @@ impl VehicleState {
             w: self.w,
             u_dot: 0.0,
             w_dot: 0.0,
+            u_water: 0.0,
         }
     }
 }
@@ -183,6 +184,10 @@ pub struct Estimator {
     /// The same model never re-started from a measured speed: the speed through the water the
     /// propeller's thrust makes (a DVL measures it over ground).
     water_model: Option<SpeedModel>,
+    /// The same model for the depth law's dive speed: started (and, while the daemon commands
+    /// no thrust, re-started) from the measured surge speed when there is one, so that a hold
+    /// engaged at speed does not start from rest ([`Self::water_speed`]).
+    dive_model: Option<SpeedModel>,
     glitches: u64,
     /// The seafloor under the vehicle, from a downward rangefinder.
     seafloor: Seafloor,
@@ -217,6 +222,7 @@ impl Estimator {
             align: Alignment::default(),
             speed_model: None,
             water_model: None,
+            dive_model: None,
             glitches: 0,
             seafloor: Seafloor::new(cfg.seafloor),
         }
@@ -410,6 +416,27 @@ impl Estimator {
         self.speed_model = Some(SpeedModel { thrust, ..m });
         let w = self.water_model.map_or(start, |m| self.advance(m, t));
         self.water_model = Some(SpeedModel { thrust, ..w });
+        let measured = self.measured_surge(t).map(|u| SpeedModel { u, ..start });
+        let d = match self.dive_model {
+            Some(m) if m.thrust != 0.0 || measured.is_none() => self.advance(m, t),
+            _ => measured.unwrap_or(start),
+        };
+        self.dive_model = Some(SpeedModel { thrust, ..d });
+    }
+
+    /// The body surge speed of a fresh velocity measurement (a DVL) at `t`, if there is one.
+    fn measured_surge(&self, t: f64) -> Option<f64> {
+        let (tv, v) = self.velocity_ned?;
+        let (_, a) = self.attitude?;
+        (t - tv <= self.cfg.speed_timeout).then(|| ned_to_body(v, a)[0])
+    }
+
+    /// The speed through the water at vehicle time `t` (m/s) for the depth law's dive speed:
+    /// the surge model (thrust against drag) started from the measured speed over ground
+    /// when the daemon began commanding the propeller (a current then shows within the
+    /// model's time constant, `m_u / (2 |X_u|u|| u)`, 6 s on REMUS); `None` before.
+    pub fn water_speed(&self, t: f64) -> Option<f64> {
+        self.dive_model.map(|m| self.advance(m, t).u)
     }
 
     /// The surge model's speed through the water at vehicle time `t` (m/s): the propeller's
@@ -724,6 +751,34 @@ mod tests {
         // Thrust off: it slows down.
         e.on_thrust(121.5, 0.0);
         assert!(e.state(180.0).unwrap().u < 0.6);
+    }
+
+    /// The law's water speed starts from the DVL's surge when the daemon starts commanding,
+    /// not from rest; from there it is the thrust against the drag (a head current: the
+    /// thrust of 1.84 m/s while the DVL says 1.54), and it re-starts from the DVL while the
+    /// daemon commands no thrust.
+    #[test]
+    fn the_water_speed_starts_from_the_measured_speed_and_follows_the_thrust() {
+        let mut e = est();
+        e.on_depth(0.0, 10.0);
+        e.on_attitude(0.0, Attitude::default());
+        assert_eq!(e.water_speed(0.0), None, "nothing commanded yet");
+        e.on_velocity_ned(0.0, [1.54, 0.0, 0.0]);
+        let thrust = 1.62 * 1.84 * 1.84; // -X_u|u| u^2 at 1.84 m/s through the water
+        e.on_thrust(0.0, thrust);
+        assert!((e.water_speed(0.0).unwrap() - 1.54).abs() < 1e-9);
+        assert_eq!(
+            e.model_speed(0.0),
+            Some(0.0),
+            "the gate's model starts at rest"
+        );
+        assert!((e.water_speed(120.0).unwrap() - 1.84).abs() < 0.01);
+        // Disengaged: no thrust commanded; engaged again, it starts from the DVL once more.
+        e.on_thrust(120.0, 0.0);
+        e.on_attitude(200.0, Attitude::default());
+        e.on_velocity_ned(200.0, [1.0, 0.0, 0.0]);
+        e.on_thrust(200.0, thrust);
+        assert!((e.water_speed(200.0).unwrap() - 1.0).abs() < 1e-9);
     }
 
     #[test]

@@ -131,6 +131,8 @@ fn measurement(s: &PlantState) -> Measurement {
         w: s.nu[2],
         u_dot: 0.0,
         w_dot: 0.0,
+        // No current in a linearisation: the water speed is the surge speed.
+        u_water: s.nu[0],
     }
 }
 

@@ -187,6 +187,8 @@ pub fn paper_config(model: &DesignModel) -> BacksteppingConfig {
         },
         heave_bias: HeaveBiasConfig::OFF,
         dive_speed: DiveSpeedConfig { gamma: 0.0 },
+        k_alpha: 0.0,
+        water_dive: false,
         fin_tau: 0.0,
     }
 }

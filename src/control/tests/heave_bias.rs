@@ -431,3 +431,38 @@ fn the_dive_speed_estimate_learns_the_speed_the_pitch_dives_at() {
     let (_, k_one) = sine_at_dive_factor(1.0, 1.0, false);
     assert!((k_one - 1.0).abs() < 0.005, "κ̂ = {k_one}");
 }
+
+/// Step 1's dive speed: `(1 − DH_KALPHA/u²) u` with u the water speed when DH_UW_DIVE asks for it and
+/// the pilot knows it, of u0 otherwise, within 0.5–1.5 u0; off (the defaults), u0 exactly.
+#[test]
+fn the_dive_speed_is_the_water_speed_less_the_angle_of_attack_share() {
+    let model = DesignModel::paper().at(10.0, 0.0, 0.0);
+    let cfg = paper_config(&model);
+    let u0 = cfg.u0;
+    let at = |u_water: f64| Measurement {
+        u_water,
+        ..meas(10.0)
+    };
+    let paper = Backstepping::new(cfg);
+    for water in [0.0, 1.84, f64::NAN] {
+        assert_eq!(paper.dive_speed_at(&at(water)), u0, "the paper's law");
+    }
+    let law = Backstepping::new(crate::control::BacksteppingConfig {
+        k_alpha: 0.14,
+        water_dive: true,
+        ..cfg
+    });
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+    assert!(close(law.dive_speed_at(&at(1.84)), 1.84 - 0.14 / 1.84));
+    for unknown in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(close(law.dive_speed_at(&at(unknown)), u0 - 0.14 / u0));
+    }
+    assert!(close(law.dive_speed_at(&at(10.0 * u0)), 1.5 * u0));
+    assert!(close(law.dive_speed_at(&at(0.05)), 0.5 * u0));
+    // k_α alone: the share of u0.
+    let share = Backstepping::new(crate::control::BacksteppingConfig {
+        k_alpha: 0.14,
+        ..cfg
+    });
+    assert!(close(share.dive_speed_at(&at(1.84)), u0 - 0.14 / u0));
+}
