@@ -90,8 +90,8 @@ pub struct BacksteppingConfig {
     pub heave_bias: HeaveBiasConfig,
     /// γ_u of the dive-speed estimate û (beyond the paper).
     pub dive_speed: DiveSpeedConfig,
-    /// k_α, the share of the dive speed the hull's angle of attack takes back (DH_KALPHA):
-    /// steps 1–2 run at `(1 − k_α) κ̂ u` (beyond the paper; 0 = u0 itself).
+    /// K = k_α u² (m²/s², DH_KALPHA), k_α the share of the dive speed the hull's angle of
+    /// attack takes back: steps 1–2 run at `(1 − K/u²) κ̂ u` (beyond the paper; 0 = no share).
     pub k_alpha: f64,
     /// Steps 1–2 at the measured water speed `Measurement::u_water` instead of u0
     /// (DH_UW_DIVE; beyond the paper).
@@ -489,7 +489,8 @@ impl Backstepping {
             1.0
         };
         let dive = share * self.dive_speed.factor() * u;
-        dive.clamp(FACTOR_MIN * c.u0, FACTOR_MAX * c.u0)
+        // max/min, not clamp: no panic on a u0 the authority check let through.
+        dive.max(FACTOR_MIN * c.u0).min(FACTOR_MAX * c.u0)
     }
 
     /// The pitch barrier (beyond the paper): α1's clip keeps the pitch *command* within

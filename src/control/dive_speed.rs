@@ -2,7 +2,10 @@
 //! which the pitch actually moves the vehicle up or down, as a factor `κ̂ = û/u0` of the nominal
 //! speed, and its update law with the practical modifications (projection onto
 //! [`FACTOR_MIN`]..[`FACTOR_MAX`], no wind-up, the daemon's freeze). Owns κ̂ only; the law that
-//! uses it is `backstepping.rs`, which runs steps 1–2 (`stabilising.rs`) at u0 = û.
+//! uses it is `backstepping.rs`, which runs steps 1–2 (`stabilising.rs`) at u0 = û. With
+//! DH_KALPHA or DH_UW_DIVE κ̂ multiplies `(1 − K/u²) u` instead of u0
+//! (`Backstepping::dive_speed_at`); its update still divides by u0, and it is off there (tuned
+//! with neither).
 //!
 //! Why: the heave bias d̂ of `heave_bias.rs` is a constant. Along a sine the depth rate the
 //! pitch does not explain is mostly proportional to sin θ — the angle of attack a pitched hull

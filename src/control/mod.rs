@@ -65,7 +65,7 @@ pub struct Measurement {
     pub q: f64,
     /// Body yaw rate, rad/s.
     pub r: f64,
-    /// Surge speed through the water, m/s (DVL, or the nominal u0).
+    /// Surge speed, m/s: a DVL's (over ground), else the surge model's or the nominal u0.
     pub u: f64,
     /// Sway speed, m/s (0 when unknown).
     pub v: f64,

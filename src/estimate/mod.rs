@@ -184,14 +184,22 @@ pub struct Estimator {
     /// The same model never re-started from a measured speed: the speed through the water the
     /// propeller's thrust makes (a DVL measures it over ground).
     water_model: Option<SpeedModel>,
-    /// The same model for the depth law's dive speed: started (and, while the daemon commands
-    /// no thrust, re-started) from the measured surge speed when there is one, so that a hold
-    /// engaged at speed does not start from rest ([`Self::water_speed`]).
+    /// The same model for the depth law's dive speed: started (and, when the daemon commands
+    /// thrust again after [`DIVE_RESTART_S`] of none, re-started) from the measured surge speed,
+    /// DH_U0 without one, so that a hold engaged at speed does not start from rest
+    /// ([`Self::water_speed`]).
     dive_model: Option<SpeedModel>,
+    /// Since when the daemon has commanded no thrust (`None`: it commands some).
+    idle_since: Option<f64>,
     glitches: u64,
     /// The seafloor under the vehicle, from a downward rangefinder.
     seafloor: Seafloor,
 }
+
+/// After this long commanding no thrust (s), the daemon commanding thrust again re-starts the
+/// law's water-speed model from the measured speed: it was disengaged, and the autopilot or
+/// the current may have moved the vehicle meanwhile.
+pub const DIVE_RESTART_S: f64 = 5.0;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct SpeedModel {
@@ -223,6 +231,7 @@ impl Estimator {
             speed_model: None,
             water_model: None,
             dive_model: None,
+            idle_since: None,
             glitches: 0,
             seafloor: Seafloor::new(cfg.seafloor),
         }
@@ -416,12 +425,23 @@ impl Estimator {
         self.speed_model = Some(SpeedModel { thrust, ..m });
         let w = self.water_model.map_or(start, |m| self.advance(m, t));
         self.water_model = Some(SpeedModel { thrust, ..w });
-        let measured = self.measured_surge(t).map(|u| SpeedModel { u, ..start });
+        // The law's model: started, and re-started when the daemon commands thrust again after
+        // commanding none for DIVE_RESTART_S (disengaged), from the measured surge speed (DH_U0
+        // without one); a tick of no thrust in a hold (the surge loop over speed) goes on.
+        let engaging = thrust != 0.0 && self.idle_since.is_some_and(|t0| t - t0 >= DIVE_RESTART_S);
         let d = match self.dive_model {
-            Some(m) if m.thrust != 0.0 || measured.is_none() => self.advance(m, t),
-            _ => measured.unwrap_or(start),
+            Some(m) if !engaging => self.advance(m, t),
+            _ => SpeedModel {
+                u: self.measured_surge(t).unwrap_or(self.cfg.u0),
+                ..start
+            },
         };
         self.dive_model = Some(SpeedModel { thrust, ..d });
+        self.idle_since = if thrust == 0.0 {
+            self.idle_since.or(Some(t))
+        } else {
+            None
+        };
     }
 
     /// The body surge speed of a fresh velocity measurement (a DVL) at `t`, if there is one.
@@ -432,9 +452,9 @@ impl Estimator {
     }
 
     /// The speed through the water at vehicle time `t` (m/s) for the depth law's dive speed:
-    /// the surge model (thrust against drag) started from the measured speed over ground
-    /// when the daemon began commanding the propeller (a current then shows within the
-    /// model's time constant, `m_u / (2 |X_u|u|| u)`, 6 s on REMUS); `None` before.
+    /// the surge model (thrust against drag) started from the measured speed over ground (DH_U0
+    /// without a DVL) when the daemon began commanding the propeller (a current then shows
+    /// within the model's time constant, `m_u / (2 |X_u|u|| u)`, 6 s on REMUS); `None` before.
     pub fn water_speed(&self, t: f64) -> Option<f64> {
         self.dive_model.map(|m| self.advance(m, t).u)
     }
@@ -755,8 +775,8 @@ mod tests {
 
     /// The law's water speed starts from the DVL's surge when the daemon starts commanding,
     /// not from rest; from there it is the thrust against the drag (a head current: the
-    /// thrust of 1.84 m/s while the DVL says 1.54), and it re-starts from the DVL while the
-    /// daemon commands no thrust.
+    /// thrust of 1.84 m/s while the DVL says 1.54), and it re-starts from the DVL when the
+    /// daemon commands thrust again after commanding none for a while (disengaged).
     #[test]
     fn the_water_speed_starts_from_the_measured_speed_and_follows_the_thrust() {
         let mut e = est();
@@ -773,12 +793,25 @@ mod tests {
             "the gate's model starts at rest"
         );
         assert!((e.water_speed(120.0).unwrap() - 1.84).abs() < 0.01);
+        // In the hold, a DVL reading and a tick of no thrust (the surge loop over speed)
+        // do not re-start it: it keeps the current it has seen.
+        e.on_attitude(110.0, Attitude::default());
+        e.on_velocity_ned(110.0, [1.54, 0.0, 0.0]);
+        e.on_thrust(110.0, 0.0);
+        e.on_thrust(110.5, thrust);
+        assert!((e.water_speed(120.0).unwrap() - 1.84).abs() < 0.02);
         // Disengaged: no thrust commanded; engaged again, it starts from the DVL once more.
         e.on_thrust(120.0, 0.0);
         e.on_attitude(200.0, Attitude::default());
         e.on_velocity_ned(200.0, [1.0, 0.0, 0.0]);
         e.on_thrust(200.0, thrust);
         assert!((e.water_speed(200.0).unwrap() - 1.0).abs() < 1e-9);
+        // Without a DVL it starts at DH_U0, not at rest.
+        let mut e = est();
+        e.on_depth(0.0, 10.0);
+        e.on_attitude(0.0, Attitude::default());
+        e.on_thrust(0.0, 1.62 * 1.54 * 1.54);
+        assert!((e.water_speed(0.0).unwrap() - 1.54).abs() < 1e-6);
     }
 
     #[test]

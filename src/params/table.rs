@@ -255,7 +255,7 @@ daemon_table! {
     f DH_KR_SPD = (121, 1.54, 0.0, 10.0, "m/s", "the speed DH_KR was tuned at: the yaw-rate gain goes with the speed, DH_KR (DH_U0/DH_KR_SPD), as the hull's sway-yaw dynamics do; 0 = DH_KR at every speed"),
     i DH_ALT_FLOOR = (122, 0, 0, 1, "", "depth hold (DH_MODE 0) with a downward rangefinder: 1 = the reference goes no deeper than DH_ALT_MIN over the seafloor it sees (said once when it cuts the depth asked); 0 = ranges unused in depth hold (an autopilot may stream a rangefinder that sees no seafloor: ArduSub's SITL does)"),
     // --- step 1's dive speed, continued ---
-    f DH_KALPHA = (123, 0.0, 0.0, 10.0, "m^2/s^2", "k_a u^2, the angle of attack's share k_a of the dive speed times the speed squared: step 1 models the depth rate the pitch makes as (1 - DH_KALPHA/u^2) u sin(theta), u the water speed (DH_UW_DIVE) or DH_U0 (REMUS 100: z_g W / (M_uw - M_uuds Z_uw / Z_uuds) = 0.14); 0 = the paper's u0"),
+    f DH_KALPHA = (123, 0.0, 0.0, 10.0, "m^2/s^2", "k_a u^2, the angle of attack's share k_a of the dive speed times the speed squared: step 1 models the depth rate the pitch makes as (1 - DH_KALPHA/u^2) u sin(theta), u the water speed (DH_UW_DIVE) or DH_U0 (K, not k_a: REMUS 100's z_g W / (M_uw - M_uuds Z_uw / Z_uuds) = 0.14); 0 = no share"),
     i DH_UW_DIVE = (124, 0, 0, 1, "", "1 = step 1 dives at the surge model's speed through the water (DH_MU, DH_XUU: the propeller's thrust against the drag, started from the DVL's speed), within 0.5-1.5 DH_U0; 0 = at DH_U0"),
 }
 

@@ -221,8 +221,11 @@ def test_ardusub_serial_a_full_line_is_said_with_what_to_set(ardusub_rigs):
     # On the line this test fills on purpose ArduSub drops what does not fit, a PARAM_VALUE
     # too (three PARAM_SETs went unanswered once in CI): the ground station retries, as
     # QGroundControl does.
-    t0 = rig.engage(tries=10)
-    _, _, said = g.text("fills", since=t0 - 5, limit_s=120)
+    # The line is measured from the start, engaged or not: the text can come before ENGAGED
+    # (once 6 vehicle seconds before it, after PARAM_SETs that went unanswered).
+    start = g.t
+    rig.engage(tries=10)
+    _, _, said = g.text("fills", since=start, limit_s=120)
     g.run_until(g.t + 20)
     delivered = line_traffic(rig, g.t)["autopilot"]
     top = sorted(delivered[1].items(), key=lambda kv: -kv[1])[:6]

@@ -433,7 +433,7 @@ fn the_dive_speed_estimate_learns_the_speed_the_pitch_dives_at() {
 }
 
 /// Step 1's dive speed: `(1 − DH_KALPHA/u²) u` with u the water speed when DH_UW_DIVE asks for it and
-/// the pilot knows it, of u0 otherwise, within 0.5–1.5 u0; off (the defaults), u0 exactly.
+/// the pilot knows it, or u0 otherwise, within 0.5–1.5 u0; off (the defaults), u0 exactly.
 #[test]
 fn the_dive_speed_is_the_water_speed_less_the_angle_of_attack_share() {
     let model = DesignModel::paper().at(10.0, 0.0, 0.0);
@@ -465,4 +465,14 @@ fn the_dive_speed_is_the_water_speed_less_the_angle_of_attack_share() {
         ..cfg
     });
     assert!(close(share.dive_speed_at(&at(1.84)), u0 - 0.14 / u0));
+    // A u0 no parameter allows does not panic the clamp.
+    for odd in [-1.0, f64::NAN] {
+        let law = Backstepping::new(crate::control::BacksteppingConfig {
+            u0: odd,
+            k_alpha: 0.14,
+            water_dive: true,
+            ..cfg
+        });
+        let _ = law.dive_speed_at(&at(1.0));
+    }
 }
