@@ -41,12 +41,24 @@ fn reference() -> RefSample {
 }
 
 fn bench_law(bencher: Bencher, law: Law) {
+    bench_law_with(bencher, law, &[]);
+}
+
+fn bench_law_with(bencher: Bencher, law: Law, changes: &[(depthhold::params::Key, f32)]) {
     let mut params = ParamStore::daemon();
     params
         .set(key::DH_LAW, law.param_value() as f32)
         .expect("valid law");
+    for &(k, v) in changes {
+        params.set(k, v).expect("valid value");
+    }
     let mut ctl = DepthController::new(&params);
-    let meas: Vec<Measurement> = (0..1024).map(measurement).collect();
+    let meas: Vec<Measurement> = (0..1024)
+        .map(|k| Measurement {
+            u_water: 1.7 + 0.01 * (k as f64 * 0.01).cos(),
+            ..measurement(k)
+        })
+        .collect();
     let reference = reference();
     let mut k = 0usize;
     bencher.bench_local(|| {
@@ -63,6 +75,16 @@ fn bench_law(bencher: Bencher, law: Law) {
 #[divan::bench(sample_count = 200, sample_size = 1000)]
 fn backstepping_step(bencher: Bencher) {
     bench_law(bencher, Law::Backstepping);
+}
+
+/// The same with step 1 at the dive speed through the water (DH_KALPHA, DH_UW_DIVE).
+#[divan::bench(sample_count = 200, sample_size = 1000)]
+fn backstepping_step_water_dive(bencher: Bencher) {
+    bench_law_with(
+        bencher,
+        Law::Backstepping,
+        &[(key::DH_KALPHA, 0.14), (key::DH_UW_DIVE, 1.0)],
+    );
 }
 
 #[divan::bench(sample_count = 200, sample_size = 1000)]
