@@ -466,13 +466,14 @@ impl Backstepping {
         })
     }
 
-    /// The dive speed û of steps 1–2 for `meas`: `(1 − k_α) κ̂ u`, with u the measured water
-    /// speed (DH_UW_DIVE, when known) or u0, within [`FACTOR_MIN`]..[`FACTOR_MAX`] of u0.
+    /// The dive speed û of steps 1–2 for `meas`: `(1 − K/u²) κ̂ u`, K = DH_KALPHA, with u the
+    /// measured water speed (DH_UW_DIVE, when known) or u0, within
+    /// [`FACTOR_MIN`]..[`FACTOR_MAX`] of u0.
     ///
     /// Why (beyond the paper): what the pitch moves the vehicle up or down by is the speed
     /// through the water, not the nominal one — a current along the track adds `c sin θ` to the
     /// heave over ground and as much to the surge, so `ż ≈ −u_w sin θ + w_w cos θ` — less the
-    /// share `k_α` the angle of attack takes back (`w_w ≈ k_α u_w sin θ` in a steady dive:
+    /// share `k_α = K/u²` the angle of attack takes back (`w_w ≈ k_α u_w sin θ` in a steady dive:
     /// docs/control-law.md, "Step 1 at the dive speed through the water").
     pub fn dive_speed_at(&self, meas: &Measurement) -> f64 {
         let c = &self.cfg;

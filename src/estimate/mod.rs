@@ -793,13 +793,13 @@ mod tests {
             "the gate's model starts at rest"
         );
         assert!((e.water_speed(120.0).unwrap() - 1.84).abs() < 0.01);
-        // In the hold, a DVL reading and a tick of no thrust (the surge loop over speed)
+        // In the hold, a DVL reading and a 50 Hz tick of no thrust (the surge loop over speed)
         // do not re-start it: it keeps the current it has seen.
         e.on_attitude(110.0, Attitude::default());
         e.on_velocity_ned(110.0, [1.54, 0.0, 0.0]);
         e.on_thrust(110.0, 0.0);
-        e.on_thrust(110.5, thrust);
-        assert!((e.water_speed(120.0).unwrap() - 1.84).abs() < 0.02);
+        e.on_thrust(110.02, thrust);
+        assert!((e.water_speed(110.1).unwrap() - 1.84).abs() < 0.01);
         // Disengaged: no thrust commanded; engaged again, it starts from the DVL once more.
         e.on_thrust(120.0, 0.0);
         e.on_attitude(200.0, Attitude::default());
