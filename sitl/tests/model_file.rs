@@ -71,7 +71,7 @@ fn the_keys_scenarios_use_exist_with_units_and_sources() {
         let info = model.info(key).expect("info");
         assert!(!info.unit.is_empty() && !info.source.is_empty(), "{key}");
     }
-    assert_eq!(Coefficients::KEYS.len(), 62);
+    assert_eq!(Coefficients::KEYS.len(), 63);
     // A few values straight from the tables.
     let k = model.prestero().expect("prestero form");
     assert_eq!(

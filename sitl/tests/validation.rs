@@ -623,6 +623,42 @@ fn a_dive_from_the_surface_under_fixed_stern_plane_and_thrust_goes_down() {
 }
 
 #[test]
+fn a_hull_pitched_at_the_surface_is_turned_back_by_its_buoyancy() {
+    // Afloat, nose up 20°, at rest: the nose is out of the water and the buoyancy left acts
+    // aft, so the nose-down moment is several times the CG's (z_g W sin θ, all there is deep).
+    // Nose down the same, the moment is as strongly nose up: a floating hull resists being
+    // pitched under, which is what a light, slow vehicle's stern plane must overcome.
+    let model = Model::remus100();
+    let plant = Plant::new(
+        model.clone(),
+        PlantConfig::default(),
+        InitialState::at_surface(&model, 3.0),
+    )
+    .expect("plant");
+    let environment = Environment {
+        buoyancy_offset_n: 3.0,
+        ..Environment::calm()
+    };
+    let q_dot_at = |depth: f64, pitch_deg: f64| {
+        let mut s = *plant.state();
+        s.position_ned.z = depth;
+        s.attitude = nalgebra::UnitQuaternion::from_euler_angles(0.0, pitch_deg.to_radians(), 0.0);
+        plant.derivative(&s, &environment).nu_dot[4]
+    };
+    let afloat = plant.state().depth();
+    let (up, down) = (q_dot_at(afloat, 20.0), q_dot_at(afloat, -20.0));
+    let deep = q_dot_at(DEEP, 20.0);
+    eprintln!(
+        "q̇ at 20° nose up: afloat {up:.3}, deep {deep:.3}; nose down afloat {down:.3} rad/s²"
+    );
+    assert!(deep < 0.0, "the CG's restoring moment, deep: {deep}");
+    assert!(up < 3.0 * deep, "afloat {up} against deep {deep}");
+    assert!(down > -3.0 * deep, "nose down afloat: {down}");
+    // Level, the surface adds no pitch moment at all.
+    assert_eq!(q_dot_at(afloat, 0.0), 0.0);
+}
+
+#[test]
 fn the_control_rate_does_not_change_the_physics() {
     // The same 10 s manoeuvre driven at 100 Hz and at 30 Hz (sub-steps of 10 ms and 16.7 ms)
     // with a command that changes only at whole seconds ends in the same place.

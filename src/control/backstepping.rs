@@ -45,6 +45,8 @@ pub const PITCH_MARGIN: f64 = std::f64::consts::PI / 180.0;
 /// heavy vehicle (the NPS AUV II's reaches 28°/s at 8° of pitch), and at λ = 1 the barrier
 /// clipped it on 6 % of the ticks of a sine and doubled its error (3.6 → 8.8 cm).
 pub const BARRIER_RATE: f64 = 4.0;
+/// The time (s) the plane takes to reverse before it brakes (its lag and slew).
+pub const BRAKE_DELAY_S: f64 = 0.3;
 /// Below this share of u0 the nose-up pitch limit falls with the speed (stall protection).
 pub const STALL_SHARE: f64 = 0.7;
 /// The nose-up limit's sine never falls below this share of sin θ_max.
@@ -499,7 +501,9 @@ impl Backstepping {
     /// dives, 34.6° on a 9 N light REMUS diving from the surface). The pitch-rate command is
     /// bounded so that the pitch slows to a stop at [`PITCH_MARGIN`] past the limit:
     /// `−λ (θ_dn + θ) ≤ α2 ≤ λ (θ_up − θ)`, λ = max(k2, [`BARRIER_RATE`]); α2 stays continuous and α̇2 is
-    /// the law's. Nose up, the limit also falls with
+    /// the law's. Turning toward a limit faster than the plane can brake the pitch to a stop
+    /// there, α2 is that rate at the most ([`BRAKE_DELAY_S`]; a 9 N light REMUS breaking free
+    /// of the surface reached 33.2° without it). Nose up, the limit also falls with
     /// the speed (stall protection): `sin θ_up = sin θ_max · clamp(u/(0.7 u0), 0.2, 1)` with the
     /// measured u — a vehicle slowing with its nose high is pitched down before it stops.
     #[inline]
@@ -510,7 +514,29 @@ impl Backstepping {
         let share = if share.is_nan() { 1.0 } else { share };
         let up = (self.sin_pitch_max * share).min(1.0).asin() + PITCH_MARGIN;
         let down = c.pitch_max.min(std::f64::consts::FRAC_PI_2) + PITCH_MARGIN;
-        let (hi, lo) = (lambda * (up - meas.theta), -lambda * (down + meas.theta));
+        let (mut hi, mut lo) = (lambda * (up - meas.theta), -lambda * (down + meas.theta));
+        // What the plane can brake: turning toward a limit faster than the plane can stop it
+        // there (q t + q²/(2a) = the pitch left: t the plane's reversal, a its full angular
+        // deceleration |F_s| u² δ_max / m_q at the speed measured, within 0.5–1.5 u0), the
+        // pitch-rate command is that rate at the most. Only then: a bound held while the pitch
+        // sits still near the limit would move the loop's equilibrium off the command.
+        let u = if meas.u.is_finite() { meas.u } else { c.u0 };
+        let u = u.max(0.5 * c.u0).min(1.5 * c.u0);
+        let brake = c.fs.abs() * u * u * c.fin_max / c.mq;
+        let stoppable = |left: f64| {
+            let t = BRAKE_DELAY_S;
+            brake * ((t * t + 2.0 * left.max(0.0) / brake).sqrt() - t)
+        };
+        if brake > 0.0 && meas.q.is_finite() {
+            let to_up = stoppable(up - meas.theta);
+            let to_down = stoppable(down + meas.theta);
+            if meas.q > to_up {
+                hi = hi.min(to_up);
+            }
+            if -meas.q > to_down {
+                lo = lo.max(-to_down);
+            }
+        }
         let bound = if s.alpha2 > hi {
             Some(hi)
         } else if s.alpha2 < lo {

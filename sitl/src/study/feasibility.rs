@@ -11,10 +11,17 @@
 //! surge loop holds DH_U0 over ground (the DVL's), so a current along the track (the vehicle
 //! heads north) takes its component off the water speed — a following current leaves a slow
 //! vehicle's fins little to work with — and a cross current only adds a crab angle.
+//!
+//! A draw that starts afloat (the dive) must first leave the surface: a floating hull resists
+//! being pitched under (its nose-down pitch puts the buoyancy forward, `plant::submersion`),
+//! and a light, slow vehicle's stern plane cannot overcome it. That is tried on the plant
+//! itself: from afloat at the water speed, the stern plane held at full dive and the propeller
+//! at the level trim's thrust, does the hull get [`SURFACE_CLEAR_M`] down within
+//! [`SURFACE_TRIAL_S`]? Held at full plane is the most any law can ask of the fins.
 
 use depthhold::control::LemmaLimits;
 use depthhold::params::key;
-use depthhold_vehicle::plant::{Environment, Plant, Trim, trim_steady_dive};
+use depthhold_vehicle::plant::{ActuatorCommand, Environment, Plant, Trim, trim_steady_dive};
 use depthhold_vehicle::scenario::Scenario;
 
 /// Margin (°) of stern plane, or of pitch under DH_PITCH_MAX, under which a feasible draw is
@@ -24,12 +31,19 @@ pub const MARGIN_DEG: f64 = 3.0;
 /// The slowest water speed trimmed at (m/s): a current as fast as the vehicle leaves it none.
 const MIN_WATER_SPEED: f64 = 0.1;
 
+/// The depth (m) a hull started afloat must reach, at full dive plane, to have left the surface.
+pub const SURFACE_CLEAR_M: f64 = 1.0;
+/// How long (s) the stern plane is given to take it there.
+pub const SURFACE_TRIAL_S: f64 = 30.0;
+
 /// What the trim solver says of a draw on a reference, from the hardest to the easiest.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Class {
     /// No level trim within the stern plane's travel, the thrust's and DH_PITCH_MAX (or none
     /// at all).
     InfeasibleLevel,
+    /// Afloat at the start, the stern plane cannot pitch the hull under at its speed.
+    InfeasibleSurface,
     /// Level flight is trimmable, the reference's dive or climb rate is not (the stern plane,
     /// or a pitch beyond DH_PITCH_MAX).
     InfeasibleAtRate,
@@ -39,8 +53,9 @@ pub enum Class {
 }
 
 impl Class {
-    pub const ALL: [Self; 4] = [
+    pub const ALL: [Self; 5] = [
         Self::InfeasibleLevel,
+        Self::InfeasibleSurface,
         Self::InfeasibleAtRate,
         Self::Marginal,
         Self::Feasible,
@@ -50,6 +65,7 @@ impl Class {
     pub fn key(self) -> &'static str {
         match self {
             Self::InfeasibleLevel => "infeasible-level",
+            Self::InfeasibleSurface => "infeasible-surface",
             Self::InfeasibleAtRate => "infeasible-rate",
             Self::Marginal => "margin-under-3deg",
             Self::Feasible => "feasible",
@@ -60,6 +76,7 @@ impl Class {
     pub fn label(self) -> &'static str {
         match self {
             Self::InfeasibleLevel => "infeasible level",
+            Self::InfeasibleSurface => "cannot leave the surface",
             Self::InfeasibleAtRate => "infeasible at the reference's rate",
             Self::Marginal => "margin under 3°",
             Self::Feasible => "feasible",
@@ -143,7 +160,10 @@ pub fn judge(scenario: &Scenario, rate_mps: f64, climbs: bool) -> Feasibility {
         .fold(0.0, f64::max);
     let reachable = at_rate.iter().all(|t| t.as_ref().is_some_and(flyable));
     let travel = v.plant.stern.max.min(-v.plant.stern.min).to_degrees();
-    let class = if !reachable {
+    let afloat = v.initial.position_ned.z < v.model.diameter();
+    let class = if afloat && !leaves_the_surface(&plant, speed, level.thrust_n, &environment) {
+        Class::InfeasibleSurface
+    } else if !reachable {
         Class::InfeasibleAtRate
     } else if stern_worst > travel - MARGIN_DEG || pitch_at_rate > pitch_max - MARGIN_DEG {
         Class::Marginal
@@ -157,6 +177,29 @@ pub fn judge(scenario: &Scenario, rate_mps: f64, climbs: bool) -> Feasibility {
         pitch_at_rate_deg: pitch_at_rate,
         ..infeasible
     }
+}
+
+/// From `plant`'s start (afloat) at water speed `speed`, the stern plane at full dive and the
+/// propeller at `thrust`: whether the hull reaches [`SURFACE_CLEAR_M`] within
+/// [`SURFACE_TRIAL_S`].
+fn leaves_the_surface(plant: &Plant, speed: f64, thrust: f64, environment: &Environment) -> bool {
+    let mut trial = plant.clone();
+    let mut start = *trial.state();
+    start.nu[0] = speed;
+    if trial.set_state(&start).is_err() {
+        return false;
+    }
+    let command = ActuatorCommand::thrust(trial.config().stern.max, 0.0, thrust);
+    let dt = 0.05;
+    for _ in 0..(SURFACE_TRIAL_S / dt) as usize {
+        if trial.step(dt, &command, environment).is_err() {
+            return false;
+        }
+        if trial.state().depth() >= SURFACE_CLEAR_M {
+            return true;
+        }
+    }
+    false
 }
 
 /// The dive-rate limit the daemon has in force for `scenario`'s parameters (m/s).
@@ -197,6 +240,32 @@ mod tests {
         assert!(slower.stern_level_deg.abs() > 15.0);
         let dive = dive_rate_in_force(&shipped("realistic-traj2", Some(0.8)));
         assert!(dive < 0.5 && dive > 0.1, "{dive}");
+    }
+
+    #[test]
+    fn a_light_vehicle_afloat_needs_the_speed_to_pitch_its_hull_under() {
+        // realistic-light-dive made 4 N light (afloat at the start). At 1.54 m/s its stern
+        // plane pitches the floating hull under; at 1.0 m/s it cannot — the hull's pitch
+        // stiffness afloat is more than the plane's moment — though level flight at depth
+        // trims with room to spare.
+        let path = scenario_file("realistic-light-dive");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let light = |u0: f32| {
+            let mut s =
+                Scenario::parse(&text.replace("buoyancy_n = 9.0", "buoyancy_n = 4.0"), &path)
+                    .unwrap();
+            s.control.params.set(key::DH_U0, u0).unwrap();
+            s
+        };
+        let nominal = judge(&light(1.54), 0.3, false);
+        assert_eq!(nominal.class, Class::Feasible, "{nominal:?}");
+        let slow = judge(&light(1.0), 0.3, false);
+        assert_eq!(slow.class, Class::InfeasibleSurface, "{slow:?}");
+        assert!(slow.stern_level_deg.abs() < 15.0 - MARGIN_DEG, "{slow:?}");
+        // Started at depth, the same vehicle is judged on its trims alone.
+        let mut deep = light(1.0);
+        deep.vehicle.initial.position_ned.z = 10.0;
+        assert_ne!(judge(&deep, 0.3, false).class, Class::InfeasibleSurface);
     }
 
     #[test]

@@ -569,3 +569,43 @@ fn the_pitch_rate_command_stops_the_pitch_at_its_limit_and_lower_when_slow() {
     assert!(q_cmd(15f64.to_radians(), 0.3 * u0, 18.0) < 0.0);
     assert!(q_cmd(-15f64.to_radians(), 0.3 * u0, 2.0) < 0.0);
 }
+
+/// The pitch barrier's brake: turning toward the nose-down limit faster than the plane can stop
+/// the pitch there, the pitch-rate command is at most the rate it can stop from; the same pitch
+/// held still (q = 0) keeps the command the barrier's λ allows — a bound that held there would
+/// move the loop's equilibrium off the pitch command.
+#[test]
+fn the_pitch_rate_command_is_one_the_plane_can_brake_before_the_limit() {
+    use crate::control::backstepping::{BRAKE_DELAY_S, Backstepping, PITCH_MARGIN};
+    let p = ParamStore::daemon();
+    let u0 = f64::from(p.get(key::DH_U0));
+    let limit = f64::from(p.get(key::DH_PITCH_MAX)).to_radians();
+    let law = Backstepping::from_params(&p);
+    let c = *law.config();
+    let theta = -(limit - 5f64.to_radians());
+    let q_cmd = |q: f64| {
+        let mut law = law.clone();
+        let m = Measurement {
+            z: 2.0,
+            theta,
+            q,
+            u: u0,
+            ..Measurement::default()
+        };
+        law.step(0.0, &m, &hold(10.0)).q_cmd
+    };
+    // 8 m too shallow, 5° short of the limit: still the law wants the nose further down.
+    let still = q_cmd(0.0);
+    assert!(still < 0.0);
+    let brake = c.fs.abs() * u0 * u0 * c.fin_max / c.mq;
+    let left = 5f64.to_radians() + PITCH_MARGIN;
+    let t = BRAKE_DELAY_S;
+    let stoppable = brake * ((t * t + 2.0 * left / brake).sqrt() - t);
+    // Already turning down at twice that: the command is the stoppable rate.
+    let fast = q_cmd(-2.0 * stoppable);
+    assert!((fast + stoppable).abs() < 1e-9, "{fast} for {stoppable}");
+    assert!(
+        still < -stoppable,
+        "held still the command is not the brake's: {still}"
+    );
+}

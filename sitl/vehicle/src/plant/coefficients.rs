@@ -112,6 +112,8 @@ coefficient_set! {
     rho: Positive,
     /// Hull diameter (m); the surface model treats the hull as a cylinder of this diameter.
     d: Positive,
+    /// Hull length (m); the surface model's cylinder spans ±L/2 about the centre of buoyancy.
+    L: Positive,
     /// Centre of gravity w.r.t. the body origin (the centre of buoyancy), m.
     xg: Finite,
     yg: Finite,

@@ -16,7 +16,7 @@ use super::coefficients::Coefficients;
 use super::hull::Hull;
 use super::model::Model;
 use super::state::rotation_matrix;
-use super::surface::submerged_fraction;
+use super::surface::{Submersion, submersion};
 use nalgebra::{Matrix6, Quaternion, SVector, Vector3, Vector6};
 
 /// Integrated state: NED position (0..3), quaternion w, x, y, z (3..7), ν (7..13).
@@ -52,11 +52,13 @@ pub(crate) struct Evaluation {
 #[derive(Debug, Clone)]
 pub(crate) struct Dynamics {
     hull: Hull,
-    /// Weight (N), centres of gravity and buoyancy (m), and the surface model's hull radius.
+    /// Weight (N), centres of gravity and buoyancy (m), and the surface model's hull radius
+    /// and half-length (m).
     weight: f64,
     r_g: Vector3<f64>,
     r_b: Vector3<f64>,
     radius: f64,
+    half_length: f64,
     mass: f64,
     mass_matrix: Matrix6<f64>,
     mass_inverse: Matrix6<f64>,
@@ -101,6 +103,7 @@ impl Dynamics {
             r_g: Vector3::new(at("xg"), at("yg"), at("zg")),
             r_b: Vector3::new(at("xb"), at("yb"), at("zb")),
             radius: 0.5 * model.diameter(),
+            half_length: 0.5 * model.length(),
             mass: model.mass(),
             mass_matrix,
             mass_inverse,
@@ -118,8 +121,8 @@ impl Dynamics {
         let q = quaternion_of(x);
         let rot = rotation_matrix(&q);
         let nu = x.fixed_rows::<6>(NU).into_owned();
-        let fraction = submerged_fraction(x[POSITION + 2], self.radius);
-        let forces = self.forces(&nu, &rot.transpose(), fraction, loads);
+        let wet = self.submersion(x);
+        let forces = self.forces(&nu, &rot.transpose(), wet, loads);
         let nu_dot = self.solve(&forces);
 
         let mut x_dot = StateVector::zeros();
@@ -137,8 +140,15 @@ impl Dynamics {
         Evaluation {
             x_dot,
             nu_dot,
-            submerged_fraction: fraction,
+            submerged_fraction: wet.fraction,
         }
+    }
+
+    /// How much of the hull is under water at state `x` (its depth and pitch).
+    pub fn submersion(&self, x: &StateVector) -> Submersion {
+        let rot = rotation_matrix(&quaternion_of(x));
+        // The body x axis's NED down component: −sin θ.
+        submersion(x[POSITION + 2], rot[(2, 0)], self.radius, self.half_length)
     }
 
     /// ν̇ = M⁻¹ F. Summed in the full product's order (column by column), so that leaving out
@@ -167,19 +177,21 @@ impl Dynamics {
         &self,
         nu: &Vector6<f64>,
         ned_to_body: &nalgebra::Matrix3<f64>,
-        fraction: f64,
+        wet: Submersion,
         loads: &Loads,
     ) -> Vector6<f64> {
+        let fraction = wet.fraction;
         let (p, q, r) = (nu[3], nu[4], nu[5]);
         let down = ned_to_body.column(2).into_owned();
 
         // Weight at r_g and buoyancy at r_b along "down"; the buoyancy falls with the
-        // submerged fraction. F = (W − B) d̂, moment r_g × W d̂ − r_b × B d̂.
+        // submerged fraction and, pitched at the surface, acts where the part under water is
+        // (`surface.rs`). F = (W − B) d̂, moment r_g × W d̂ − r_b × B d̂.
         let weight = self.weight;
         let buoyancy = loads.buoyancy_n * fraction;
         let restoring_force = down * (weight - buoyancy);
-        let restoring_moment =
-            self.r_g.cross(&(down * weight)) - self.r_b.cross(&(down * buoyancy));
+        let r_b = self.r_b + Vector3::new(wet.centroid_x, 0.0, 0.0);
+        let restoring_moment = self.r_g.cross(&(down * weight)) - r_b.cross(&(down * buoyancy));
 
         // In still water (the common case) the current's terms are exactly zero: skip them.
         let still_water = loads.current_ned_m_s == Vector3::zeros();

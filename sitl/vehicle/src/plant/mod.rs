@@ -32,7 +32,7 @@ pub use integrate::rk4_step;
 pub use linearise::{InputVar, Linearisation, StateVar, linearise};
 pub use model::{At, BUILTIN_MODELS, CoefficientInfo, Hull, Model, ModelError, Origin};
 pub use state::{Euler, InitialState, PlantState};
-pub use surface::{floating_depth, submerged_fraction};
+pub use surface::{Submersion, floating_depth, submerged_fraction, submersion};
 pub use trim::{Trim, TrimError, trim_level_flight, trim_steady_dive};
 
 use actuators::Actuator;
@@ -336,10 +336,9 @@ impl Plant {
             let evaluation = self.dynamics.evaluate(&self.x, loads);
             (evaluation.nu_dot, evaluation.submerged_fraction)
         } else {
-            let radius = 0.5 * self.model.diameter();
             (
                 Vector6::repeat(f64::NAN),
-                submerged_fraction(self.x[POSITION + 2], radius),
+                self.dynamics.submersion(&self.x).fraction,
             )
         };
         let q = Quaternion::new(

@@ -163,6 +163,11 @@ impl Model {
         self.common("d")
     }
 
+    /// Hull length (m) of the free-surface model.
+    pub fn length(&self) -> f64 {
+        self.common("L")
+    }
+
     /// The axial drag coefficient X_u|u| (kg/m): the thrust that holds speed u is −X_u|u| u².
     pub fn axial_drag(&self) -> f64 {
         match &self.hull {

@@ -1,8 +1,12 @@
-//! The free surface: how much of the hull is under water. The hull is treated as a horizontal
-//! circular cylinder of the model's diameter, and the submerged fraction is the fraction of its
-//! cross-section below z = 0 given the depth of its centre (smooth: C¹, flat at both ends).
-//! Pitch is ignored (the ends of a pitched hull leave the water earlier; the vehicle does not
-//! operate there). Pure arithmetic and `sqrt` only, so it is bit-reproducible across machines.
+//! The free surface: how much of the hull is under water, and where the buoyancy of the part
+//! under water acts. The hull is a horizontal circular cylinder of the model's diameter `d` and
+//! length `L`, its volume spread evenly over ±L/2 about the centre of buoyancy (the NPS AUV II
+//! form's strips span the same). The submerged fraction of a cross-section follows from the
+//! depth of its centre (smooth: C¹, flat at both ends); a pitched hull's sections sit at
+//! different depths (z − x sin θ), so the nose of a vehicle pitched up at the surface leaves the
+//! water first and the buoyancy that is left acts aft of the centre of buoyancy — the moment
+//! that brings the nose back down. Level (or deep) it is exactly the one-section answer. Pure
+//! arithmetic and `sqrt` only, so it is bit-reproducible across machines.
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -17,6 +21,49 @@ pub fn submerged_fraction(z: f64, radius: f64) -> f64 {
         return 0.0;
     }
     0.5 + (asin(x) + x * (1.0 - x * x).sqrt()) / PI
+}
+
+/// Sections of the hull the pitched submersion sums (each C¹ in depth).
+const SECTIONS: usize = 24;
+
+/// How much of a (possibly pitched) hull is under water.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Submersion {
+    /// Fraction (0…1) of the hull's volume under water.
+    pub fraction: f64,
+    /// Where along the body x axis the buoyancy of that volume acts, from the centre of
+    /// buoyancy of the whole hull (m; negative aft). 0 when the hull is level or under water.
+    pub centroid_x: f64,
+}
+
+/// The submersion of a hull of radius `radius` and half-length `half_length` (m) with its
+/// centre of buoyancy at depth `z` (m, positive down), whose body x axis descends `slope` m
+/// per m along it (−sin θ: the body x axis's NED down component). A section at body x sits at
+/// `z + slope x`.
+pub fn submersion(z: f64, slope: f64, radius: f64, half_length: f64) -> Submersion {
+    let reach = (slope * half_length).abs();
+    let whole = |fraction| Submersion {
+        fraction,
+        centroid_x: 0.0,
+    };
+    if reach.is_nan() || reach == 0.0 || z - reach >= radius {
+        // Level (or a NaN slope), or every section under water: the one-section answer.
+        return whole(submerged_fraction(z, radius));
+    }
+    let (mut volume, mut moment) = (0.0, 0.0);
+    for i in 0..SECTIONS {
+        let x = half_length * ((2 * i + 1) as f64 / SECTIONS as f64 - 1.0);
+        let f = submerged_fraction(z + slope * x, radius);
+        volume += f;
+        moment += f * x;
+    }
+    if volume <= 0.0 {
+        return whole(0.0);
+    }
+    Submersion {
+        fraction: volume / SECTIONS as f64,
+        centroid_x: moment / volume,
+    }
 }
 
 /// Depth (m) of the hull's centre at which a hull of buoyancy `buoyancy` (fully submerged)
@@ -91,6 +138,39 @@ mod tests {
             assert!(f >= previous && f - previous < 0.02);
             previous = f;
         }
+    }
+
+    #[test]
+    fn a_pitched_hull_at_the_surface_leaves_the_water_nose_first() {
+        let (r, half) = (0.0955, 0.665);
+        // Level, or deep whatever the pitch: the one-section answer, bit for bit.
+        for z in [-0.2, -0.05, 0.0, 0.03, 0.09, 0.5] {
+            let level = submersion(z, 0.0, r, half);
+            assert_eq!(level.fraction, submerged_fraction(z, r));
+            assert_eq!(level.centroid_x, 0.0);
+        }
+        assert_eq!(
+            submersion(2.0, -0.5, r, half),
+            Submersion {
+                fraction: 1.0,
+                centroid_x: 0.0
+            }
+        );
+        // Nose up 20° with the centre at 5 cm: the nose is out, the tail under; the buoyancy
+        // left acts aft (x < 0), less of the hull is under water than level.
+        let up = submersion(0.05, -20f64.to_radians().sin(), r, half);
+        assert!(up.centroid_x < -0.1, "{up:?}");
+        assert!(up.fraction < 1.0 && up.fraction > 0.3, "{up:?}");
+        // Nose down: forward.
+        let down = submersion(0.05, 20f64.to_radians().sin(), r, half);
+        assert!((down.centroid_x + up.centroid_x).abs() < 1e-12);
+        assert!((down.fraction - up.fraction).abs() < 1e-12);
+        // Out of the water entirely, and a NaN slope: no panic, a defined answer.
+        assert_eq!(submersion(-1.0, -0.3, r, half).fraction, 0.0);
+        assert_eq!(
+            submersion(0.05, f64::NAN, r, half).fraction,
+            submerged_fraction(0.05, r)
+        );
     }
 
     #[test]
