@@ -46,7 +46,7 @@ pub const PITCH_MARGIN: f64 = std::f64::consts::PI / 180.0;
 /// clipped it on 6 % of the ticks of a sine and doubled its error (3.6 → 8.8 cm).
 pub const BARRIER_RATE: f64 = 4.0;
 /// The time (s) the plane takes to reverse before it brakes (its lag and slew).
-pub const BRAKE_DELAY_S: f64 = 0.3;
+pub const BRAKE_DELAY_S: f64 = 0.6;
 /// Below this share of u0 the nose-up pitch limit falls with the speed (stall protection).
 pub const STALL_SHARE: f64 = 0.7;
 /// The nose-up limit's sine never falls below this share of sin θ_max.
@@ -498,12 +498,12 @@ impl Backstepping {
 
     /// The pitch barrier (beyond the paper): α1's clip keeps the pitch *command* within
     /// ±θ_max, not the pitch, which a transient carries past it (37–46° against 30° in failed
-    /// dives, 34.6° on a 9 N light REMUS diving from the surface). The pitch-rate command is
+    /// dives, 34.6° on a 9 N light REMUS diving from the surface, before the barrier). The pitch-rate command is
     /// bounded so that the pitch slows to a stop at [`PITCH_MARGIN`] past the limit:
     /// `−λ (θ_dn + θ) ≤ α2 ≤ λ (θ_up − θ)`, λ = max(k2, [`BARRIER_RATE`]); α2 stays continuous and α̇2 is
-    /// the law's. Turning toward a limit faster than the plane can brake the pitch to a stop
-    /// there, α2 is that rate at the most ([`BRAKE_DELAY_S`]; a 9 N light REMUS breaking free
-    /// of the surface reached 33.2° without it). Nose up, the limit also falls with
+    /// the law's. Turning toward a limit, the bound falls toward the rate the plane can still
+    /// brake to a stop there as the pitch rate grows to it ([`BRAKE_DELAY_S`]; a 9 N light
+    /// REMUS breaking free of the surface reached 33.2° without it). Nose up, the limit also falls with
     /// the speed (stall protection): `sin θ_up = sin θ_max · clamp(u/(0.7 u0), 0.2, 1)` with the
     /// measured u — a vehicle slowing with its nose high is pitched down before it stops.
     #[inline]
@@ -515,27 +515,27 @@ impl Backstepping {
         let up = (self.sin_pitch_max * share).min(1.0).asin() + PITCH_MARGIN;
         let down = c.pitch_max.min(std::f64::consts::FRAC_PI_2) + PITCH_MARGIN;
         let (mut hi, mut lo) = (lambda * (up - meas.theta), -lambda * (down + meas.theta));
-        // What the plane can brake: turning toward a limit faster than the plane can stop it
-        // there (q t + q²/(2a) = the pitch left: t the plane's reversal, a its full angular
-        // deceleration |F_s| u² δ_max / m_q at the speed measured, within 0.5–1.5 u0), the
-        // pitch-rate command is that rate at the most. Only then: a bound held while the pitch
-        // sits still near the limit would move the loop's equilibrium off the command.
+        // What the plane can brake: a pitch rate q stops within q t + q²/(2a) of pitch, t the
+        // plane's reversal ([`BRAKE_DELAY_S`]) and a its full angular deceleration
+        // |F_s| u² δ_max / m_q at the speed measured (within 0.5–1.5 u0). Turning toward a
+        // limit, the bound moves from λ × the pitch left to the rate that stops there as q
+        // grows to that rate — continuous in q, and nothing while the pitch sits still near
+        // the limit (a bound held there moved the loop's equilibrium off the pitch command).
         let u = if meas.u.is_finite() { meas.u } else { c.u0 };
         let u = u.max(0.5 * c.u0).min(1.5 * c.u0);
         let brake = c.fs.abs() * u * u * c.fin_max / c.mq;
-        let stoppable = |left: f64| {
+        if brake > 0.0 && brake.is_finite() && meas.q.is_finite() {
             let t = BRAKE_DELAY_S;
-            brake * ((t * t + 2.0 * left.max(0.0) / brake).sqrt() - t)
-        };
-        if brake > 0.0 && meas.q.is_finite() {
-            let to_up = stoppable(up - meas.theta);
-            let to_down = stoppable(down + meas.theta);
-            if meas.q > to_up {
-                hi = hi.min(to_up);
-            }
-            if -meas.q > to_down {
-                lo = lo.max(-to_down);
-            }
+            let braked = |bound: f64, left: f64, turning: f64| {
+                let stoppable = brake * ((t * t + 2.0 * left.max(0.0) / brake).sqrt() - t);
+                if bound <= stoppable || turning <= 0.0 {
+                    return bound;
+                }
+                let w = (turning / stoppable).min(1.0);
+                bound - w * (bound - stoppable)
+            };
+            hi = braked(hi, up - meas.theta, meas.q);
+            lo = -braked(-lo, down + meas.theta, -meas.q);
         }
         let bound = if s.alpha2 > hi {
             Some(hi)

@@ -17,7 +17,9 @@
 //! and a light, slow vehicle's stern plane cannot overcome it. That is tried on the plant
 //! itself: from afloat at the water speed, the stern plane held at full dive and the propeller
 //! at the level trim's thrust, does the hull get [`SURFACE_CLEAR_M`] down within
-//! [`SURFACE_TRIAL_S`]? Held at full plane is the most any law can ask of the fins.
+//! [`SURFACE_TRIAL_S`]? A trial, not a bound: a law may do better by pulsing the plane or
+//! with more thrust than the trim's (on the Monte-Carlo's 38 such dives it did on 3). A trial
+//! the plant refuses to fly (an error) labels nothing.
 
 use depthhold::control::LemmaLimits;
 use depthhold::params::key;
@@ -42,7 +44,8 @@ pub enum Class {
     /// No level trim within the stern plane's travel, the thrust's and DH_PITCH_MAX (or none
     /// at all).
     InfeasibleLevel,
-    /// Afloat at the start, the stern plane cannot pitch the hull under at its speed.
+    /// Afloat at the start, the stern plane held at full dive does not take the hull under at
+    /// its speed (the trial of the module's text).
     InfeasibleSurface,
     /// Level flight is trimmable, the reference's dive or climb rate is not (the stern plane,
     /// or a pitch beyond DH_PITCH_MAX).
@@ -76,7 +79,7 @@ impl Class {
     pub fn label(self) -> &'static str {
         match self {
             Self::InfeasibleLevel => "infeasible level",
-            Self::InfeasibleSurface => "cannot leave the surface",
+            Self::InfeasibleSurface => "not under at full dive plane",
             Self::InfeasibleAtRate => "infeasible at the reference's rate",
             Self::Marginal => "margin under 3°",
             Self::Feasible => "feasible",
@@ -160,7 +163,7 @@ pub fn judge(scenario: &Scenario, rate_mps: f64, climbs: bool) -> Feasibility {
         .fold(0.0, f64::max);
     let reachable = at_rate.iter().all(|t| t.as_ref().is_some_and(flyable));
     let travel = v.plant.stern.max.min(-v.plant.stern.min).to_degrees();
-    let afloat = v.initial.position_ned.z < v.model.diameter();
+    let afloat = v.initial.position_ned.z <= 0.5 * v.model.diameter();
     let class = if afloat && !leaves_the_surface(&plant, speed, level.thrust_n, &environment) {
         Class::InfeasibleSurface
     } else if !reachable {
@@ -181,19 +184,19 @@ pub fn judge(scenario: &Scenario, rate_mps: f64, climbs: bool) -> Feasibility {
 
 /// From `plant`'s start (afloat) at water speed `speed`, the stern plane at full dive and the
 /// propeller at `thrust`: whether the hull reaches [`SURFACE_CLEAR_M`] within
-/// [`SURFACE_TRIAL_S`].
+/// [`SURFACE_TRIAL_S`] (true, too, when the plant refuses the trial: no label from an error).
 fn leaves_the_surface(plant: &Plant, speed: f64, thrust: f64, environment: &Environment) -> bool {
     let mut trial = plant.clone();
     let mut start = *trial.state();
     start.nu[0] = speed;
     if trial.set_state(&start).is_err() {
-        return false;
+        return true;
     }
     let command = ActuatorCommand::thrust(trial.config().stern.max, 0.0, thrust);
     let dt = 0.05;
     for _ in 0..(SURFACE_TRIAL_S / dt) as usize {
         if trial.step(dt, &command, environment).is_err() {
-            return false;
+            return true;
         }
         if trial.state().depth() >= SURFACE_CLEAR_M {
             return true;

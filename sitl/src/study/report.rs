@@ -124,11 +124,11 @@ fn by_class(t: &mut String, i: &Inputs<'_>) {
         "Each draw on each reference is labelled, before it is flown, by the plant's trim \
          solver at the draw's speed through the water, with its buoyancy and the mean of its \
          pitch moment: **infeasible level** (no level trim within the ±15° stern plane or the \
-         thrust), **cannot leave the surface** (the dive, which starts afloat: from there at the \
-         water speed, the stern plane held at full dive and the propeller at the level trim's \
+         thrust), **not under at full dive plane** (the dive, which starts afloat: from there at \
+         the water speed, the stern plane held at full dive and the propeller at the level trim's \
          thrust, the floating hull is not {SURFACE_CLEAR_M} m down within {SURFACE_TRIAL_S} s — \
-         a floating hull resists being pitched under, and a light, slow one's stern plane cannot \
-         overcome it), **infeasible at the reference's rate** (the sine's 0.5 m/s down and up, the \
+         a floating hull resists being pitched under, and a light, slow one's stern plane may not \
+         overcome it; a trial, not a bound: a law may still take it under), **infeasible at the reference's rate** (the sine's 0.5 m/s down and up, the \
          ramp's 0.3 m/s, the dive at the rate limit the daemon has in force at that speed: the \
          stern plane cannot hold that steady dive, or its pitch is beyond DH_PITCH_MAX), \
          **margin under {MARGIN_DEG}°** (feasible with less than that of stern plane, or of pitch under DH_PITCH_MAX, to spare), and \
@@ -148,7 +148,11 @@ fn by_class(t: &mut String, i: &Inputs<'_>) {
                         .filter(|o| o.law == law && o.reference == reference && o.class() == class)
                         .collect();
                     let failed = runs.iter().filter(|o| o.failed()).count();
-                    format!("{failed} / {}", runs.len())
+                    if runs.is_empty() {
+                        "—".to_string()
+                    } else {
+                        format!("{failed} / {}", runs.len())
+                    }
                 })
                 .collect();
             let _ = writeln!(

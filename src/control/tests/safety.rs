@@ -570,9 +570,10 @@ fn the_pitch_rate_command_stops_the_pitch_at_its_limit_and_lower_when_slow() {
     assert!(q_cmd(-15f64.to_radians(), 0.3 * u0, 2.0) < 0.0);
 }
 
-/// The pitch barrier's brake: turning toward the nose-down limit faster than the plane can stop
-/// the pitch there, the pitch-rate command is at most the rate it can stop from; the same pitch
-/// held still (q = 0) keeps the command the barrier's λ allows — a bound that held there would
+/// The pitch barrier's brake: turning toward the nose-down limit at or beyond the rate the plane
+/// can still stop from there, the pitch-rate command is at most that rate; slower, it is
+/// between that and the barrier's λ bound, continuous in the pitch rate; the same pitch held
+/// still (q = 0) keeps the command the barrier's λ allows — a bound that held there would
 /// move the loop's equilibrium off the pitch command.
 #[test]
 fn the_pitch_rate_command_is_one_the_plane_can_brake_before_the_limit() {
@@ -608,4 +609,13 @@ fn the_pitch_rate_command_is_one_the_plane_can_brake_before_the_limit() {
         still < -stoppable,
         "held still the command is not the brake's: {still}"
     );
+    // Half as fast: between the two, and no jump where the brake is all on.
+    let half = q_cmd(-0.5 * stoppable);
+    assert!(
+        still <= half && half < -stoppable,
+        "{still} {half} {stoppable}"
+    );
+    let (below, above) = (q_cmd(-0.999 * stoppable), q_cmd(-1.001 * stoppable));
+    // (a jump would be the λ bound less the stoppable rate, twice the stoppable rate here)
+    assert!((below - above).abs() < 0.01 * stoppable, "{below} {above}");
 }

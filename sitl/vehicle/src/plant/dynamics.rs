@@ -9,7 +9,8 @@
 //! body axes), rigid-body terms see ν; the added-mass inertia acts on ν̇_r, which adds
 //! M_A [ν̇_c; 0] with ν̇_c = −ω × ν_c to the right-hand side. Near the surface the buoyancy and
 //! every hydrodynamic term (drag, lift, fins, added-mass Coriolis) scale with the submerged
-//! fraction of the hull; the mass matrix (with its added mass) stays constant. Propeller
+//! fraction of the hull, and the buoyancy acts where the part under water is (a pitched hull
+//! at the surface: `surface.rs`); the mass matrix (with its added mass) stays constant. Propeller
 //! thrust and torque and external moments are not scaled.
 
 use super::coefficients::Coefficients;
@@ -121,7 +122,8 @@ impl Dynamics {
         let q = quaternion_of(x);
         let rot = rotation_matrix(&q);
         let nu = x.fixed_rows::<6>(NU).into_owned();
-        let wet = self.submersion(x);
+        // The body x axis's NED down component is −sin θ.
+        let wet = submersion(x[POSITION + 2], rot[(2, 0)], self.radius, self.half_length);
         let forces = self.forces(&nu, &rot.transpose(), wet, loads);
         let nu_dot = self.solve(&forces);
 
@@ -144,10 +146,10 @@ impl Dynamics {
         }
     }
 
-    /// How much of the hull is under water at state `x` (its depth and pitch).
+    /// How much of the hull is under water at state `x` (its depth and pitch), as `evaluate`
+    /// takes it.
     pub fn submersion(&self, x: &StateVector) -> Submersion {
         let rot = rotation_matrix(&quaternion_of(x));
-        // The body x axis's NED down component: −sin θ.
         submersion(x[POSITION + 2], rot[(2, 0)], self.radius, self.half_length)
     }
 

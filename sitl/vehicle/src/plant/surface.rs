@@ -60,6 +60,10 @@ pub fn submersion(z: f64, slope: f64, radius: f64, half_length: f64) -> Submersi
     if volume <= 0.0 {
         return whole(0.0);
     }
+    if volume == SECTIONS as f64 {
+        // Every section under water (deep enough only pitched): the one-section answer.
+        return whole(1.0);
+    }
     Submersion {
         fraction: volume / SECTIONS as f64,
         centroid_x: moment / volume,
