@@ -527,8 +527,11 @@ impl Backstepping {
         if brake > 0.0 && brake.is_finite() && meas.q.is_finite() {
             let t = BRAKE_DELAY_S;
             let braked = |bound: f64, left: f64, turning: f64| {
-                let stoppable = brake * ((t * t + 2.0 * left.max(0.0) / brake).sqrt() - t);
-                if bound <= stoppable || turning <= 0.0 {
+                if turning <= 0.0 || bound <= 0.0 {
+                    return bound;
+                }
+                let stoppable = brake * ((t * t + 2.0 * left / brake).sqrt() - t);
+                if bound <= stoppable {
                     return bound;
                 }
                 let w = (turning / stoppable).min(1.0);
