@@ -22,8 +22,9 @@
 //!
 //! A run **fails** when it diverged (|e| passed 20 m or the state was not finite), looped
 //! (|pitch| reached [`LOOP_PITCH_DEG`]: Euler pitch cannot read past 90°, a loop's top), or its
-//! RMS error exceeds [`FAIL_RMS_M`] against the shaped reference (what the rate limits let the
-//! vehicle fly) or, where the daemon's rate limit allows the reference as given, against that.
+//! RMS error exceeds [`FAIL_RMS_M`] against the reference as given and, unless the daemon's rate
+//! limit allows that reference, against the shaped one too (what the rate limits let the
+//! vehicle fly): flying the reference as given within the bound is more than was asked.
 
 use super::StudyError;
 use super::feasibility::{self, Class, Feasibility};
@@ -303,15 +304,18 @@ impl Outcome {
         self.max_pitch_deg >= LOOP_PITCH_DEG
     }
 
-    /// Failed: diverged, looped, or more than [`FAIL_RMS_M`] RMS off the shaped reference (the
-    /// reference generator's, which the rate limits in force let the vehicle fly) — and, where
-    /// the daemon's rate limit lets the reference be flown as given, off that one too. A score
-    /// that could not be made (NaN) fails.
+    /// Failed: diverged, looped, or more than [`FAIL_RMS_M`] RMS off the reference as given
+    /// where the daemon's rate limit lets it be flown as given, and otherwise off both it and
+    /// the shaped reference (the reference generator's at DH_U0's limits, which the rate limits
+    /// let the vehicle fly): a run that flies the reference as given within the bound has done
+    /// more than was asked of it (a daemon that raised its speed, `DH_SPD_AUTO`, flies the
+    /// faster reference and is ahead of the shaped one). A score that could not be made (NaN)
+    /// fails.
     pub fn failed(&self) -> bool {
         let over = |rms: f64| rms.is_nan() || rms > FAIL_RMS_M;
         self.broke_down()
-            || over(self.rms_shaped_m)
-            || (self.feasibility.within_rate_limit() && over(self.rms_m))
+            || (over(self.rms_m)
+                && (self.feasibility.within_rate_limit() || over(self.rms_shaped_m)))
     }
 
     /// Failed against the reference as given (a sine faster than a slow vehicle may dive
@@ -583,6 +587,18 @@ mod tests {
         ];
         let failed: Vec<bool> = runs.iter().map(Outcome::failed).collect();
         assert_eq!(failed, [false, true, true, true]);
+        // A reference beyond the rate limit: scored against the shaped one, unless the run
+        // flew the reference as given within the bound anyway (ahead of the shaped one).
+        let beyond = |rms_m, rms_shaped_m| {
+            let mut o = run(4, rms_m, 10.0, false);
+            o.rms_shaped_m = rms_shaped_m;
+            o.feasibility.limit_mps = 0.3;
+            o.failed()
+        };
+        assert!(!beyond(1.2, 0.04), "held the shaped reference");
+        assert!(beyond(1.2, 0.6), "off both");
+        assert!(!beyond(0.04, 1.3), "flew the reference as given");
+        assert!(beyond(f64::NAN, f64::NAN), "no score");
         let order: Vec<usize> = worst(&runs, Law::Pid, 3).iter().map(|o| o.draw).collect();
         assert_eq!(order, [3, 1, 2]);
         let s = &summarise(&runs)[6 + 1];

@@ -311,12 +311,13 @@ pub(super) fn render(i: &Inputs<'_>) -> String {
         "\nThe sine and the ramp start from the draw's level trim at their first depth (its \
          heave, pitch and thrust), the dive from rest at the surface. A run **fails** when it \
          diverged (|error| past 20 m, or a state not finite), looped (|pitch| reached \
-         {LOOP_PITCH_DEG}°) or its RMS error exceeds {FAIL_RMS_M} m against the *shaped* \
-         reference (the reference generator's alone, started where the vehicle was: the one \
-         the rate limits in force let it fly) or, where the dive-rate limit the daemon has in \
-         force at the draw's speed lets the reference be flown as given, against that one too \
-         (a sine faster than a slow vehicle may dive fails as given for every law, however well \
-         it flies the shaped one); *failed as given* scores every run against the reference as \
+         {LOOP_PITCH_DEG}°) or its RMS error exceeds {FAIL_RMS_M} m against the reference as \
+         given and — unless the dive-rate limit the daemon has in force at the draw's speed lets \
+         it be flown as given — against the *shaped* reference too (the reference generator's \
+         alone at DH_U0's limits, started where the vehicle was: the one the rate limits in \
+         force let it fly; a sine faster than a slow vehicle may dive fails as given for every \
+         law, however well it flies the shaped one, and a run that flies the reference as given \
+         within the bound, ahead of the shaped one, has done more than was asked); *failed as given* scores every run against the reference as \
          given. Error = true depth − reference, over each reference's scoring \
          window (the dive and the sine from 60 s, the ramp from 30 s). A diverged run counts \
          as an infinite error in the percentiles.\n"
