@@ -174,6 +174,11 @@ fn missing_keys_units_and_sources_are_refused() {
         .expect_err("missing")
         .to_string();
     assert!(message.contains("`N_uudr` is missing"), "{message}");
+    // The hull length the free surface needs: a model file from before it is refused by name.
+    let message = Model::parse(&with_line("L", ""), "m.toml")
+        .expect_err("no L")
+        .to_string();
+    assert!(message.contains("`L` is missing"), "{message}");
 
     let text = with_line("N_uudr", "N_uudr = { value = -6.15, unit = \"kg/rad\" }");
     let message = Model::parse(&text, "m.toml")
