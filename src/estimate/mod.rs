@@ -181,13 +181,10 @@ pub struct Estimator {
     /// The surge model's speed (m/s) at vehicle time `t` under thrust `thrust` (N); `None`
     /// until the daemon commands the propeller.
     speed_model: Option<SpeedModel>,
-    /// The same model never re-started from a measured speed: the speed through the water the
-    /// propeller's thrust makes (a DVL measures it over ground).
-    water_model: Option<SpeedModel>,
-    /// The same model for the depth law's dive speed: started (and, when the daemon commands
-    /// thrust again after [`DIVE_RESTART_S`] of none, re-started) from the measured surge speed,
-    /// DH_U0 without one, so that a hold engaged at speed does not start from rest
-    /// ([`Self::water_speed`]).
+    /// The same model for the speed through the water (the depth law's dive speed, the speed
+    /// gate's): started (and, when the daemon commands thrust again after [`DIVE_RESTART_S`] of
+    /// none, re-started) from the measured surge speed, DH_U0 without one, so that a hold
+    /// engaged at speed does not start from rest ([`Self::water_speed`]).
     dive_model: Option<SpeedModel>,
     /// Since when the daemon has commanded no thrust (`None`: it commands some).
     idle_since: Option<f64>,
@@ -229,7 +226,6 @@ impl Estimator {
             last_hpa: None,
             align: Alignment::default(),
             speed_model: None,
-            water_model: None,
             dive_model: None,
             idle_since: None,
             glitches: 0,
@@ -423,8 +419,6 @@ impl Estimator {
         let start = SpeedModel { t, u: 0.0, thrust };
         let m = self.speed_model.map_or(start, |m| self.advance(m, t));
         self.speed_model = Some(SpeedModel { thrust, ..m });
-        let w = self.water_model.map_or(start, |m| self.advance(m, t));
-        self.water_model = Some(SpeedModel { thrust, ..w });
         // The law's model: started, and re-started when the daemon commands thrust again after
         // commanding none for DIVE_RESTART_S (disengaged), from the measured surge speed (DH_U0
         // without one); a tick of no thrust in a hold (the surge loop over speed) goes on.
@@ -451,19 +445,13 @@ impl Estimator {
         (t - tv <= self.cfg.speed_timeout).then(|| ned_to_body(v, a)[0])
     }
 
-    /// The speed through the water at vehicle time `t` (m/s) for the depth law's dive speed:
+    /// The speed through the water at vehicle time `t` (m/s) for the depth law's dive speed and
+    /// the speed gate:
     /// the surge model (thrust against drag) started from the measured speed over ground (DH_U0
     /// without a DVL) when the daemon began commanding the propeller (a current then shows
     /// within the model's time constant, `m_u / (2 |X_u|u|| u)`, 6 s on REMUS); `None` before.
     pub fn water_speed(&self, t: f64) -> Option<f64> {
         self.dive_model.map(|m| self.advance(m, t).u)
-    }
-
-    /// The surge model's speed through the water at vehicle time `t` (m/s): the propeller's
-    /// commanded thrust against the hull's drag (DH_MU, DH_XUU), from rest when the daemon
-    /// first commanded it and never re-started from a measured speed; `None` before.
-    pub fn model_speed(&self, t: f64) -> Option<f64> {
-        self.water_model.map(|m| self.advance(m, t).u)
     }
 
     /// The surge model moved on to `t` (never backwards) under its thrust.
@@ -787,11 +775,6 @@ mod tests {
         let thrust = 1.62 * 1.84 * 1.84; // -X_u|u| u^2 at 1.84 m/s through the water
         e.on_thrust(0.0, thrust);
         assert!((e.water_speed(0.0).unwrap() - 1.54).abs() < 1e-9);
-        assert_eq!(
-            e.model_speed(0.0),
-            Some(0.0),
-            "the gate's model starts at rest"
-        );
         assert!((e.water_speed(120.0).unwrap() - 1.84).abs() < 0.01);
         // In the hold, a DVL reading and a 50 Hz tick of no thrust (the surge loop over speed)
         // do not re-start it: it keeps the current it has seen.

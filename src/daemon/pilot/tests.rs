@@ -226,12 +226,22 @@ fn the_speed_gate_has_hysteresis_and_reads_the_water_speed_of_the_surge_model() 
     p.estimator_mut().on_thrust(-600.0, cruise);
     p.engage(0.0).unwrap();
     p.estimator_mut().on_thrust(0.0, cruise);
-    let model = p.estimator().model_speed(0.0).unwrap();
+    let model = p.estimator().water_speed(0.0).unwrap();
     assert!((model - 1.54).abs() < 0.01, "surge model {model} m/s");
     assert!(!fly(&mut p, 1, 100, &|_| 1.0).iter().any(|&g| g));
     // But the model is believed only GATE_CURRENT above the DVL: at 0.5 m/s over ground
     // (a vehicle coasting after the daemon commanded nothing) it closes.
     assert!(fly(&mut p, 100, 200, &|_| 0.5).iter().all(|&g| g));
+    // Engaged at cruise speed (the DVL's 1.54 m/s) with the propeller at cruise thrust, then
+    // slowed over ground below the gate by a head current in the first seconds (a light
+    // vehicle's first pitch-down): the surge model starts from the DVL's speed, not from rest,
+    // so the gate stays open — from rest it read the DVL alone and held the reference level.
+    let mut p = Pilot::new(&params).unwrap();
+    feed(&mut p, 0.0, 10.0, 0.0);
+    p.estimator_mut().on_velocity_ned(0.0, [1.54, 0.0, 0.0]);
+    p.engage(0.0).unwrap();
+    p.estimator_mut().on_thrust(0.0, cruise);
+    assert!(!fly(&mut p, 1, 500, &|_| gate - 0.05).iter().any(|&g| g));
 }
 
 #[test]
