@@ -16,10 +16,13 @@
 //! being pitched under (its nose-down pitch puts the buoyancy forward, `plant::submersion`),
 //! and a light, slow vehicle's stern plane cannot overcome it. That is tried on the plant
 //! itself: from afloat at the water speed, the stern plane held at full dive and the propeller
-//! at the level trim's thrust, does the hull get [`SURFACE_CLEAR_M`] down within
-//! [`SURFACE_TRIAL_S`]? A trial, not a bound: a law may do better by pulsing the plane or
-//! with more thrust than the trim's (on the Monte-Carlo's 38 such dives it did on 3). A trial
-//! the plant refuses to fly (an error) labels nothing.
+//! holding that speed (as the surge loop holds DH_U0), does the hull get [`SURFACE_CLEAR_M`]
+//! down within [`SURFACE_TRIAL_S`]? The speed is held, not the level trim's thrust: a light
+//! hull afloat has less drag than trimmed at depth (no angle of attack to carry its buoyancy),
+//! and that thrust ran it 7–8 % faster than the speed judged — fast enough to break free
+//! where at the speed itself it floats with the plane at its limit (draws 207 and 245). A
+//! trial, not a bound: a law may do better by pulsing the plane. A trial the plant refuses to
+//! fly (an error) labels nothing.
 
 use depthhold::control::LemmaLimits;
 use depthhold::params::key;
@@ -37,6 +40,8 @@ const MIN_WATER_SPEED: f64 = 0.1;
 pub const SURFACE_CLEAR_M: f64 = 1.0;
 /// How long (s) the stern plane is given to take it there.
 pub const SURFACE_TRIAL_S: f64 = 30.0;
+/// The trial's propeller: thrust per m/s of speed short (N s/m), beyond the hull's drag.
+const SPEED_HOLD_N_S_PER_M: f64 = 200.0;
 
 /// What the trim solver says of a draw on a reference, from the hardest to the easiest.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -164,7 +169,7 @@ pub fn judge(scenario: &Scenario, rate_mps: f64, climbs: bool) -> Feasibility {
     let reachable = at_rate.iter().all(|t| t.as_ref().is_some_and(flyable));
     let travel = v.plant.stern.max.min(-v.plant.stern.min).to_degrees();
     let afloat = v.initial.position_ned.z <= 0.5 * v.model.diameter();
-    let class = if afloat && !leaves_the_surface(&plant, speed, level.thrust_n, &environment) {
+    let class = if afloat && !leaves_the_surface(&plant, speed, &environment) {
         Class::InfeasibleSurface
     } else if !reachable {
         Class::InfeasibleAtRate
@@ -183,18 +188,26 @@ pub fn judge(scenario: &Scenario, rate_mps: f64, climbs: bool) -> Feasibility {
 }
 
 /// From `plant`'s start (afloat) at water speed `speed`, the stern plane at full dive and the
-/// propeller at `thrust`: whether the hull reaches [`SURFACE_CLEAR_M`] within
-/// [`SURFACE_TRIAL_S`] (true, too, when the plant refuses the trial: no label from an error).
-fn leaves_the_surface(plant: &Plant, speed: f64, thrust: f64, environment: &Environment) -> bool {
+/// propeller holding `speed` (within its limits): whether the hull reaches [`SURFACE_CLEAR_M`]
+/// within [`SURFACE_TRIAL_S`] (true, too, when the plant refuses the trial: no label from an
+/// error).
+fn leaves_the_surface(plant: &Plant, speed: f64, environment: &Environment) -> bool {
     let mut trial = plant.clone();
     let mut start = *trial.state();
     start.nu[0] = speed;
     if trial.set_state(&start).is_err() {
         return true;
     }
-    let command = ActuatorCommand::thrust(trial.config().stern.max, 0.0, thrust);
+    let config = *trial.config();
+    let drag = trial.model().axial_drag();
     let dt = 0.05;
     for _ in 0..(SURFACE_TRIAL_S / dt) as usize {
+        // The propeller holds the speed: the thrust that balances the axial drag, plus a stiff
+        // correction (it settles within 1 % of `speed`).
+        let u = trial.state().nu[0];
+        let thrust = (-drag * u * u.abs() + SPEED_HOLD_N_S_PER_M * (speed - u))
+            .clamp(config.thrust.min.max(0.0), config.thrust.max);
+        let command = ActuatorCommand::thrust(config.stern.max, 0.0, thrust);
         if trial.step(dt, &command, environment).is_err() {
             return true;
         }
@@ -269,6 +282,36 @@ mod tests {
         let mut deep = light(1.0);
         deep.vehicle.initial.position_ned.z = 10.0;
         assert_ne!(judge(&deep, 0.3, false).class, Class::InfeasibleSurface);
+    }
+
+    #[test]
+    fn the_surface_trial_holds_the_speed_judged_not_the_thrust_of_a_trim_at_depth() {
+        // Monte-Carlo draw 207: 6.7 N light, DH_U0 0.82 m/s over ground into a 0.28 m/s head
+        // current (1.10 m/s through the water). Its level trim at depth (10° of plane) needs
+        // 3.0 N, which afloat — no angle of attack to carry the buoyancy — runs it up to
+        // 1.18 m/s and under; at 1.10 m/s itself it floats with the plane at its limit, and
+        // so it does flown by the daemon (which holds the speed).
+        use crate::study::SEED;
+        use crate::study::montecarlo::{Draw, Reference, fly, scenario};
+        use depthhold::control::Law;
+        use depthhold_vehicle::plant::Coefficients;
+        let draw = Draw::new(SEED, 207, Coefficients::KEYS);
+        let s = scenario(SEED, &draw, Reference::Dive, Law::Backstepping).unwrap();
+        let judged = judge(&s, dive_rate_in_force(&s), false);
+        assert_eq!(judged.class, Class::InfeasibleSurface, "{judged:?}");
+        assert!(
+            judged.stern_level_deg.abs() < 15.0 - MARGIN_DEG,
+            "{judged:?}"
+        );
+        let flown = fly(SEED, &draw, Reference::Dive, Law::Backstepping).unwrap();
+        assert!(flown.failed() && flown.rms_m > 9.0, "{flown:?}");
+        // Started at depth, the same draw is feasible.
+        let mut deep = s.clone();
+        deep.vehicle.initial.position_ned.z = 10.0;
+        assert_eq!(
+            judge(&deep, dive_rate_in_force(&s), false).class,
+            Class::Feasible
+        );
     }
 
     #[test]
