@@ -125,8 +125,8 @@ fn by_class(t: &mut String, i: &Inputs<'_>) {
          solver at the draw's speed through the water, with its buoyancy and the mean of its \
          pitch moment: **infeasible level** (no level trim within the ±15° stern plane or the \
          thrust), **not under at full dive plane** (the dive, which starts afloat: from there at \
-         the water speed, the stern plane held at full dive and the propeller at the level trim's \
-         thrust, the floating hull is not {SURFACE_CLEAR_M} m down within {SURFACE_TRIAL_S} s — \
+         the water speed, the stern plane held at full dive and the propeller holding that speed, \
+         the floating hull is not {SURFACE_CLEAR_M} m down within {SURFACE_TRIAL_S} s — \
          a floating hull resists being pitched under, and a light, slow one's stern plane may not \
          overcome it; a trial, not a bound: a law may still take it under), **infeasible at the reference's rate** (the sine's 0.5 m/s down and up, the \
          ramp's 0.3 m/s, the dive at the rate limit the daemon has in force at that speed: the \
