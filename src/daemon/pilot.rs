@@ -13,8 +13,9 @@
 //! rate. Without it a depth change started from rest saturates the
 //! fins at low speed and can leave REMUS in a self-sustained pitch limit cycle. The speed it
 //! reads is the faster of the measured one (a DVL: over ground) and the surge model's speed
-//! through the water (the propeller's thrust against the drag, from the DVL's speed when the
-//! daemon began commanding it), the latter at most
+//! through the water (the propeller's thrust against the drag, started from the DVL's speed
+//! when the daemon began commanding it; not counted if there was no DVL reading then), the
+//! latter at most
 //! [`GATE_CURRENT`] above the former: a head current slows the vehicle over ground, not
 //! through the water its fins work in. Not applied in raw reference
 //! mode (the paper's runs) or when the speed is the nominal DH_U0 (no DVL, no surge model).
@@ -647,15 +648,15 @@ impl Pilot {
             self.gated_at = None;
             return false;
         }
-        // Through the water where the surge model knows it (started from the DVL's speed
-        // when the daemon began commanding the propeller: from rest, a hold engaged at speed
-        // read the DVL alone for the model's time constant, and a light vehicle slowed over
-        // ground by its first pitch-down in a head current closed the gate) — believed only
+        // Through the water where the surge model knows it: started from the DVL's speed when
+        // the daemon began commanding the propeller (again after an autopilot reboot or
+        // DIVE_RESTART_S of no thrust) — from rest, a hold engaged at speed read the DVL alone
+        // for the model's time constant, and a light vehicle slowed over ground by its first
+        // pitch-down in a head current closed the gate; with no DVL reading then, the model
+        // says nothing of a vehicle getting up to speed and the DVL alone counts. Believed only
         // within GATE_CURRENT of what a DVL measures over ground, the current that can tell
-        // them apart: the model is the commanded thrust's guess, and ahead of a vehicle that
-        // coasted while the daemon commanded nothing (an autopilot reboot) — over ground where
-        // a DVL does.
-        let speed = match self.estimator.water_speed(t) {
+        // them apart: the model is the commanded thrust's guess. Over ground where a DVL does.
+        let speed = match self.estimator.measured_water_speed(t) {
             Some(model) if s.speed_measured => s.u.max(model.min(s.u + GATE_CURRENT)),
             _ => s.u,
         };

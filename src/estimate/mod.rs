@@ -186,6 +186,8 @@ pub struct Estimator {
     /// none, re-started) from the measured surge speed, DH_U0 without one, so that a hold
     /// engaged at speed does not start from rest ([`Self::water_speed`]).
     dive_model: Option<SpeedModel>,
+    /// `dive_model` was (re-)started from a measured speed, not from DH_U0.
+    dive_measured: bool,
     /// Since when the daemon has commanded no thrust (`None`: it commands some).
     idle_since: Option<f64>,
     glitches: u64,
@@ -227,6 +229,7 @@ impl Estimator {
             align: Alignment::default(),
             speed_model: None,
             dive_model: None,
+            dive_measured: false,
             idle_since: None,
             glitches: 0,
             seafloor: Seafloor::new(cfg.seafloor),
@@ -347,6 +350,12 @@ impl Estimator {
         self.attitude = None;
         self.velocity_ned = None;
         self.seafloor.reset();
+        // The water-speed model starts again from the DVL when the daemon next commands the
+        // propeller: the vehicle coasted meanwhile, and its vehicle time starts again too (the
+        // model's clock, ahead of the new one, would hold it where it was).
+        self.dive_model = None;
+        self.dive_measured = false;
+        self.idle_since = None;
     }
 
     /// Start a new surface calibration (only meaningful at the surface, disarmed).
@@ -410,7 +419,9 @@ impl Estimator {
     }
 
     /// The propeller thrust (N) the daemon commands from vehicle time `t` on (0 when it
-    /// commands nothing). Drives the surge model; the first call starts it at rest.
+    /// commands nothing). Drives the surge models: the first call starts the one behind the
+    /// speed without a DVL at rest, the water-speed one ([`Self::water_speed`]) at the measured
+    /// speed.
     pub fn on_thrust(&mut self, t: f64, thrust: f64) {
         if !t.is_finite() {
             return;
@@ -425,10 +436,14 @@ impl Estimator {
         let engaging = thrust != 0.0 && self.idle_since.is_some_and(|t0| t - t0 >= DIVE_RESTART_S);
         let d = match self.dive_model {
             Some(m) if !engaging => self.advance(m, t),
-            _ => SpeedModel {
-                u: self.measured_surge(t).unwrap_or(self.cfg.u0),
-                ..start
-            },
+            _ => {
+                let measured = self.measured_surge(t);
+                self.dive_measured = measured.is_some();
+                SpeedModel {
+                    u: measured.unwrap_or(self.cfg.u0),
+                    ..start
+                }
+            }
         };
         self.dive_model = Some(SpeedModel { thrust, ..d });
         self.idle_since = if thrust == 0.0 {
@@ -452,6 +467,17 @@ impl Estimator {
     /// within the model's time constant, `m_u / (2 |X_u|u|| u)`, 6 s on REMUS); `None` before.
     pub fn water_speed(&self, t: f64) -> Option<f64> {
         self.dive_model.map(|m| self.advance(m, t).u)
+    }
+
+    /// [`Self::water_speed`] when its model was started from a measured speed (a DVL's);
+    /// `None` when it was started from DH_U0, which says nothing of a vehicle still getting
+    /// up to speed: the speed gate's.
+    pub fn measured_water_speed(&self, t: f64) -> Option<f64> {
+        if self.dive_measured {
+            self.water_speed(t)
+        } else {
+            None
+        }
     }
 
     /// The surge model moved on to `t` (never backwards) under its thrust.

@@ -16,10 +16,11 @@
 //! being pitched under (its nose-down pitch puts the buoyancy forward, `plant::submersion`),
 //! and a light, slow vehicle's stern plane cannot overcome it. That is tried on the plant
 //! itself: from afloat at the water speed, the stern plane held at full dive and the propeller
-//! holding that speed (as the surge loop holds DH_U0), does the hull get [`SURFACE_CLEAR_M`]
+//! holding that speed (the one the surge loop aims at), does the hull get [`SURFACE_CLEAR_M`]
 //! down within [`SURFACE_TRIAL_S`]? The speed is held, not the level trim's thrust: a light
-//! hull afloat has less drag than trimmed at depth (no angle of attack to carry its buoyancy),
-//! and that thrust ran it 7–8 % faster than the speed judged — fast enough to break free
+//! hull afloat needs less thrust than trimmed at depth, where the trim's nose-down pitch tilts
+//! its excess buoyancy aft along the hull, and that thrust ran it 7–8 % faster than the speed
+//! judged — fast enough to break free
 //! where at the speed itself it floats with the plane at its limit (draws 207 and 245). A
 //! trial, not a bound: a law may do better by pulsing the plane. A trial the plant refuses to
 //! fly (an error) labels nothing.
@@ -287,10 +288,10 @@ mod tests {
     #[test]
     fn the_surface_trial_holds_the_speed_judged_not_the_thrust_of_a_trim_at_depth() {
         // Monte-Carlo draw 207: 6.7 N light, DH_U0 0.82 m/s over ground into a 0.28 m/s head
-        // current (1.10 m/s through the water). Its level trim at depth (10° of plane) needs
-        // 3.0 N, which afloat — no angle of attack to carry the buoyancy — runs it up to
-        // 1.18 m/s and under; at 1.10 m/s itself it floats with the plane at its limit, and
-        // so it does flown by the daemon (which holds the speed).
+        // current (1.10 m/s through the water). Its level trim at depth (10° of plane, the
+        // nose 5.5° down, the excess buoyancy tilted aft) needs 3.0 N, which afloat runs it up
+        // to 1.18 m/s and under; at 1.10 m/s itself it floats with the plane at its limit, and
+        // so it does flown by the daemon.
         use crate::study::SEED;
         use crate::study::montecarlo::{Draw, Reference, fly, scenario};
         use depthhold::control::Law;

@@ -221,12 +221,14 @@ fn the_speed_gate_has_hysteresis_and_reads_the_water_speed_of_the_surge_model() 
     // Slow over ground in a head current, but the propeller's thrust keeps the surge model
     // at cruise speed through the water: not gated.
     let mut p = Pilot::new(&params).unwrap();
-    feed(&mut p, 0.0, 10.0, 0.0);
     let cruise = 1.62 * 1.54 * 1.54; // -X_u|u| u0^2 (N)
+    feed(&mut p, -600.0, 10.0, 0.0);
+    p.estimator_mut().on_velocity_ned(-600.0, [1.2, 0.0, 0.0]);
     p.estimator_mut().on_thrust(-600.0, cruise);
+    feed(&mut p, 0.0, 10.0, 0.0);
     p.engage(0.0).unwrap();
     p.estimator_mut().on_thrust(0.0, cruise);
-    let model = p.estimator().water_speed(0.0).unwrap();
+    let model = p.estimator().measured_water_speed(0.0).unwrap();
     assert!((model - 1.54).abs() < 0.01, "surge model {model} m/s");
     assert!(!fly(&mut p, 1, 100, &|_| 1.0).iter().any(|&g| g));
     // But the model is believed only GATE_CURRENT above the DVL: at 0.5 m/s over ground
@@ -238,10 +240,45 @@ fn the_speed_gate_has_hysteresis_and_reads_the_water_speed_of_the_surge_model() 
     // so the gate stays open — from rest it read the DVL alone and held the reference level.
     let mut p = Pilot::new(&params).unwrap();
     feed(&mut p, 0.0, 10.0, 0.0);
-    p.estimator_mut().on_velocity_ned(0.0, [1.54, 0.0, 0.0]);
+    p.estimator_mut().on_velocity_ned(0.0, [1.45, 0.0, 0.0]);
     p.engage(0.0).unwrap();
     p.estimator_mut().on_thrust(0.0, cruise);
+    let seeded = p.estimator().measured_water_speed(0.0).unwrap();
+    assert!((seeded - 1.45).abs() < 1e-9, "seeded at {seeded} m/s");
     assert!(!fly(&mut p, 1, 500, &|_| gate - 0.05).iter().any(|&g| g));
+    // Thrust first commanded with no DVL reading (the model starts at DH_U0, which says
+    // nothing of a vehicle still getting up to speed), the DVL arriving while it is slow: the
+    // DVL alone counts, and the gate closes.
+    let mut p = Pilot::new(&params).unwrap();
+    feed(&mut p, 0.0, 10.0, 0.0);
+    p.estimator_mut().on_thrust(0.0, cruise);
+    p.engage(0.0).unwrap();
+    assert_eq!(p.estimator().measured_water_speed(0.0), None);
+    assert!(fly(&mut p, 1, 100, &|_| 0.9).iter().all(|&g| g));
+}
+
+/// An autopilot reboot forgets the water-speed model: it starts again from the DVL when the
+/// daemon next commands the propeller, on the new vehicle clock.
+#[test]
+fn after_an_autopilot_reboot_the_water_speed_starts_again_from_the_dvl() {
+    let params = ParamStore::daemon();
+    let mut p = Pilot::new(&params).unwrap();
+    feed(&mut p, 100.0, 10.0, 0.0);
+    p.estimator_mut().on_velocity_ned(100.0, [1.54, 0.0, 0.0]);
+    p.estimator_mut().on_thrust(100.0, 3.84);
+    assert!(p.estimator().measured_water_speed(100.0).is_some());
+    p.reboot();
+    assert_eq!(p.estimator().water_speed(0.5), None);
+    // The vehicle coasted to 0.9 m/s; the new clock starts near 0.
+    feed(&mut p, 1.0, 10.0, 0.0);
+    p.estimator_mut().on_velocity_ned(1.0, [0.9, 0.0, 0.0]);
+    p.estimator_mut().on_thrust(1.0, 3.84);
+    let u = p.estimator().measured_water_speed(1.0).unwrap();
+    assert!((u - 0.9).abs() < 1e-9, "{u}");
+    assert!(
+        p.estimator().water_speed(6.0).unwrap() > u,
+        "the model runs on the new clock"
+    );
 }
 
 #[test]
