@@ -47,6 +47,13 @@ pub const PITCH_MARGIN: f64 = std::f64::consts::PI / 180.0;
 pub const BARRIER_RATE: f64 = 4.0;
 /// The time (s) the plane takes to reverse before it brakes (its lag and slew).
 pub const BRAKE_DELAY_S: f64 = 0.6;
+/// The pitch limit's integral: how fast (1/s) α1's clip is pulled in per radian that the pitch
+/// sits past DH_PITCH_MAX while the command is at the clip on that side.
+pub const LIMIT_TRIM_RATE: f64 = 0.5;
+/// The most it pulls the clip in (rad): 10°.
+pub const LIMIT_TRIM_MAX: f64 = 10.0 * std::f64::consts::PI / 180.0;
+/// Off the clip it fades with this time constant (s).
+pub const LIMIT_TRIM_FADE_S: f64 = 10.0;
 /// Below this share of u0 the nose-up pitch limit falls with the speed (stall protection).
 pub const STALL_SHARE: f64 = 0.7;
 /// The nose-up limit's sine never falls below this share of sin θ_max.
@@ -210,6 +217,8 @@ pub struct Backstepping {
     clock: StepClock,
     /// State of the stern-command low-pass (`None`: passes the next command through).
     fin_filter: Option<f64>,
+    /// How far (rad, ≥ 0) α1's clip is pulled inside ±θ_max ([`Self::limit_trim`]).
+    limit_trim: f64,
 }
 
 impl Backstepping {
@@ -225,6 +234,7 @@ impl Backstepping {
             dive_speed: DiveSpeed::new(cfg.dive_speed),
             clock: StepClock::default(),
             fin_filter: None,
+            limit_trim: 0.0,
             cfg,
         }
     }
@@ -326,6 +336,39 @@ impl Backstepping {
     pub fn reset(&mut self) {
         self.clock.reset();
         self.fin_filter = None;
+        self.limit_trim = 0.0;
+    }
+
+    /// How far (rad) α1's clip is pulled inside ±θ_max: the pitch limit's integral (beyond the
+    /// paper). At the clip the outer loops no longer steer the pitch, and a moment the design
+    /// model does not know (a light hull's buoyancy, a centre of gravity off its nominal, the
+    /// Munk moment at a high angle of attack) leaves a steady pitch-tracking error (`x3` about
+    /// `M_e / k3`) that stands the pitch past the clip (3.8° on a light REMUS diving at 34°)
+    /// with nothing integrating it. While the command is
+    /// at the clip on the side the pitch is, the clip moves in at [`LIMIT_TRIM_RATE`] × the
+    /// pitch beyond DH_PITCH_MAX (back out as it falls inside), at most [`LIMIT_TRIM_MAX`];
+    /// off the clip it fades over [`LIMIT_TRIM_FADE_S`]. The steady pitch is then the limit.
+    pub fn limit_trim(&self) -> f64 {
+        self.limit_trim
+    }
+
+    /// [`Self::limit_trim`] `trim` carried over `h` seconds after a step that flew `s` at pitch
+    /// `theta`, the limit being `pitch_max`.
+    #[inline]
+    fn next_limit_trim(trim: f64, h: f64, s: &Stabilising, theta: f64, pitch_max: f64) -> f64 {
+        if h.is_nan() || h <= 0.0 || !theta.is_finite() {
+            return trim;
+        }
+        let at_clip = s.clipped && s.alpha1 * theta > 0.0;
+        if !at_clip && trim == 0.0 {
+            return 0.0;
+        }
+        let next = if at_clip {
+            trim + h * LIMIT_TRIM_RATE * (theta.abs() - pitch_max)
+        } else {
+            trim * (-h / LIMIT_TRIM_FADE_S).exp()
+        };
+        next.clamp(0.0, LIMIT_TRIM_MAX.min(pitch_max))
     }
 
     /// One control step at vehicle time `t`.
@@ -362,13 +405,21 @@ impl Backstepping {
             return Err(Fault::NoFinAuthority { authority });
         }
         let x1 = meas.z - reference.z; // (10)
-        // Steps 1 and 2 at the dive speed û (u0 itself in the paper's law).
+        // Steps 1 and 2 at the dive speed û (u0 itself in the paper's law), α1 clipped at the
+        // pitch limit less its integral (`limit_trim`).
+        let (pitch_max, sin_pitch_max) = if self.limit_trim > 0.0 {
+            let lim = c.pitch_max - self.limit_trim;
+            (lim, lim.sin().min(1.0))
+        } else {
+            (self.steps.pitch_max, self.sin_pitch_max)
+        };
         let steps = StabilisingConfig {
             u0: self.dive_speed_at(meas),
+            pitch_max,
             ..self.steps
         };
         // The instant's trigonometry, shared by Φ (36) and steps 1 and 2.
-        let terms = steps.terms_given(self.sin_pitch_max, meas.theta, x1);
+        let terms = steps.terms_given(sin_pitch_max, meas.theta, x1);
         let phi = self.regressor.evaluate_with(meas, terms.sin_cos_theta())?;
 
         // Steps 1 and 2: (14), (24) and their derivatives, with d̂ adapting (if it may).
@@ -439,6 +490,7 @@ impl Backstepping {
             );
             self.pitch_barrier(s, meas)
         };
+        self.limit_trim = Self::next_limit_trim(self.limit_trim, h, &s, meas.theta, c.pitch_max);
         let x2 = s.x2;
         let x3 = s.x3_of(meas.q); // (10)
         let raw = Self::command(c, &s, meas.q, &phi, self.adaptation.theta_hat(), authority);
