@@ -1,8 +1,10 @@
 //! Li & Lee's adaptive backstepping depth law (the paper's law, DH_LAW = 0) and the linearised
 //! "existing method" (44)–(46) (DH_LAW = 1), which shares step 3. Owns step 3 — the stern
-//! command (29) with boundary layer and fin limit — Θ̂ through [`Adaptation`] and the
-//! heave-bias estimate d̂ through [`HeaveBias`]; steps 1–2 are in `stabilising.rs`, Φ in
-//! `regressor.rs`. Pure: no I/O, no clock, no allocation.
+//! command (29) with boundary layer and fin limit — Θ̂ through [`Adaptation`], the
+//! heave-bias estimate d̂ through [`HeaveBias`], the dive-speed factor κ̂ through
+//! [`DiveSpeed`], the pitch barrier on α2 and the pitch limit's integral on α1's clip
+//! ([`Backstepping::limit_trim`]); steps 1–2 are in `stabilising.rs`, Φ in `regressor.rs`.
+//! Pure: no I/O, no clock, no allocation.
 //!
 //! ```text
 //! x1 = z − z_d,  x2 = θ − α1,  x3 = q − α2                                         (10)
@@ -22,8 +24,10 @@
 //! Order within a step: errors and Φ from the measurement; the unsaturated command with the
 //! current Θ̂ and d̂ decides whether the fin is saturated; Θ̂ and d̂ are integrated over the
 //! elapsed interval with that information (anti-wind-up); steps 1–2 are re-evaluated with the
-//! new d̂ and the command is recomputed with the new Θ̂. With γ_z = 0, d̂ stays 0 and steps 1–2
-//! are evaluated once; with τ = 0 too, the command is the paper's law's, bit for bit.
+//! new d̂ and the command is recomputed with the new Θ̂; last, the pitch limit's integral is
+//! carried on from that evaluation (it sets the next step's clip). With γ_z = 0, d̂ stays 0 and
+//! steps 1–2 are evaluated once; with τ = 0 too, and the pitch never past θ_max at the clip
+//! (the integral stays 0), the command is the paper's law's, bit for bit.
 
 use super::adaptation::{Adaptation, AdaptationConfig};
 use super::dive_speed::{DiveSpeed, DiveSpeedConfig, FACTOR_MAX, FACTOR_MIN};
@@ -50,10 +54,11 @@ pub const BRAKE_DELAY_S: f64 = 0.6;
 /// The pitch limit's integral: how fast (1/s) α1's clip is pulled in per radian that the pitch
 /// sits past DH_PITCH_MAX while the command is at the clip on that side.
 pub const LIMIT_TRIM_RATE: f64 = 0.5;
-/// The most it pulls the clip in (rad): 10°.
+/// The most it pulls the clip in (rad): 10°, and never more than half of DH_PITCH_MAX.
 pub const LIMIT_TRIM_MAX: f64 = 10.0 * std::f64::consts::PI / 180.0;
-/// Off the clip it fades with this time constant (s).
-pub const LIMIT_TRIM_FADE_S: f64 = 10.0;
+/// Off the clip it fades with this time constant (s): soon enough that a reference started
+/// after a clipped dive finds the whole limit (Lemma 1's room) within seconds.
+pub const LIMIT_TRIM_FADE_S: f64 = 2.0;
 /// Below this share of u0 the nose-up pitch limit falls with the speed (stall protection).
 pub const STALL_SHARE: f64 = 0.7;
 /// The nose-up limit's sine never falls below this share of sin θ_max.
@@ -219,6 +224,8 @@ pub struct Backstepping {
     fin_filter: Option<f64>,
     /// How far (rad, ≥ 0) α1's clip is pulled inside ±θ_max ([`Self::limit_trim`]).
     limit_trim: f64,
+    /// The adaptation is frozen (the speed gate, identification): the trim is held too.
+    trim_frozen: bool,
 }
 
 impl Backstepping {
@@ -235,6 +242,7 @@ impl Backstepping {
             clock: StepClock::default(),
             fin_filter: None,
             limit_trim: 0.0,
+            trim_frozen: false,
             cfg,
         }
     }
@@ -251,6 +259,10 @@ impl Backstepping {
     /// (`Adaptation::set_config`), so the DH_TH0_* that follow DH_MQ and DH_FS land Θ̂ on them.
     pub fn set_config(&mut self, cfg: BacksteppingConfig) {
         let new_model = cfg.mq != self.cfg.mq || cfg.fs != self.cfg.fs;
+        if cfg.pitch_max != self.cfg.pitch_max {
+            // The trim was integrated against the old limit.
+            self.limit_trim = 0.0;
+        }
         self.cfg = cfg;
         self.steps = cfg.stabilising();
         self.sin_pitch_max = self.steps.sin_pitch_max();
@@ -302,11 +314,12 @@ impl Backstepping {
         self.dive_speed.set_factor(factor);
     }
 
-    /// Θ̂ back to Θ0, d̂ back to 0, κ̂ back to 1.
+    /// Θ̂ back to Θ0, d̂ back to 0, κ̂ back to 1, the pitch limit's integral back to 0.
     pub fn reset_adaptation(&mut self) {
         self.adaptation.reset_to_prior();
         self.heave_bias.reset();
         self.dive_speed.reset();
+        self.limit_trim = 0.0;
     }
 
     /// Stop (true) or resume (false) the adaptation of Θ̂ and d̂; the law keeps running on the
@@ -315,6 +328,7 @@ impl Backstepping {
         self.adaptation.freeze(frozen);
         self.heave_bias.freeze(frozen);
         self.dive_speed.freeze(frozen);
+        self.trim_frozen = frozen;
     }
 
     pub fn adaptation_frozen(&self) -> bool {
@@ -331,8 +345,8 @@ impl Backstepping {
         self.fin_filter = state;
     }
 
-    /// Forget the time base (an autopilot reboot) and the command filter's memory; Θ̂ and d̂
-    /// are kept.
+    /// Forget the time base (an autopilot reboot), the command filter's memory and the pitch
+    /// limit's integral; Θ̂ and d̂ are kept.
     pub fn reset(&mut self) {
         self.clock.reset();
         self.fin_filter = None;
@@ -342,12 +356,15 @@ impl Backstepping {
     /// How far (rad) α1's clip is pulled inside ±θ_max: the pitch limit's integral (beyond the
     /// paper). At the clip the outer loops no longer steer the pitch, and a moment the design
     /// model does not know (a light hull's buoyancy, a centre of gravity off its nominal, the
-    /// Munk moment at a high angle of attack) leaves a steady pitch-tracking error (`x3` about
-    /// `M_e / k3`) that stands the pitch past the clip (3.8° on a light REMUS diving at 34°)
-    /// with nothing integrating it. While the command is
-    /// at the clip on the side the pitch is, the clip moves in at [`LIMIT_TRIM_RATE`] × the
-    /// pitch beyond DH_PITCH_MAX (back out as it falls inside), at most [`LIMIT_TRIM_MAX`];
-    /// off the clip it fades over [`LIMIT_TRIM_FADE_S`]. The steady pitch is then the limit.
+    /// Munk moment at a high angle of attack) and the law's own cross term `u0 σ(x1)` of (24)
+    /// (about 2.5° on REMUS's gains with |x1| ≫ L) leave steps 2–3 a steady error that stands
+    /// the pitch past the clip (3.8° on a light REMUS diving at 34°) with nothing integrating
+    /// it. While the command is at the clip on the side the pitch is, the clip moves in at
+    /// [`LIMIT_TRIM_RATE`] × the pitch beyond DH_PITCH_MAX (back out as it falls inside), at
+    /// most [`LIMIT_TRIM_MAX`] and half of DH_PITCH_MAX; off the clip it fades over
+    /// [`LIMIT_TRIM_FADE_S`]; held while the adaptation is frozen; 0 again on a new limit. The
+    /// steady pitch is then the limit. One value for both sides: the fade empties it between
+    /// a dive and a climb.
     pub fn limit_trim(&self) -> f64 {
         self.limit_trim
     }
@@ -356,7 +373,7 @@ impl Backstepping {
     /// `theta`, the limit being `pitch_max`.
     #[inline]
     fn next_limit_trim(trim: f64, h: f64, s: &Stabilising, theta: f64, pitch_max: f64) -> f64 {
-        if h.is_nan() || h <= 0.0 || !theta.is_finite() {
+        if h.is_nan() || h <= 0.0 || !theta.is_finite() || !pitch_max.is_finite() {
             return trim;
         }
         let at_clip = s.clipped && s.alpha1 * theta > 0.0;
@@ -368,7 +385,7 @@ impl Backstepping {
         } else {
             trim * (-h / LIMIT_TRIM_FADE_S).exp()
         };
-        next.clamp(0.0, LIMIT_TRIM_MAX.min(pitch_max))
+        next.clamp(0.0, LIMIT_TRIM_MAX.min(0.5 * pitch_max).max(0.0))
     }
 
     /// One control step at vehicle time `t`.
@@ -408,7 +425,9 @@ impl Backstepping {
         // Steps 1 and 2 at the dive speed û (u0 itself in the paper's law), α1 clipped at the
         // pitch limit less its integral (`limit_trim`).
         let (pitch_max, sin_pitch_max) = if self.limit_trim > 0.0 {
-            let lim = c.pitch_max - self.limit_trim;
+            // Never under half the limit (the trim is bounded so; a limit lowered in flight
+            // zeroes it in `set_config`): the clip stays inside (0, π/2].
+            let lim = (c.pitch_max - self.limit_trim).max(0.5 * c.pitch_max);
             (lim, lim.sin().min(1.0))
         } else {
             (self.steps.pitch_max, self.sin_pitch_max)
@@ -490,7 +509,10 @@ impl Backstepping {
             );
             self.pitch_barrier(s, meas)
         };
-        self.limit_trim = Self::next_limit_trim(self.limit_trim, h, &s, meas.theta, c.pitch_max);
+        if !self.trim_frozen {
+            self.limit_trim =
+                Self::next_limit_trim(self.limit_trim, h, &s, meas.theta, c.pitch_max);
+        }
         let x2 = s.x2;
         let x3 = s.x3_of(meas.q); // (10)
         let raw = Self::command(c, &s, meas.q, &phi, self.adaptation.theta_hat(), authority);

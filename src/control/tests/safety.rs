@@ -620,64 +620,79 @@ fn the_pitch_rate_command_is_one_the_plane_can_brake_before_the_limit() {
     assert!((below - above).abs() < 0.01 * stoppable, "{below} {above}");
 }
 
-/// At the pitch clip, a moment the design model does not know leaves a steady pitch-tracking
-/// error: the pitch stands past DH_PITCH_MAX (here 5.7° for 3 N m on REMUS's gains, the
-/// integral's final trim) with the outer loops clipped out. The pitch limit's integral pulls
-/// α1's clip in until the pitch is at the limit, and lets it out again once the command
-/// leaves the clip.
+/// At the pitch clip the outer loops no longer steer the pitch, and what steps 2–3 leave —
+/// a moment the design model does not know, the cross term of (24) — stands the pitch past
+/// DH_PITCH_MAX for good. The pitch limit's integral pulls α1's clip in until the pitch is at
+/// the limit (both variants), lets it out again once the command leaves the clip, and a limit
+/// lowered in flight below the trim starts it again (the clip never leaves (0, π/2]).
 #[test]
 fn a_moment_the_law_does_not_know_does_not_hold_the_pitch_past_its_limit() {
     use super::design_model::{paper_config, run};
-    use crate::control::backstepping::{Backstepping, LIMIT_TRIM_MAX};
+    use crate::control::backstepping::{Backstepping, LIMIT_TRIM_MAX, Variant};
     let limit = 30f64.to_radians();
-    let mut model = DesignModel::remus().at(10.0, 0.0, 0.0);
-    let mut cfg = paper_config(&model);
-    (cfg.k1, cfg.k2, cfg.k3, cfg.cq, cfg.eps) = (0.4, 3.0, 15.0, 0.5, 0.1);
-    cfg.pitch_max = limit;
-    cfg.fin_max = 15f64.to_radians();
-    cfg.x1_bound = 0.1;
-    let mut law = Backstepping::new(cfg);
-    // 3 N m nose down that the law does not know; 190 m too shallow: α1 at the clip, −30°.
-    let (mut early, mut late) = (0.0f64, 0.0f64);
-    run(
-        &mut law,
-        &mut model,
-        |_| hold(200.0),
-        |_| -3.0,
-        0.02,
-        60.0,
-        |t, out, m, _| {
-            assert!(!out.saturated || t < 5.0, "fin saturated at {t}");
-            if t < 30.0 {
-                early = early.min(m.theta);
-            }
-            if t >= 50.0 {
-                late = late.min(m.theta);
-            }
-        },
-    );
     let past = |theta: f64| (-theta - limit).to_degrees();
-    assert!(
-        past(early) > 1.0,
-        "the error the integral removes: {:.2}°",
-        past(early)
-    );
-    assert!(
-        past(late).abs() < 0.2,
-        "settled {:.2}° past the limit",
-        past(late)
-    );
-    let trim = law.limit_trim();
-    assert!(trim > 2f64.to_radians() && trim < LIMIT_TRIM_MAX, "{trim}");
-    // Asked to hold where it is: off the clip, the trim fades.
-    let here = model.z;
-    for k in 1..=3000 {
-        let out = law.step(
-            60.0 + f64::from(k) * 0.02,
-            &model.measurement(),
-            &hold(here),
-        );
-        model.advance(0.02, out.stern, -3.0);
+    for variant in [Variant::Sin, Variant::Linearised] {
+        for moment in [0.0, -3.0] {
+            let mut model = DesignModel::remus().at(10.0, 0.0, 0.0);
+            model.linear = variant == Variant::Linearised;
+            let mut cfg = paper_config(&model);
+            (cfg.k1, cfg.k2, cfg.k3, cfg.cq, cfg.eps) = (0.4, 3.0, 15.0, 0.5, 0.1);
+            (cfg.pitch_max, cfg.fin_max, cfg.x1_bound) = (limit, 15f64.to_radians(), 0.1);
+            cfg.variant = variant;
+            let mut law = Backstepping::new(cfg);
+            // `moment` N m nose down that the law does not know; 190 m too shallow: α1 at the
+            // clip, −30°.
+            let mut late = 0.0f64;
+            run(
+                &mut law,
+                &mut model,
+                |_| hold(200.0),
+                |_| moment,
+                0.02,
+                60.0,
+                |t, out, m, _| {
+                    assert!(!out.saturated || t < 5.0, "fin saturated at {t}");
+                    if t >= 50.0 {
+                        late = late.min(m.theta);
+                    }
+                },
+            );
+            let what = format!("{variant:?}, {moment} N m");
+            assert!(
+                past(late).abs() < 0.2,
+                "{what}: settled {:.2}° past",
+                past(late)
+            );
+            let trim = law.limit_trim();
+            // What the integral took out: the pitch would have stood that far past the clip.
+            let least: f64 = if moment == 0.0 { 1.0 } else { 3.0 };
+            assert!(
+                trim > least.to_radians() && trim < LIMIT_TRIM_MAX,
+                "{what}: trim {:.2}°",
+                trim.to_degrees()
+            );
+            // The limit lowered in flight below the trim: a fresh start, no panic, a clip
+            // inside the new limit.
+            let mut lowered = law.clone();
+            let mut small = *lowered.config();
+            small.pitch_max = 0.5 * trim;
+            lowered.set_config(small);
+            assert_eq!(lowered.limit_trim(), 0.0);
+            let out = lowered.step(60.02, &model.measurement(), &hold(200.0));
+            assert!(out.fault.is_none() && out.theta_cmd.abs() <= small.pitch_max + 1e-12);
+            // Asked to hold where it is: the trim fades (off the clip, or at the nose-up clip on
+            // the way back with the pitch inside the limit).
+            let here = model.z;
+            for k in 1..=1500 {
+                let t = 60.0 + f64::from(k) * 0.02;
+                let out = law.step(t, &model.measurement(), &hold(here));
+                model.advance(0.02, out.stern, moment);
+            }
+            assert!(
+                law.limit_trim() < 0.01 * trim,
+                "{what}: {}",
+                law.limit_trim()
+            );
+        }
     }
-    assert!(law.limit_trim() < 0.01 * trim, "{}", law.limit_trim());
 }
