@@ -250,8 +250,9 @@ fn load(
 }
 
 /// Engaged again (DH_ENABLE 1, after [`load`]'s 0: that also clears a failsafe the laws of
-/// the wrong model may have latched meanwhile) and settled on 10 m.
-fn settle(rig: &mut Rig) {
+/// the wrong model may have latched meanwhile) and settled on 10 m. A failure names the
+/// parameters `flown` (what the identification gave: a latch here is theirs to explain).
+fn settle(rig: &mut Rig, flown: &[(String, f32)]) {
     let t = rig.sim_time();
     rig.record_until(t + 1.0);
     rig.set_daemon_param("DH_ENABLE", 1.0);
@@ -263,7 +264,7 @@ fn settle(rig: &mut Rig) {
     if let (false, Ok(keep)) = (rig.state() == 1, std::env::var("DEPTHHOLD_IDENT_KEEP")) {
         std::fs::copy(csv_of(rig.dir.path()), Path::new(&keep).join("ident.csv")).unwrap();
     }
-    assert_eq!(rig.state(), 1, "{}", rig.all_texts());
+    assert_eq!(rig.state(), 1, "{}\nflown with {flown:?}", rig.all_texts());
 }
 
 /// RMS (m) of the depth against the reference the daemon logged, on 10 + `amp` sin(0.1 t)
@@ -343,14 +344,14 @@ fn identified_on_the_nps_auv2_from_remus_parameters_it_holds_as_the_true_ones_do
         .expect("start parameters");
     let mut flown = start.clone();
     load(&mut rig, &id, &mut current, &mut flown);
-    settle(&mut rig);
+    settle(&mut rig, &flown);
     if !first || id.yaw.is_none() || id.surge.is_none() {
         // Again, now holding with the identified pitch model.
         assert!(fly_manoeuvre(&mut rig, 60.0), "{}", rig.all_texts());
         let id = identified(rig.dir.path(), "ident", &nps_options()).expect("identified");
         assert!(id.yaw.is_some() && id.surge.is_some(), "{:?}", id.skipped);
         load(&mut rig, &id, &mut current, &mut flown);
-        settle(&mut rig);
+        settle(&mut rig, &flown);
     }
     drop(rig);
     // Through the SITL over MAVLink, as flown: a fresh daemon on the identified model and a
