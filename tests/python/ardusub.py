@@ -42,7 +42,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO, daemon_binary, free_udp_port, sitl_binary, spawn, stop
+from conftest import REPO, daemon_binary, free_port, free_udp_port, sitl_binary, spawn, stop
 from helpers import DAEMON, LIMIT_S, VEHICLE, Gcs, M
 
 ARDUSUB_ENV = "DEPTHHOLD_ARDUSUB"
@@ -53,9 +53,7 @@ SPEEDUP = 8
 
 
 def free_tcp_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return free_port()
 
 
 def tcp_url(port, limit_s=30.0):

@@ -32,6 +32,7 @@ import selectors
 import signal
 import socket
 import subprocess
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -103,10 +104,65 @@ def saved_params(path: Path):
                 if line.strip() and not line.lstrip().startswith("#"))
 
 
+# Loopback ports for the suite's processes come from under the kernel's ephemeral range
+# (net.ipv4.ip_local_port_range, 32768-60999 by default): a socket any process binds to port 0
+# (a relay's, a Rust test's, pymavlink's own) is given a port of that range, so it cannot take
+# a port handed out here between the check and the use. (Port 0 here once did: a relay took
+# the ground station's port in the gap.) The range is cut into blocks of PORT_BLOCK, each held
+# by one pytest process through a lock file, so the lanes of `tests/run` never share one.
+PORT_LOW = 12000
+PORT_BLOCK = 1000
+_port_block = {}
+
+
+def _ephemeral_low() -> int:
+    try:
+        return int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 32768
+
+
+def _bindable(port) -> bool:
+    for kind in (socket.SOCK_DGRAM, socket.SOCK_STREAM):
+        with socket.socket(socket.AF_INET, kind) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                return False
+    return True
+
+
+def _claim_port_block():
+    import fcntl
+    blocks = (_ephemeral_low() - PORT_LOW) // PORT_BLOCK
+    for k in range(blocks):
+        b = (os.getpid() + k) % blocks
+        f = open(Path(tempfile.gettempdir()) / f"depthhold-test-ports-{PORT_LOW + b * PORT_BLOCK}.lock", "w")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        _port_block.update(file=f, low=PORT_LOW + b * PORT_BLOCK, next=0)
+        return
+    raise RuntimeError(f"no free block of {PORT_BLOCK} test ports under {_ephemeral_low()}")
+
+
+def free_port() -> int:
+    """A loopback port free for both UDP and TCP that no other process of the suite is handed
+    and that no port-0 socket can take."""
+    if not _port_block:
+        _claim_port_block()
+    for _ in range(PORT_BLOCK):
+        port = _port_block["low"] + _port_block["next"]
+        _port_block["next"] = (_port_block["next"] + 1) % PORT_BLOCK
+        if _bindable(port):
+            return port
+    raise RuntimeError(f"no free port left in {_port_block['low']}+{PORT_BLOCK}")
+
+
 def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return free_port()
 
 
 def _die_with_parent():

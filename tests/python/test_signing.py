@@ -13,7 +13,7 @@ import time
 
 from pymavlink import mavutil
 
-from conftest import daemon_binary, saved_params
+from conftest import daemon_binary, free_port, saved_params
 from helpers import DAEMON, Gcs
 
 PASSPHRASE = "depthhold signing test"
@@ -102,9 +102,7 @@ def test_a_key_others_may_read_is_refused_and_tcp_is_signed_too(tmp_path):
     assert "chmod 600" in done.stderr, done.stderr
     assert PASSPHRASE not in done.stderr + done.stdout, "the key never reaches the log"
     # A TCP link signs like UDP: a client with the key hears the daemon's signed HEARTBEAT.
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = free_port()
     daemon = subprocess.Popen(
         [daemon_binary(), "run", "--connect", f"tcpin:127.0.0.1:{port}", "--params",
          tmp_path / "dh.parm", "--log", tmp_path / "logs", "--signing-key", key_file(tmp_path)],
