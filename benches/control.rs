@@ -87,6 +87,13 @@ fn backstepping_step_water_dive(bencher: Bencher) {
     );
 }
 
+/// The same without the dive speed's fit to the depth rate (DH_DIVE_FIT 0): what the fit,
+/// on by default, adds to a step.
+#[divan::bench(sample_count = 200, sample_size = 1000)]
+fn backstepping_step_no_dive_fit(bencher: Bencher) {
+    bench_law_with(bencher, Law::Backstepping, &[(key::DH_DIVE_FIT, 0.0)]);
+}
+
 #[divan::bench(sample_count = 200, sample_size = 1000)]
 fn linearised_step(bencher: Bencher) {
     bench_law(bencher, Law::Linearised);

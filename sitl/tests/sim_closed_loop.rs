@@ -516,24 +516,29 @@ fn a_perturbed_vehicle_follows_the_ramp_without_a_pitch_cycle() {
     );
 }
 
-/// Step 1 at the dive speed through the water (DH_KALPHA, DH_UW_DIVE; off in the preset, see
-/// docs/control-law.md): on the shipped vehicle, whose surge model is its own, the sine in a
-/// 0.3 m/s head current and the sine in still water follow the reference closer — the water
-/// speed and the angle of attack's share are the depth rate a constant d̂ had to chase.
+/// Step 1's dive speed on the shipped vehicle, against DH_U0 (DH_DIVE_FIT 0): through the
+/// water (DH_KALPHA, DH_UW_DIVE, the fit off; off in the preset, see docs/control-law.md: the
+/// shipped vehicle's surge model is its own) and fitted to the depth rate (the preset, on).
+/// Either follows the sine in a 0.3 m/s head current and the sine in still water closer — the
+/// water speed and the angle of attack's share are the depth rate a constant d̂ had to chase.
 #[test]
-fn step_1_at_the_water_speed_follows_the_sines_closer() {
+fn step_1_at_the_water_speed_or_fitted_follows_the_sines_closer() {
     for (name, at_most) in [("realistic-current", 0.65), ("realistic-traj2", 0.7)] {
         let s = load(name);
-        let plain = sim::run_with(&s, &s.control.params).unwrap().metrics;
         let mut p = s.control.params.clone();
+        p.set(key::DH_DIVE_FIT, 0.0).unwrap();
+        let plain = sim::run_with(&s, &p).unwrap().metrics;
         p.set(key::DH_KALPHA, 0.14).unwrap();
         p.set(key::DH_UW_DIVE, 1.0).unwrap();
         let water = sim::run_with(&s, &p).unwrap().metrics;
-        assert!(
-            !water.diverged && water.rms_m < at_most * plain.rms_m,
-            "{name}: {:.2} cm at the water speed, {:.2} cm at DH_U0",
-            100.0 * water.rms_m,
-            100.0 * plain.rms_m
-        );
+        let fitted = sim::run_with(&s, &s.control.params).unwrap().metrics;
+        for (how, m) in [("at the water speed", &water), ("fitted", &fitted)] {
+            assert!(
+                !m.diverged && m.rms_m < at_most * plain.rms_m,
+                "{name}: {:.2} cm {how}, {:.2} cm at DH_U0",
+                100.0 * m.rms_m,
+                100.0 * plain.rms_m
+            );
+        }
     }
 }

@@ -18,7 +18,8 @@
 //! takes the tick-to-tick sensor noise out of the servo command; saturation and anti-wind-up are
 //! judged on the law's own command). The law uses the nominal `u0` (the speed the surge loop
 //! holds) in (14), (24) and (29), as the paper does, unless steps 1–2 are told to dive at
-//! another speed ([`Backstepping::dive_speed_at`]: DH_KALPHA, DH_UW_DIVE, DH_GAMMA_U); the
+//! another speed ([`Backstepping::dive_speed_at`]: DH_KALPHA, DH_UW_DIVE, DH_GAMMA_U, and the
+//! fit to the depth rate, DH_DIVE_FIT, on by default); the
 //! measured `u` feeds Φ (the `u q` term) and the speed floor of the safe output.
 //!
 //! Order within a step: errors and Φ from the measurement; the unsaturated command with the
@@ -189,6 +190,7 @@ impl BacksteppingConfig {
             },
             dive_speed: DiveSpeedConfig {
                 gamma: g(key::DH_GAMMA_U),
+                fit_tau: g(key::DH_DIVE_FIT),
             },
             k_alpha: g(key::DH_KALPHA),
             water_dive: p.get_int(key::DH_UW_DIVE) == 1,
@@ -495,6 +497,8 @@ impl Backstepping {
             fin_direction,
             authority,
         );
+        self.dive_speed
+            .observe(h, terms.sin_cos_theta().0, meas.q, meas.z_dot, meas.z);
         let s = if self.heave_bias.d_hat() == input.d_hat {
             s
         } else {
@@ -543,8 +547,9 @@ impl Backstepping {
     }
 
     /// The dive speed û of steps 1–2 for `meas`: `(1 − K/u²) κ̂ u`, K = DH_KALPHA, with u the
-    /// measured water speed (DH_UW_DIVE, when known) or u0, within
-    /// [`FACTOR_MIN`]..[`FACTOR_MAX`] of u0.
+    /// measured water speed (DH_UW_DIVE, when known) or u0 — or, with DH_DIVE_FIT, the slope
+    /// of the measured depth rate against sin θ with that as its prior (`dive_fit.rs`) —
+    /// within [`FACTOR_MIN`]..[`FACTOR_MAX`] of u0.
     ///
     /// Why (beyond the paper): what the pitch moves the vehicle up or down by is the speed
     /// through the water, not the nominal one — a current along the track adds `c sin θ` to the
@@ -566,6 +571,7 @@ impl Backstepping {
             1.0
         };
         let dive = share * self.dive_speed.factor() * u;
+        let dive = self.dive_speed.fitted(dive).unwrap_or(dive);
         // max/min, not clamp: no panic on a u0 the authority check let through.
         dive.max(FACTOR_MIN * c.u0).min(FACTOR_MAX * c.u0)
     }

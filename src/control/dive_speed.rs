@@ -1,8 +1,10 @@
 //! The dive speed û of step 1's model `ż = −u_e sin θ + d` (beyond the paper): the speed at
 //! which the pitch actually moves the vehicle up or down, as a factor `κ̂ = û/u0` of the nominal
 //! speed, and its update law with the practical modifications (projection onto
-//! [`FACTOR_MIN`]..[`FACTOR_MAX`], no wind-up, the daemon's freeze). Owns κ̂ only; the law that
-//! uses it is `backstepping.rs`, which runs steps 1–2 (`stabilising.rs`) at u0 = û. With
+//! [`FACTOR_MIN`]..[`FACTOR_MAX`], no wind-up, the daemon's freeze). Owns κ̂ and the fit of
+//! the dive speed to the depth rate (`dive_fit.rs`, DH_DIVE_FIT: its statistics, fed and held
+//! with κ̂'s freeze); the law that uses it is `backstepping.rs`, which runs steps 1–2
+//! (`stabilising.rs`) at u0 = û. With
 //! DH_KALPHA or DH_UW_DIVE κ̂ multiplies `(1 − K/u²) u` instead of u0
 //! (`Backstepping::dive_speed_at`); its update still divides by u0, and it is off there (tuned
 //! with neither).
@@ -28,6 +30,8 @@
 //! would push the stern command further past its limit (a change Δû moves β by −β Δû/û, so
 //! the command the way of `−β Δû · sgn(F_s u0²)`), at a bound pushing outward, or frozen.
 
+use super::dive_fit::DiveFit;
+
 /// Lower bound of κ̂ = û/u0.
 pub const FACTOR_MIN: f64 = 0.5;
 /// Upper bound of κ̂ = û/u0.
@@ -38,6 +42,9 @@ pub const FACTOR_MAX: f64 = 1.5;
 pub struct DiveSpeedConfig {
     /// γ_u of `û̇ = −γ_u σ(x1) sin θ` (1/s²); 0 = û ≡ u0 (the paper's step 1).
     pub gamma: f64,
+    /// Window of the dive speed fitted to the depth rate (s, DH_DIVE_FIT; `dive_fit.rs`);
+    /// 0 = no fit.
+    pub fit_tau: f64,
 }
 
 /// κ̂ and its update.
@@ -45,6 +52,7 @@ pub struct DiveSpeedConfig {
 pub(crate) struct DiveSpeed {
     pub(crate) cfg: DiveSpeedConfig,
     factor: f64,
+    fit: DiveFit,
     frozen: bool,
 }
 
@@ -53,6 +61,7 @@ impl DiveSpeed {
         Self {
             cfg,
             factor: 1.0,
+            fit: DiveFit::default(),
             frozen: false,
         }
     }
@@ -73,6 +82,21 @@ impl DiveSpeed {
 
     pub(crate) fn reset(&mut self) {
         self.factor = 1.0;
+        self.fit.reset();
+    }
+
+    /// One sample of the depth rate `z_dot` at pitch sine `sin_theta` and depth `depth` for
+    /// the fit (`dive_fit.rs`), over `h` seconds; nothing while frozen or without a fit.
+    pub(crate) fn observe(&mut self, h: f64, sin_theta: f64, q: f64, z_dot: f64, depth: f64) {
+        if !self.frozen && self.cfg.fit_tau > 0.0 {
+            self.fit
+                .observe(h, self.cfg.fit_tau, sin_theta, q, z_dot, depth);
+        }
+    }
+
+    /// The fitted dive speed with `prior` as its prior; `None` without a fit (DH_DIVE_FIT 0).
+    pub(crate) fn fitted(&self, prior: f64) -> Option<f64> {
+        (self.cfg.fit_tau > 0.0).then(|| self.fit.speed(prior))
     }
 
     pub(crate) fn freeze(&mut self, frozen: bool) {

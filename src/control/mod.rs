@@ -17,6 +17,7 @@ mod adaptation;
 pub mod altitude;
 pub mod backstepping;
 mod controller;
+mod dive_fit;
 mod dive_speed;
 pub mod excitation;
 pub mod heading;

@@ -186,7 +186,10 @@ pub fn paper_config(model: &DesignModel) -> BacksteppingConfig {
             radius: 0.0,
         },
         heave_bias: HeaveBiasConfig::OFF,
-        dive_speed: DiveSpeedConfig { gamma: 0.0 },
+        dive_speed: DiveSpeedConfig {
+            gamma: 0.0,
+            fit_tau: 0.0,
+        },
         k_alpha: 0.0,
         water_dive: false,
         fin_tau: 0.0,

@@ -387,14 +387,28 @@ fn the_saturation_hold_does_not_make_the_command_jump() {
 /// `factor` × u0, with the dive-speed gain `gamma_u`; the RMS of x1 over the last 100 s of
 /// 300 and the last κ̂.
 fn sine_at_dive_factor(factor: f64, gamma_u: f64, frozen: bool) -> (f64, f64) {
+    let (rms, k, _) = sine_at_dive_factor_fitted(factor, gamma_u, 0.0, frozen);
+    (rms, k)
+}
+
+/// [`sine_at_dive_factor`] with the dive speed fitted over `fit_tau` seconds (DH_DIVE_FIT),
+/// and the law's last dive speed.
+fn sine_at_dive_factor_fitted(
+    factor: f64,
+    gamma_u: f64,
+    fit_tau: f64,
+    frozen: bool,
+) -> (f64, f64, f64) {
     let r = trajectory(2, 0.0);
     let mut model = DesignModel::paper().at(r.z, 0.0, 0.0);
     model.dive_factor = factor;
     let mut cfg = paper_config(&model);
     cfg.dive_speed.gamma = gamma_u;
+    cfg.dive_speed.fit_tau = fit_tau;
     let mut law = Backstepping::new(cfg);
     law.freeze_adaptation(frozen);
     let (mut sum, mut n) = (0.0, 0.0);
+    let mut last = Measurement::default();
     run(
         &mut law,
         &mut model,
@@ -402,14 +416,19 @@ fn sine_at_dive_factor(factor: f64, gamma_u: f64, frozen: bool) -> (f64, f64) {
         |_| 0.0,
         DT,
         300.0,
-        |t, out, _, _| {
+        |t, out, m, _| {
             if t >= 200.0 {
                 sum += out.x1 * out.x1;
                 n += 1.0;
             }
+            last = m.measurement();
         },
     );
-    ((sum / n).sqrt(), law.dive_speed_factor())
+    (
+        (sum / n).sqrt(),
+        law.dive_speed_factor(),
+        law.dive_speed_at(&last),
+    )
 }
 
 /// A vehicle whose pitch dives at 85 % of u0 (its angle of attack, a slower speed over
@@ -430,6 +449,36 @@ fn the_dive_speed_estimate_learns_the_speed_the_pitch_dives_at() {
     // On the paper's own model (κ = 1) it stays where it is.
     let (_, k_one) = sine_at_dive_factor(1.0, 1.0, false);
     assert!((k_one - 1.0).abs() < 0.005, "κ̂ = {k_one}");
+}
+
+/// The dive speed fitted to the depth rate (DH_DIVE_FIT): on vehicles whose pitch dives at
+/// 0.7 and 1.4 × u0 (a slow propeller, a head current) the fit finds the speed within 3 % and
+/// the sine's error falls to a fifth or less; on the paper's own model it changes nothing that
+/// matters, and frozen (the speed gate) it is the prior.
+#[test]
+fn the_fitted_dive_speed_is_the_speed_the_pitch_dives_at() {
+    let u0 = paper_config(&DesignModel::paper()).u0;
+    for factor in [0.7, 1.4] {
+        let (plain, _) = sine_at_dive_factor(factor, 0.0, false);
+        let (fitted, _, speed) = sine_at_dive_factor_fitted(factor, 0.0, 20.0, false);
+        assert!(
+            (speed / (factor * u0) - 1.0).abs() < 0.03,
+            "at {factor} u0: fitted {speed} m/s"
+        );
+        assert!(
+            fitted < plain / 5.0,
+            "at {factor} u0: x1 RMS {fitted} m fitted, {plain} m without"
+        );
+        let (frozen, _, prior) = sine_at_dive_factor_fitted(factor, 0.0, 20.0, true);
+        assert_eq!((frozen, prior), (plain, u0), "a frozen fit is the prior");
+    }
+    let (plain, _) = sine_at_dive_factor(1.0, 0.0, false);
+    let (fitted, _, speed) = sine_at_dive_factor_fitted(1.0, 0.0, 20.0, false);
+    assert!((speed / u0 - 1.0).abs() < 0.01, "fitted {speed} m/s");
+    assert!(
+        fitted <= plain + 0.002,
+        "x1 RMS {fitted} m fitted, {plain} m without"
+    );
 }
 
 /// Step 1's dive speed: `(1 − DH_KALPHA/u²) u` with u the water speed when DH_UW_DIVE asks for it and
