@@ -23,6 +23,8 @@ use nalgebra::DMatrix;
 
 /// How long the loop flies from trim to find its operating point (s).
 const SETTLE_S: f64 = 600.0;
+/// How close (rad) to a stop the stern plane counts as on it: 0.1°.
+const FIN_STOP_MARGIN: f64 = 0.1 * std::f64::consts::PI / 180.0;
 
 /// One mode of the closed loop: a pole `s` (1/s) of the continuous-time equivalent.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -284,7 +286,11 @@ pub fn analyse(
     let fin = l.plant.config().stern;
     Ok(Analysis {
         trim,
-        fin_within_limit: s.stern_rad > fin.min && s.stern_rad < fin.max,
+        // A plane within FIN_STOP_MARGIN of a stop is on it: its lag approaches the stop and
+        // never quite reaches it (draw 245 of the spread held at -14.9999 deg of 15, its
+        // saturated loop's held integrator a pole at +0.0000 that counted as unstable).
+        fin_within_limit: s.stern_rad > fin.min + FIN_STOP_MARGIN
+            && s.stern_rad < fin.max - FIN_STOP_MARGIN,
         depth_error: (s.depth() - depth_m).abs(),
         d_hat: l.law.d_hat(),
         state: s,
