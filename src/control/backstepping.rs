@@ -16,11 +16,12 @@
 //! sgn(x3). The command is clipped to ±fin_max afterwards and, with DH_FIN_TAU = τ > 0, passed
 //! through a first-order low-pass `δ⁺ = δ + h/(τ + h) (δ_clipped − δ)` (beyond the paper: it
 //! takes the tick-to-tick sensor noise out of the servo command; saturation and anti-wind-up are
-//! judged on the law's own command). The law uses the nominal `u0` (the speed the surge loop
-//! holds) in (14), (24) and (29), as the paper does, unless steps 1–2 are told to dive at
-//! another speed ([`Backstepping::dive_speed_at`]: DH_KALPHA, DH_UW_DIVE, DH_GAMMA_U, and the
-//! fit to the depth rate, DH_DIVE_FIT, on by default); the
-//! measured `u` feeds Φ (the `u q` term) and the speed floor of the safe output.
+//! judged on the law's own command). The paper's law uses the nominal `u0` (the speed the
+//! surge loop holds) in (14), (24) and (29); steps 1–2 here dive at the speed
+//! [`Backstepping::dive_speed_at`] gives — by default the one fitted to the depth rate
+//! (DH_DIVE_FIT), with u0 as its prior; DH_KALPHA, DH_UW_DIVE, DH_GAMMA_U change the prior —
+//! while (29)'s `F_s u0²` keeps u0; the measured `u` feeds Φ (the `u q` term) and the speed
+//! floor of the safe output.
 //!
 //! Order within a step: errors and Φ from the measurement; the unsaturated command with the
 //! current Θ̂ and d̂ decides whether the fin is saturated; Θ̂ and d̂ are integrated over the
@@ -31,6 +32,7 @@
 //! (the integral stays 0), the command is the paper's law's, bit for bit.
 
 use super::adaptation::{Adaptation, AdaptationConfig};
+use super::dive_fit::FitSample;
 use super::dive_speed::{DiveSpeed, DiveSpeedConfig, FACTOR_MAX, FACTOR_MIN};
 use super::heave_bias::{HeaveBias, HeaveBiasConfig};
 use super::reference::LemmaLimits;
@@ -261,6 +263,7 @@ impl Backstepping {
     /// (`Adaptation::set_config`), so the DH_TH0_* that follow DH_MQ and DH_FS land Θ̂ on them.
     pub fn set_config(&mut self, cfg: BacksteppingConfig) {
         let new_model = cfg.mq != self.cfg.mq || cfg.fs != self.cfg.fs;
+        let new_u0 = cfg.u0 != self.cfg.u0;
         if cfg.pitch_max != self.cfg.pitch_max {
             // The trim was integrated against the old limit.
             self.limit_trim = 0.0;
@@ -271,6 +274,12 @@ impl Backstepping {
         self.regressor = Regressor::new(cfg.phi_mask);
         self.adaptation.set_config(cfg.adaptation);
         self.heave_bias.set_config(cfg.heave_bias);
+        // The fitted slope was a speed's: a new DH_U0 starts it again from its prior, and so
+        // does a fit switched back on (its statistics are from before).
+        let fit_on_again = self.dive_speed.cfg.fit_tau <= 0.0 && cfg.dive_speed.fit_tau > 0.0;
+        if new_u0 || fit_on_again {
+            self.dive_speed.reset_fit();
+        }
         self.dive_speed.cfg = cfg.dive_speed;
         if new_model {
             self.reset_adaptation();
@@ -316,7 +325,8 @@ impl Backstepping {
         self.dive_speed.set_factor(factor);
     }
 
-    /// Θ̂ back to Θ0, d̂ back to 0, κ̂ back to 1, the pitch limit's integral back to 0.
+    /// Θ̂ back to Θ0, d̂ back to 0, κ̂ back to 1, the dive-speed fit back to its prior, the
+    /// pitch limit's integral back to 0.
     pub fn reset_adaptation(&mut self) {
         self.adaptation.reset_to_prior();
         self.heave_bias.reset();
@@ -324,8 +334,8 @@ impl Backstepping {
         self.limit_trim = 0.0;
     }
 
-    /// Stop (true) or resume (false) the adaptation of Θ̂ and d̂; the law keeps running on the
-    /// held estimates.
+    /// Stop (true) or resume (false) the adaptation of Θ̂, d̂, κ̂ and the dive-speed fit; the
+    /// law keeps running on the held estimates.
     pub fn freeze_adaptation(&mut self, frozen: bool) {
         self.adaptation.freeze(frozen);
         self.heave_bias.freeze(frozen);
@@ -348,11 +358,13 @@ impl Backstepping {
     }
 
     /// Forget the time base (an autopilot reboot), the command filter's memory and the pitch
-    /// limit's integral; Θ̂ and d̂ are kept.
+    /// limit's integral; Θ̂, d̂ and the dive-speed fit are kept (its next samples wait its
+    /// quiet second).
     pub fn reset(&mut self) {
         self.clock.reset();
         self.fin_filter = None;
         self.limit_trim = 0.0;
+        self.dive_speed.interrupt();
     }
 
     /// How far (rad) α1's clip is pulled inside ±θ_max: the pitch limit's integral (beyond the
@@ -497,8 +509,17 @@ impl Backstepping {
             fin_direction,
             authority,
         );
-        self.dive_speed
-            .observe(h, terms.sin_cos_theta().0, meas.q, meas.z_dot, meas.z);
+        self.dive_speed.observe(
+            h,
+            &FitSample {
+                sin_theta: terms.sin_cos_theta().0,
+                q: meas.q,
+                z_dot: meas.z_dot,
+                depth: meas.z,
+                ref_rate: reference.z_dot,
+                z_dot_max: 2.0 * FACTOR_MAX * c.u0.abs(),
+            },
+        );
         let s = if self.heave_bias.d_hat() == input.d_hat {
             s
         } else {

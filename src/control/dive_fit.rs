@@ -34,11 +34,33 @@ pub const FIT_MIN_DEPTH: f64 = 0.5;
 pub const FIT_MAX_RATE: f64 = 0.035;
 /// Seconds the pitch rate must have stayed under [`FIT_MAX_RATE`] before a sample is fitted.
 pub const FIT_QUIET_S: f64 = 1.0;
+/// Samples are fitted only while the reference moves at least this fast (m/s): its motion is
+/// what moves the pitch independently of the disturbances. In a hold the pitch moves only to
+/// answer a change of the unexplained depth rate d (a buoyancy step, a current): ż stays near
+/// 0 while sin θ moves, and the slope taken then would be d's, not the speed's.
+pub const FIT_MIN_REF_RATE: f64 = 0.05;
+
+/// One tick's sample for the fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct FitSample {
+    pub sin_theta: f64,
+    /// Pitch rate (rad/s).
+    pub q: f64,
+    /// Measured depth rate (m/s, positive down).
+    pub z_dot: f64,
+    /// Depth (m).
+    pub depth: f64,
+    /// The reference's depth rate ż_d (m/s).
+    pub ref_rate: f64,
+    /// Depth rates beyond this (m/s) are not a vehicle's: not fitted.
+    pub z_dot_max: f64,
+}
 
 /// The exponentially weighted means, variance and covariance of sin θ and ż.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub(crate) struct DiveFit {
-    /// Seconds since the pitch rate was last over [`FIT_MAX_RATE`].
+    /// Seconds since the pitch rate was last over [`FIT_MAX_RATE`] (or the fit was
+    /// interrupted).
     quiet: f64,
     started: bool,
     mean_s: f64,
@@ -48,30 +70,30 @@ pub(crate) struct DiveFit {
 }
 
 impl DiveFit {
-    /// Take in one sample over `h` seconds with the window's time constant `tau` (s).
-    pub(crate) fn observe(
-        &mut self,
-        h: f64,
-        tau: f64,
-        sin_theta: f64,
-        q: f64,
-        z_dot: f64,
-        depth: f64,
-    ) {
-        if q.abs() <= FIT_MAX_RATE {
-            if h > 0.0 {
-                self.quiet += h;
-            }
+    /// Take in one sample over `h` seconds with the window's time constant `tau` (s). While
+    /// the reference is still (|ż_d| < [`FIT_MIN_REF_RATE`]) nothing is fitted and what was
+    /// fitted fades over the window, so a long hold comes back to the prior.
+    pub(crate) fn observe(&mut self, h: f64, tau: f64, x: &FitSample) {
+        let advances = h > 0.0 && tau > 0.0; // false for NaN
+        if !advances {
+            return;
+        }
+        if x.q.abs() <= FIT_MAX_RATE {
+            self.quiet += h;
         } else {
             self.quiet = 0.0;
         }
-        // False for NaN too.
-        let usable = h > 0.0
-            && self.quiet >= FIT_QUIET_S
-            && tau > 0.0
-            && depth >= FIT_MIN_DEPTH
-            && sin_theta.is_finite()
-            && z_dot.is_finite();
+        let a = (h / (tau + h)).min(1.0);
+        let moving = x.ref_rate.abs() >= FIT_MIN_REF_RATE; // false for NaN
+        if !moving {
+            self.var_s *= 1.0 - a;
+            self.cov *= 1.0 - a;
+            return;
+        }
+        let usable = self.quiet >= FIT_QUIET_S
+            && x.depth >= FIT_MIN_DEPTH
+            && x.sin_theta.is_finite()
+            && x.z_dot.abs() <= x.z_dot_max;
         if !usable {
             return;
         }
@@ -79,26 +101,43 @@ impl DiveFit {
             *self = Self {
                 quiet: self.quiet,
                 started: true,
-                mean_s: sin_theta,
-                mean_z: z_dot,
+                mean_s: x.sin_theta,
+                mean_z: x.z_dot,
                 var_s: 0.0,
                 cov: 0.0,
             };
             return;
         }
-        let a = (h / (tau + h)).min(1.0);
-        let ds = sin_theta - self.mean_s;
-        let dz = z_dot - self.mean_z;
-        self.mean_s += a * ds;
-        self.mean_z += a * dz;
-        self.var_s = (1.0 - a) * (self.var_s + a * ds * ds);
-        self.cov = (1.0 - a) * (self.cov - a * ds * dz);
+        let ds = x.sin_theta - self.mean_s;
+        let dz = x.z_dot - self.mean_z;
+        let next = Self {
+            mean_s: self.mean_s + a * ds,
+            mean_z: self.mean_z + a * dz,
+            var_s: (1.0 - a) * (self.var_s + a * ds * ds),
+            cov: (1.0 - a) * (self.cov - a * ds * dz),
+            ..*self
+        };
+        if next.mean_s.is_finite()
+            && next.mean_z.is_finite()
+            && next.var_s.is_finite()
+            && next.cov.is_finite()
+        {
+            *self = next;
+        }
     }
 
     /// The fitted dive speed with `prior` as the prior; the prior itself before any sample.
     pub(crate) fn speed(&self, prior: f64) -> f64 {
+        if !self.started {
+            return prior;
+        }
         let u = (self.cov + FIT_PRIOR_VAR * prior) / (self.var_s + FIT_PRIOR_VAR);
         if u.is_finite() { u } else { prior }
+    }
+
+    /// The samples stopped (frozen, re-engaged): the next are fitted after a quiet second.
+    pub(crate) fn interrupt(&mut self) {
+        self.quiet = 0.0;
     }
 
     pub(crate) fn reset(&mut self) {
@@ -110,23 +149,39 @@ impl DiveFit {
 mod tests {
     use super::*;
 
+    const H: f64 = 0.02;
+
+    fn sample(s: f64, z_dot: f64) -> FitSample {
+        FitSample {
+            sin_theta: s,
+            q: 0.0,
+            z_dot,
+            depth: 10.0,
+            ref_rate: 0.3,
+            z_dot_max: 5.0,
+        }
+    }
+
+    /// `seconds` of a vehicle diving at `u` with unexplained rate `d`, its pitch's sine
+    /// `amplitude` sin(0.3 t), the reference moving.
     fn fly(fit: &mut DiveFit, u: f64, d: f64, amplitude: f64, seconds: f64) {
-        let h = 0.02;
-        for k in 0..(seconds / h) as usize {
-            let s = amplitude * (0.3 * k as f64 * h).sin();
-            fit.observe(h, 20.0, s, 0.0, -u * s + d, 10.0);
+        for k in 0..(seconds / H) as usize {
+            let s = amplitude * (0.3 * k as f64 * H).sin();
+            fit.observe(H, 20.0, &sample(s, -u * s + d));
         }
     }
 
     #[test]
     fn a_pitch_that_moves_gives_the_slope_and_a_still_one_the_prior() {
         let mut fit = DiveFit::default();
-        assert_eq!(fit.speed(1.0), 1.0, "no sample: the prior");
+        for prior in [0.7, 1.0, 1.3, 1.54] {
+            assert_eq!(fit.speed(prior), prior, "no sample: the prior");
+        }
         fly(&mut fit, 1.3, 0.05, 0.0, 60.0);
         assert_eq!(
             fit.speed(1.0),
             1.0,
-            "a level hold says nothing of the speed"
+            "a level flight says nothing of the speed"
         );
         fly(&mut fit, 1.3, 0.05, 0.15, 120.0);
         let u = fit.speed(1.0);
@@ -137,32 +192,106 @@ mod tests {
         assert!((u - 0.8).abs() < 0.05, "after the speed change: {u}");
     }
 
+    /// Each gate alone keeps a learned fit as it is: the surface, a turning pitch, a pitch or
+    /// depth rate that is not a number or not a vehicle's, a step that does not advance.
     #[test]
     fn the_surface_a_turning_pitch_and_bad_samples_are_not_fitted() {
-        let mut fit = DiveFit::default();
-        for k in 0..1000 {
-            let s = 0.2 * (0.3 * k as f64 * 0.02).sin();
-            fit.observe(0.02, 20.0, s, 0.0, 0.0, 0.1);
-            fit.observe(0.02, 20.0, f64::NAN, 0.0, 1.0, 5.0);
-            fit.observe(0.02, 20.0, s, 0.0, f64::INFINITY, 5.0);
-            fit.observe(f64::NAN, 20.0, s, 0.0, 1.0, 5.0);
-            fit.observe(0.02, 20.0, s, 2.0 * FIT_MAX_RATE, 1.0, 5.0);
+        let mut learned = DiveFit::default();
+        fly(&mut learned, 1.2, 0.0, 0.15, 60.0);
+        let bad = [
+            FitSample {
+                depth: 0.1,
+                ..sample(0.3, 1.0)
+            },
+            FitSample {
+                sin_theta: f64::NAN,
+                ..sample(0.3, 1.0)
+            },
+            sample(0.3, f64::INFINITY),
+            sample(0.3, f64::NAN),
+            sample(0.3, 1e6),
+        ];
+        for x in bad {
+            let mut fit = learned;
+            for _ in 0..100 {
+                fit.observe(H, 20.0, &x);
+            }
+            assert_eq!(fit.speed(1.0), learned.speed(1.0), "{x:?}");
+            assert_eq!(
+                (fit.mean_s, fit.var_s),
+                (learned.mean_s, learned.var_s),
+                "{x:?}"
+            );
         }
-        assert_eq!(fit.speed(0.9), 0.9);
-        assert!(!fit.started);
+        for h in [0.0, -1.0, f64::NAN] {
+            let mut fit = learned;
+            fit.observe(h, 20.0, &sample(0.3, 1.0));
+            assert_eq!(fit, learned, "h = {h}");
+        }
+        let mut fit = learned;
+        fit.observe(
+            H,
+            20.0,
+            &FitSample {
+                q: 2.0 * FIT_MAX_RATE,
+                ..sample(0.3, 1.0)
+            },
+        );
+        assert_eq!(fit.var_s, learned.var_s, "a turning pitch");
     }
 
     #[test]
-    fn after_the_pitch_turned_the_fit_waits_a_quiet_second() {
+    fn after_the_pitch_turned_or_an_interruption_the_fit_waits_a_quiet_second() {
+        for turn in [true, false] {
+            let mut fit = DiveFit::default();
+            if turn {
+                fit.observe(
+                    H,
+                    20.0,
+                    &FitSample {
+                        q: 2.0 * FIT_MAX_RATE,
+                        ..sample(0.1, -0.1)
+                    },
+                );
+            } else {
+                fit.interrupt();
+            }
+            for _ in 0..45 {
+                fit.observe(H, 20.0, &sample(0.1, -0.1));
+            }
+            assert!(!fit.started, "0.9 s after (turned: {turn})");
+            for _ in 0..10 {
+                fit.observe(H, 20.0, &sample(0.1, -0.1));
+            }
+            assert!(fit.started, "1.1 s after (turned: {turn})");
+        }
+    }
+
+    /// A hold (the reference still) fits nothing, and what was fitted fades to the prior: a
+    /// buoyancy step re-trims the pitch with the depth rate near 0, a slope that is not the
+    /// speed's.
+    #[test]
+    fn a_hold_fits_nothing_and_comes_back_to_the_prior() {
         let mut fit = DiveFit::default();
-        fit.observe(0.02, 20.0, 0.1, 2.0 * FIT_MAX_RATE, -0.1, 5.0);
-        for _ in 0..45 {
-            fit.observe(0.02, 20.0, 0.1, 0.0, -0.1, 5.0);
+        fly(&mut fit, 1.4, 0.0, 0.15, 120.0);
+        assert!((fit.speed(1.0) - 1.4).abs() < 0.05);
+        // Held: the pitch re-trims by 2 deg against a new d, the depth rate stays 0.
+        for k in 0..(200.0 / H) as usize {
+            let s = if k * 2 < (200.0 / H) as usize {
+                0.0
+            } else {
+                0.035
+            };
+            fit.observe(
+                H,
+                20.0,
+                &FitSample {
+                    ref_rate: 0.0,
+                    ..sample(s, 0.0)
+                },
+            );
         }
-        assert!(!fit.started, "0.9 s after the turn");
-        for _ in 0..10 {
-            fit.observe(0.02, 20.0, 0.1, 0.0, -0.1, 5.0);
-        }
-        assert!(fit.started, "1.1 s after it");
+        let u = fit.speed(1.0);
+        assert!((u - 1.0).abs() < 0.01, "after 200 s of hold: {u}");
     }
 }

@@ -30,7 +30,7 @@
 //! would push the stern command further past its limit (a change Δû moves β by −β Δû/û, so
 //! the command the way of `−β Δû · sgn(F_s u0²)`), at a bound pushing outward, or frozen.
 
-use super::dive_fit::DiveFit;
+use super::dive_fit::{DiveFit, FitSample};
 
 /// Lower bound of κ̂ = û/u0.
 pub const FACTOR_MIN: f64 = 0.5;
@@ -85,13 +85,26 @@ impl DiveSpeed {
         self.fit.reset();
     }
 
-    /// One sample of the depth rate `z_dot` at pitch sine `sin_theta` and depth `depth` for
-    /// the fit (`dive_fit.rs`), over `h` seconds; nothing while frozen or without a fit.
-    pub(crate) fn observe(&mut self, h: f64, sin_theta: f64, q: f64, z_dot: f64, depth: f64) {
-        if !self.frozen && self.cfg.fit_tau > 0.0 {
-            self.fit
-                .observe(h, self.cfg.fit_tau, sin_theta, q, z_dot, depth);
+    /// One tick's sample for the fit (`dive_fit.rs`) over `h` seconds; while frozen nothing
+    /// is fitted and the next samples wait the fit's quiet second.
+    pub(crate) fn observe(&mut self, h: f64, sample: &FitSample) {
+        if self.cfg.fit_tau > 0.0 {
+            if self.frozen {
+                self.fit.interrupt();
+            } else {
+                self.fit.observe(h, self.cfg.fit_tau, sample);
+            }
         }
+    }
+
+    /// The samples stopped (the law re-engaged): the next wait the fit's quiet second.
+    pub(crate) fn interrupt(&mut self) {
+        self.fit.interrupt();
+    }
+
+    /// Forget what was fitted (a new DH_U0, the fit switched on again).
+    pub(crate) fn reset_fit(&mut self) {
+        self.fit.reset();
     }
 
     /// The fitted dive speed with `prior` as its prior; `None` without a fit (DH_DIVE_FIT 0).
@@ -136,5 +149,56 @@ impl DiveSpeed {
             return;
         }
         self.factor = (self.factor + h * rate / u0).clamp(FACTOR_MIN, FACTOR_MAX);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(s: f64, u: f64) -> FitSample {
+        FitSample {
+            sin_theta: s,
+            q: 0.0,
+            z_dot: -u * s,
+            depth: 10.0,
+            ref_rate: 0.3,
+            z_dot_max: 5.0,
+        }
+    }
+
+    /// Frozen (the speed gate, identification) the fitted speed is held exactly, whatever the
+    /// vehicle does meanwhile; without a window there is no fit.
+    #[test]
+    fn frozen_the_fitted_speed_is_held_and_without_a_window_there_is_none() {
+        let cfg = DiveSpeedConfig {
+            gamma: 0.0,
+            fit_tau: 20.0,
+        };
+        let mut d = DiveSpeed::new(cfg);
+        for k in 0..6000 {
+            d.observe(0.02, &sample(0.15 * (0.3 * k as f64 * 0.02).sin(), 1.3));
+        }
+        let learned = d.fitted(1.0).unwrap();
+        assert!((learned - 1.3).abs() < 0.05, "{learned}");
+        d.freeze(true);
+        for k in 0..3000 {
+            d.observe(0.02, &sample(0.2 * (0.5 * k as f64 * 0.02).sin(), 0.7));
+        }
+        assert_eq!(d.fitted(1.0), Some(learned));
+        d.freeze(false);
+        d.observe(0.02, &sample(0.2, 0.7));
+        assert_eq!(
+            d.fitted(1.0),
+            Some(learned),
+            "the quiet second after the freeze"
+        );
+        d.reset();
+        assert_eq!(d.fitted(1.0), Some(1.0), "reset: the prior");
+        let off = DiveSpeed::new(DiveSpeedConfig {
+            fit_tau: 0.0,
+            ..cfg
+        });
+        assert_eq!(off.fitted(1.0), None);
     }
 }

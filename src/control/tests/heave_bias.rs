@@ -482,7 +482,8 @@ fn the_fitted_dive_speed_is_the_speed_the_pitch_dives_at() {
 }
 
 /// Step 1's dive speed: `(1 − DH_KALPHA/u²) u` with u the water speed when DH_UW_DIVE asks for it and
-/// the pilot knows it, or u0 otherwise, within 0.5–1.5 u0; off (the defaults), u0 exactly.
+/// the pilot knows it, or u0 otherwise, within 0.5–1.5 u0; off (the paper's configuration), u0
+/// exactly.
 #[test]
 fn the_dive_speed_is_the_water_speed_less_the_angle_of_attack_share() {
     let model = DesignModel::paper().at(10.0, 0.0, 0.0);
