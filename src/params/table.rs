@@ -257,7 +257,7 @@ daemon_table! {
     // --- step 1's dive speed, continued ---
     f DH_KALPHA = (123, 0.0, 0.0, 10.0, "m^2/s^2", "k_a u^2, the angle of attack's share k_a of the dive speed times the speed squared: step 1 models the depth rate the pitch makes as (1 - DH_KALPHA/u^2) u sin(theta), u the water speed (DH_UW_DIVE) or DH_U0 (K, not k_a: REMUS 100's z_g W / (M_uw - M_uuds Z_uw / Z_uuds) = 0.14); 0 = no share"),
     i DH_UW_DIVE = (124, 0, 0, 1, "", "1 = step 1 dives at the surge model's speed through the water (DH_MU, DH_XUU: the propeller's thrust against the drag, started from the DVL's speed), within 0.5-1.5 DH_U0; 0 = at DH_U0"),
-    f DH_DIVE_FIT = (125, 20.0, 0.0, 600.0, "s", "window (time constant) of the dive speed fitted to the measured depth rate against sin(theta), with the speed of DH_U0, DH_KALPHA and DH_UW_DIVE as its prior (it is the prior while the pitch hardly moves), within 0.5-1.5 DH_U0; 0 = no fit"),
+    f DH_DIVE_FIT = (125, 20.0, 0.0, 600.0, "s", "window (time constant) of step 1's dive speed fitted to the measured depth rate against sin(theta) while the reference moves, with the speed of DH_U0, DH_KALPHA and DH_UW_DIVE as its prior (the prior while the pitch hardly moves; a hold fades back to it), within 0.5-1.5 DH_U0; 0 = no fit"),
 }
 
 /// Cross-parameter rules of the daemon table.
