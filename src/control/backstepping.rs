@@ -412,10 +412,12 @@ impl Backstepping {
         match self.compute(h, meas, reference) {
             Ok(out) => out,
             Err(fault) => {
-                // The fin goes neutral; the command filter resumes from there.
+                // The fin goes neutral; the command filter resumes from there, and the
+                // dive-speed fit after its quiet second.
                 if self.cfg.fin_tau > 0.0 {
                     self.fin_filter = Some(0.0);
                 }
+                self.dive_speed.interrupt();
                 DepthOutput::safe(fault)
             }
         }

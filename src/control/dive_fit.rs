@@ -56,13 +56,16 @@ pub(crate) struct FitSample {
     pub z_dot_max: f64,
 }
 
-/// The exponentially weighted means, variance and covariance of sin θ and ż.
+/// The exponentially weighted means of sin θ and ż and their scatter and cross-scatter (the
+/// weighted sums of squares about the means, not divided by the weight: they fade with it).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub(crate) struct DiveFit {
     /// Seconds since the pitch rate was last over [`FIT_MAX_RATE`] (or the fit was
-    /// interrupted).
+    /// interrupted), counted up to [`FIT_QUIET_S`].
     quiet: f64,
-    started: bool,
+    /// The samples' weight: 0 before the first, 1 while they come, fading while the
+    /// reference is still (so the means of an old flight do not pair with new samples).
+    weight: f64,
     mean_s: f64,
     mean_z: f64,
     var_s: f64,
@@ -79,13 +82,14 @@ impl DiveFit {
             return;
         }
         if x.q.abs() <= FIT_MAX_RATE {
-            self.quiet += h;
+            self.quiet = (self.quiet + h).min(FIT_QUIET_S);
         } else {
             self.quiet = 0.0;
         }
         let a = (h / (tau + h)).min(1.0);
         let moving = x.ref_rate.abs() >= FIT_MIN_REF_RATE; // false for NaN
         if !moving {
+            self.weight *= 1.0 - a;
             self.var_s *= 1.0 - a;
             self.cov *= 1.0 - a;
             return;
@@ -97,24 +101,29 @@ impl DiveFit {
         if !usable {
             return;
         }
-        if !self.started {
+        if self.weight <= 0.0 {
             *self = Self {
-                quiet: self.quiet,
-                started: true,
+                weight: 1.0,
                 mean_s: x.sin_theta,
                 mean_z: x.z_dot,
                 var_s: 0.0,
                 cov: 0.0,
+                ..*self
             };
             return;
         }
-        let ds = x.sin_theta - self.mean_s;
-        let dz = x.z_dot - self.mean_z;
+        // The old samples' weight W fades to (1 − a) W and the new one weighs a: the means
+        // move by a/W' of the difference, the scatter gains (1 − a) W a/W' of its square.
+        let weight = (1.0 - a) * self.weight + a;
+        let (ds, dz) = (x.sin_theta - self.mean_s, x.z_dot - self.mean_z);
+        let gain = a / weight;
+        let share = (1.0 - a) * self.weight * gain;
         let next = Self {
-            mean_s: self.mean_s + a * ds,
-            mean_z: self.mean_z + a * dz,
-            var_s: (1.0 - a) * (self.var_s + a * ds * ds),
-            cov: (1.0 - a) * (self.cov - a * ds * dz),
+            weight,
+            mean_s: self.mean_s + gain * ds,
+            mean_z: self.mean_z + gain * dz,
+            var_s: (1.0 - a) * self.var_s + share * ds * ds,
+            cov: (1.0 - a) * self.cov - share * ds * dz,
             ..*self
         };
         if next.mean_s.is_finite()
@@ -128,7 +137,7 @@ impl DiveFit {
 
     /// The fitted dive speed with `prior` as the prior; the prior itself before any sample.
     pub(crate) fn speed(&self, prior: f64) -> f64 {
-        if !self.started {
+        if self.weight <= 0.0 {
             return prior;
         }
         let u = (self.cov + FIT_PRIOR_VAR * prior) / (self.var_s + FIT_PRIOR_VAR);
@@ -174,7 +183,8 @@ mod tests {
     #[test]
     fn a_pitch_that_moves_gives_the_slope_and_a_still_one_the_prior() {
         let mut fit = DiveFit::default();
-        for prior in [0.7, 1.0, 1.3, 1.54] {
+        // Priors whose (rho p)/rho is not p in floating point too.
+        for prior in [0.11, 0.41, 0.7, 0.82, 1.0, 1.54] {
             assert_eq!(fit.speed(prior), prior, "no sample: the prior");
         }
         fly(&mut fit, 1.3, 0.05, 0.0, 60.0);
@@ -244,6 +254,17 @@ mod tests {
     fn after_the_pitch_turned_or_an_interruption_the_fit_waits_a_quiet_second() {
         for turn in [true, false] {
             let mut fit = DiveFit::default();
+            // A quiet second and more first, the reference still (nothing fitted).
+            for _ in 0..100 {
+                fit.observe(
+                    H,
+                    20.0,
+                    &FitSample {
+                        ref_rate: 0.0,
+                        ..sample(0.1, -0.1)
+                    },
+                );
+            }
             if turn {
                 fit.observe(
                     H,
@@ -259,11 +280,11 @@ mod tests {
             for _ in 0..45 {
                 fit.observe(H, 20.0, &sample(0.1, -0.1));
             }
-            assert!(!fit.started, "0.9 s after (turned: {turn})");
+            assert_eq!(fit.weight, 0.0, "0.9 s after (turned: {turn})");
             for _ in 0..10 {
                 fit.observe(H, 20.0, &sample(0.1, -0.1));
             }
-            assert!(fit.started, "1.1 s after (turned: {turn})");
+            assert!(fit.weight > 0.0, "1.1 s after (turned: {turn})");
         }
     }
 
@@ -293,5 +314,32 @@ mod tests {
         }
         let u = fit.speed(1.0);
         assert!((u - 1.0).abs() < 0.01, "after 200 s of hold: {u}");
+    }
+
+    /// The means of a flight before a long hold do not pair with the samples after it: a dive,
+    /// 200 s of hold in which d changes by 0.05 m/s, a climb at a steady pitch — the climb
+    /// alone says nothing of the speed, and the fit is its prior (the old means at full
+    /// weight had paired the dive with the climb through d's change: 0.93 m/s).
+    #[test]
+    fn a_long_hold_starts_the_means_again() {
+        let mut fit = DiveFit::default();
+        for _ in 0..(60.0 / H) as usize {
+            fit.observe(H, 20.0, &sample(-0.3, 0.3));
+        }
+        for _ in 0..(200.0 / H) as usize {
+            fit.observe(
+                H,
+                20.0,
+                &FitSample {
+                    ref_rate: 0.0,
+                    ..sample(0.05, 0.0)
+                },
+            );
+        }
+        for _ in 0..(60.0 / H) as usize {
+            fit.observe(H, 20.0, &sample(0.35, -0.35 + 0.05));
+        }
+        let u = fit.speed(1.0);
+        assert!((u - 1.0).abs() < 0.01, "{u}");
     }
 }
