@@ -481,6 +481,59 @@ fn the_fitted_dive_speed_is_the_speed_the_pitch_dives_at() {
     );
 }
 
+/// What the fit learned is a speed's: new gains keep it, a new DH_U0 starts it from its prior
+/// (the new speed), and so does the fit switched off and on again.
+#[test]
+fn a_new_speed_or_the_fit_switched_on_again_starts_the_fit_from_its_prior() {
+    let r = trajectory(2, 0.0);
+    let mut model = DesignModel::paper().at(r.z, 0.0, 0.0);
+    model.dive_factor = 1.4;
+    let mut cfg = paper_config(&model);
+    cfg.dive_speed.fit_tau = 20.0;
+    let u0 = cfg.u0;
+    let learned = |law: &Backstepping, m: &Measurement| {
+        (law.dive_speed_at(m) / (1.4 * u0) - 1.0).abs() < 0.03
+    };
+    let mut law = Backstepping::new(cfg);
+    run(
+        &mut law,
+        &mut model,
+        |t| trajectory(2, t),
+        |_| 0.0,
+        DT,
+        200.0,
+        |_, _, _, _| {},
+    );
+    let m = model.measurement();
+    assert!(learned(&law, &m), "{}", law.dive_speed_at(&m));
+    let mut law_gains = law.clone();
+    law_gains.set_config(crate::control::BacksteppingConfig {
+        k1: 1.1 * cfg.k1,
+        ..cfg
+    });
+    assert!(learned(&law_gains, &m), "new gains keep the fit");
+    let mut law_slower = law.clone();
+    law_slower.set_config(crate::control::BacksteppingConfig {
+        u0: 0.8 * u0,
+        ..cfg
+    });
+    assert_eq!(
+        law_slower.dive_speed_at(&m),
+        0.8 * u0,
+        "a new DH_U0: its prior"
+    );
+    let mut off = cfg;
+    off.dive_speed.fit_tau = 0.0;
+    law.set_config(off);
+    assert_eq!(law.dive_speed_at(&m), u0, "off: DH_U0");
+    law.set_config(cfg);
+    assert_eq!(
+        law.dive_speed_at(&m),
+        u0,
+        "on again: the prior, not the old fit"
+    );
+}
+
 /// Step 1's dive speed: `(1 − DH_KALPHA/u²) u` with u the water speed when DH_UW_DIVE asks for it and
 /// the pilot knows it, or u0 otherwise, within 0.5–1.5 u0; off (the paper's configuration), u0
 /// exactly.
