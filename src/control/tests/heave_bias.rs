@@ -6,7 +6,7 @@
 use super::design_model::{DesignModel, heave_bias, paper_config, run, trajectory, v3};
 use crate::control::backstepping::{Backstepping, Variant};
 use crate::control::stabilising::{StabilisingConfig, StabilisingInput};
-use crate::control::{Measurement, RefSample};
+use crate::control::{DepthOutput, Measurement, RefSample};
 
 const DT: f64 = 1e-3;
 /// The trim of the +7 N buoyancy case: θ ≈ −2.5° with w ≈ −0.067 m/s (docs/reference/auv-model.md §5.2).
@@ -383,6 +383,16 @@ fn the_saturation_hold_does_not_make_the_command_jump() {
     );
 }
 
+/// The paper's trajectory 2 (10 + 5 sin 0.1 t) flown for `seconds` at [`DT`], no disturbance.
+fn fly_sine(
+    law: &mut Backstepping,
+    model: &mut DesignModel,
+    seconds: f64,
+    each: impl FnMut(f64, &DepthOutput, &DesignModel, &Backstepping),
+) {
+    run(law, model, |t| trajectory(2, t), |_| 0.0, DT, seconds, each);
+}
+
 /// Fly the paper's trajectory 2 (10 + 5 sin 0.1 t) on a design model whose pitch dives at
 /// `factor` × u0, with the dive-speed gain `gamma_u`; the RMS of x1 over the last 100 s of
 /// 300 and the last κ̂.
@@ -409,21 +419,13 @@ fn sine_at_dive_factor_fitted(
     law.freeze_adaptation(frozen);
     let (mut sum, mut n) = (0.0, 0.0);
     let mut last = Measurement::default();
-    run(
-        &mut law,
-        &mut model,
-        |t| trajectory(2, t),
-        |_| 0.0,
-        DT,
-        300.0,
-        |t, out, m, _| {
-            if t >= 200.0 {
-                sum += out.x1 * out.x1;
-                n += 1.0;
-            }
-            last = m.measurement();
-        },
-    );
+    fly_sine(&mut law, &mut model, 300.0, |t, out, m, _| {
+        if t >= 200.0 {
+            sum += out.x1 * out.x1;
+            n += 1.0;
+        }
+        last = m.measurement();
+    });
     (
         (sum / n).sqrt(),
         law.dive_speed_factor(),
@@ -495,15 +497,7 @@ fn a_new_speed_or_the_fit_switched_on_again_starts_the_fit_from_its_prior() {
         (law.dive_speed_at(m) / (1.4 * u0) - 1.0).abs() < 0.03
     };
     let mut law = Backstepping::new(cfg);
-    run(
-        &mut law,
-        &mut model,
-        |t| trajectory(2, t),
-        |_| 0.0,
-        DT,
-        200.0,
-        |_, _, _, _| {},
-    );
+    fly_sine(&mut law, &mut model, 200.0, |_, _, _, _| {});
     let m = model.measurement();
     assert!(learned(&law, &m), "{}", law.dive_speed_at(&m));
     let mut law_gains = law.clone();
