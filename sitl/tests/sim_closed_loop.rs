@@ -432,6 +432,31 @@ fn dh_spd_auto_raises_the_speed_of_a_vehicle_its_fins_cannot_carry() {
     assert!(u > 1.2 && u <= u_max, "flying {u} m/s");
 }
 
+/// Light hulls that float and that DH_SPD_AUTO speeds up until their plane pitches them under
+/// (Monte-Carlo draws 144 and 279, their coefficients perturbed): each breaks free of the
+/// surface, dives and holds, its pitch within DH_PITCH_MAX + 3°. Before (29) counted the plane
+/// at the speed flown, the barrier's brake at a share of the plane and the plane moved toward
+/// its stop against a pitch past the limit: 33.4° and 33.5°.
+#[test]
+fn light_hulls_sped_up_by_dh_spd_auto_break_free_of_the_surface_within_the_pitch_limit() {
+    use depthhold_sitl::study::SEED;
+    use depthhold_sitl::study::montecarlo::{Draw, FAIL_RMS_M, Reference, scenario};
+    for index in [144, 279] {
+        let draw = Draw::new(SEED, index, depthhold_vehicle::plant::Coefficients::KEYS);
+        let s = scenario(SEED, &draw, Reference::Dive, Law::Backstepping).unwrap();
+        let mut p = s.control.params.clone();
+        let limit = f64::from(p.get(key::DH_PITCH_MAX));
+        let plain = sim::run_with(&s, &p).unwrap().metrics;
+        assert!(plain.rms_m > 1.0, "draw {index} dives without: {plain:?}");
+        p.set(key::DH_SPD_AUTO, 1.0).unwrap();
+        let m = sim::run_with(&s, &p).unwrap().metrics;
+        assert!(
+            !m.diverged && m.rms_m < FAIL_RMS_M && m.max_pitch_deg <= limit + 3.0,
+            "draw {index}: {m:?}"
+        );
+    }
+}
+
 /// The rudder's slow swing from `t0` on: the peak-to-peak of its 1 s running mean (rad), so
 /// sensor noise, which the fins' lag already smooths, does not count; a limit cycle does.
 fn rudder_swing(run: &SimRun, t0: f64) -> f64 {

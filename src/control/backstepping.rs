@@ -2,8 +2,9 @@
 //! "existing method" (44)–(46) (DH_LAW = 1), which shares step 3. Owns step 3 — the stern
 //! command (29) with boundary layer and fin limit — Θ̂ through [`Adaptation`], the
 //! heave-bias estimate d̂ through [`HeaveBias`], the dive-speed factor κ̂ through
-//! [`DiveSpeed`], the pitch barrier on α2 and the pitch limit's integral on α1's clip
-//! ([`Backstepping::limit_trim`]); steps 1–2 are in `stabilising.rs`, Φ in `regressor.rs`.
+//! [`DiveSpeed`], the pitch barrier on α2, the plane moved toward its stop against a pitch
+//! past its limit, and the pitch limit's integral on α1's clip ([`Backstepping::limit_trim`]);
+//! steps 1–2 are in `stabilising.rs`, Φ in `regressor.rs`.
 //! Pure: no I/O, no clock, no allocation.
 //!
 //! ```text
@@ -20,8 +21,11 @@
 //! surge loop holds) in (14), (24) and (29); steps 1–2 here dive at the speed
 //! [`Backstepping::dive_speed_at`] gives — by default the one fitted to the depth rate
 //! (DH_DIVE_FIT), with u0 as its prior; DH_KALPHA, DH_UW_DIVE, DH_GAMMA_U change the prior —
-//! while (29)'s `F_s u0²` keeps u0; the measured `u` feeds Φ (the `u q` term) and the speed
-//! floor of the safe output.
+//! while (29)'s `F_s u0²` keeps u0 except while the vehicle is still changing speed to a new
+//! u0 (`fin_speed.rs`: the speed measured, between the old and the new); the measured `u`
+//! feeds Φ (the `u q` term), the pitch barrier and the speed floor of the safe output. Past
+//! the pitch limit and still turning away, the command moves toward the plane's stop against
+//! the pitch (`toward_the_stop`).
 //!
 //! Order within a step: errors and Φ from the measurement; the unsaturated command with the
 //! current Θ̂ and d̂ decides whether the fin is saturated; Θ̂ and d̂ are integrated over the
@@ -34,6 +38,7 @@
 use super::adaptation::{Adaptation, AdaptationConfig};
 use super::dive_fit::FitSample;
 use super::dive_speed::{DiveSpeed, DiveSpeedConfig, FACTOR_MAX, FACTOR_MIN};
+use super::fin_speed::SpeedChange;
 use super::heave_bias::{HeaveBias, HeaveBiasConfig};
 use super::reference::LemmaLimits;
 use super::regressor::{N_PHI, Regressor, dot};
@@ -54,6 +59,22 @@ pub const PITCH_MARGIN: f64 = std::f64::consts::PI / 180.0;
 pub const BARRIER_RATE: f64 = 4.0;
 /// The time (s) the plane takes to reverse before it brakes (its lag and slew).
 pub const BRAKE_DELAY_S: f64 = 0.6;
+/// The share of the whole plane's angular deceleration `|F_s| u² δ_max / m_q` the pitch
+/// barrier counts on to stop the pitch. The plane brakes against the hull's own moments too: a
+/// light hull breaking free of the surface at 1.2 m/s, the plane at its stop, slowed its pitch
+/// at 4°/s² against the 17°/s² of the plane alone (Monte-Carlo draw 144 with DH_SPD_AUTO 1);
+/// counted whole (and the plane not moved toward its stop past the limit, `toward_the_stop`),
+/// the pitch stood 3.4° past DH_PITCH_MAX; now 1.9°.
+pub const BRAKE_SHARE: f64 = 0.3;
+/// Past the pitch limit and turning away from level, the stern command moves toward the
+/// plane's stop against the pitch by `min(1, past / STOP_PAST) · min(1, rate / (a TURN_S))`,
+/// `a` the whole plane's angular deceleration: all of the way 2° past (a degree inside the
+/// DH_PITCH_MAX + 3° the envelope allows) ...
+pub const STOP_PAST: f64 = 2.0 * std::f64::consts::PI / 180.0;
+/// ... turning at the rate the whole plane takes away in this time (s) or faster: 0.8°/s on
+/// REMUS at 1.2 m/s. A rate scale of its own (0.5°/s, tried) is a gain the plane's authority
+/// does not enter: on the paper's vehicle, ±60° of plane, it made the pitch diverge.
+pub const TURN_S: f64 = 0.05;
 /// The pitch limit's integral: how fast (1/s) α1's clip is pulled in per radian that the pitch
 /// sits past DH_PITCH_MAX while the command is at the clip on that side.
 pub const LIMIT_TRIM_RATE: f64 = 0.5;
@@ -230,6 +251,8 @@ pub struct Backstepping {
     limit_trim: f64,
     /// The adaptation is frozen (the speed gate, identification): the trim is held too.
     trim_frozen: bool,
+    /// A new DH_U0 the vehicle has not reached yet: (29)'s authority at the speed measured.
+    speed_change: SpeedChange,
 }
 
 impl Backstepping {
@@ -247,6 +270,7 @@ impl Backstepping {
             fin_filter: None,
             limit_trim: 0.0,
             trim_frozen: false,
+            speed_change: SpeedChange::default(),
             cfg,
         }
     }
@@ -267,6 +291,9 @@ impl Backstepping {
         if cfg.pitch_max != self.cfg.pitch_max {
             // The trim was integrated against the old limit.
             self.limit_trim = 0.0;
+        }
+        if new_u0 {
+            self.speed_change.begin(self.cfg.u0, cfg.u0);
         }
         self.cfg = cfg;
         self.steps = cfg.stabilising();
@@ -357,13 +384,14 @@ impl Backstepping {
         self.fin_filter = state;
     }
 
-    /// Forget the time base (an autopilot reboot), the command filter's memory and the pitch
-    /// limit's integral; Θ̂, d̂ and the dive-speed fit are kept (its next samples wait its
-    /// quiet second).
+    /// Forget the time base (an autopilot reboot), the command filter's memory, the pitch
+    /// limit's integral and a speed change under way; Θ̂, d̂ and the dive-speed fit are kept
+    /// (its next samples wait its quiet second).
     pub fn reset(&mut self) {
         self.clock.reset();
         self.fin_filter = None;
         self.limit_trim = 0.0;
+        self.speed_change.clear();
         self.dive_speed.interrupt();
     }
 
@@ -433,7 +461,9 @@ impl Backstepping {
         check_core(meas)?;
         check_reference(reference)?;
         let c = &self.cfg;
-        let authority = c.fs * c.u0 * c.u0; // F_s u0²
+        // F_s u0², at the speed measured while the vehicle is still changing to a new u0.
+        let u_fin = self.speed_change.speed(c.u0, meas.u);
+        let authority = c.fs * u_fin * u_fin;
         if authority.is_nan() || authority.abs() < MIN_AUTHORITY {
             return Err(Fault::NoFinAuthority { authority });
         }
@@ -546,12 +576,14 @@ impl Backstepping {
         if !raw.is_finite() {
             return Err(Fault::NonFiniteMeasurement("state (command overflowed)"));
         }
-        let stern = low_pass(
-            &mut self.fin_filter,
-            raw.clamp(-c.fin_max, c.fin_max),
-            c.fin_tau,
-            h,
-        );
+        let clipped = raw.clamp(-c.fin_max, c.fin_max);
+        let (stop, share) = self.toward_the_stop(meas);
+        let toward = if share > 0.0 {
+            clipped + share * (stop - clipped)
+        } else {
+            clipped
+        };
+        let stern = low_pass(&mut self.fin_filter, toward, c.fin_tau, h);
         Ok(DepthOutput {
             stern,
             theta_cmd: s.alpha1,
@@ -559,7 +591,7 @@ impl Backstepping {
             x1,
             x2,
             x3,
-            saturated: raw.abs() > c.fin_max,
+            saturated: raw.abs() > c.fin_max || share >= 1.0,
             adaptive_moment: phi
                 .iter()
                 .zip(self.adaptation.theta_hat())
@@ -613,20 +645,17 @@ impl Backstepping {
     fn pitch_barrier(&self, mut s: Stabilising, meas: &Measurement) -> Stabilising {
         let c = &self.cfg;
         let lambda = c.k2.max(BARRIER_RATE);
-        let share = (meas.u / (STALL_SHARE * c.u0)).clamp(STALL_MIN, 1.0);
-        let share = if share.is_nan() { 1.0 } else { share };
-        let up = (self.sin_pitch_max * share).min(1.0).asin() + PITCH_MARGIN;
-        let down = c.pitch_max.min(std::f64::consts::FRAC_PI_2) + PITCH_MARGIN;
+        let (up, down) = self.pitch_limits(meas);
+        let (up, down) = (up + PITCH_MARGIN, down + PITCH_MARGIN);
         let (mut hi, mut lo) = (lambda * (up - meas.theta), -lambda * (down + meas.theta));
         // What the plane can brake: a pitch rate q stops within q t + q²/(2a) of pitch, t the
-        // plane's reversal ([`BRAKE_DELAY_S`]) and a its full angular deceleration
-        // |F_s| u² δ_max / m_q at the speed measured (within 0.5–1.5 u0). Turning toward a
+        // plane's reversal ([`BRAKE_DELAY_S`]) and a the share [`BRAKE_SHARE`] of its whole
+        // angular deceleration |F_s| u² δ_max / m_q at the speed measured (within 0.5–1.5 u0),
+        // the rest left to the hull's own moments and the loop's lag. Turning toward a
         // limit, the bound moves from λ × the pitch left to the rate that stops there as q
         // grows to that rate — continuous in q, and nothing while the pitch sits still near
         // the limit (a bound held there moved the loop's equilibrium off the pitch command).
-        let u = if meas.u.is_finite() { meas.u } else { c.u0 };
-        let u = u.max(0.5 * c.u0).min(1.5 * c.u0);
-        let brake = c.fs.abs() * u * u * c.fin_max / c.mq;
+        let brake = BRAKE_SHARE * self.plane_deceleration(meas);
         if brake > 0.0 && brake.is_finite() && meas.q.is_finite() {
             let t = BRAKE_DELAY_S;
             let braked = |bound: f64, left: f64, turning: f64| {
@@ -657,6 +686,59 @@ impl Backstepping {
             s.alpha2 = b;
         }
         s
+    }
+
+    /// The pitch limits in force (rad, both ≥ 0): nose up `θ_up` (lower at low speed: stall
+    /// protection, [`Self::pitch_barrier`]) and nose down `θ_dn` = DH_PITCH_MAX.
+    fn pitch_limits(&self, meas: &Measurement) -> (f64, f64) {
+        let c = &self.cfg;
+        let share = (meas.u / (STALL_SHARE * c.u0)).clamp(STALL_MIN, 1.0);
+        let share = if share.is_nan() { 1.0 } else { share };
+        let up = (self.sin_pitch_max * share).min(1.0).asin();
+        (up, c.pitch_max.min(std::f64::consts::FRAC_PI_2))
+    }
+
+    /// The whole plane's angular deceleration `|F_s| u² δ_max / m_q` (rad/s²) at the speed
+    /// measured (within 0.5–1.5 u0); the pitch barrier counts on [`BRAKE_SHARE`] of it.
+    fn plane_deceleration(&self, meas: &Measurement) -> f64 {
+        let c = &self.cfg;
+        let u = if meas.u.is_finite() { meas.u } else { c.u0 };
+        let u = u.max(0.5 * c.u0).min(1.5 * c.u0);
+        c.fs.abs() * u * u * c.fin_max / c.mq
+    }
+
+    /// The stern plane moved toward its stop against a pitch past its limit that still turns
+    /// away from level (beyond the paper): the stop and the share of the way to it,
+    /// `min(1, past / STOP_PAST) · min(1, rate / (a TURN_S))` — 0 at the limit and for a pitch
+    /// that does not turn away, so the command stays continuous in θ and q. The barrier bounds
+    /// the pitch-rate *command*; what the pitch does is step 3's to make, in proportion
+    /// (`k3 x3`), against moments the design model knows only in part — a light hull breaking
+    /// free of the surface, the Munk moment at the angle of attack of a steep dive — and past
+    /// the limit nothing is left to spare. Monte-Carlo draw 396 with DH_SPD_AUTO 1, 7 N light,
+    /// breaking free at 1.2 m/s: 34.5° → 33.7° nose down (the limit 30°; the plane was at −8 to
+    /// −12° of its 15). The whole plane whenever the pitch passed the limit turning away got it
+    /// to 32.8° but put a dive sitting at the clip into a cycle of full-plane bursts (draw 489,
+    /// 9 N light: 7.0 → 15.1 cm), and held until the pitch was back a degree inside, 36 cm.
+    fn toward_the_stop(&self, meas: &Measurement) -> (f64, f64) {
+        let c = &self.cfg;
+        if !c.fin_max.is_finite() {
+            return (0.0, 0.0); // no stop to go to
+        }
+        let (up, down) = self.pitch_limits(meas);
+        let turn_rate = self.plane_deceleration(meas) * TURN_S;
+        let share = |past: f64, rate: f64| {
+            let share = (past / STOP_PAST).min(1.0) * (rate / turn_rate).min(1.0);
+            if share > 0.0 { share } else { 0.0 } // and 0 for NaN
+        };
+        // The plane's moment is F_s u² δs, nose up positive: δs of sign −sgn F_s noses down.
+        let nose_down = -c.fs.signum() * c.fin_max;
+        if meas.theta > up {
+            (nose_down, share(meas.theta - up, meas.q))
+        } else if meas.theta < -down {
+            (-nose_down, share(-down - meas.theta, -meas.q))
+        } else {
+            (0.0, 0.0)
+        }
     }
 
     /// The unclipped stern command (29) for steps 1–2 `s` and the estimate `theta_hat`.

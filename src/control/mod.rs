@@ -20,6 +20,7 @@ mod controller;
 mod dive_fit;
 mod dive_speed;
 pub mod excitation;
+mod fin_speed;
 pub mod heading;
 mod heave_bias;
 pub mod pid;

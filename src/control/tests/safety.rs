@@ -577,7 +577,7 @@ fn the_pitch_rate_command_stops_the_pitch_at_its_limit_and_lower_when_slow() {
 /// move the loop's equilibrium off the pitch command.
 #[test]
 fn the_pitch_rate_command_is_one_the_plane_can_brake_before_the_limit() {
-    use crate::control::backstepping::{BRAKE_DELAY_S, Backstepping, PITCH_MARGIN};
+    use crate::control::backstepping::{BRAKE_DELAY_S, BRAKE_SHARE, Backstepping, PITCH_MARGIN};
     let p = ParamStore::daemon();
     let u0 = f64::from(p.get(key::DH_U0));
     let limit = f64::from(p.get(key::DH_PITCH_MAX)).to_radians();
@@ -598,7 +598,7 @@ fn the_pitch_rate_command_is_one_the_plane_can_brake_before_the_limit() {
     // 8 m too shallow, 5° short of the limit: still the law wants the nose further down.
     let still = q_cmd(0.0);
     assert!(still < 0.0);
-    let brake = c.fs.abs() * u0 * u0 * c.fin_max / c.mq;
+    let brake = BRAKE_SHARE * c.fs.abs() * u0 * u0 * c.fin_max / c.mq;
     let left = 5f64.to_radians() + PITCH_MARGIN;
     let t = BRAKE_DELAY_S;
     let stoppable = brake * ((t * t + 2.0 * left / brake).sqrt() - t);
@@ -618,6 +618,98 @@ fn the_pitch_rate_command_is_one_the_plane_can_brake_before_the_limit() {
     let (below, above) = (q_cmd(-0.999 * stoppable), q_cmd(-1.001 * stoppable));
     // (a jump would be the λ bound less the stoppable rate, twice the stoppable rate here)
     assert!((below - above).abs() < 0.01 * stoppable, "{below} {above}");
+}
+
+/// Past the pitch limit and still turning away from level, the stern command moves toward the
+/// plane's stop against the pitch — all of the way 2° past, turning at the rate the whole plane
+/// takes away in 50 ms or faster — and
+/// continuously: nothing at the limit itself nor for a pitch that does not turn away, and the
+/// law's own command for one that turns back. Nose down and nose up (REMUS: F_s < 0, δs > 0
+/// noses down).
+#[test]
+fn past_its_limit_and_turning_away_the_pitch_gets_the_plane_against_it() {
+    use crate::control::backstepping::{Backstepping, STOP_PAST, TURN_S};
+    let p = ParamStore::daemon();
+    let u0 = f64::from(p.get(key::DH_U0));
+    let limit = f64::from(p.get(key::DH_PITCH_MAX)).to_radians();
+    let fin_max = f64::from(p.get(key::DH_FIN_MAX)).to_radians();
+    let law = Backstepping::from_params(&p);
+    let c = *law.config();
+    let turn_rate = TURN_S * c.fs.abs() * u0 * u0 * c.fin_max / c.mq;
+    let step = |theta: f64, q: f64, z: f64| {
+        let m = Measurement {
+            z,
+            theta,
+            q,
+            u: u0,
+            ..Measurement::default()
+        };
+        let out = law.clone().step(0.0, &m, &hold(10.0));
+        assert!(out.fault.is_none(), "{out:?}");
+        out
+    };
+    // 8 m too shallow (the law wants the nose further down), STOP_PAST past the nose-down
+    // limit and still pitching down at that rate: the plane at its nose-up stop.
+    let far = -(limit + STOP_PAST) - 1e-9;
+    let out = step(far, -1.001 * turn_rate, 2.0);
+    assert!(out.saturated && out.stern == -fin_max, "{out:?}");
+    assert_eq!(step(far - 0.01, -10.0 * turn_rate, 2.0).stern, -fin_max);
+    // Turning back: the law's own command, not the stop; and no jump as the turn stops.
+    let back = step(far, 0.5 * turn_rate, 2.0);
+    assert!(back.stern > -fin_max + 0.01, "{back:?}");
+    let (still, barely) = (step(far, 0.0, 2.0), step(far, -1e-7, 2.0));
+    assert!(
+        (still.stern - barely.stern).abs() < 1e-4,
+        "{still:?} {barely:?}"
+    );
+    // Nose up: 8 m too deep, STOP_PAST past, pitching up; turning back, the law's.
+    let up = step(limit + STOP_PAST + 1e-9, 1.001 * turn_rate, 18.0);
+    assert!(up.saturated && up.stern == fin_max, "{up:?}");
+    let own = step(limit + STOP_PAST, -0.5 * turn_rate, 18.0);
+    assert!(own.stern < fin_max - 0.01, "{own:?}");
+}
+
+/// A new DH_U0 is flown only once the surge loop has got the vehicle there. Until then (29)
+/// counts the stern plane's authority at the speed measured, between the old and the new: a
+/// vehicle still at 1.0 m/s when 2.0 is asked gets (2/1)² the command of a law that takes it
+/// for 2.0 already, at 1.5 m/s (2/1.5)², and once it is there the same command — after that the
+/// law is at u0 whatever the speed measured.
+#[test]
+fn a_new_speed_counts_the_plane_at_the_speed_flown_until_the_vehicle_gets_there() {
+    use crate::control::backstepping::Backstepping;
+    let mut p = ParamStore::daemon();
+    p.set(key::DH_U0, 1.0).unwrap();
+    let mut changed = Backstepping::from_params(&p);
+    p.set(key::DH_U0, 2.0).unwrap();
+    changed.set_params(&p);
+    let fresh = Backstepping::from_params(&p);
+    // 2 cm too deep: a command well inside the plane's travel.
+    let at = |u: f64| Measurement {
+        z: 10.02,
+        u,
+        ..Measurement::default()
+    };
+    let first = |law: &Backstepping, u: f64| law.clone().step(0.0, &at(u), &hold(10.0));
+    for (u, ratio) in [(1.0, 4.0), (0.8, 4.0), (1.5, (2.0f64 / 1.5).powi(2))] {
+        let (a, b) = (first(&changed, u), first(&fresh, u));
+        assert!(!a.saturated && b.stern.abs() > 1e-4, "{a:?} {b:?}");
+        assert!(
+            (a.stern / b.stern - ratio).abs() < 1e-6 * ratio,
+            "at {u} m/s: {} against {}",
+            a.stern,
+            b.stern
+        );
+    }
+    // There: the same law from then on, even measured slower again.
+    let mut fresh = fresh;
+    for (k, u) in [2.0, 1.5, 1.2].into_iter().enumerate() {
+        let t = 0.02 * k as f64;
+        let (a, b) = (
+            changed.step(t, &at(u), &hold(10.0)),
+            fresh.step(t, &at(u), &hold(10.0)),
+        );
+        assert_eq!(a.stern, b.stern, "at {u} m/s after reaching 2.0");
+    }
 }
 
 /// At the pitch clip the outer loops no longer steer the pitch, and what steps 2–3 leave —
