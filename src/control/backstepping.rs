@@ -32,8 +32,9 @@
 //! elapsed interval with that information (anti-wind-up); steps 1–2 are re-evaluated with the
 //! new d̂ and the command is recomputed with the new Θ̂; last, the pitch limit's integral is
 //! carried on from that evaluation (it sets the next step's clip). With γ_z = 0, d̂ stays 0 and
-//! steps 1–2 are evaluated once; with τ = 0 too, and the pitch never past θ_max at the clip
-//! (the integral stays 0), the command is the paper's law's, bit for bit.
+//! steps 1–2 are evaluated once; with τ = 0 too, and the pitch never past its limits (the
+//! integral stays 0, the plane is not moved toward its stop), the barrier never bounding α2
+//! and DH_U0 not changed in flight, the command is the paper's law's, bit for bit.
 
 use super::adaptation::{Adaptation, AdaptationConfig};
 use super::dive_fit::FitSample;
