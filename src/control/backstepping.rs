@@ -22,7 +22,8 @@
 //! [`Backstepping::dive_speed_at`] gives — by default the one fitted to the depth rate
 //! (DH_DIVE_FIT), with u0 as its prior; DH_KALPHA, DH_UW_DIVE, DH_GAMMA_U change the prior —
 //! while (29)'s `F_s u0²` keeps u0 except while the vehicle is still changing speed to a new
-//! u0 (`fin_speed.rs`: the speed measured, between the old and the new); the measured `u`
+//! u0 (`fin_speed.rs`: the speed measured, between where the change began and the new, for
+//! 30 s at most); the measured `u`
 //! feeds Φ (the `u q` term), the pitch barrier and the speed floor of the safe output. Past
 //! the pitch limit and still turning away, the command moves toward the plane's stop against
 //! the pitch (`toward_the_stop`).
@@ -463,7 +464,7 @@ impl Backstepping {
         check_reference(reference)?;
         let c = &self.cfg;
         // F_s u0², at the speed measured while the vehicle is still changing to a new u0.
-        let u_fin = self.speed_change.speed(c.u0, meas.u);
+        let u_fin = self.speed_change.speed(c.u0, meas.u, h);
         let authority = c.fs * u_fin * u_fin;
         if authority.is_nan() || authority.abs() < MIN_AUTHORITY {
             return Err(Fault::NoFinAuthority { authority });
@@ -579,7 +580,9 @@ impl Backstepping {
         }
         let clipped = raw.clamp(-c.fin_max, c.fin_max);
         let (stop, share) = self.toward_the_stop(meas);
-        let toward = if share > 0.0 {
+        let toward = if share >= 1.0 {
+            stop
+        } else if share > 0.0 {
             clipped + share * (stop - clipped)
         } else {
             clipped
@@ -689,22 +692,32 @@ impl Backstepping {
         s
     }
 
+    /// The speed (m/s) (29) counts the plane at: u0, or while the vehicle is still changing
+    /// to a new u0 the speed measured (`fin_speed.rs`); the stall protection and the plane's
+    /// deceleration are judged against it too, so a DH_U0 raised in flight does not lower the
+    /// nose-up limit before the vehicle has had the time to speed up.
+    pub fn fin_speed(&self) -> f64 {
+        self.speed_change.counted(self.cfg.u0)
+    }
+
     /// The pitch limits in force (rad, both ≥ 0): nose up `θ_up` (lower at low speed: stall
     /// protection, [`Self::pitch_barrier`]) and nose down `θ_dn` = DH_PITCH_MAX.
     fn pitch_limits(&self, meas: &Measurement) -> (f64, f64) {
         let c = &self.cfg;
-        let share = (meas.u / (STALL_SHARE * c.u0)).clamp(STALL_MIN, 1.0);
+        let share = (meas.u / (STALL_SHARE * self.fin_speed())).clamp(STALL_MIN, 1.0);
         let share = if share.is_nan() { 1.0 } else { share };
         let up = (self.sin_pitch_max * share).min(1.0).asin();
         (up, c.pitch_max.min(std::f64::consts::FRAC_PI_2))
     }
 
     /// The whole plane's angular deceleration `|F_s| u² δ_max / m_q` (rad/s²) at the speed
-    /// measured (within 0.5–1.5 u0); the pitch barrier counts on [`BRAKE_SHARE`] of it.
+    /// measured (within 0.5–1.5 × [`Self::fin_speed`]); the pitch barrier counts on
+    /// [`BRAKE_SHARE`] of it.
     fn plane_deceleration(&self, meas: &Measurement) -> f64 {
         let c = &self.cfg;
-        let u = if meas.u.is_finite() { meas.u } else { c.u0 };
-        let u = u.max(0.5 * c.u0).min(1.5 * c.u0);
+        let at = self.fin_speed();
+        let u = if meas.u.is_finite() { meas.u } else { at };
+        let u = u.max(0.5 * at).min(1.5 * at);
         c.fs.abs() * u * u * c.fin_max / c.mq
     }
 
@@ -720,7 +733,7 @@ impl Backstepping {
     /// −12° of its 15). The whole plane whenever the pitch passed the limit turning away got it
     /// to 32.8° but put a dive sitting at the clip into a cycle of full-plane bursts (draw 489,
     /// 9 N light: 7.0 → 15.1 cm), and held until the pitch was back a degree inside, 36 cm.
-    fn toward_the_stop(&self, meas: &Measurement) -> (f64, f64) {
+    pub(crate) fn toward_the_stop(&self, meas: &Measurement) -> (f64, f64) {
         let c = &self.cfg;
         if !c.fin_max.is_finite() {
             return (0.0, 0.0); // no stop to go to

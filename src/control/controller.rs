@@ -204,6 +204,13 @@ impl DepthController {
         self.backstepping.config()
     }
 
+    /// The speed (m/s) the backstepping law's (29) counts the stern plane at
+    /// ([`Backstepping::fin_speed`]): DH_U0, or the speed measured while the vehicle changes
+    /// to a new one.
+    pub fn fin_speed(&self) -> f64 {
+        self.backstepping.fin_speed()
+    }
+
     /// The PID configuration currently in force.
     pub fn pid_config(&self) -> &PidConfig {
         self.pid.config()

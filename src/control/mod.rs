@@ -106,7 +106,8 @@ pub struct DepthOutput {
     pub x2: f64,
     /// Pitch-rate error q − q_cmd, rad/s (10).
     pub x3: f64,
-    /// The law's command was clipped by the fin limit (or slew limit for the PID).
+    /// The law's command was clipped by the fin limit (or slew limit for the PID), or the
+    /// backstepping law put the plane at its stop against a pitch past its limit.
     pub saturated: bool,
     /// ΦᵀΘ̂ after this step's update (N m): the pitch moment the adaptation attributes to the
     /// modelled terms of (36). 0 for the PID and in the safe output.

@@ -662,6 +662,29 @@ fn past_its_limit_and_turning_away_the_pitch_gets_the_plane_against_it() {
         (still.stern - barely.stern).abs() < 1e-4,
         "{still:?} {barely:?}"
     );
+    // Between: half STOP_PAST past at half that rate, a quarter of the way to the stop.
+    let m = Measurement {
+        z: 2.0,
+        theta: -(limit + 0.5 * STOP_PAST),
+        q: -0.5 * turn_rate,
+        u: u0,
+        ..Measurement::default()
+    };
+    let (stop, share) = law.toward_the_stop(&m);
+    assert!(
+        stop == -fin_max && (share - 0.25).abs() < 1e-9,
+        "{stop} {share}"
+    );
+    // With F_s > 0 (δs > 0 noses up) the stops swap.
+    let mut mirrored = c;
+    mirrored.fs = -c.fs;
+    let mirrored = Backstepping::new(mirrored);
+    let m = Measurement {
+        theta: far,
+        q: -1.001 * turn_rate,
+        ..m
+    };
+    assert_eq!(mirrored.toward_the_stop(&m), (fin_max, 1.0));
     // Nose up: 8 m too deep, STOP_PAST past, pitching up; turning back, the law's.
     let up = step(limit + STOP_PAST + 1e-9, 1.001 * turn_rate, 18.0);
     assert!(up.saturated && up.stern == fin_max, "{up:?}");
@@ -700,15 +723,19 @@ fn a_new_speed_counts_the_plane_at_the_speed_flown_until_the_vehicle_gets_there(
             b.stern
         );
     }
-    // There: the same law from then on, even measured slower again.
+    // A new engagement (reset) ends the change: the plane at u0 again.
+    let mut reset = changed.clone();
+    reset.reset();
+    assert_eq!(first(&reset, 1.0).stern, first(&fresh, 1.0).stern);
+    // There (within 2 %): the same law from then on, even measured slower again.
     let mut fresh = fresh;
-    for (k, u) in [2.0, 1.5, 1.2].into_iter().enumerate() {
+    for (k, u) in [1.97, 1.5, 1.2].into_iter().enumerate() {
         let t = 0.02 * k as f64;
         let (a, b) = (
             changed.step(t, &at(u), &hold(10.0)),
             fresh.step(t, &at(u), &hold(10.0)),
         );
-        assert_eq!(a.stern, b.stern, "at {u} m/s after reaching 2.0");
+        assert_eq!(a.stern, b.stern, "at {u} m/s after reaching 1.97");
     }
 }
 

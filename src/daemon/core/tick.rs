@@ -272,11 +272,14 @@ impl Core {
     }
 
     /// The law's pitch model at the state `s` (sampled at `t`) with the stern command acting
-    /// then, for the fin check: `(ΦᵀΘ̂ + F_s u0² δs) / m_q` with the law's u0, in whose frame Θ̂
-    /// adapts (flown at another speed, Θ̂ takes up `F_s (u² − u0²) δs` of the trim).
+    /// then, for the fin check: `(ΦᵀΘ̂ + F_s u² δs) / m_q` with the speed the law counts the
+    /// plane at — its u0, in whose frame Θ̂ adapts (flown at another speed, Θ̂ takes up
+    /// `F_s (u² − u0²) δs` of the trim), or while the vehicle is still changing to a new u0
+    /// the speed measured (a plane counted at a DH_SPD_AUTO speed not yet flown would look
+    /// half jammed).
     fn pitch_accel(&self, t: f64, s: &VehicleState) -> Option<PitchAccel> {
         let model = self.pilot.pitch_model();
-        let u0 = self.pilot.depth_controller().backstepping_config().u0;
+        let u0 = self.pilot.depth_controller().fin_speed();
         if model.mq <= 0.0 {
             return None;
         }
