@@ -90,6 +90,19 @@ pub const STALL_SHARE: f64 = 0.7;
 /// The nose-up limit's sine never falls below this share of sin θ_max.
 pub const STALL_MIN: f64 = 0.2;
 
+/// The pitch limits in force at a step and the plane's authority against them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PitchEdge {
+    /// Nose up (rad, ≥ 0): `asin(sin θ_max · clamp(u/(0.7 u_f), 0.2, 1))`, lower at low speed
+    /// (stall protection), `u_f` = [`Backstepping::fin_speed`].
+    pub up: f64,
+    /// Nose down (rad, ≥ 0): DH_PITCH_MAX.
+    pub down: f64,
+    /// The whole plane's angular deceleration `|F_s| u² δ_max / m_q` (rad/s²) at the speed
+    /// measured (within 0.5–1.5 u_f); the pitch barrier counts on [`BRAKE_SHARE`] of it.
+    pub deceleration: f64,
+}
+
 /// Which design model steps 1 and 2 use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Variant {
@@ -509,7 +522,8 @@ impl Backstepping {
             },
             &terms,
         );
-        let s = self.pitch_barrier(s, meas);
+        let edge = self.pitch_edge(meas);
+        let s = self.pitch_barrier(s, meas, &edge);
 
         let before = Self::command(c, &s, meas.q, &phi, self.adaptation.theta_hat(), authority);
         if !before.is_finite() {
@@ -566,7 +580,7 @@ impl Backstepping {
                 },
                 &terms,
             );
-            self.pitch_barrier(s, meas)
+            self.pitch_barrier(s, meas, &edge)
         };
         if !self.trim_frozen {
             self.limit_trim =
@@ -579,7 +593,7 @@ impl Backstepping {
             return Err(Fault::NonFiniteMeasurement("state (command overflowed)"));
         }
         let clipped = raw.clamp(-c.fin_max, c.fin_max);
-        let (stop, share) = self.toward_the_stop(meas);
+        let (stop, share) = self.toward_the_stop(meas, &edge);
         let toward = if share >= 1.0 {
             stop
         } else if share > 0.0 {
@@ -646,11 +660,15 @@ impl Backstepping {
     /// the speed (stall protection): `sin θ_up = sin θ_max · clamp(u/(0.7 u0), 0.2, 1)` with the
     /// measured u — a vehicle slowing with its nose high is pitched down before it stops.
     #[inline]
-    fn pitch_barrier(&self, mut s: Stabilising, meas: &Measurement) -> Stabilising {
+    fn pitch_barrier(
+        &self,
+        mut s: Stabilising,
+        meas: &Measurement,
+        edge: &PitchEdge,
+    ) -> Stabilising {
         let c = &self.cfg;
         let lambda = c.k2.max(BARRIER_RATE);
-        let (up, down) = self.pitch_limits(meas);
-        let (up, down) = (up + PITCH_MARGIN, down + PITCH_MARGIN);
+        let (up, down) = (edge.up + PITCH_MARGIN, edge.down + PITCH_MARGIN);
         let (mut hi, mut lo) = (lambda * (up - meas.theta), -lambda * (down + meas.theta));
         // What the plane can brake: a pitch rate q stops within q t + q²/(2a) of pitch, t the
         // plane's reversal ([`BRAKE_DELAY_S`]) and a the share [`BRAKE_SHARE`] of its whole
@@ -659,7 +677,7 @@ impl Backstepping {
         // limit, the bound moves from λ × the pitch left to the rate that stops there as q
         // grows to that rate — continuous in q, and nothing while the pitch sits still near
         // the limit (a bound held there moved the loop's equilibrium off the pitch command).
-        let brake = BRAKE_SHARE * self.plane_deceleration(meas);
+        let brake = BRAKE_SHARE * edge.deceleration;
         if brake > 0.0 && brake.is_finite() && meas.q.is_finite() {
             let t = BRAKE_DELAY_S;
             let braked = |bound: f64, left: f64, turning: f64| {
@@ -700,25 +718,20 @@ impl Backstepping {
         self.speed_change.counted(self.cfg.u0)
     }
 
-    /// The pitch limits in force (rad, both ≥ 0): nose up `θ_up` (lower at low speed: stall
-    /// protection, [`Self::pitch_barrier`]) and nose down `θ_dn` = DH_PITCH_MAX.
-    fn pitch_limits(&self, meas: &Measurement) -> (f64, f64) {
-        let c = &self.cfg;
-        let share = (meas.u / (STALL_SHARE * self.fin_speed())).clamp(STALL_MIN, 1.0);
-        let share = if share.is_nan() { 1.0 } else { share };
-        let up = (self.sin_pitch_max * share).min(1.0).asin();
-        (up, c.pitch_max.min(std::f64::consts::FRAC_PI_2))
-    }
-
-    /// The whole plane's angular deceleration `|F_s| u² δ_max / m_q` (rad/s²) at the speed
-    /// measured (within 0.5–1.5 × [`Self::fin_speed`]); the pitch barrier counts on
-    /// [`BRAKE_SHARE`] of it.
-    fn plane_deceleration(&self, meas: &Measurement) -> f64 {
+    /// The pitch limits in force and what the plane can do about them at `meas`
+    /// ([`PitchEdge`]), once per step for the barrier and [`Self::toward_the_stop`].
+    pub(crate) fn pitch_edge(&self, meas: &Measurement) -> PitchEdge {
         let c = &self.cfg;
         let at = self.fin_speed();
+        let share = (meas.u / (STALL_SHARE * at)).clamp(STALL_MIN, 1.0);
+        let share = if share.is_nan() { 1.0 } else { share };
         let u = if meas.u.is_finite() { meas.u } else { at };
         let u = u.max(0.5 * at).min(1.5 * at);
-        c.fs.abs() * u * u * c.fin_max / c.mq
+        PitchEdge {
+            up: (self.sin_pitch_max * share).min(1.0).asin(),
+            down: c.pitch_max.min(std::f64::consts::FRAC_PI_2),
+            deceleration: c.fs.abs() * u * u * c.fin_max / c.mq,
+        }
     }
 
     /// The stern plane moved toward its stop against a pitch past its limit that still turns
@@ -733,13 +746,13 @@ impl Backstepping {
     /// −12° of its 15). The whole plane whenever the pitch passed the limit turning away got it
     /// to 32.8° but put a dive sitting at the clip into a cycle of full-plane bursts (draw 489,
     /// 9 N light: 7.0 → 15.1 cm), and held until the pitch was back a degree inside, 36 cm.
-    pub(crate) fn toward_the_stop(&self, meas: &Measurement) -> (f64, f64) {
+    pub(crate) fn toward_the_stop(&self, meas: &Measurement, edge: &PitchEdge) -> (f64, f64) {
         let c = &self.cfg;
         if !c.fin_max.is_finite() {
             return (0.0, 0.0); // no stop to go to
         }
-        let (up, down) = self.pitch_limits(meas);
-        let turn_rate = self.plane_deceleration(meas) * TURN_S;
+        let (up, down) = (edge.up, edge.down);
+        let turn_rate = edge.deceleration * TURN_S;
         let share = |past: f64, rate: f64| {
             let share = (past / STOP_PAST).min(1.0) * (rate / turn_rate).min(1.0);
             if share > 0.0 { share } else { 0.0 } // and 0 for NaN

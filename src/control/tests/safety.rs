@@ -670,7 +670,7 @@ fn past_its_limit_and_turning_away_the_pitch_gets_the_plane_against_it() {
         u: u0,
         ..Measurement::default()
     };
-    let (stop, share) = law.toward_the_stop(&m);
+    let (stop, share) = law.toward_the_stop(&m, &law.pitch_edge(&m));
     assert!(
         stop == -fin_max && (share - 0.25).abs() < 1e-9,
         "{stop} {share}"
@@ -684,7 +684,10 @@ fn past_its_limit_and_turning_away_the_pitch_gets_the_plane_against_it() {
         q: -1.001 * turn_rate,
         ..m
     };
-    assert_eq!(mirrored.toward_the_stop(&m), (fin_max, 1.0));
+    assert_eq!(
+        mirrored.toward_the_stop(&m, &mirrored.pitch_edge(&m)),
+        (fin_max, 1.0)
+    );
     // Nose up: 8 m too deep, STOP_PAST past, pitching up; turning back, the law's.
     let up = step(limit + STOP_PAST + 1e-9, 1.001 * turn_rate, 18.0);
     assert!(up.saturated && up.stern == fin_max, "{up:?}");
