@@ -151,7 +151,10 @@ mod tests {
         let s = summarise(&all, &[Class::Marginal, Class::Feasible]);
         println!("first 100 draws, level flight within the travel: {s:?}");
         assert_eq!(s.unstable, 0, "{s:?}");
-        assert!(s.draws >= 70 && s.settled * 10 >= s.draws * 7, "{s:?}");
+        // Every draw has its operating point and its eigenvalues (the Schur iteration on
+        // the tick map itself did not converge on 13 of these 87: 71 were analysed, now 84).
+        assert_eq!(s.failed, 0, "{s:?}");
+        assert!(s.draws >= 70 && s.settled * 10 >= s.draws * 9, "{s:?}");
         // 3 of 87 today: more is a loop that no longer settles where it can fly.
         assert!(s.not_settled * 20 <= s.draws, "{s:?}");
         assert!(s.zeta_min > 0.0 && s.zeta_median > 0.3, "{s:?}");

@@ -299,10 +299,21 @@ pub fn analyse(
     })
 }
 
+/// The Schur iteration's tolerances, tightest first ([`modes_of`]).
+const SCHUR_TOLERANCES: [f64; 3] = [1e-13, 1e-11, 1e-9];
+
 /// The poles `ln λ / h` of the tick map `jacobian`, with those of λ = 0 (an instant state)
 /// left out. Coordinates that neither act on nor are acted on by any other (a Θ̂ whose term
 /// is off, d̂ with γ_z = 0) are their own eigenvalue and are taken out first: the repeated
 /// eigenvalues they add can keep the Schur iteration from converging.
+///
+/// The rest is decomposed as `J − I`, whose eigenvalues `λ − 1 ≈ s h` are the poles scaled by
+/// the tick. Those of `J` itself all sit within `|s| h` (a few thousandths) of 1, and on that
+/// cluster the Schur iteration did not converge: at 1.0 m/s on `realistic-slow-step.toml`, and
+/// on 77 of the Monte-Carlo's 438 draws that fly level, which the linearised study then left
+/// out. An iteration that still does not converge at a tolerance of 1e-13 is run again at the
+/// next of [`SCHUR_TOLERANCES`] (the poles move by about the tolerance, relatively: one draw of
+/// 500 needs 1e-11).
 fn modes_of(jacobian: &DMatrix<f64>, h: f64) -> Result<Vec<Mode>, StabilityError> {
     let n = jacobian.nrows();
     let decoupled = |i: usize| {
@@ -314,11 +325,15 @@ fn modes_of(jacobian: &DMatrix<f64>, h: f64) -> Result<Vec<Mode>, StabilityError
         .map(|&i| nalgebra::Complex::new(jacobian[(i, i)], 0.0))
         .collect();
     let m = coupled.len();
-    let reduced = DMatrix::from_fn(m, m, |i, j| jacobian[(coupled[i], coupled[j])]);
+    let shifted = DMatrix::from_fn(m, m, |i, j| {
+        jacobian[(coupled[i], coupled[j])] - if i == j { 1.0 } else { 0.0 }
+    });
     // Bounded iterations: an unbounded Schur iteration can cycle.
-    let schur = nalgebra::linalg::Schur::try_new(reduced, 1e-13, 100_000)
+    let schur = SCHUR_TOLERANCES
+        .iter()
+        .find_map(|&eps| nalgebra::linalg::Schur::try_new(shifted.clone(), eps, 100_000))
         .ok_or(StabilityError::Eigenvalues)?;
-    lambdas.extend(schur.complex_eigenvalues().iter().copied());
+    lambdas.extend(schur.complex_eigenvalues().iter().map(|mu| mu + 1.0));
     Ok(lambdas
         .iter()
         .filter(|l| l.norm() > 1e-12)
@@ -367,6 +382,22 @@ mod tests {
             .any(|m| (m.re - re).abs() < 0.01 * re.abs() && (m.im.abs() - im).abs() < 0.01 * im);
         assert!(found, "no pole near {re} ± {im}i in {:?}", a.modes);
         assert!(a.residual < 1e-9 && a.depth_error < 1e-9, "{a:?}");
+    }
+
+    #[test]
+    fn the_loop_is_linearised_and_stable_at_every_speed_of_the_envelope() {
+        // The slow step's vehicle (1 N buoyant): its Jacobian at 1.0 m/s is one on which the
+        // Schur iteration of the tick map itself did not converge.
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/realistic-slow-step.toml");
+        let s = Scenario::load(&path).unwrap();
+        for tenths in 8..=22 {
+            let u0 = tenths as f32 / 10.0;
+            let a = at(&s, &[("DH_U0", u0)]);
+            assert!(a.decay_rate() > 0.0, "{u0} m/s: {:?}", a.modes);
+            // The depth loop's damping: 0.47 at its least (1.5 m/s), short of the 0.7 the
+            // envelope asks (docs/control-law.md, "What is not reached yet").
+            assert!(depth_damping(&a) > 0.45, "{u0} m/s: {:?}", a.modes);
+        }
     }
 
     #[test]
