@@ -172,6 +172,10 @@ struct ReproduceArgs {
     /// Worker threads (default: every core). Results do not depend on it.
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
     jobs: Option<u16>,
+    /// Daemon parameter every run takes after its own (repeatable; not DH_LAW): a gain study
+    /// over the whole evidence. Give --out too, or it replaces docs/reproduction.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    set: Vec<String>,
 }
 
 #[derive(Args)]
@@ -695,11 +699,13 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<()> {
         || std::thread::available_parallelism().map_or(1, usize::from),
         usize::from,
     );
+    let overrides = depthhold_sitl::study::overrides::Overrides::parse(&a.set)?;
     let started = Instant::now();
     let written = depthhold_sitl::study::reproduce(&depthhold_sitl::study::Options {
         out: a.out.clone(),
         quick: a.quick,
         jobs,
+        overrides,
     })?;
     println!(
         "wrote {} and {} files under {} in {:.1} s ({jobs} jobs)",

@@ -3,6 +3,7 @@
 //! Monte-Carlo results do not depend on `--jobs`.
 
 use depthhold_sitl::sim;
+use depthhold_sitl::study::overrides::Overrides;
 use depthhold_sitl::study::{self, QUICK_DRAWS, WORST, montecarlo};
 use depthhold_vehicle::scenario::Scenario;
 use std::process::Command;
@@ -118,12 +119,12 @@ fn a_map_point_is_its_scenario_and_trajectory_3_as_printed_loops() {
         law,
     };
     for law in [Law::Linearised, Law::Backstepping] {
-        let printed = case(5.0, law).fly().unwrap();
+        let printed = case(5.0, law).fly(&Overrides::none()).unwrap();
         assert!(
             !printed.verdict.holds() && printed.max_pitch_deg > 85.0,
             "{printed:?}"
         );
-        let small = case(0.5, law).fly().unwrap();
+        let small = case(0.5, law).fly(&Overrides::none()).unwrap();
         assert_eq!(small.verdict, Verdict::Held, "{small:?}");
         assert!(small.rms_m < 0.05, "{small:?}");
         // The cell's scenario text is what was flown.
@@ -142,8 +143,8 @@ fn a_map_point_is_its_scenario_and_trajectory_3_as_printed_loops() {
 fn the_results_do_not_depend_on_the_number_of_jobs() {
     // A batch on every core: not beside a daemon test flying against the wall clock.
     let _one = crate::daemon_support::serial();
-    let one = study::montecarlo(3, 1).unwrap();
-    let two = study::montecarlo(3, 2).unwrap();
+    let one = study::montecarlo(3, 1, &Overrides::none()).unwrap();
+    let two = study::montecarlo(3, 2, &Overrides::none()).unwrap();
     assert_eq!(one.len(), 3 * 3 * 3);
     assert_eq!(one, two);
     // And a run is its scenario: flying a draw's file gives the outcome recorded.
@@ -153,6 +154,46 @@ fn the_results_do_not_depend_on_the_number_of_jobs() {
         o.draw,
         depthhold_vehicle::plant::Coefficients::KEYS,
     );
-    let again = montecarlo::fly(study::SEED, &draw, o.reference, o.law).unwrap();
+    let again =
+        montecarlo::fly(study::SEED, &draw, o.reference, o.law, &Overrides::none()).unwrap();
     assert_eq!(&again, o);
+}
+
+#[test]
+fn a_parameter_set_on_the_command_line_reaches_the_runs_and_the_files_that_replay_them() {
+    let draw = montecarlo::Draw::new(study::SEED, 3, depthhold_vehicle::plant::Coefficients::KEYS);
+    let (reference, law) = (
+        montecarlo::Reference::Sine,
+        depthhold::control::Law::Backstepping,
+    );
+    let set = Overrides::parse(&["DH_K1=0.8".to_string()]).unwrap();
+    let own = montecarlo::fly(study::SEED, &draw, reference, law, &Overrides::none()).unwrap();
+    let tuned = montecarlo::fly(study::SEED, &draw, reference, law, &set).unwrap();
+    assert_ne!(own.rms_m, tuned.rms_m, "DH_K1 0.8 flew as the default");
+    // The worst draws' files carry the setting: the file replays the run.
+    let text = montecarlo::scenario_text(study::SEED, &draw, reference, law).unwrap();
+    let file = set.merged_into(&text);
+    assert!(file.contains("DH_K1 = 0.8"), "{file}");
+    let s = Scenario::parse(&file, std::path::Path::new("montecarlo.toml")).unwrap();
+    assert_eq!(sim::run(&s).unwrap().metrics.rms_m, tuned.rms_m);
+
+    // Refused before anything is flown or written, with the reason.
+    let dir = tempfile::tempdir().unwrap();
+    for (spec, reason) in [
+        ("DH_LAW=1", "flies every law"),
+        ("DH_NOPE=1", "DH_NOPE is not a daemon parameter"),
+        ("DH_K1=-1", "DH_K1"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_depthhold-sitl"))
+            .args(["reproduce", "--quick", "--set", spec, "--out"])
+            .arg(dir.path().join("r"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains(reason),
+            "{spec}: {err}"
+        );
+        assert!(!dir.path().join("r").exists() && !dir.path().join("r.md").exists());
+    }
 }

@@ -227,10 +227,11 @@ pub fn dive_rate_in_force(scenario: &Scenario) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::study::overrides::Overrides;
     use crate::study::{load, scenario_file};
 
     fn shipped(name: &str, u0: Option<f32>) -> Scenario {
-        let mut s = load(&scenario_file(name)).unwrap();
+        let mut s = load(&scenario_file(name), &Overrides::none()).unwrap();
         if let Some(u) = u0 {
             s.control.params.set(key::DH_U0, u).unwrap();
         }
@@ -297,14 +298,28 @@ mod tests {
         use depthhold::control::Law;
         use depthhold_vehicle::plant::Coefficients;
         let draw = Draw::new(SEED, 207, Coefficients::KEYS);
-        let s = scenario(SEED, &draw, Reference::Dive, Law::Backstepping).unwrap();
+        let s = scenario(
+            SEED,
+            &draw,
+            Reference::Dive,
+            Law::Backstepping,
+            &Overrides::none(),
+        )
+        .unwrap();
         let judged = judge(&s, dive_rate_in_force(&s), false);
         assert_eq!(judged.class, Class::InfeasibleSurface, "{judged:?}");
         assert!(
             judged.stern_level_deg.abs() < 15.0 - MARGIN_DEG,
             "{judged:?}"
         );
-        let flown = fly(SEED, &draw, Reference::Dive, Law::Backstepping).unwrap();
+        let flown = fly(
+            SEED,
+            &draw,
+            Reference::Dive,
+            Law::Backstepping,
+            &Overrides::none(),
+        )
+        .unwrap();
         assert!(flown.failed() && flown.rms_m > 9.0, "{flown:?}");
         // Started at depth, the same draw is feasible.
         let mut deep = s.clone();

@@ -14,6 +14,7 @@ pub mod feasibility;
 pub mod figures;
 pub mod heatmap;
 pub mod montecarlo;
+pub mod overrides;
 pub mod paper;
 mod progress;
 mod report;
@@ -27,6 +28,7 @@ use depthhold::params::ParamStore;
 use depthhold_vehicle::plant::Coefficients;
 use depthhold_vehicle::scenario::{Scenario, ScenarioError};
 use montecarlo::{Draw, LAWS, Outcome, Reference};
+use overrides::Overrides;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -44,6 +46,8 @@ pub struct Options {
     pub quick: bool,
     /// Worker threads (≥ 1).
     pub jobs: usize,
+    /// Daemon parameters every run takes after its own (`--set`).
+    pub overrides: Overrides,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -87,22 +91,46 @@ pub enum StudyError {
     },
     #[error("{run}: {source}")]
     Sim { run: String, source: Box<SimError> },
+    #[error("{run}: --set refused: {source}")]
+    Override {
+        run: String,
+        source: depthhold::params::ParamError,
+    },
 }
 
-/// A shipped scenario file, loaded.
-pub(crate) fn load(path: &Path) -> Result<Scenario, StudyError> {
-    Scenario::load(path).map_err(|source| StudyError::Scenario {
-        run: path.display().to_string(),
+/// A shipped scenario file, loaded, with the overrides on its parameters.
+pub(crate) fn load(path: &Path, overrides: &Overrides) -> Result<Scenario, StudyError> {
+    let run = path.display().to_string();
+    let s = Scenario::load(path).map_err(|source| StudyError::Scenario {
+        run: run.clone(),
         source: Box::new(source),
-    })
+    })?;
+    overridden(s, overrides, &run)
 }
 
-/// A generated scenario, parsed as if it were the file `anchor`.
-pub(crate) fn parse(text: &str, anchor: &Path, run: &str) -> Result<Scenario, StudyError> {
-    Scenario::parse(text, anchor).map_err(|source| StudyError::Scenario {
+/// A generated scenario, parsed as if it were the file `anchor`, with the overrides on its
+/// parameters.
+pub(crate) fn parse(
+    text: &str,
+    anchor: &Path,
+    run: &str,
+    overrides: &Overrides,
+) -> Result<Scenario, StudyError> {
+    let s = Scenario::parse(text, anchor).map_err(|source| StudyError::Scenario {
         run: run.to_string(),
         source: Box::new(source),
-    })
+    })?;
+    overridden(s, overrides, run)
+}
+
+fn overridden(mut s: Scenario, overrides: &Overrides, run: &str) -> Result<Scenario, StudyError> {
+    overrides
+        .apply(&mut s.control.params)
+        .map_err(|source| StudyError::Override {
+            run: run.to_string(),
+            source,
+        })?;
+    Ok(s)
 }
 
 /// Fly `scenario` with `params`.
@@ -140,7 +168,11 @@ fn write(path: &Path, text: &str) -> Result<(), ReproduceError> {
 }
 
 /// Every run of the Monte-Carlo study, in (draw, reference, law) order.
-pub fn montecarlo(draws: usize, jobs: usize) -> Result<Vec<Outcome>, ReproduceError> {
+pub fn montecarlo(
+    draws: usize,
+    jobs: usize,
+    overrides: &Overrides,
+) -> Result<Vec<Outcome>, ReproduceError> {
     let pool = pool(jobs)?;
     let cases: Vec<(Draw, Reference, depthhold::control::Law)> = (0..draws)
         .flat_map(|i| {
@@ -156,7 +188,7 @@ pub fn montecarlo(draws: usize, jobs: usize) -> Result<Vec<Outcome>, ReproduceEr
         cases
             .par_iter()
             .map(|(draw, reference, law)| {
-                let outcome = montecarlo::fly(SEED, draw, *reference, *law);
+                let outcome = montecarlo::fly(SEED, draw, *reference, *law, overrides);
                 bar.tick();
                 outcome
             })
@@ -170,6 +202,7 @@ pub fn montecarlo(draws: usize, jobs: usize) -> Result<Vec<Outcome>, ReproduceEr
 pub fn trajectory_map(
     grid: &trajmap::Grid,
     jobs: usize,
+    overrides: &Overrides,
 ) -> Result<Vec<trajmap::Cell>, ReproduceError> {
     let cases = grid.cases();
     let bar = progress::Progress::new("trajectory-3 map runs", cases.len());
@@ -177,7 +210,7 @@ pub fn trajectory_map(
         cases
             .par_iter()
             .map(|case| {
-                let cell = case.fly();
+                let cell = case.fly(overrides);
                 bar.tick();
                 cell
             })
@@ -190,6 +223,7 @@ pub fn trajectory_map(
 /// Run every study and write the report, its figures and its files under `options.out`.
 pub fn reproduce(options: &Options) -> Result<Written, ReproduceError> {
     let out = &options.out;
+    let overrides = &options.overrides;
     let worst_dir = out.join("worst");
     for dir in [out, &worst_dir] {
         std::fs::create_dir_all(dir).map_err(|source| ReproduceError::Write {
@@ -200,13 +234,13 @@ pub fn reproduce(options: &Options) -> Result<Written, ReproduceError> {
     let mut files = Vec::new();
     let paper_runs = paper::Preset::ALL
         .into_iter()
-        .map(paper::fly)
+        .map(|preset| paper::fly(preset, overrides))
         .collect::<Result<Vec<_>, _>>()?;
     for runs in &paper_runs {
         files.extend(figures::draw(runs, out)?);
     }
     let grid = trajmap::Grid::new(options.quick);
-    let cells = trajectory_map(&grid, options.jobs)?;
+    let cells = trajectory_map(&grid, options.jobs, overrides)?;
     let map_csv = out.join("trajmap.csv");
     let mut csv = format!("{}\n", trajmap::CSV_HEADER);
     for c in &cells {
@@ -229,7 +263,7 @@ pub fn reproduce(options: &Options) -> Result<Written, ReproduceError> {
         }
     }
     let draws = if options.quick { QUICK_DRAWS } else { DRAWS };
-    let outcomes = montecarlo(draws, options.jobs)?;
+    let outcomes = montecarlo(draws, options.jobs, overrides)?;
     let draws_of: Vec<Draw> = (0..draws)
         .map(|i| Draw::new(SEED, i, Coefficients::KEYS))
         .collect();
@@ -258,23 +292,22 @@ pub fn reproduce(options: &Options) -> Result<Written, ReproduceError> {
             .enumerate()
         {
             let path = worst_dir.join(format!("{}-{}.toml", law_name(law), rank + 1));
-            write(
-                &path,
-                &montecarlo::scenario_text(SEED, &draws_of[o.draw], o.reference, law)?,
-            )?;
+            let text = montecarlo::scenario_text(SEED, &draws_of[o.draw], o.reference, law)?;
+            write(&path, &overrides.merged_into(&text))?;
             files.push(path.clone());
             worst.push((path, o));
         }
     }
     let spread = (0..draws)
-        .map(|i| spread::draw_modes(SEED, i))
+        .map(|i| spread::draw_modes(SEED, i, overrides))
         .collect::<Result<Vec<_>, _>>()?;
-    let ramp = report::RampEnd::measure()?;
+    let ramp = report::RampEnd::measure(overrides)?;
     let report_file = report_path(out);
     let text = report::render(&report::Inputs {
         out,
         report: &report_file,
         quick: options.quick,
+        overrides,
         draws,
         outcomes: &outcomes,
         worst: &worst,

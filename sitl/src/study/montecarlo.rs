@@ -28,6 +28,7 @@
 
 use super::StudyError;
 use super::feasibility::{self, Class, Feasibility};
+use super::overrides::Overrides;
 use crate::sim::law_name;
 use depthhold::control::{Law, RefLimits, ReferenceGenerator};
 use depthhold_vehicle::plant::trim_level_flight;
@@ -243,7 +244,12 @@ pub fn scenario_text(
     let Some(depth) = depth else {
         return Ok(at_rest);
     };
-    let s = super::parse(&at_rest, anchor(), &run_name(draw, reference))?;
+    let s = super::parse(
+        &at_rest,
+        anchor(),
+        &run_name(draw, reference),
+        &Overrides::none(),
+    )?;
     let v = &s.vehicle;
     let trim = depthhold_vehicle::plant::Plant::new(v.model.clone(), v.plant, v.initial)
         .ok()
@@ -344,11 +350,13 @@ pub fn scenario(
     draw: &Draw,
     reference: Reference,
     law: Law,
+    overrides: &Overrides,
 ) -> Result<Scenario, StudyError> {
     super::parse(
         &scenario_text(seed, draw, reference, law)?,
         anchor(),
         &run_name(draw, reference),
+        overrides,
     )
 }
 
@@ -357,8 +365,14 @@ fn run_name(draw: &Draw, reference: Reference) -> String {
 }
 
 /// Fly one draw on one reference with one law.
-pub fn fly(seed: u64, draw: &Draw, reference: Reference, law: Law) -> Result<Outcome, StudyError> {
-    let s = scenario(seed, draw, reference, law)?;
+pub fn fly(
+    seed: u64,
+    draw: &Draw,
+    reference: Reference,
+    law: Law,
+    overrides: &Overrides,
+) -> Result<Outcome, StudyError> {
+    let s = scenario(seed, draw, reference, law, overrides)?;
     let (rate, climbs) = reference.rate(&s);
     let feasibility = feasibility::judge(&s, rate, climbs);
     let run = super::fly(&s, &s.control.params, &run_name(draw, reference))?;

@@ -63,12 +63,16 @@ impl PaperRuns {
     }
 }
 
-/// Fly trajectories 1–3 with both laws on `preset`'s shipped scenarios, at their seed.
-pub fn fly(preset: Preset) -> Result<PaperRuns, super::StudyError> {
+/// Fly trajectories 1–3 with both laws on `preset`'s shipped scenarios, at their seed, with
+/// the overrides on their parameters.
+pub fn fly(
+    preset: Preset,
+    overrides: &super::overrides::Overrides,
+) -> Result<PaperRuns, super::StudyError> {
     let mut runs = Vec::new();
     let mut params = ParamStore::daemon();
     for trajectory in TRAJECTORIES {
-        let scenario = super::load(&scenario_path(preset, trajectory))?;
+        let scenario = super::load(&scenario_path(preset, trajectory), overrides)?;
         if trajectory == 1 {
             params = scenario.control.params.clone();
         }

@@ -22,6 +22,8 @@ pub(super) struct Inputs<'a> {
     pub out: &'a Path,
     pub report: &'a Path,
     pub quick: bool,
+    /// Daemon parameters every run took after its own (`--set`).
+    pub overrides: &'a super::overrides::Overrides,
     pub draws: usize,
     pub outcomes: &'a [Outcome],
     pub worst: &'a [(PathBuf, Outcome)],
@@ -54,9 +56,9 @@ pub(super) struct RampEnd {
 }
 
 impl RampEnd {
-    pub fn measure() -> Result<Self, ReproduceError> {
+    pub fn measure(overrides: &super::overrides::Overrides) -> Result<Self, ReproduceError> {
         let path = super::scenario_file("realistic-ramp");
-        let ramp = super::load(&path)?;
+        let ramp = super::load(&path, overrides)?;
         let mut step = ramp.clone();
         step.control.reference = Some(ReferenceSpec {
             target: Target::Hold { depth: 20.0 },
@@ -269,14 +271,24 @@ pub(super) fn render(i: &Inputs<'_>) -> String {
     let _ = writeln!(
         t,
         "Every figure, table and file of this report is written by one command, \
-         `depthhold-sitl reproduce{}` (here at commit `{}`), from fixed seeds: run again it \
-         writes the same numbers and the same figures, whatever `--jobs` is.{}\n",
+         `depthhold-sitl reproduce{}{}` (here at commit `{}`), from fixed seeds: run again it \
+         writes the same numbers and the same figures, whatever `--jobs` is.{}{}\n",
         if i.quick { " --quick" } else { "" },
+        i.overrides.flags(),
         commit(),
         if i.quick {
             " **This is a `--quick` run: a reduced set, not the published numbers.**"
         } else {
             ""
+        },
+        if i.overrides.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " **Every run took {} after its own parameters (`--set`): not the shipped \
+                 defaults' numbers.**",
+                i.overrides.describe()
+            )
         }
     );
     paper_section(&mut t, i);

@@ -17,6 +17,7 @@
 use super::StudyError;
 use super::feasibility::{self, Class};
 use super::montecarlo::{Draw, Reference, scenario};
+use super::overrides::Overrides;
 use super::stability::{Analysis, StabilityError, analyse};
 use depthhold::control::Law;
 use depthhold_vehicle::plant::Coefficients;
@@ -55,9 +56,9 @@ pub struct DrawModes {
 }
 
 /// Linearise draw `index` of the study named by `seed`.
-pub fn draw_modes(seed: u64, index: usize) -> Result<DrawModes, StudyError> {
+pub fn draw_modes(seed: u64, index: usize, overrides: &Overrides) -> Result<DrawModes, StudyError> {
     let draw = Draw::new(seed, index, Coefficients::KEYS);
-    let s = scenario(seed, &draw, Reference::Sine, Law::Backstepping)?;
+    let s = scenario(seed, &draw, Reference::Sine, Law::Backstepping, overrides)?;
     let verdict = match analyse(&s.vehicle, &s.control.params, DEPTH_M) {
         Ok(a) => verdict_of(&a),
         // Diverged or faulted while settling: the loop did not settle.
@@ -147,7 +148,9 @@ mod tests {
     /// cannot pass on an empty set), and few fail to settle (an unstable loop ends there).
     #[test]
     fn every_settled_vehicle_of_the_spread_that_can_fly_level_is_linearly_stable() {
-        let all: Vec<DrawModes> = (0..100).map(|i| draw_modes(SEED, i).unwrap()).collect();
+        let all: Vec<DrawModes> = (0..100)
+            .map(|i| draw_modes(SEED, i, &Overrides::none()).unwrap())
+            .collect();
         let s = summarise(&all, &[Class::Marginal, Class::Feasible]);
         println!("first 100 draws, level flight within the travel: {s:?}");
         assert_eq!(s.unstable, 0, "{s:?}");

@@ -222,8 +222,8 @@ impl Case {
         t
     }
 
-    /// Fly the case.
-    pub fn fly(&self) -> Result<Cell, super::StudyError> {
+    /// Fly the case, with the overrides on its parameters.
+    pub fn fly(&self, overrides: &super::overrides::Overrides) -> Result<Cell, super::StudyError> {
         let name = format!(
             "map {} {} u0 {} A {} ω {}",
             self.preset.key(),
@@ -232,7 +232,12 @@ impl Case {
             self.amplitude,
             self.omega
         );
-        let scenario = super::parse(&self.scenario_text(), &super::scenario_file("map"), &name)?;
+        let scenario = super::parse(
+            &self.scenario_text(),
+            &super::scenario_file("map"),
+            &name,
+            overrides,
+        )?;
         let run = super::fly(&scenario, &scenario.control.params, &name)?;
         Ok(Cell {
             case: *self,
