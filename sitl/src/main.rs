@@ -172,8 +172,9 @@ struct ReproduceArgs {
     /// Worker threads (default: every core). Results do not depend on it.
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
     jobs: Option<u16>,
-    /// Daemon parameter every run takes after its own (repeatable; not DH_LAW): a gain study
-    /// over the whole evidence. Give --out too, or it replaces docs/reproduction.
+    /// Daemon parameter every run takes after its own (repeatable; not DH_LAW nor DH_U0, the
+    /// study's own variables): a gain study over the whole evidence. Give --out too, or it
+    /// replaces docs/reproduction.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     set: Vec<String>,
 }

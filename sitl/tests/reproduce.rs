@@ -128,7 +128,7 @@ fn a_map_point_is_its_scenario_and_trajectory_3_as_printed_loops() {
         assert_eq!(small.verdict, Verdict::Held, "{small:?}");
         assert!(small.rms_m < 0.05, "{small:?}");
         // The cell's scenario text is what was flown.
-        let text = case(0.5, law).scenario_text();
+        let text = case(0.5, law).scenario_text(&depthhold::params::ParamStore::daemon());
         let s = Scenario::parse(
             &text,
             &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/map.toml"),
@@ -180,7 +180,8 @@ fn a_parameter_set_on_the_command_line_reaches_the_runs_and_the_files_that_repla
     // Refused before anything is flown or written, with the reason.
     let dir = tempfile::tempdir().unwrap();
     for (spec, reason) in [
-        ("DH_LAW=1", "flies every law"),
+        ("DH_LAW=1", "DH_LAW is the study's own variable"),
+        ("DH_STATE=1", "DH_STATE is read-only"),
         ("DH_NOPE=1", "DH_NOPE is not a daemon parameter"),
         ("DH_K1=-1", "DH_K1"),
     ] {

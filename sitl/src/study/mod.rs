@@ -256,7 +256,7 @@ pub fn reproduce(options: &Options) -> Result<Written, ReproduceError> {
             let pitch_max = cells
                 .iter()
                 .find(|c| c.case.preset == preset)
-                .map_or(90.0, |c| c.case.pitch_max_deg());
+                .map_or(90.0, |c| c.case.pitch_max_deg(&overrides.on_defaults()));
             heatmap::plot(&cells, &grid, preset, u0, pitch_max, &path)?;
             files.push(path.clone());
             maps.push((preset, u0, path));

@@ -5,7 +5,8 @@
 //! changing a default. Owns the parsed list, its check against the parameter table, and how a
 //! run's parameters and a written scenario file take it; the studies call it.
 //!
-//! DH_LAW is refused: the study flies every law itself.
+//! Refused: DH_LAW and DH_U0, which are the study's own variables (it flies every law, and each
+//! draw and map case at its own speed), and the read-only parameters.
 
 use depthhold::params::{ParamError, ParamStore, key};
 use std::fmt::Write as _;
@@ -25,8 +26,13 @@ pub enum OverrideError {
     Unknown { spec: String, name: String },
     #[error("--set {spec:?}: {value:?} is not a number")]
     Number { spec: String, value: String },
-    #[error("--set {0:?}: the study flies every law itself (DH_LAW is each run's own)")]
-    Law(String),
+    #[error(
+        "--set {0:?}: {1} is the study's own variable (it flies every law, each draw and map \
+         case at its own speed)"
+    )]
+    Variable(String, &'static str),
+    #[error("--set {0:?}: {1} is read-only")]
+    ReadOnly(String, &'static str),
     #[error("--set: {0}")]
     Refused(#[from] ParamError),
 }
@@ -51,8 +57,12 @@ impl Overrides {
                 spec: spec.clone(),
                 name: name.to_string(),
             })?;
-            if index == key::DH_LAW.index() {
-                return Err(OverrideError::Law(spec.clone()));
+            let def = table.def(index).expect("an index the table gave");
+            if index == key::DH_LAW.index() || index == key::DH_U0.index() {
+                return Err(OverrideError::Variable(spec.clone(), def.name));
+            }
+            if def.read_only {
+                return Err(OverrideError::ReadOnly(spec.clone(), def.name));
             }
             let v: f32 = value
                 .parse()
@@ -62,12 +72,20 @@ impl Overrides {
                     spec: spec.clone(),
                     value: value.to_string(),
                 })?;
-            let def = table.def(index).expect("an index the table gave");
             sets.push((def.name, index, v));
         }
         let o = Self { sets };
         o.apply(&mut table.clone())?;
         Ok(o)
+    }
+
+    /// The daemon's defaults with the overrides on them (what a study derives its cases'
+    /// limits from).
+    pub fn on_defaults(&self) -> ParamStore {
+        let mut p = ParamStore::daemon();
+        // `parse` checked that the defaults take them.
+        let _ = self.apply(&mut p);
+        p
     }
 
     pub fn is_empty(&self) -> bool {
@@ -92,13 +110,22 @@ impl Overrides {
         t
     }
 
-    /// `DH_K1 = 0.8, DH_GAMMA_Z = 0.2`, for the report.
+    /// `DH_K1 = 0.8, DH_GAMMA_Z = 0.2`, for the report: the value in force of each name.
     pub fn describe(&self) -> String {
         let mut t = String::new();
-        for (n, (name, _, v)) in self.sets.iter().enumerate() {
-            let _ = write!(t, "{}{name} = {v}", if n > 0 { ", " } else { "" });
+        for (name, v) in self.in_force() {
+            let _ = write!(t, "{}{name} = {v}", if t.is_empty() { "" } else { ", " });
         }
         t
+    }
+
+    /// Each name once, with its last value, in the order of their last mention.
+    fn in_force(&self) -> impl Iterator<Item = (&'static str, f32)> + '_ {
+        self.sets
+            .iter()
+            .enumerate()
+            .filter(|(k, (name, _, _))| !self.sets[k + 1..].iter().any(|(n, _, _)| n == name))
+            .map(|(_, &(name, _, v))| (name, v))
     }
 
     /// A generated scenario file's text with the overrides in its `[set]` table: a line of
@@ -141,11 +168,8 @@ impl Overrides {
     /// `NAME = VALUE` lines, the last of each name.
     fn lines(&self) -> String {
         let mut t = String::new();
-        for (k, (name, _, v)) in self.sets.iter().enumerate() {
-            if self.sets[k + 1..].iter().any(|(n, _, _)| n == name) {
-                continue;
-            }
-            let _ = writeln!(t, "{name} = {:?}", f64::from(*v));
+        for (name, v) in self.in_force() {
+            let _ = writeln!(t, "{name} = {:?}", f64::from(v));
         }
         t
     }
@@ -166,7 +190,9 @@ mod tests {
         assert!(err(&["DH_NOPE=1"]).contains("DH_NOPE is not a daemon parameter"));
         assert!(err(&["DH_K1=fast"]).contains("\"fast\" is not a number"));
         assert!(err(&["DH_K1=NaN"]).contains("is not a number"));
-        assert!(err(&["DH_LAW=1"]).contains("flies every law"));
+        assert!(err(&["DH_LAW=1"]).contains("DH_LAW is the study's own variable"));
+        assert!(err(&["DH_U0=1.2"]).contains("DH_U0 is the study's own variable"));
+        assert!(err(&["DH_STATE=1"]).contains("DH_STATE is read-only"));
         // Out of the table's range: the table's own reason.
         let e = err(&["DH_K1=1000"]);
         assert!(e.contains("DH_K1"), "{e}");
@@ -175,21 +201,22 @@ mod tests {
 
     #[test]
     fn the_overrides_reach_a_runs_parameters_and_its_written_file() {
-        let o = Overrides::parse(&specs(&["DH_K1=0.8", "DH_U0=1.2", "DH_K1=0.6"])).unwrap();
+        let o = Overrides::parse(&specs(&["DH_K1=0.8", "DH_K2=4", "DH_K1=0.6"])).unwrap();
         let mut p = ParamStore::daemon();
         o.apply(&mut p).unwrap();
         assert_eq!(p.get(key::DH_K1), 0.6);
-        assert_eq!(p.get(key::DH_U0), 1.2);
-        assert_eq!(o.describe(), "DH_K1 = 0.8, DH_U0 = 1.2, DH_K1 = 0.6");
-        let text = "name = \"x\"\n\n[set]\nDH_LAW = 0\nDH_U0 = 0.9\n\n[plant]\nbuoyancy_n = 1.0\n";
+        assert_eq!(p.get(key::DH_K2), 4.0);
+        assert_eq!(o.describe(), "DH_K2 = 4, DH_K1 = 0.6");
+        assert_eq!(o.on_defaults().get(key::DH_K1), 0.6);
+        let text = "name = \"x\"\n\n[set]\nDH_LAW = 0\nDH_K2 = 3\n\n[plant]\nbuoyancy_n = 1.0\n";
         let merged = o.merged_into(text);
         assert_eq!(
             merged,
-            "name = \"x\"\n\n[set]\nDH_U0 = 1.2000000476837158\nDH_K1 = 0.6000000238418579\n\
+            "name = \"x\"\n\n[set]\nDH_K2 = 4.0\nDH_K1 = 0.6000000238418579\n\
              DH_LAW = 0\n\n[plant]\nbuoyancy_n = 1.0\n"
         );
         let bare = o.merged_into("name = \"x\"\n");
-        assert!(bare.ends_with("[set]\nDH_U0 = 1.2000000476837158\nDH_K1 = 0.6000000238418579\n"));
+        assert!(bare.ends_with("[set]\nDH_K2 = 4.0\nDH_K1 = 0.6000000238418579\n"));
         assert_eq!(Overrides::none().merged_into(text), text);
     }
 }

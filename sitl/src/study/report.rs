@@ -64,8 +64,15 @@ impl RampEnd {
             target: Target::Hold { depth: 20.0 },
             raw: false,
         });
+        // The step's own DH_DZ_MAX, then the overrides after it, as every run takes them.
         let mut params = step.control.params.clone();
         let _ = params.set(key::DH_DZ_MAX, 0.25);
+        overrides
+            .apply(&mut params)
+            .map_err(|source| super::StudyError::Override {
+                run: "realistic-ramp step".to_string(),
+                source,
+            })?;
         let fly = |s: &Scenario, p| super::fly(s, p, "realistic-ramp");
         let end = |run: sim::SimRun| {
             let past =

@@ -329,14 +329,18 @@ fn modes_of(jacobian: &DMatrix<f64>, h: f64) -> Result<Vec<Mode>, StabilityError
         jacobian[(coupled[i], coupled[j])] - if i == j { 1.0 } else { 0.0 }
     });
     // Bounded iterations: an unbounded Schur iteration can cycle.
-    let schur = SCHUR_TOLERANCES
+    let (eps, schur) = SCHUR_TOLERANCES
         .iter()
-        .find_map(|&eps| nalgebra::linalg::Schur::try_new(shifted.clone(), eps, 100_000))
+        .find_map(|&eps| {
+            nalgebra::linalg::Schur::try_new(shifted.clone(), eps, 100_000).map(|s| (eps, s))
+        })
         .ok_or(StabilityError::Eigenvalues)?;
     lambdas.extend(schur.complex_eigenvalues().iter().map(|mu| mu + 1.0));
+    // An instant state's λ = 0 comes back as μ + 1 within about the tolerance of 0.
+    let instant = (10.0 * eps).max(1e-12);
     Ok(lambdas
         .iter()
-        .filter(|l| l.norm() > 1e-12)
+        .filter(|l| l.norm() > instant)
         .map(|l| {
             let s = l.ln() / h;
             Mode { re: s.re, im: s.im }

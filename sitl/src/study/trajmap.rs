@@ -131,19 +131,20 @@ pub struct Cell {
 }
 
 impl Case {
-    /// The pitch limit of the case's preset (°): the paper's law has none but the arcsin's.
-    pub fn pitch_max_deg(&self) -> f64 {
+    /// The pitch limit of the case's preset (°) under the daemon parameters `base` (the
+    /// defaults, or those with `reproduce --set`'s overrides): the paper's law has none but the
+    /// arcsin's.
+    pub fn pitch_max_deg(&self, base: &depthhold::params::ParamStore) -> f64 {
         match self.preset {
             Preset::Paper => 90.0,
-            Preset::Realistic => {
-                f64::from(depthhold::params::ParamStore::daemon().get(key::DH_PITCH_MAX))
-            }
+            Preset::Realistic => f64::from(base.get(key::DH_PITCH_MAX)),
         }
     }
 
     /// The case as a scenario file: the preset's trajectory-3 scenario with this sine and
-    /// speed (DH_U0 and the plant's initial surge), anchored in `sitl/scenarios/`.
-    pub fn scenario_text(&self) -> String {
+    /// speed (DH_U0 and the plant's initial surge), anchored in `sitl/scenarios/`; the
+    /// realistic preset's DH_DZ_MAX within the limits of `base` (see [`Self::pitch_max_deg`]).
+    pub fn scenario_text(&self, base: &depthhold::params::ParamStore) -> String {
         let (a, w, u0) = (self.amplitude, self.omega, self.u0);
         let period = std::f64::consts::TAU / w;
         let duration = SCORE_FROM_S + (2.0 * period).clamp(120.0, 360.0);
@@ -186,10 +187,9 @@ impl Case {
                 );
             }
             Preset::Realistic => {
-                let defaults = depthhold::params::ParamStore::daemon();
-                let dz = f64::from(defaults.get(key::DH_DZ_MAX)).min(
-                    u0 * self.pitch_max_deg().to_radians().sin()
-                        - f64::from(defaults.get(key::DH_DBIAS_MAX))
+                let dz = f64::from(base.get(key::DH_DZ_MAX)).min(
+                    u0 * self.pitch_max_deg(base).to_radians().sin()
+                        - f64::from(base.get(key::DH_DBIAS_MAX))
                         - 0.02,
                 );
                 let _ = writeln!(t, "params = [\"../../params/remus100.parm\"]\n");
@@ -233,7 +233,7 @@ impl Case {
             self.omega
         );
         let scenario = super::parse(
-            &self.scenario_text(),
+            &self.scenario_text(&overrides.on_defaults()),
             &super::scenario_file("map"),
             &name,
             overrides,
@@ -410,6 +410,7 @@ pub fn summarise(cells: &[Cell], preset: Preset) -> MapSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use depthhold::params::ParamStore;
 
     fn cell(amplitude: f64, law: Law, rms_m: f64, verdict: Verdict) -> Cell {
         Cell {
@@ -461,13 +462,17 @@ mod tests {
             law: Law::Backstepping,
         };
         let pitch = |c: &Case| -> f64 {
-            let text = c.scenario_text();
+            let text = c.scenario_text(&ParamStore::daemon());
             let tail = text.split("pitch_deg = ").nth(1).expect("a start pitch");
             tail.split(' ').next().unwrap().parse().unwrap()
         };
         // −u0 sin θ = A ω = 0.5: θ = −30°.
         assert!((pitch(&paper) + 30.0).abs() < 1e-9, "{}", pitch(&paper));
-        assert!(paper.scenario_text().contains("raw = true"));
+        assert!(
+            paper
+                .scenario_text(&ParamStore::daemon())
+                .contains("raw = true")
+        );
         let fast = Case {
             amplitude: 8.0,
             omega: 0.4,
@@ -480,9 +485,10 @@ mod tests {
         };
         // DH_DZ_MAX + DH_DBIAS_MAX below u0 sin 30° = 0.5 m/s (Lemma 1).
         assert!(
-            slow.scenario_text().contains("DH_DZ_MAX = 0.23"),
+            slow.scenario_text(&ParamStore::daemon())
+                .contains("DH_DZ_MAX = 0.23"),
             "{}",
-            slow.scenario_text()
+            slow.scenario_text(&ParamStore::daemon())
         );
     }
 }
