@@ -9,6 +9,7 @@ use depthhold::params::ParamStore;
 use depthhold::params::key;
 use depthhold_sitl::demo::{self, DemoConfig, status::StatusLine};
 use depthhold_sitl::sim::{self, SimRun, report};
+use depthhold_sitl::study::overrides::parse_one;
 use depthhold_vehicle::scenario::Scenario;
 use depthhold_vehicle::serve::{JsonConfig, JsonPhysics, Sitl, SitlConfig};
 use std::io::{IsTerminal, Write as _};
@@ -261,17 +262,7 @@ fn prepare(c: &Common) -> Result<Scenario> {
     let params = &mut scenario.control.params;
     let mut values = Vec::new();
     for spec in &c.set {
-        let (name, value) = spec
-            .split_once('=')
-            .with_context(|| format!("--set {spec:?}: expected NAME=VALUE"))?;
-        let name = name.trim();
-        let index = params
-            .index_of(name)
-            .with_context(|| format!("--set {spec:?}: {name} is not a daemon parameter"))?;
-        let value: f32 = value
-            .trim()
-            .parse()
-            .with_context(|| format!("--set {spec:?}: {value:?} is not a number"))?;
+        let (_, index, value) = parse_one(params, spec)?;
         values.push((index, value));
     }
     if let Some(law) = c.law {
@@ -547,16 +538,11 @@ struct DemoArgs {
 }
 
 fn cmd_demo(a: &DemoArgs) -> Result<ExitCode> {
+    let table = ParamStore::daemon();
     let mut sets = Vec::new();
     for spec in &a.set {
-        let (name, value) = spec
-            .split_once('=')
-            .with_context(|| format!("--set {spec:?}: expected NAME=VALUE"))?;
-        let value: f32 = value
-            .trim()
-            .parse()
-            .with_context(|| format!("--set {spec:?}: {value:?} is not a number"))?;
-        sets.push((name.trim().to_string(), value));
+        let (name, _, value) = parse_one(&table, spec)?;
+        sets.push((name.to_string(), value));
     }
     let config = DemoConfig {
         speedup: a.speedup,

@@ -197,4 +197,25 @@ fn a_parameter_set_on_the_command_line_reaches_the_runs_and_the_files_that_repla
         );
         assert!(!dir.path().join("r").exists() && !dir.path().join("r.md").exists());
     }
+    // `sim`'s --set reads a spec the same way: refused before anything is flown.
+    let scenario =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/realistic-dive.toml");
+    for (spec, reason) in [
+        ("DH_K1", "expected NAME=VALUE"),
+        ("DH_K1=nan", "\"nan\" is not a number"),
+        ("DH_NOPE=1", "DH_NOPE is not a daemon parameter"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_depthhold-sitl"))
+            .args(["sim", "--no-plot", "--set", spec, "--out"])
+            .arg(dir.path().join("s"))
+            .arg(&scenario)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains(reason),
+            "{spec}: {err}"
+        );
+        assert!(!dir.path().join("s").exists());
+    }
 }

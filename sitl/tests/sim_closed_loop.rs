@@ -444,14 +444,8 @@ fn light_hulls_sped_up_by_dh_spd_auto_break_free_of_the_surface_within_the_pitch
     use depthhold_sitl::study::montecarlo::{Draw, FAIL_RMS_M, Reference, scenario};
     for index in [144, 279] {
         let draw = Draw::new(SEED, index, depthhold_vehicle::plant::Coefficients::KEYS);
-        let s = scenario(
-            SEED,
-            &draw,
-            Reference::Dive,
-            Law::Backstepping,
-            &Overrides::none(),
-        )
-        .unwrap();
+        let none = Overrides::none();
+        let s = scenario(SEED, &draw, Reference::Dive, Law::Backstepping, &none).unwrap();
         let mut p = s.control.params.clone();
         let limit = f64::from(p.get(key::DH_PITCH_MAX));
         let plain = sim::run_with(&s, &p).unwrap().metrics;
@@ -531,14 +525,8 @@ fn a_perturbed_vehicle_follows_the_ramp_without_a_pitch_cycle() {
     use depthhold_sitl::study::SEED;
     use depthhold_sitl::study::montecarlo::{Draw, Reference, scenario};
     let draw = Draw::new(SEED, 89, depthhold_vehicle::plant::Coefficients::KEYS);
-    let s = scenario(
-        SEED,
-        &draw,
-        Reference::Ramp,
-        Law::Backstepping,
-        &Overrides::none(),
-    )
-    .unwrap();
+    let none = Overrides::none();
+    let s = scenario(SEED, &draw, Reference::Ramp, Law::Backstepping, &none).unwrap();
     let with = |bound: f32| {
         let mut p = s.control.params.clone();
         p.set(key::DH_X1_BOUND, bound).unwrap();

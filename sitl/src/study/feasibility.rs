@@ -297,29 +297,16 @@ mod tests {
         use crate::study::montecarlo::{Draw, Reference, fly, scenario};
         use depthhold::control::Law;
         use depthhold_vehicle::plant::Coefficients;
-        let draw = Draw::new(SEED, 207, Coefficients::KEYS);
-        let s = scenario(
-            SEED,
-            &draw,
-            Reference::Dive,
-            Law::Backstepping,
-            &Overrides::none(),
-        )
-        .unwrap();
+        let (draw, none) = (Draw::new(SEED, 207, Coefficients::KEYS), Overrides::none());
+        let (dive, law) = (Reference::Dive, Law::Backstepping);
+        let s = scenario(SEED, &draw, dive, law, &none).unwrap();
         let judged = judge(&s, dive_rate_in_force(&s), false);
         assert_eq!(judged.class, Class::InfeasibleSurface, "{judged:?}");
         assert!(
             judged.stern_level_deg.abs() < 15.0 - MARGIN_DEG,
             "{judged:?}"
         );
-        let flown = fly(
-            SEED,
-            &draw,
-            Reference::Dive,
-            Law::Backstepping,
-            &Overrides::none(),
-        )
-        .unwrap();
+        let flown = fly(SEED, &draw, dive, law, &none).unwrap();
         assert!(flown.failed() && flown.rms_m > 9.0, "{flown:?}");
         // Started at depth, the same draw is feasible.
         let mut deep = s.clone();

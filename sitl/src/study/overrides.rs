@@ -6,7 +6,8 @@
 //! run's parameters and a written scenario file take it; the studies call it.
 //!
 //! Refused: DH_LAW and DH_U0, which are the study's own variables (it flies every law, and each
-//! draw and map case at its own speed), and the read-only parameters.
+//! draw and map case at its own speed), and the read-only parameters. The parse of one
+//! `NAME=VALUE` ([`parse_one`]) is every `--set` of the lab's: `sim`, `sweep`, `modes`, `demo`.
 
 use depthhold::params::{ParamError, ParamStore, key};
 use std::fmt::Write as _;
@@ -49,30 +50,14 @@ impl Overrides {
         let table = ParamStore::daemon();
         let mut sets = Vec::new();
         for spec in specs {
-            let (name, value) = spec
-                .split_once('=')
-                .ok_or_else(|| OverrideError::Syntax(spec.clone()))?;
-            let (name, value) = (name.trim(), value.trim());
-            let index = table.index_of(name).ok_or_else(|| OverrideError::Unknown {
-                spec: spec.clone(),
-                name: name.to_string(),
-            })?;
-            let def = table.def(index).expect("an index the table gave");
+            let (name, index, v) = parse_one(&table, spec)?;
             if index == key::DH_LAW.index() || index == key::DH_U0.index() {
-                return Err(OverrideError::Variable(spec.clone(), def.name));
+                return Err(OverrideError::Variable(spec.clone(), name));
             }
-            if def.read_only {
-                return Err(OverrideError::ReadOnly(spec.clone(), def.name));
+            if table.def(index).is_some_and(|d| d.read_only) {
+                return Err(OverrideError::ReadOnly(spec.clone(), name));
             }
-            let v: f32 = value
-                .parse()
-                .ok()
-                .filter(|v: &f32| v.is_finite())
-                .ok_or_else(|| OverrideError::Number {
-                    spec: spec.clone(),
-                    value: value.to_string(),
-                })?;
-            sets.push((def.name, index, v));
+            sets.push((name, index, v));
         }
         let o = Self { sets };
         o.apply(&mut table.clone())?;
@@ -173,6 +158,33 @@ impl Overrides {
         }
         t
     }
+}
+
+/// One `NAME=VALUE`: the parameter's name as the table spells it, its index in `table`, and a
+/// finite value (the range is the table's to check when it is set).
+pub fn parse_one(
+    table: &ParamStore,
+    spec: &str,
+) -> Result<(&'static str, usize, f32), OverrideError> {
+    let (name, value) = spec
+        .split_once('=')
+        .ok_or_else(|| OverrideError::Syntax(spec.to_string()))?;
+    let (name, value) = (name.trim(), value.trim());
+    let unknown = || OverrideError::Unknown {
+        spec: spec.to_string(),
+        name: name.to_string(),
+    };
+    let index = table.index_of(name).ok_or_else(unknown)?;
+    let def = table.def(index).ok_or_else(unknown)?;
+    let v = value
+        .parse::<f32>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| OverrideError::Number {
+            spec: spec.to_string(),
+            value: value.to_string(),
+        })?;
+    Ok((def.name, index, v))
 }
 
 #[cfg(test)]
