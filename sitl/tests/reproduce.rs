@@ -6,6 +6,7 @@ use depthhold_sitl::sim;
 use depthhold_sitl::study::overrides::Overrides;
 use depthhold_sitl::study::{self, QUICK_DRAWS, WORST, montecarlo};
 use depthhold_vehicle::scenario::Scenario;
+use std::path::Path;
 use std::process::Command;
 
 #[test]
@@ -174,48 +175,44 @@ fn a_parameter_set_on_the_command_line_reaches_the_runs_and_the_files_that_repla
     let text = montecarlo::scenario_text(study::SEED, &draw, reference, law).unwrap();
     let file = set.merged_into(&text);
     assert!(file.contains("DH_K1 = 0.8"), "{file}");
-    let s = Scenario::parse(&file, std::path::Path::new("montecarlo.toml")).unwrap();
+    let s = Scenario::parse(&file, Path::new("montecarlo.toml")).unwrap();
     assert_eq!(sim::run(&s).unwrap().metrics.rms_m, tuned.rms_m);
 
-    // Refused before anything is flown or written, with the reason.
+    // Refused before anything is flown or written, with the reason: `reproduce`'s own refusals,
+    // and the parse of a spec that `sim` shares.
     let dir = tempfile::tempdir().unwrap();
-    for (spec, reason) in [
-        ("DH_LAW=1", "DH_LAW is the study's own variable"),
-        ("DH_STATE=1", "DH_STATE is read-only"),
-        ("DH_NOPE=1", "DH_NOPE is not a daemon parameter"),
-        ("DH_K1=-1", "DH_K1"),
+    let out = dir.path().join("r");
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/realistic-dive.toml");
+    let reproduce = ["reproduce", "--quick"];
+    let sim = ["sim", "--no-plot", scenario.to_str().unwrap()];
+    for (command, spec, reason) in [
+        (
+            &reproduce[..],
+            "DH_LAW=1",
+            "DH_LAW is the study's own variable",
+        ),
+        (&reproduce[..], "DH_STATE=1", "DH_STATE is read-only"),
+        (
+            &reproduce[..],
+            "DH_NOPE=1",
+            "DH_NOPE is not a daemon parameter",
+        ),
+        (&reproduce[..], "DH_K1=-1", "DH_K1"),
+        (&sim[..], "DH_K1", "expected NAME=VALUE"),
+        (&sim[..], "DH_K1=nan", "\"nan\" is not a number"),
+        (&sim[..], "DH_NOPE=1", "DH_NOPE is not a daemon parameter"),
     ] {
-        let out = Command::new(env!("CARGO_BIN_EXE_depthhold-sitl"))
-            .args(["reproduce", "--quick", "--set", spec, "--out"])
-            .arg(dir.path().join("r"))
+        let run = Command::new(env!("CARGO_BIN_EXE_depthhold-sitl"))
+            .args(command)
+            .args(["--set", spec, "--out"])
+            .arg(&out)
             .output()
             .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
+        let err = String::from_utf8_lossy(&run.stderr);
         assert!(
-            !out.status.success() && err.contains(reason),
+            !run.status.success() && err.contains(reason),
             "{spec}: {err}"
         );
-        assert!(!dir.path().join("r").exists() && !dir.path().join("r.md").exists());
-    }
-    // `sim`'s --set reads a spec the same way: refused before anything is flown.
-    let scenario =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/realistic-dive.toml");
-    for (spec, reason) in [
-        ("DH_K1", "expected NAME=VALUE"),
-        ("DH_K1=nan", "\"nan\" is not a number"),
-        ("DH_NOPE=1", "DH_NOPE is not a daemon parameter"),
-    ] {
-        let out = Command::new(env!("CARGO_BIN_EXE_depthhold-sitl"))
-            .args(["sim", "--no-plot", "--set", spec, "--out"])
-            .arg(dir.path().join("s"))
-            .arg(&scenario)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(
-            !out.status.success() && err.contains(reason),
-            "{spec}: {err}"
-        );
-        assert!(!dir.path().join("s").exists());
+        assert!(!out.exists() && !dir.path().join("r.md").exists());
     }
 }
